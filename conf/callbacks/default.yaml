@@ -1,0 +1,3 @@
+monitor: val_loss
+mode: min
+early_stopping_patience: 8

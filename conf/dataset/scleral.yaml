@@ -1,0 +1,42 @@
+# Scleral force early warning (papers/scleral-force-early-warning).
+name: scleral
+family: scleral
+store: ${paths.data_dir}/scleral_${size}.h5
+simulate_if_missing: true
+sample_rate_hz: 200
+
+simulate:
+  seed: 0
+  train_user: U0
+  test_users: [U1, U2, U3, U4, U5]
+
+# Trials per user; paper: 50 training trials by one user, five validation users.
+sizes:
+  smoke: {train_trials: 6, test_trials: 1}
+  default: {train_trials: 24, test_trials: 4}
+  paper: {train_trials: 50, test_trials: 20}
+
+label:
+  threshold_mN: 160
+  fraction: 0.1        # dangerous when more than 10 % of (t, t + horizon] is above the threshold
+  horizon_ms: 500      # 250 or 500 in the paper
+
+window:
+  history_ms: 500      # the paper's 500 ms history
+  input_rate_hz: 40    # history sampled at the predictor rate (every 5th 200 Hz sample)
+  train_step_ms: 25    # one training window every 25 ms
+  eval_rate_hz: 40     # the paper's predictor runs at 40 Hz
+
+loader:
+  batch_size: 500      # the paper's mini-batches of 500 sequences
+  shuffle: false       # the paper keeps sequences in order
+  num_workers: 0
+  eval_batch_size: 4096
+
+events:
+  merge_gap_ms: 100    # unsafe runs closer than this are one event
+
+calibration:
+  k_one: [[0.1223, -0.2994], [-0.2960, 0.0518], [0.1736, 0.2475]]
+  k_two: [[0.1171, -0.2955], [-0.2889, 0.0551], [0.1718, 0.2404]]
+  delta_l_mm: 4.0

@@ -1,0 +1,5 @@
+# All paths are relative to the repository root (the working directory).
+root: .
+data_dir: ${paths.root}/data
+checkpoint_dir: ${paths.root}/checkpoints/${name}
+report_dir: ${paths.root}/reports/${name}

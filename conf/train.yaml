@@ -1,0 +1,31 @@
+# Root config of train.py: one group per concern; an experiment file overrides groups and values.
+defaults:
+  - paths: default
+  - dataset: scleral
+  - model: lstm
+  - protocol: holdout_user
+  - trainer: cpu
+  - callbacks: default
+  - tracking: sqlite
+  - _self_
+  - experiment: null
+
+# Data scale of the simulator: smoke | default | paper.
+size: default
+seed: 0
+# Name of the experiment: the mlflow parent run, the checkpoint and report folders.
+name: ${dataset.name}_${model.name}_h${dataset.label.horizon_ms}
+# Resume an unfinished parent run with the same config (skips completed folds).
+resume: true
+
+evaluation:
+  n_plots: 3
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/${name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}

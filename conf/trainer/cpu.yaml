@@ -1,0 +1,9 @@
+_target_: lightning.Trainer
+accelerator: cpu
+devices: 1
+max_epochs: 30
+deterministic: true
+log_every_n_steps: 10
+enable_progress_bar: true
+enable_model_summary: false
+gradient_clip_val: 1.0

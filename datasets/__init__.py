@@ -1,0 +1,3 @@
+"""surgforce datasets: everything up to a batch (store, simulators, importers, windowing)."""
+
+SURGFORCE_PACKAGE = "datasets"

@@ -1,0 +1,1 @@
+"""The scleral early-warning family: FBG force-sensing tool, vessel-following simulator, importer."""

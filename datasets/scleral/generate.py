@@ -1,0 +1,48 @@
+"""Write the simulated scleral store for a size (smoke / default / paper)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tqdm import tqdm
+
+from datasets.scleral.schema import SCLERAL_SCHEMA
+from datasets.scleral.simulator import USERS, EyePhysics, run_trial
+from datasets.store.writer import StoreWriter
+
+
+def trial_seed(base_seed: int, user: str, trial: int, condition: str = "C0") -> int:
+    """Deterministic seed of one trial, independent of how many other trials are drawn."""
+    cond = {"C0": 0, "C1": 1, "C2": 2, "C3": 3}.get(condition, 9)
+    return int(base_seed) * 1_000_003 + int(user[1:]) * 10_007 + trial * 31 + cond
+
+
+def simulate_store(
+    path: str | Path,
+    train_user: str,
+    train_trials: int,
+    test_users: list[str],
+    test_trials: int,
+    seed: int = 0,
+    physics: EyePhysics | None = None,
+    progress: bool = True,
+) -> Path:
+    """Simulate open-loop (condition C0) trials of the training user and the validation users."""
+    plan = [(train_user, i) for i in range(train_trials)] + [(u, i) for u in test_users for i in range(test_trials)]
+    with StoreWriter(path, SCLERAL_SCHEMA) as writer:
+        for user, i in tqdm(plan, desc="simulate scleral trials", disable=not progress):
+            profile = USERS[user]
+            arrays = run_trial(profile, trial_seed(seed, user, i), physics=physics)
+            meta = {
+                "user": user,
+                "trial": i,
+                "skill": profile.skill,
+                "condition": "C0",
+                "sample_rate_hz": (physics or EyePhysics()).sample_rate_hz,
+                "source": "simulator",
+                "seed": trial_seed(seed, user, i),
+                "duration_s": float(arrays["time"][-1]),
+            }
+            rate = meta["sample_rate_hz"]
+            writer.add(f"{user}-T{i:03d}", arrays, meta, rates={k: rate for k in arrays})
+    return Path(path)

@@ -1,0 +1,146 @@
+"""Importer of real scleral recordings: delimited text as FBG interrogators log it.
+
+Each file is one trial: a time column plus either nine raw FBG wavelengths (three fibres x three
+segments; segments I and II enter Eq. 5-7) or two force columns. Delimiter, header, column mapping
+(names, or 0-based indices when there is no header), time format and wavelength units come from the
+config (``conf/dataset/importer/scleral_text.yaml``). Metadata (user, trial, condition) comes from
+the file name through a regular expression with named groups.
+
+Nothing is written unless every file passes: the store is built through ``StoreWriter``, which
+renames into place only at the end.
+"""
+
+from __future__ import annotations
+
+import glob
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from datasets.scleral.fbg import FBGCalibration, force_from_shifts
+from datasets.scleral.schema import SCLERAL_SCHEMA
+from datasets.store.errors import DataValidationError
+from datasets.store.writer import StoreWriter
+
+_TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
+_WAVELENGTH_SCALE_TO_PM = {"pm": 1.0, "nm": 1e3}
+
+
+@dataclass
+class TextImportConfig:
+    """How to read one interrogator text file. ``columns`` maps a role to a column name or index.
+
+    Roles: ``time``; ``fbg`` (list of 6 or 9: segment I fibres 1-3, segment II fibres 1-3, [III]);
+    or ``force`` ([Fx, Fy]). ``time_format``: 's' | 'ms' | 'us' (numbers) or a strftime pattern.
+    ``reference_samples``: the first N samples (tool unloaded) give each FBG's reference wavelength
+    when the file holds absolute wavelengths (``absolute_wavelengths``).
+    """
+
+    columns: dict[str, Any]
+    delimiter: str = ","
+    header: bool = True
+    time_format: str = "s"
+    wavelength_unit: str = "nm"
+    absolute_wavelengths: bool = True
+    reference_samples: int = 200
+    force_unit_scale: float = 1.0  # multiply imported force columns to get mN
+    filename_pattern: str = r"(?P<user>[^_]+)_(?P<trial>\d+)"
+    defaults: dict[str, Any] = field(default_factory=lambda: {"condition": "C0"})
+
+    @classmethod
+    def from_config(cls, cfg) -> "TextImportConfig":
+        from omegaconf import DictConfig, OmegaConf
+
+        data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+        return cls(**data)
+
+
+def read_text_recording(path: str | Path, cfg: TextImportConfig, rec_id: str, calibration: FBGCalibration) -> dict[str, np.ndarray]:
+    """One file -> store channels (time s, force mN, and fbg pm when wavelengths are given)."""
+    path = Path(path)
+    try:
+        table = pd.read_csv(path, sep=cfg.delimiter, header=0 if cfg.header else None, dtype=str, engine="python", skipinitialspace=True)
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise DataValidationError(str(path), f"cannot parse delimited text: {exc}", rec_id) from exc
+    first_line = 2 if cfg.header else 1
+
+    def column(ref: Any, role: str) -> tuple[str, pd.Series]:
+        key = ref if cfg.header else int(ref)
+        if cfg.header and isinstance(ref, int):
+            key = table.columns[ref] if ref < len(table.columns) else ref
+        if key not in table.columns:
+            raise DataValidationError(str(path), f"column {ref!r} for '{role}' not found; columns: {list(table.columns)}", rec_id, str(ref))
+        return str(key), table[key]
+
+    def numeric(ref: Any, role: str) -> np.ndarray:
+        name, col = column(ref, role)
+        values = pd.to_numeric(col, errors="coerce").to_numpy(dtype=float)
+        bad = ~np.isfinite(values)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise DataValidationError(str(path), f"line {i + first_line}: value {col.iloc[i]!r} is not a finite number", rec_id, name)
+        return values
+
+    if len(table) == 0:
+        raise DataValidationError(str(path), "file has no data rows", rec_id)
+    tname, tcol = column(cfg.columns["time"], "time")
+    if cfg.time_format in _TIME_SCALE:
+        t = numeric(cfg.columns["time"], "time") * _TIME_SCALE[cfg.time_format]
+    else:
+        parsed = pd.to_datetime(tcol, format=cfg.time_format, errors="coerce")
+        if parsed.isna().any():
+            i = int(np.argmax(parsed.isna().to_numpy()))
+            raise DataValidationError(str(path), f"line {i + first_line}: time {tcol.iloc[i]!r} does not match format {cfg.time_format!r}", rec_id, tname)
+        t = (parsed - parsed.iloc[0]).dt.total_seconds().to_numpy()
+    steps = np.diff(t)
+    if (steps <= 0).any():
+        i = int(np.argmax(steps <= 0)) + 1
+        raise DataValidationError(str(path), f"line {i + first_line}: timestamps not strictly increasing", rec_id, tname)
+    out: dict[str, np.ndarray] = {"time": t - t[0]}
+    if "fbg" in cfg.columns and cfg.columns["fbg"]:
+        refs = list(cfg.columns["fbg"])
+        if len(refs) not in (6, 9):
+            raise DataValidationError(str(path), f"'fbg' needs 6 or 9 columns, got {len(refs)}", rec_id, "fbg")
+        lam = np.stack([numeric(r, "fbg") for r in refs[:6]], axis=1) * _WAVELENGTH_SCALE_TO_PM[cfg.wavelength_unit]
+        if cfg.absolute_wavelengths:
+            lam = lam - lam[: max(1, cfg.reference_samples)].mean(axis=0, keepdims=True)
+        shifts = lam.reshape(-1, 2, 3)
+        out["fbg"] = shifts.astype(np.float32)
+        out["force"] = force_from_shifts(shifts, calibration).astype(np.float32)
+    elif "force" in cfg.columns and cfg.columns["force"]:
+        refs = list(cfg.columns["force"])
+        if len(refs) != 2:
+            raise DataValidationError(str(path), f"'force' needs 2 columns (Fx, Fy), got {len(refs)}", rec_id, "force")
+        out["force"] = (np.stack([numeric(r, "force") for r in refs], axis=1) * cfg.force_unit_scale).astype(np.float32)
+    else:
+        raise DataValidationError(str(path), "config maps neither 'fbg' nor 'force' columns", rec_id, "columns")
+    return out
+
+
+def import_text_recordings(
+    pattern: str | list[str], out_path: str | Path, cfg: TextImportConfig, calibration: FBGCalibration | None = None
+) -> Path:
+    """Import every file matching ``pattern`` (a glob or a list of paths) into one store."""
+    calibration = calibration or FBGCalibration()
+    files = sorted(glob.glob(pattern)) if isinstance(pattern, str) else [str(p) for p in pattern]
+    if not files:
+        raise DataValidationError(str(pattern), "no files match")
+    regex = re.compile(cfg.filename_pattern)
+    with StoreWriter(out_path, SCLERAL_SCHEMA) as writer:
+        for f in files:
+            m = regex.search(Path(f).stem)
+            if m is None:
+                raise DataValidationError(f, f"file name does not match filename_pattern {cfg.filename_pattern!r}", field="filename")
+            meta: dict[str, Any] = dict(cfg.defaults)
+            meta.update(m.groupdict())
+            meta["trial"] = int(meta.get("trial", 0))
+            rec_id = f"{meta['user']}-T{meta['trial']:03d}"
+            arrays = read_text_recording(f, cfg, rec_id, calibration)
+            rate = float(1.0 / np.median(np.diff(arrays["time"]))) if len(arrays["time"]) > 1 else 0.0
+            meta.update({"sample_rate_hz": round(rate, 3), "source": f, "duration_s": float(arrays["time"][-1])})
+            writer.add(rec_id, arrays, meta, rates={k: rate for k in arrays})
+    return Path(out_path)

@@ -1,0 +1,80 @@
+"""Schemas: which channels a family's recordings carry, with shapes, dtypes and units."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+SCHEMA_VERSION = 1
+
+_SCHEMAS: dict[str, "FamilySchema"] = {}
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """One channel of a recording.
+
+    ``shape`` is the per-sample shape (the leading time axis is implicit); ``kind`` is a numpy
+    dtype kind ('f' float, 'u' unsigned int, 'i' int); ``unit`` and ``rate_hz`` go to attributes.
+    ``frame`` channels (images) are chunked one sample per chunk for fast random access.
+    """
+
+    name: str
+    shape: tuple[int, ...]
+    kind: str = "f"
+    unit: str = ""
+    required: bool = True
+    frame: bool = False
+    dtype: str = "float32"
+
+
+@dataclass(frozen=True)
+class FamilySchema:
+    """The contract of one family's store: its channels and the manifest columns protocols use."""
+
+    family: str
+    channels: tuple[ChannelSpec, ...]
+    manifest_columns: tuple[str, ...]
+    time_channel: str = "time"
+    version: int = SCHEMA_VERSION
+    description: str = ""
+    attrs: dict = field(default_factory=dict)
+
+    def channel(self, name: str) -> ChannelSpec:
+        for spec in self.channels:
+            if spec.name == name:
+                return spec
+        raise KeyError(f"family '{self.family}' has no channel '{name}'")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.channels)
+
+
+def register_schema(schema: FamilySchema) -> FamilySchema:
+    """Make ``schema`` known to the reader by its family name."""
+    _SCHEMAS[schema.family] = schema
+    return schema
+
+
+def get_schema(family: str) -> FamilySchema:
+    """The registered schema of ``family``; KeyError listing the known ones otherwise."""
+    _load_builtin_schemas()
+    if family not in _SCHEMAS:
+        raise KeyError(f"unknown family '{family}'; known: {sorted(_SCHEMAS)}")
+    return _SCHEMAS[family]
+
+
+def known_families() -> list[str]:
+    _load_builtin_schemas()
+    return sorted(_SCHEMAS)
+
+
+def _load_builtin_schemas() -> None:
+    # Importing the family packages registers their schemas.
+    import datasets.scleral.schema  # noqa: F401
+
+
+def check_dtype(spec: ChannelSpec, array: np.ndarray) -> bool:
+    return array.dtype.kind == spec.kind

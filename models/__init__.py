@@ -1,0 +1,1 @@
+"""surgforce models: networks and estimators; nothing about files or folds."""

@@ -1,0 +1,47 @@
+"""Recurrent warning networks: the paper's LSTM and the plain-RNN baseline."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from models.registry import NETS
+
+
+class RecurrentWarningNet(nn.Module):
+    """One recurrent layer -> tanh -> fully connected layers -> one logit.
+
+    The paper: LSTM(100), tanh, two FC(100), sigmoid output (BCE). Input (B, L, C) normalised
+    features; output (B,) logits (the sigmoid lives in the loss and in ``predict``).
+    """
+
+    uses_raw_input = False
+    trainable = True
+
+    def __init__(self, input_size: int, cell: str = "lstm", hidden_size: int = 100, fc_sizes: tuple[int, ...] = (100, 100)) -> None:
+        super().__init__()
+        cells = {"lstm": nn.LSTM, "rnn": nn.RNN, "gru": nn.GRU}
+        if cell not in cells:
+            raise KeyError(f"unknown cell '{cell}'; valid: {sorted(cells)}")
+        self.rnn = cells[cell](input_size, hidden_size, batch_first=True)
+        layers: list[nn.Module] = []
+        width = hidden_size
+        for size in fc_sizes:
+            layers += [nn.Linear(width, size), nn.Tanh()]
+            width = size
+        layers.append(nn.Linear(width, 1))
+        self.head = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out, _ = self.rnn(x)
+        return self.head(torch.tanh(out[:, -1])).squeeze(-1)
+
+
+@NETS.register("lstm")
+def lstm(input_size: int, hidden_size: int = 100, fc_sizes=(100, 100), **_) -> RecurrentWarningNet:
+    return RecurrentWarningNet(input_size, "lstm", hidden_size, tuple(fc_sizes))
+
+
+@NETS.register("rnn")
+def rnn(input_size: int, hidden_size: int = 100, fc_sizes=(100, 100), **_) -> RecurrentWarningNet:
+    return RecurrentWarningNet(input_size, "rnn", hidden_size, tuple(fc_sizes))

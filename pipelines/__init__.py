@@ -1,0 +1,1 @@
+"""surgforce pipelines: protocols, fold loop, metrics, tracking, statistics, tables."""

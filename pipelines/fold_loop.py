@@ -1,0 +1,139 @@
+"""The fold loop: protocol -> for each fold (data, model, Lightning fit / predict, metrics) ->
+aggregation, tables, mlflow. Resumable: completed folds of an unfinished parent run are skipped and
+an interrupted fold continues from its ``last.ckpt``."""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import pandas as pd
+from lightning.pytorch.loggers import MLFlowLogger
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from datasets.store.writer import atomic_write_text
+from pipelines.families import FAMILIES
+from pipelines.protocols import Fold, build_folds
+from pipelines.tables import aggregate, write_table
+from pipelines.tracking import Tracker, config_hash
+from pipelines.trainer import build_trainer
+
+log = logging.getLogger(__name__)
+
+# Keys that do not change results and so stay out of the config hash.
+_VOLATILE = ("tracking", "paths", "resume", "trainer.enable_progress_bar")
+
+
+@dataclass
+class FoldResult:
+    name: str
+    metrics: dict[str, float]
+    artifacts: list[Path] = field(default_factory=list)
+
+
+def resolved(cfg: DictConfig) -> dict[str, Any]:
+    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+
+
+def experiment_hash(cfg: DictConfig) -> str:
+    data = resolved(cfg)
+    for key in _VOLATILE:
+        parts = key.split(".")
+        node = data
+        for p in parts[:-1]:
+            node = node.get(p, {})
+        node.pop(parts[-1], None)
+    return config_hash(data)
+
+
+def run_fold(cfg: DictConfig, family, store, fold: Fold, run_id: str, ckpt_dir: Path, out_dir: Path, resume: bool) -> FoldResult:
+    """Fit (when the model trains), predict the test recordings, evaluate; checkpoints in ``ckpt_dir``."""
+    if not resume and ckpt_dir.exists():
+        shutil.rmtree(ckpt_dir)
+    dm = family.datamodule(cfg, store, fold)
+    dm.setup("fit")
+    module = family.build_module(cfg, dm)
+    logger = MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=run_id)
+    trainer, ckpt = build_trainer(cfg.trainer, cfg.callbacks, logger, ckpt_dir, has_val=bool(fold.val))
+    artifacts: list[Path] = []
+    if module.trainable:
+        last = ckpt_dir / "last.ckpt"
+        trainer.fit(module, datamodule=dm, ckpt_path=str(last) if (resume and last.exists()) else None)
+        best = Path(ckpt.best_model_path) if ckpt.best_model_path else last
+        module = type(module).load_from_checkpoint(str(best), map_location="cpu")
+        artifacts.append(best)
+    preds = trainer.predict(module, dataloaders=dm.predict_dataloader())
+    metrics, plots = family.evaluate(cfg, dm, preds, out_dir)
+    metrics.update({"n_train_recordings": len(fold.train), "n_val_recordings": len(fold.val), "n_test_recordings": len(fold.test)})
+    return FoldResult(fold.name, metrics, artifacts + list(plots))
+
+
+def run_experiment(cfg: DictConfig) -> dict[str, float]:
+    """Run every fold of ``cfg.protocol`` and return the aggregated metrics (``<m>.mean`` / ``.sd``)."""
+    L.seed_everything(int(cfg.seed), workers=True)
+    family = FAMILIES.build(cfg.dataset.family)
+    store = family.ensure_store(cfg)
+    folds = build_folds(store.manifest, resolved(cfg.protocol), int(cfg.seed))
+    tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
+    chash = experiment_hash(cfg)
+    tags = {"surgforce.family": cfg.dataset.family, "surgforce.model": cfg.model.name, "surgforce.experiment": cfg.name,
+            "surgforce.protocol": cfg.protocol.name, "surgforce.size": cfg.size}
+    parent, resumed = tracker.parent_run(cfg.name, chash, tags, resume=bool(cfg.resume))
+    report_dir, ckpt_root = Path(cfg.paths.report_dir), Path(cfg.paths.checkpoint_dir)
+    report_dir.mkdir(parents=True, exist_ok=True)
+    assignment = [f.as_dict() for f in folds]
+    if not resumed:
+        tracker.log_params(parent, resolved(cfg))
+        tracker.log_dict(parent, resolved(cfg), "config.json")
+        tracker.log_dict(parent, assignment, "folds.json")
+    atomic_write_text(report_dir / "folds.json", json.dumps(assignment, indent=1))
+    log.info("experiment %s: %d folds, parent run %s%s", cfg.name, len(folds), parent, " (resumed)" if resumed else "")
+    results: list[FoldResult] = []
+    try:
+        for fold in tqdm(folds, desc=f"{cfg.name} folds", disable=len(folds) < 2):
+            done = tracker.completed_fold(parent, fold.name)
+            if done is not None:
+                log.info("fold %s already complete in run %s: skipped", fold.name, done.info.run_id)
+                results.append(FoldResult(fold.name, dict(done.data.metrics)))
+                continue
+            run_id = tracker.nested_run(parent, fold.name)
+            tracker.log_dict(run_id, fold.as_dict(), "fold.json")
+            try:
+                res = run_fold(cfg, family, store, fold, run_id, ckpt_root / fold.name, report_dir / fold.name, resume=resumed)
+            except BaseException:
+                tracker.fail(run_id)
+                raise
+            tracker.log_metrics(run_id, res.metrics)
+            tracker.log_artifacts(run_id, res.artifacts)
+            tracker.complete(run_id)
+            results.append(res)
+    except BaseException:
+        tracker.fail(parent)
+        raise
+    agg = aggregate([r.metrics for r in results])
+    paths = write_fold_table(results, report_dir / "folds_table", cfg)
+    tracker.log_metrics(parent, agg)
+    tracker.log_artifacts(parent, paths + [report_dir / "folds.json"], "tables")
+    atomic_write_text(report_dir / "metrics.json", json.dumps({k: round(v, 6) for k, v in agg.items()}, indent=1, sort_keys=True))
+    tracker.complete(parent)
+    return agg
+
+
+MAIN_METRICS = ("beta", "warning_time_median_s", "false_alarms_per_min", "precision", "recall", "f1", "auroc", "alpha", "n_events")
+
+
+def write_fold_table(results: list[FoldResult], stem: Path, cfg: DictConfig) -> list[Path]:
+    """One row per fold plus the mean +- SD row."""
+    keys = [k for k in MAIN_METRICS if any(k in r.metrics for r in results)]
+    rows = [{"fold": r.name, **{k: r.metrics.get(k) for k in keys}} for r in results]
+    df = pd.DataFrame(rows)
+    agg = aggregate([r.metrics for r in results])
+    df.loc[len(df)] = {"fold": "mean", **{k: agg.get(f"{k}.mean") for k in keys}}
+    df.loc[len(df)] = {"fold": "sd", **{k: agg.get(f"{k}.sd") for k in keys}}
+    return write_table(df.round(4), stem, title=f"{cfg.name}: per-fold test metrics")

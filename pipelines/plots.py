@@ -1,0 +1,74 @@
+"""Plots: warning timelines (the scleral paper's Fig. 7), calibration scatter, bar charts.
+Files are written through a temporary name and renamed."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def _save(fig, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def plot_warning_timeline(
+    time_s: np.ndarray, magnitude: np.ndarray, warning: np.ndarray, threshold: float, events: np.ndarray,
+    path: str | Path, title: str = "", prob: np.ndarray | None = None,
+) -> Path:
+    """Force trace with the safety threshold, unsafe events (red spans) and warnings (orange band)."""
+    fig, ax = plt.subplots(figsize=(11, 3.6))
+    ax.plot(time_s, magnitude, lw=0.8, color="tab:blue", label="|F| scleral force")
+    ax.axhline(threshold, color="k", ls="--", lw=0.8, label=f"threshold {threshold:.0f} mN")
+    for onset, end in events:
+        ax.axvspan(time_s[onset], time_s[min(end, len(time_s) - 1)], color="tab:red", alpha=0.25, lw=0)
+    top = max(float(np.max(magnitude)) * 1.05, threshold * 1.2)
+    ax.fill_between(time_s, top * 0.97, top, where=np.asarray(warning, bool), color="tab:orange", step="post", label="warning")
+    if prob is not None:
+        ax2 = ax.twinx()
+        ax2.plot(time_s, prob, lw=0.6, color="tab:green", alpha=0.7)
+        ax2.set_ylim(0, 1)
+        ax2.set_ylabel("p(dangerous)")
+    ax.set_ylim(0, top)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("force (mN)")
+    ax.set_title(title)
+    ax.legend(loc="upper left", fontsize=8)
+    return _save(fig, path)
+
+
+def plot_calibration(applied: np.ndarray, computed: np.ndarray, rmse: float, path: str | Path) -> Path:
+    """Computed vs applied force, as the paper's Fig. 6."""
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    ax.scatter(applied, computed, s=6)
+    lim = float(max(applied.max(), computed.max()))
+    ax.plot([0, lim], [0, lim], "k--", lw=0.8)
+    ax.set_xlabel("applied force (mN)")
+    ax.set_ylabel("calculated force (mN)")
+    ax.set_title(f"FBG tool validation, RMSE {rmse:.2f} mN")
+    return _save(fig, path)
+
+
+def plot_grouped_bars(table, index: str, columns: list[str], ylabel: str, path: str | Path, title: str = "") -> Path:
+    """Grouped bar chart of ``table[columns]`` per row of ``table[index]``."""
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    n = len(columns)
+    x = np.arange(len(table))
+    for i, col in enumerate(columns):
+        ax.bar(x + (i - (n - 1) / 2) * 0.8 / n, table[col].astype(float), width=0.8 / n, label=col)
+    ax.set_xticks(x, table[index])
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    return _save(fig, path)

@@ -1,0 +1,135 @@
+"""MLflow tracking: one parent run per experiment, one nested run per fold, batched logging.
+
+Nesting uses the ``mlflow.parentRunId`` tag (what the UI reads), so Lightning's ``MLFlowLogger``
+can write a fold's training curves into the nested run by its id. A parent run is found again by
+the hash of its resolved config, which makes an interrupted experiment resumable: folds tagged
+complete are skipped.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any, Iterable
+
+import mlflow
+from mlflow.entities import Metric, Param, RunTag
+from mlflow.tracking import MlflowClient
+from mlflow.utils.time import get_current_time_millis
+
+PARENT_TAG = "mlflow.parentRunId"
+HASH_TAG = "surgforce.config_hash"
+FOLD_TAG = "surgforce.fold"
+COMPLETE_TAG = "surgforce.complete"
+KIND_TAG = "surgforce.kind"
+
+
+def config_hash(config: dict[str, Any]) -> str:
+    """Stable short hash of a (resolved, container) config."""
+    blob = json.dumps(config, sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """{'a': {'b': 1}} -> {'a.b': 1}; lists stay values."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+class Tracker:
+    """Thin layer over ``MlflowClient`` with batched metric / param logging."""
+
+    def __init__(self, tracking_uri: str, experiment: str, artifact_location: str | None = None) -> None:
+        self.uri = tracking_uri
+        mlflow.set_tracking_uri(tracking_uri)
+        self.client = MlflowClient(tracking_uri)
+        exp = self.client.get_experiment_by_name(experiment)
+        if exp is None:
+            loc = None
+            if artifact_location:
+                Path(artifact_location).mkdir(parents=True, exist_ok=True)
+                loc = Path(artifact_location).resolve().as_uri()
+            self.experiment_id = self.client.create_experiment(experiment, artifact_location=loc)
+        else:
+            self.experiment_id = exp.experiment_id
+        self.experiment_name = experiment
+
+    # -- runs ---------------------------------------------------------------------------------
+    def parent_run(self, name: str, chash: str, tags: dict[str, str], resume: bool = True) -> tuple[str, bool]:
+        """Id of the parent run for this config; an unfinished one with the same hash is resumed.
+        Returns (run_id, resumed)."""
+        if resume:
+            found = self.client.search_runs(
+                [self.experiment_id],
+                filter_string=f"tags.`{HASH_TAG}` = '{chash}' and tags.`{KIND_TAG}` = 'parent'",
+                order_by=["attributes.start_time DESC"],
+                max_results=1,
+            )
+            if found and found[0].data.tags.get(COMPLETE_TAG) != "1":
+                run_id = found[0].info.run_id
+                self.client.update_run(run_id, status="RUNNING")
+                return run_id, True
+        run = self.client.create_run(self.experiment_id, run_name=name, tags={HASH_TAG: chash, KIND_TAG: "parent", **tags})
+        return run.info.run_id, False
+
+    def child_runs(self, parent_id: str) -> list:
+        return self.client.search_runs([self.experiment_id], filter_string=f"tags.`{PARENT_TAG}` = '{parent_id}'", max_results=5000)
+
+    def completed_fold(self, parent_id: str, fold: str):
+        """The completed nested run of ``fold`` under ``parent_id``, or None."""
+        for run in self.child_runs(parent_id):
+            if run.data.tags.get(FOLD_TAG) == fold and run.data.tags.get(COMPLETE_TAG) == "1":
+                return run
+        return None
+
+    def nested_run(self, parent_id: str, name: str, tags: dict[str, str] | None = None) -> str:
+        run = self.client.create_run(
+            self.experiment_id, run_name=name, tags={PARENT_TAG: parent_id, FOLD_TAG: name, KIND_TAG: "fold", **(tags or {})}
+        )
+        return run.info.run_id
+
+    def complete(self, run_id: str) -> None:
+        self.client.set_tag(run_id, COMPLETE_TAG, "1")
+        self.client.set_terminated(run_id, status="FINISHED")
+
+    def fail(self, run_id: str) -> None:
+        self.client.set_terminated(run_id, status="FAILED")
+
+    # -- logging ------------------------------------------------------------------------------
+    def log_params(self, run_id: str, params: dict[str, Any]) -> None:
+        existing = self.client.get_run(run_id).data.params
+        items = [Param(k, _short(v)) for k, v in flatten(params).items() if k not in existing]
+        for i in range(0, len(items), 100):
+            self.client.log_batch(run_id, params=items[i : i + 100])
+
+    def log_metrics(self, run_id: str, metrics: dict[str, float], step: int = 0) -> None:
+        ts = get_current_time_millis()
+        items = [Metric(k, float(v), ts, step) for k, v in metrics.items() if v is not None and v == v]
+        for i in range(0, len(items), 1000):
+            self.client.log_batch(run_id, metrics=items[i : i + 1000])
+
+    def set_tags(self, run_id: str, tags: dict[str, str]) -> None:
+        self.client.log_batch(run_id, tags=[RunTag(k, str(v)) for k, v in tags.items()])
+
+    def log_artifacts(self, run_id: str, paths: Iterable[str | Path], artifact_path: str | None = None) -> None:
+        for p in paths:
+            p = Path(p)
+            if p.is_dir():
+                self.client.log_artifacts(run_id, str(p), artifact_path)
+            elif p.exists():
+                self.client.log_artifact(run_id, str(p), artifact_path)
+
+    def log_dict(self, run_id: str, data: Any, name: str) -> None:
+        self.client.log_dict(run_id, data, name)
+
+
+def _short(v: Any) -> str:
+    s = json.dumps(v) if isinstance(v, (list, dict)) else str(v)
+    return s if len(s) <= 6000 else s[:5997] + "..."

@@ -1,0 +1,22 @@
+"""Lightning Trainer of one fold from the ``trainer`` and ``callbacks`` config groups."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import lightning as L
+from hydra.utils import instantiate
+from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
+from omegaconf import DictConfig
+
+
+def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ckpt_dir: Path, has_val: bool) -> tuple[L.Trainer, ModelCheckpoint]:
+    """Trainer with checkpointing (best on the monitored metric, plus ``last.ckpt`` for resuming)
+    and optional early stopping; the monitor falls back to the training loss without validation."""
+    monitor = callbacks_cfg.monitor if has_val else "train_loss"
+    ckpt = ModelCheckpoint(dirpath=str(ckpt_dir), filename="best", monitor=monitor, mode=callbacks_cfg.mode, save_last=True, save_top_k=1)
+    callbacks = [ckpt]
+    if callbacks_cfg.early_stopping_patience and callbacks_cfg.early_stopping_patience > 0:
+        callbacks.append(EarlyStopping(monitor=monitor, mode=callbacks_cfg.mode, patience=int(callbacks_cfg.early_stopping_patience)))
+    trainer = instantiate(trainer_cfg, logger=logger, callbacks=callbacks, default_root_dir=str(ckpt_dir))
+    return trainer, ckpt
