@@ -37,7 +37,7 @@ class KalmanForecastNet(nn.Module):
 
     def __init__(
         self, threshold_mN: float, fraction: float, horizon_samples: int, sample_rate_hz: float, step_s: float,
-        accel_psd: float = 2.0e5, meas_var: float = 9.0, gain: float = 50.0, magnitude_channel: int = 2,
+        accel_psd: float = 1.0e4, meas_var: float = 9.0, gain: float = 50.0, magnitude_channel: int = 2,
     ) -> None:
         super().__init__()
         self.threshold, self.fraction, self.gain, self.channel = threshold_mN, fraction, gain, magnitude_channel
@@ -77,6 +77,6 @@ def instant_threshold(threshold_mN: float = 160.0, scale_mN: float = 5.0, **_) -
 @NETS.register("kalman_forecast")
 def kalman_forecast(
     threshold_mN: float, fraction: float, horizon_samples: int, sample_rate_hz: float, step_s: float,
-    accel_psd: float = 2.0e5, meas_var: float = 9.0, **_,
+    accel_psd: float = 1.0e4, meas_var: float = 9.0, **_,
 ) -> KalmanForecastNet:
     return KalmanForecastNet(threshold_mN, fraction, horizon_samples, sample_rate_hz, step_s, accel_psd, meas_var)

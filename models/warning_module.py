@@ -20,7 +20,11 @@ from models.registry import NETS
 
 
 class WarningModule(L.LightningModule):
-    """Batch dict: x (B, L, C) raw features, y (B,) labels in {0, 1}. Output: logits (B,)."""
+    """Batch dict: x (B, L, C) raw features, y (B,) labels in {0, 1}. Output: logits (B,).
+
+    ``task`` records what the labels meant (horizon, threshold, window sampling) so that a
+    checkpoint can be evaluated or streamed without its training config.
+    """
 
     def __init__(
         self,
@@ -30,6 +34,7 @@ class WarningModule(L.LightningModule):
         lr: float = 2e-5,
         weight_decay: float = 0.0,
         pos_weight: float | None = None,
+        task: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()

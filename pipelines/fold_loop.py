@@ -69,6 +69,11 @@ def run_fold(cfg: DictConfig, family, store, fold: Fold, run_id: str, ckpt_dir: 
         module = type(module).load_from_checkpoint(str(best), map_location="cpu")
         artifacts.append(best)
     preds = trainer.predict(module, dataloaders=dm.predict_dataloader())
+    if not module.trainable:
+        # keep a checkpoint of the baseline too, so replay and checkpoint evaluation treat all alike
+        ckpt_dir.mkdir(parents=True, exist_ok=True)
+        trainer.save_checkpoint(str(ckpt_dir / "best.ckpt"))
+        artifacts.append(ckpt_dir / "best.ckpt")
     metrics, plots = family.evaluate(cfg, dm, preds, out_dir)
     metrics.update({"n_train_recordings": len(fold.train), "n_val_recordings": len(fold.val), "n_test_recordings": len(fold.test)})
     return FoldResult(fold.name, metrics, artifacts + list(plots))
@@ -120,7 +125,7 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     paths = write_fold_table(results, report_dir / "folds_table", cfg)
     tracker.log_metrics(parent, agg)
     tracker.log_artifacts(parent, paths + [report_dir / "folds.json"], "tables")
-    atomic_write_text(report_dir / "metrics.json", json.dumps({k: round(v, 6) for k, v in agg.items()}, indent=1, sort_keys=True))
+    atomic_write_text(Path(cfg.paths.metrics_file), json.dumps({k: round(v, 6) for k, v in agg.items()}, indent=1, sort_keys=True))
     tracker.complete(parent)
     return agg
 

@@ -3,6 +3,7 @@ groups of them), never on windows; every protocol is deterministic for a seed.""
 
 from __future__ import annotations
 
+import logging
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -11,6 +12,8 @@ import pandas as pd
 from sklearn.model_selection import GroupKFold, StratifiedGroupKFold
 
 from models.registry import Registry
+
+log = logging.getLogger(__name__)
 
 PROTOCOLS: Registry = Registry("protocol")
 
@@ -75,6 +78,11 @@ def group_kfold(
     ids = manifest["recording_id"].to_numpy()
     if stratify_col:
         _require(manifest, stratify_col)
+        smallest = manifest.groupby(stratify_col)[group_col].nunique().min()
+        if smallest < n_splits:
+            log.warning("group_kfold: a '%s' class has %d group(s) < %d folds; folds are not stratified", stratify_col, smallest, n_splits)
+            stratify_col = None
+    if stratify_col:
         splitter = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
         splits = splitter.split(ids, manifest[stratify_col].astype(str), groups)
     else:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import lightning as L
 import numpy as np
@@ -27,6 +27,17 @@ class WarningTaskSpec:
     fraction: float
     train_step: int
     eval_step: int
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["history"] = {"history": self.history.history, "stride": self.history.stride}
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "WarningTaskSpec":
+        d = dict(d)
+        d["history"] = WindowSpec(**d["history"])
+        return cls(**d)
 
     @classmethod
     def from_config(cls, dataset_cfg) -> "WarningTaskSpec":

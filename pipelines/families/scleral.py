@@ -39,7 +39,7 @@ def build_module(cfg: DictConfig, spec: WarningTaskSpec) -> WarningModule:
     )
     return WarningModule(
         net=cfg.model.net, net_kwargs=net_kwargs, n_features=len(FEATURES), lr=float(cfg.model.lr),
-        weight_decay=float(cfg.model.weight_decay), pos_weight=cfg.model.pos_weight,
+        weight_decay=float(cfg.model.weight_decay), pos_weight=cfg.model.pos_weight, task=spec.as_dict(),
     )
 
 
@@ -83,6 +83,9 @@ class ScleralFamily:
     """What the fold loop needs of the scleral family."""
 
     name = "scleral"
+
+    def simulate(self, cfg: DictConfig) -> Path:
+        return simulate(cfg)
 
     def ensure_store(self, cfg: DictConfig) -> RecordingStore:
         path = Path(cfg.dataset.store)

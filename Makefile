@@ -1,0 +1,39 @@
+# Set-up and main entry points. `make repro` and `make test` create .venv when it is missing or
+# when the pinned requirements changed; a second run skips the install.
+PYTHON ?= python3
+VENV := .venv
+STAMP := $(VENV)/.installed-$(shell cat requirements.txt requirements.lock | sha1sum | cut -c1-12)
+export PYTHONPATH := $(CURDIR)
+export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
+
+.PHONY: venv repro test test-fast bench lint ui clean
+
+$(STAMP): requirements.txt requirements.lock
+	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet "pip==26.0"
+	$(VENV)/bin/python -m pip install --quiet -r requirements.txt -c requirements.lock
+	@rm -f $(VENV)/.installed-*
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+repro: venv
+	$(VENV)/bin/dvc repro
+
+test: venv
+	$(VENV)/bin/python -m pytest -q
+
+test-fast: venv
+	$(VENV)/bin/python -m pytest -q -m "not slow"
+
+bench: venv
+	$(VENV)/bin/python -m benchmarks.run
+
+lint: venv
+	$(VENV)/bin/ruff check .
+
+ui: venv
+	$(VENV)/bin/mlflow ui --backend-store-uri sqlite:///mlflow.db --port 5000
+
+clean:
+	rm -rf outputs multirun lightning_logs

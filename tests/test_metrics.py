@@ -1,0 +1,80 @@
+"""Warning metrics against hand-computed cases and scikit-learn-free confusion counts."""
+
+import numpy as np
+import pytest
+
+from pipelines.metrics.warning import classification_metrics, event_counts, hold_status, runs, unsafe_events
+
+FS = 10.0  # 10 Hz keeps the hand arithmetic readable
+
+
+def stream(n, unsafe=(), warn=()):
+    mag = np.full(n, 100.0)
+    w = np.zeros(n, bool)
+    for s, e in unsafe:
+        mag[s:e] = 200.0
+    for s, e in warn:
+        w[s:e] = True
+    return mag, w
+
+
+def test_runs_and_event_merging():
+    assert runs(np.array([0, 1, 1, 0, 1, 0, 0, 1], bool)).tolist() == [[1, 3], [4, 5], [7, 8]]
+    mag, _ = stream(40, unsafe=[(5, 8), (9, 12), (20, 22)])
+    assert unsafe_events(mag, 160, merge_gap=2).tolist() == [[5, 12], [20, 22]]
+    assert unsafe_events(mag, 160, merge_gap=1).tolist() == [[5, 8], [9, 12], [20, 22]]
+
+
+def test_hand_computed_events():
+    # events at 10 and 30; horizon 5 samples (0.5 s)
+    # warning 7..11 predicts event 1 (3 samples = 0.3 s early); event 2 has a warning at 22..24 only,
+    # which ends 6 samples before the onset: outside [25, 30] -> missed, and a false alarm? no: the
+    # event starts 6 samples after the warning's end, beyond the horizon -> false alarm.
+    # warning 50..52 has no unsafe sample within 5 samples after -> false alarm.
+    mag, w = stream(60, unsafe=[(10, 14), (30, 33)], warn=[(7, 11), (22, 24), (50, 52)])
+    c = event_counts(mag, w, FS, 160, horizon=5, merge_gap=2)
+    s = c.summary()
+    assert (c.n_events, c.n_predicted, c.n_warnings, c.n_false_alarms) == (2, 1, 3, 2)
+    assert c.warning_times_s == pytest.approx([0.3])
+    assert s["beta"] == 0.5
+    assert s["alpha"] == pytest.approx(7 / 60)
+    assert s["false_alarms_per_min"] == pytest.approx(2 / (60 / FS / 60))
+
+
+def test_warning_time_is_clipped_to_the_horizon_and_zero_at_onset():
+    mag, w = stream(40, unsafe=[(20, 25)], warn=[(2, 21)])
+    c = event_counts(mag, w, FS, 160, horizon=5, merge_gap=2)
+    assert c.warning_times_s == pytest.approx([0.5]) and c.n_false_alarms == 0
+    mag, w = stream(40, unsafe=[(20, 25)], warn=[(20, 25)])
+    assert event_counts(mag, w, FS, 160, horizon=5, merge_gap=2).warning_times_s == [0.0]
+    mag, w = stream(40, unsafe=[(20, 25)], warn=[(21, 25)])
+    c = event_counts(mag, w, FS, 160, horizon=5, merge_gap=2)
+    assert c.n_predicted == 0 and c.n_false_alarms == 0  # late warning: not a prediction, not false
+
+
+def test_always_on_warning_has_beta_one_but_is_caught_by_precision():
+    mag, w = stream(100, unsafe=[(40, 45)], warn=[(0, 100)])
+    c = event_counts(mag, w, FS, 160, horizon=5, merge_gap=2)
+    assert c.summary()["beta"] == 1.0
+    y = np.zeros(100)
+    y[35:45] = 1
+    m = classification_metrics(y, np.ones(100))
+    assert m["precision"] == pytest.approx(0.1) and m["recall"] == 1.0
+
+
+def test_classification_metrics_by_hand():
+    y = np.array([0, 0, 1, 1, 1, 0])
+    p = np.array([0.1, 0.6, 0.7, 0.4, 0.9, 0.2])
+    m = classification_metrics(y, p)
+    tp, fp, fn = 2, 1, 1
+    assert m["precision"] == pytest.approx(tp / (tp + fp))
+    assert m["recall"] == pytest.approx(tp / (tp + fn))
+    assert m["f1"] == pytest.approx(2 * tp / (2 * tp + fp + fn))
+    # AUROC by pair counting: positives (0.7, 0.4, 0.9) vs negatives (0.1, 0.6, 0.2)
+    pairs = [(a > b) + 0.5 * (a == b) for a in (0.7, 0.4, 0.9) for b in (0.1, 0.6, 0.2)]
+    assert m["auroc"] == pytest.approx(np.mean(pairs))
+
+
+def test_hold_status():
+    out = hold_status(12, np.array([2, 5, 9]), np.array([True, False, True]))
+    assert out.tolist() == [False, False, True, True, True, False, False, False, False, True, True, True]

@@ -1,0 +1,57 @@
+"""Protocols: property tests (no overlap, every recording tested once), determinism, errors."""
+
+import pandas as pd
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pipelines.protocols import PROTOCOLS, build_folds
+
+
+def manifest(n_users, trials):
+    rows = [{"recording_id": f"U{u}-T{t}", "user": f"U{u}", "trial": t} for u in range(n_users) for t in range(trials)]
+    return pd.DataFrame(rows)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n_users=st.integers(2, 6), trials=st.integers(2, 6), k=st.integers(2, 5), seed=st.integers(0, 1000), by_user=st.booleans())
+def test_kfold_partitions_recordings(n_users, trials, k, seed, by_user):
+    man = manifest(n_users, trials)
+    group = "user" if by_user else "recording_id"
+    if man[group].nunique() < k:
+        with pytest.raises(ValueError):
+            build_folds(man, {"name": "group_kfold", "group_col": group, "n_splits": k, "val_fraction": 0.0}, seed)
+        return
+    strat = None if by_user else "user"
+    folds = build_folds(man, {"name": "group_kfold", "group_col": group, "n_splits": k, "stratify_col": strat, "val_fraction": 0.3, "val_group_col": "recording_id"}, seed)
+    tested = [r for f in folds for r in f.test]
+    assert sorted(tested) == sorted(man["recording_id"])  # each recording tested exactly once
+    users = man.set_index("recording_id")["user"]
+    for f in folds:
+        assert not set(f.train) & set(f.test) and not set(f.val) & set(f.test) and not set(f.train) & set(f.val)
+        assert set(f.train) | set(f.val) | set(f.test) == set(man["recording_id"])
+        if by_user:
+            assert not set(users[list(f.train) + list(f.val)]) & set(users[list(f.test)])
+    again = build_folds(man, {"name": "group_kfold", "group_col": group, "n_splits": k, "stratify_col": strat, "val_fraction": 0.3, "val_group_col": "recording_id"}, seed)
+    assert again == folds
+
+
+@settings(max_examples=30, deadline=None)
+@given(n_users=st.integers(2, 6), trials=st.integers(2, 8), seed=st.integers(0, 1000))
+def test_holdout_by_user(n_users, trials, seed):
+    man = manifest(n_users, trials)
+    (fold,) = build_folds(man, {"name": "holdout", "group_col": "user", "train_groups": ["U0"], "val_fraction": 0.25}, seed)
+    assert {r.split("-")[0] for r in fold.train + fold.val} == {"U0"}
+    assert {r.split("-")[0] for r in fold.test} == {f"U{u}" for u in range(1, n_users)}
+    assert len(fold.val) >= 1 and len(fold.train) >= 1
+
+
+def test_clear_errors():
+    man = manifest(3, 2)
+    with pytest.raises(KeyError, match="valid: group_kfold, holdout"):
+        build_folds(man, {"name": "nonesuch"}, 0)
+    with pytest.raises(KeyError, match="no column 'tissue'"):
+        build_folds(man, {"name": "holdout", "group_col": "tissue", "train_groups": ["x"]}, 0)
+    with pytest.raises(ValueError, match="no recording has user"):
+        build_folds(man, {"name": "holdout", "group_col": "user", "train_groups": ["U9"]}, 0)
+    assert "holdout" in PROTOCOLS.names()
