@@ -63,7 +63,7 @@ def read_text_recording(path: str | Path, cfg: TextImportConfig, rec_id: str, ca
     """One file -> store channels (time s, force mN, and fbg pm when wavelengths are given)."""
     path = Path(path)
     try:
-        table = pd.read_csv(path, sep=cfg.delimiter, header=0 if cfg.header else None, dtype=str, engine="python", skipinitialspace=True)
+        table = pd.read_csv(path, sep=cfg.delimiter, header=0 if cfg.header else None, dtype=str, engine="python", skipinitialspace=True, keep_default_na=False, na_filter=False)
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
         raise DataValidationError(str(path), f"cannot parse delimited text: {exc}", rec_id) from exc
     first_line = 2 if cfg.header else 1

@@ -1,0 +1,107 @@
+"""End to end on the smoke size: train.py / evaluate.py as a user runs them, mlflow contents,
+resuming after a crash, determinism."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from mlflow.tracking import MlflowClient
+
+import pipelines.fold_loop as fold_loop
+from tests.conftest import ROOT, compose_cfg, tmp_overrides
+
+pytestmark = pytest.mark.slow
+
+
+def run_cli(script: str, args: list[str], tmp: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, script, *args, f"paths.root={tmp}", f"tracking.uri=sqlite:///{tmp}/mlflow.db", f"hydra.run.dir={tmp}/outputs"]
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return proc
+
+
+def test_train_and_evaluate_cli(tmp_path):
+    common = ["size=smoke", "trainer.max_epochs=2", "trainer.enable_progress_bar=false"]
+    run_cli("train.py", ["experiment=scleral_lstm_h500", *common], tmp_path)
+    run_cli("train.py", ["experiment=scleral_lstm_h250", *common], tmp_path)
+    client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    exp = client.get_experiment_by_name("surgforce-scleral")
+    parents = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")
+    assert {r.data.tags["surgforce.experiment"] for r in parents} == {"scleral_lstm_h500", "scleral_lstm_h250"}
+    parent = next(r for r in parents if r.data.tags["surgforce.experiment"] == "scleral_lstm_h500")
+    assert parent.info.status == "FINISHED"
+    for key in ("alpha.mean", "beta.mean", "warning_time_median_s.mean", "false_alarms_per_min.mean", "auroc.sd"):
+        assert key in parent.data.metrics, key
+    assert parent.data.params["dataset.label.horizon_ms"] == "500"
+    children = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parent.info.run_id}'")
+    assert len(children) == 1 and children[0].data.tags["surgforce.fold"] == "holdout"
+    fold = children[0]
+    for key in ("alpha", "beta", "warning_time_median_s", "false_alarms_per_min", "precision", "recall", "f1", "auroc", "train_loss", "val_loss"):
+        assert key in fold.data.metrics, key
+    arts = {a.path for a in client.list_artifacts(fold.info.run_id)}
+    assert "predictions.csv" in arts and "best.ckpt" in arts and any(a.startswith("timeline_") for a in arts)
+    assert {a.path for a in client.list_artifacts(parent.info.run_id)} >= {"config.json", "folds.json", "tables"}
+    folds = json.loads((tmp_path / "reports/scleral_lstm_h500/folds.json").read_text())
+    assert folds[0]["test"] and not set(folds[0]["test"]) & set(folds[0]["train"])
+
+    ck = tmp_path / "checkpoints"
+    run_cli("evaluate.py", ["mode=replay", "replay.reps=1", "replay.users=[U1]", "size=smoke",
+                            f"replay.checkpoints.C2={ck}/scleral_lstm_h250/holdout/best.ckpt",
+                            f"replay.checkpoints.C3={ck}/scleral_lstm_h500/holdout/best.ckpt"], tmp_path)
+    rep = tmp_path / "reports/scleral_replay"
+    for name in ("table1_alpha", "table2_beta", "table3_warning_time", "operating_time"):
+        assert (rep / f"{name}.md").exists() and (rep / f"{name}.csv").exists()
+    summary = json.loads((tmp_path / "reports/metrics/scleral_replay.json").read_text())
+    assert 1.0 < summary["calibration_rmse_mN"] < 3.5 and "alpha.C3" in summary
+
+    run_cli("evaluate.py", ["mode=tables", "tables.experiments=[scleral_lstm_h500,scleral_lstm_h250]"], tmp_path)
+    table = (tmp_path / "reports/scleral_tables/model_comparison.md").read_text()
+    assert "scleral_lstm_h500" in table and "±" in table
+    assert (tmp_path / "reports/scleral_tables/table1_alpha_from_runs.csv").exists()
+
+    run_cli("evaluate.py", ["mode=checkpoint", f"checkpoint.path={ck}/scleral_lstm_h500/holdout/best.ckpt",
+                            f"checkpoint.store={tmp_path}/data/scleral_smoke.h5"], tmp_path)
+    assert "beta" in json.loads((tmp_path / "reports/scleral_checkpoint/checkpoint_metrics.json").read_text())
+
+
+def test_resume_skips_completed_folds(tmp_path, monkeypatch):
+    cfg = compose_cfg("train", ["model=threshold", "protocol=kfold_trial", "protocol.n_splits=3", "size=smoke", "name=resume_test",
+                                "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)])
+    real = fold_loop.run_fold
+    calls: list[str] = []
+
+    def crashing(cfg_, family, store, fold, *a, **k):
+        calls.append(fold.name)
+        if fold.name == "fold1" and calls.count("fold1") == 1:
+            raise RuntimeError("simulated crash")
+        return real(cfg_, family, store, fold, *a, **k)
+
+    monkeypatch.setattr(fold_loop, "run_fold", crashing)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        fold_loop.run_experiment(cfg)
+    first = fold_loop.run_experiment(cfg)
+    assert calls == ["fold0", "fold1", "fold1", "fold2"]
+    client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    exp = client.get_experiment_by_name("surgforce-scleral")
+    parents = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")
+    assert len(parents) == 1 and parents[0].info.status == "FINISHED"
+    children = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parents[0].info.run_id}'")
+    assert sorted(c.info.status for c in children) == ["FAILED", "FINISHED", "FINISHED", "FINISHED"]
+    assert first["n_test_recordings.mean"] > 0
+
+
+def test_same_seed_same_metrics(tmp_path):
+    def run(sub):
+        cfg = compose_cfg("train", ["experiment=scleral_lstm_h500", "size=smoke", "trainer.max_epochs=2", "resume=false",
+                                    "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path / sub)])
+        return fold_loop.run_experiment(cfg)
+
+    a, b = run("a"), run("b")
+    for key in ("beta.mean", "auroc.mean", "f1.mean", "false_alarms_per_min.mean"):
+        assert a[key] == b[key], key
