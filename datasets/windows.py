@@ -7,8 +7,8 @@ array, so a window costs no per-recording copy.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import torch

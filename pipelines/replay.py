@@ -9,9 +9,9 @@ vessel, noise and behaviour draws), so they differ only by the feedback.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -63,8 +63,14 @@ class ReplayResult:
 
 
 def run_replay(
-    users: list[str], reps: int, checkpoints: dict[str, str], threshold_mN: float, horizons_ms: dict[str, float],
-    merge_gap_ms: float, seed: int = 100, progress: bool = True,
+    users: list[str],
+    reps: int,
+    checkpoints: dict[str, str],
+    threshold_mN: float,
+    horizons_ms: dict[str, float],
+    merge_gap_ms: float,
+    seed: int = 100,
+    progress: bool = True,
 ) -> list[ReplayResult]:
     """Every user x repetition x condition; returns one result per trial."""
     predictors = {c: load_predictor(p)[0] for c, p in checkpoints.items()}
@@ -97,11 +103,19 @@ def replay_frame(results: list[ReplayResult]) -> pd.DataFrame:
     rows = []
     for r in results:
         s = r.counts.summary()
-        rows.append({
-            "user": r.user, "rep": r.rep, "condition": r.condition, "alpha": s["alpha"], "n_events": r.counts.n_events,
-            "n_predicted": r.counts.n_predicted, "warning_times_s": list(r.counts.warning_times_s),
-            "false_alarms_per_min": s["false_alarms_per_min"], "duration_s": r.duration_s,
-        })
+        rows.append(
+            {
+                "user": r.user,
+                "rep": r.rep,
+                "condition": r.condition,
+                "alpha": s["alpha"],
+                "n_events": r.counts.n_events,
+                "n_predicted": r.counts.n_predicted,
+                "warning_times_s": list(r.counts.warning_times_s),
+                "false_alarms_per_min": s["false_alarms_per_min"],
+                "duration_s": r.duration_s,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -125,8 +139,10 @@ def replay_tables(frame: pd.DataFrame, out_dir: Path) -> dict[str, pd.DataFrame]
                 row3[cond] = mean_sd(float(wt.mean()), float(wt.std(ddof=1)) if len(wt) > 1 else None, 3) if len(wt) else "-"
         t1.append(row1), t2.append(row2), t3.append(row3), t4.append(row4)
     tables = {
-        "table1_alpha": pd.DataFrame(t1), "table2_beta": pd.DataFrame(t2),
-        "table3_warning_time": pd.DataFrame(t3), "operating_time": pd.DataFrame(t4),
+        "table1_alpha": pd.DataFrame(t1),
+        "table2_beta": pd.DataFrame(t2),
+        "table3_warning_time": pd.DataFrame(t3),
+        "operating_time": pd.DataFrame(t4),
     }
     notes = {
         "table1_alpha": "Unsafe force time percentage alpha (%), mean over repetitions; C0 none, C1 instantaneous, C2 250 ms, C3 500 ms ahead.",
@@ -148,7 +164,9 @@ def alpha_ordering(frame: pd.DataFrame) -> dict[str, bool]:
     return out
 
 
-def replay_plots(results: list[ReplayResult], tables: dict[str, pd.DataFrame], out_dir: Path, threshold: float, merge_gap: int, fs: float = 200.0) -> list[Path]:
+def replay_plots(
+    results: list[ReplayResult], tables: dict[str, pd.DataFrame], out_dir: Path, threshold: float, merge_gap: int, fs: float = 200.0
+) -> list[Path]:
     paths = []
     t1 = tables["table1_alpha"]
     paths.append(plot_grouped_bars(t1, "user", [c for c in CONDITIONS if c in t1], "alpha (%)", out_dir / "alpha_by_condition.png", "Unsafe time by condition"))
@@ -157,5 +175,9 @@ def replay_plots(results: list[ReplayResult], tables: dict[str, pd.DataFrame], o
         if r.user == first_user and r.rep == 0:
             t = np.arange(len(r.magnitude)) / fs
             ev = unsafe_events(r.magnitude, threshold, merge_gap)
-            paths.append(plot_warning_timeline(t, r.magnitude, r.warning, threshold, ev, out_dir / f"replay_{r.user}_{r.condition}.png", f"{r.user} rep 0, {r.condition}"))
+            paths.append(
+                plot_warning_timeline(
+                    t, r.magnitude, r.warning, threshold, ev, out_dir / f"replay_{r.user}_{r.condition}.png", f"{r.user} rep 0, {r.condition}"
+                )
+            )
     return paths

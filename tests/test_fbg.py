@@ -3,7 +3,15 @@
 import numpy as np
 import pytest
 
-from datasets.scleral.fbg import K_I_PAPER, K_II_PAPER, FBGCalibration, calibration_validation, force_from_shifts, forward_shifts, remove_common_mode
+from datasets.scleral.fbg import (
+    K_I_PAPER,
+    K_II_PAPER,
+    FBGCalibration,
+    calibration_validation,
+    force_from_shifts,
+    forward_shifts,
+    remove_common_mode,
+)
 
 
 def test_paper_matrices_transcribed():

@@ -30,7 +30,13 @@ def interrogator_frame(trial, absolute=True):
 
 
 def cfg(**kw):
-    base = dict(columns={"time": "t_ms", "fbg": FBG_COLS}, time_format="ms", wavelength_unit="nm", reference_samples=50, filename_pattern=r"(?P<user>U\d)_(?P<trial>\d+)")
+    base = dict(
+        columns={"time": "t_ms", "fbg": FBG_COLS},
+        time_format="ms",
+        wavelength_unit="nm",
+        reference_samples=50,
+        filename_pattern=r"(?P<user>U\d)_(?P<trial>\d+)",
+    )
     base.update(kw)
     return TextImportConfig(**base)
 

@@ -23,7 +23,9 @@ def test_kfold_partitions_recordings(n_users, trials, k, seed, by_user):
             build_folds(man, {"name": "group_kfold", "group_col": group, "n_splits": k, "val_fraction": 0.0}, seed)
         return
     strat = None if by_user else "user"
-    folds = build_folds(man, {"name": "group_kfold", "group_col": group, "n_splits": k, "stratify_col": strat, "val_fraction": 0.3, "val_group_col": "recording_id"}, seed)
+    folds = build_folds(
+        man, {"name": "group_kfold", "group_col": group, "n_splits": k, "stratify_col": strat, "val_fraction": 0.3, "val_group_col": "recording_id"}, seed
+    )
     tested = [r for f in folds for r in f.test]
     assert sorted(tested) == sorted(man["recording_id"])  # each recording tested exactly once
     users = man.set_index("recording_id")["user"]
@@ -32,7 +34,9 @@ def test_kfold_partitions_recordings(n_users, trials, k, seed, by_user):
         assert set(f.train) | set(f.val) | set(f.test) == set(man["recording_id"])
         if by_user:
             assert not set(users[list(f.train) + list(f.val)]) & set(users[list(f.test)])
-    again = build_folds(man, {"name": "group_kfold", "group_col": group, "n_splits": k, "stratify_col": strat, "val_fraction": 0.3, "val_group_col": "recording_id"}, seed)
+    again = build_folds(
+        man, {"name": "group_kfold", "group_col": group, "n_splits": k, "stratify_col": strat, "val_fraction": 0.3, "val_group_col": "recording_id"}, seed
+    )
     assert again == folds
 
 

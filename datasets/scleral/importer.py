@@ -63,7 +63,9 @@ def read_text_recording(path: str | Path, cfg: TextImportConfig, rec_id: str, ca
     """One file -> store channels (time s, force mN, and fbg pm when wavelengths are given)."""
     path = Path(path)
     try:
-        table = pd.read_csv(path, sep=cfg.delimiter, header=0 if cfg.header else None, dtype=str, engine="python", skipinitialspace=True, keep_default_na=False, na_filter=False)
+        table = pd.read_csv(
+            path, sep=cfg.delimiter, header=0 if cfg.header else None, dtype=str, engine="python", skipinitialspace=True, keep_default_na=False, na_filter=False
+        )
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
         raise DataValidationError(str(path), f"cannot parse delimited text: {exc}", rec_id) from exc
     first_line = 2 if cfg.header else 1
@@ -121,9 +123,7 @@ def read_text_recording(path: str | Path, cfg: TextImportConfig, rec_id: str, ca
     return out
 
 
-def import_text_recordings(
-    pattern: str | list[str], out_path: str | Path, cfg: TextImportConfig, calibration: FBGCalibration | None = None
-) -> Path:
+def import_text_recordings(pattern: str | list[str], out_path: str | Path, cfg: TextImportConfig, calibration: FBGCalibration | None = None) -> Path:
     """Import every file matching ``pattern`` (a glob or a list of paths) into one store."""
     calibration = calibration or FBGCalibration()
     files = sorted(glob.glob(pattern)) if isinstance(pattern, str) else [str(p) for p in pattern]
