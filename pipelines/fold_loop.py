@@ -22,7 +22,7 @@ from pipelines.families import FAMILIES
 from pipelines.protocols import Fold, build_folds
 from pipelines.tables import aggregate, write_table
 from pipelines.tracking import Tracker, config_hash
-from pipelines.trainer import build_trainer
+from pipelines.trainer import build_predict_trainer, build_trainer
 
 log = logging.getLogger(__name__)
 
@@ -68,11 +68,12 @@ def run_fold(cfg: DictConfig, family, store, fold: Fold, run_id: str, ckpt_dir: 
         best = Path(ckpt.best_model_path) if ckpt.best_model_path else last
         module = type(module).load_from_checkpoint(str(best), map_location="cpu")
         artifacts.append(best)
-    preds = trainer.predict(module, dataloaders=dm.predict_dataloader())
+    predictor = build_predict_trainer(cfg.trainer)
+    preds = predictor.predict(module, dataloaders=dm.predict_dataloader())
     if not module.trainable:
         # keep a checkpoint of the baseline too, so replay and checkpoint evaluation treat all alike
         ckpt_dir.mkdir(parents=True, exist_ok=True)
-        trainer.save_checkpoint(str(ckpt_dir / "best.ckpt"))
+        predictor.save_checkpoint(str(ckpt_dir / "best.ckpt"))
         artifacts.append(ckpt_dir / "best.ckpt")
     metrics, plots = family.evaluate(cfg, dm, preds, out_dir)
     metrics.update({"n_train_recordings": len(fold.train), "n_val_recordings": len(fold.val), "n_test_recordings": len(fold.test)})

@@ -21,7 +21,7 @@ from pipelines.families.scleral import collect_predictions, evaluate_predictions
 from pipelines.plots import plot_calibration
 from pipelines.replay import CONDITIONS, alpha_ordering, replay_frame, replay_plots, replay_tables, run_replay
 from pipelines.tables import mean_sd, write_table
-from pipelines.tracking import COMPLETE_TAG, KIND_TAG, PARENT_TAG, Tracker, config_hash
+from pipelines.tracking import COMPLETE_TAG, KIND_TAG, Tracker, config_hash
 
 log = logging.getLogger(__name__)
 
@@ -116,7 +116,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
         params = run.data.params
         row = {"experiment": name, "model": run.data.tags.get("surgforce.model", "?"),
                "horizon_ms": params.get("dataset.label.horizon_ms", "?"), "protocol": run.data.tags.get("surgforce.protocol", "?"),
-               "folds": len([c for c in tracker.child_runs(run.info.run_id) if c.data.tags.get(PARENT_TAG)])}
+               "folds": sum(c.data.tags.get(COMPLETE_TAG) == "1" for c in tracker.child_runs(run.info.run_id))}
         for key, digits in COMPARISON_METRICS:
             row[key] = mean_sd(m.get(f"{key}.mean", float("nan")), m.get(f"{key}.sd"), digits)
         rows.append(row)

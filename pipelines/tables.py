@@ -12,7 +12,7 @@ from datasets.store.writer import atomic_write_text
 
 
 def aggregate(fold_metrics: list[dict[str, float]]) -> dict[str, float]:
-    """Per metric over folds: ``<m>.mean`` and ``<m>.sd`` (sample SD; 0 for one fold)."""
+    """Per metric over folds: ``<m>.mean`` and ``<m>.sd`` (sample SD; no SD for a single fold)."""
     keys = sorted({k for m in fold_metrics for k in m})
     out: dict[str, float] = {}
     for k in keys:
@@ -20,7 +20,8 @@ def aggregate(fold_metrics: list[dict[str, float]]) -> dict[str, float]:
         if len(vals) == 0:
             continue
         out[f"{k}.mean"] = float(vals.mean())
-        out[f"{k}.sd"] = float(vals.std(ddof=1)) if len(vals) > 1 else 0.0
+        if len(vals) > 1:
+            out[f"{k}.sd"] = float(vals.std(ddof=1))
     return out
 
 
@@ -28,7 +29,7 @@ def mean_sd(mean: float, sd: float | None, digits: int = 3) -> str:
     """'0.912 +- 0.031' ('-' when missing)."""
     if mean is None or mean != mean:
         return "-"
-    if sd is None or sd != sd or len(str(sd)) == 0:
+    if sd is None or sd != sd:
         return f"{mean:.{digits}f}"
     return f"{mean:.{digits}f} ± {sd:.{digits}f}"
 

@@ -20,3 +20,14 @@ def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ck
         callbacks.append(EarlyStopping(monitor=monitor, mode=callbacks_cfg.mode, patience=int(callbacks_cfg.early_stopping_patience)))
     trainer = instantiate(trainer_cfg, logger=logger, callbacks=callbacks, default_root_dir=str(ckpt_dir))
     return trainer, ckpt
+
+
+def build_predict_trainer(trainer_cfg: DictConfig) -> L.Trainer:
+    """Single-device trainer for prediction: every test window is predicted once, in this process,
+    even when training ran distributed (DDP would shard the test set across ranks)."""
+    accelerator = trainer_cfg.get("accelerator", "cpu")
+    return L.Trainer(
+        accelerator="cpu" if accelerator == "auto" else accelerator, devices=1, logger=False,
+        enable_progress_bar=bool(trainer_cfg.get("enable_progress_bar", True)), enable_model_summary=False,
+        enable_checkpointing=False,
+    )

@@ -36,7 +36,7 @@ def test_train_and_evaluate_cli(tmp_path):
     assert {r.data.tags["surgforce.experiment"] for r in parents} == {"scleral_lstm_h500", "scleral_lstm_h250"}
     parent = next(r for r in parents if r.data.tags["surgforce.experiment"] == "scleral_lstm_h500")
     assert parent.info.status == "FINISHED"
-    for key in ("alpha.mean", "beta.mean", "warning_time_median_s.mean", "false_alarms_per_min.mean", "auroc.sd"):
+    for key in ("alpha.mean", "beta.mean", "warning_time_median_s.mean", "false_alarms_per_min.mean", "auroc.mean"):
         assert key in parent.data.metrics, key
     assert parent.data.params["dataset.label.horizon_ms"] == "500"
     children = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parent.info.run_id}'")
@@ -62,7 +62,7 @@ def test_train_and_evaluate_cli(tmp_path):
 
     run_cli("evaluate.py", ["mode=tables", "tables.experiments=[scleral_lstm_h500,scleral_lstm_h250]"], tmp_path)
     table = (tmp_path / "reports/scleral_tables/model_comparison.md").read_text()
-    assert "scleral_lstm_h500" in table and "±" in table
+    assert "scleral_lstm_h500" in table and "scleral_lstm_h250" in table and "beta" in table
     assert (tmp_path / "reports/scleral_tables/table1_alpha_from_runs.csv").exists()
 
     run_cli("evaluate.py", ["mode=checkpoint", f"checkpoint.path={ck}/scleral_lstm_h500/holdout/best.ckpt",

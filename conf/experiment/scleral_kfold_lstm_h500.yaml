@@ -14,4 +14,4 @@ dataset:
 model:
   lr: 1.0e-3
 trainer:
-  max_epochs: 25
+  max_epochs: 12   # 5 folds x 12 epochs keeps `make repro` under 10 minutes on 2 cores
