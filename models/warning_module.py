@@ -63,12 +63,12 @@ class WarningModule(L.LightningModule):
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         loss = self._loss(self(batch["x"]), batch["y"])
-        self.log("train_loss", loss, on_step=False, on_epoch=True, prog_bar=True, batch_size=len(batch["y"]))
+        self.log("train_loss", loss, on_step=False, on_epoch=True, prog_bar=True, batch_size=len(batch["y"]), sync_dist=True)
         return loss
 
     def validation_step(self, batch: dict, batch_idx: int) -> None:
         logits = self(batch["x"])
-        self.log("val_loss", self._loss(logits, batch["y"]), on_epoch=True, prog_bar=True, batch_size=len(batch["y"]))
+        self.log("val_loss", self._loss(logits, batch["y"]), on_epoch=True, prog_bar=True, batch_size=len(batch["y"]), sync_dist=True)
         self.val_auroc.update(torch.sigmoid(logits), batch["y"].long())
         self.log("val_auroc", self.val_auroc, on_epoch=True, batch_size=len(batch["y"]))
 

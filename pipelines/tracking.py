@@ -8,8 +8,10 @@ complete are skipped.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
+from contextlib import contextmanager
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -50,16 +52,20 @@ class Tracker:
     def __init__(self, tracking_uri: str, experiment: str, artifact_location: str | None = None) -> None:
         self.uri = tracking_uri
         mlflow.set_tracking_uri(tracking_uri)
-        self.client = MlflowClient(tracking_uri)
-        exp = self.client.get_experiment_by_name(experiment)
-        if exp is None:
-            loc = None
-            if artifact_location:
-                Path(artifact_location).mkdir(parents=True, exist_ok=True)
-                loc = Path(artifact_location).resolve().as_uri()
-            self.experiment_id = self.client.create_experiment(experiment, artifact_location=loc)
-        else:
-            self.experiment_id = exp.experiment_id
+        # Parallel jobs (joblib launcher, DDP ranks) may open a new SQLite store at the same time:
+        # creating its schema and the experiment happens under a file lock.
+        with _sqlite_lock(tracking_uri):
+            self.client = MlflowClient(tracking_uri)
+            self.client.search_experiments(max_results=1)  # creates the schema on first use
+            exp = self.client.get_experiment_by_name(experiment)
+            if exp is None:
+                loc = None
+                if artifact_location:
+                    Path(artifact_location).mkdir(parents=True, exist_ok=True)
+                    loc = Path(artifact_location).resolve().as_uri()
+                self.experiment_id = self.client.create_experiment(experiment, artifact_location=loc)
+            else:
+                self.experiment_id = exp.experiment_id
         self.experiment_name = experiment
 
     # -- runs ---------------------------------------------------------------------------------
@@ -129,6 +135,22 @@ class Tracker:
 
     def log_dict(self, run_id: str, data: Any, name: str) -> None:
         self.client.log_dict(run_id, data, name)
+
+
+@contextmanager
+def _sqlite_lock(uri: str) -> Iterator[None]:
+    """Exclusive lock on ``<db>.lock`` beside a ``sqlite:///`` store; a no-op for other stores."""
+    if not uri.startswith("sqlite:///"):
+        yield
+        return
+    db = Path(uri[len("sqlite:///") :])
+    db.parent.mkdir(parents=True, exist_ok=True)
+    with open(db.with_name(db.name + ".lock"), "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def _short(v: Any) -> str:
