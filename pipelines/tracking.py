@@ -11,8 +11,8 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import json
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 

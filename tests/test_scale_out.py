@@ -70,7 +70,7 @@ def test_mlflow_tracking_server_on_loopback(tmp_path):
                         break
             except OSError:
                 if time.time() > deadline or server.poll() is not None:
-                    raise AssertionError("mlflow server did not start")
+                    raise AssertionError("mlflow server did not start") from None
                 time.sleep(0.5)
         run(["model=threshold", "tracking=server", f"hydra.run.dir={tmp_path}/out"], tmp_path, uri=url)
         (run_,) = parents(url)
