@@ -3,7 +3,12 @@ stages:
   simulate:
     cmd: python -m datasets.simulate dataset=scleral size=${size}
     deps:
-      - datasets
+      - datasets/simulate.py
+      - datasets/store
+      - datasets/scleral/simulator.py
+      - datasets/scleral/fbg.py
+      - datasets/scleral/generate.py
+      - datasets/scleral/schema.py
       - conf/dataset/scleral.yaml
     params:
       - size

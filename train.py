@@ -18,13 +18,14 @@ log = logging.getLogger("train")
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 def main(cfg: DictConfig) -> float:
-    """Returns the metric a sweeper optimises (``cfg.optimize_metric``, default beta mean)."""
+    """Returns the metric a sweeper optimises (``cfg.optimize_metric``: F1, since beta alone rewards
+    an always-on warning)."""
     try:
         metrics = run_experiment(cfg)
     except Exception:
         log.exception("experiment %s failed", cfg.get("name"))
         raise
-    key = cfg.get("optimize_metric", "f1.mean")
+    key = cfg.optimize_metric
     log.info("%s: %s", cfg.name, {k: round(v, 4) for k, v in metrics.items() if k.endswith(".mean") and "." not in k[:-5]})
     return float(metrics.get(key, float("nan")))
 

@@ -99,17 +99,26 @@ class TrialPlan:
     tremor_hz: float
 
     @classmethod
-    def draw(cls, rng: np.random.Generator, user: UserProfile) -> "TrialPlan":
+    def draw(cls, rng: np.random.Generator, user: UserProfile, max_rotation_deg: float = 5.8) -> "TrialPlan":
+        """``max_rotation_deg``: vessels are chosen so that following them needs at most this eye
+        rotation (with the default stiffness, ~140 mN of socket force): the task itself is feasible
+        without unsafe force, and unsafe force comes from how it is done."""
         a = rng.uniform(0, 2 * math.pi)
         b = rng.uniform(0, 2 * math.pi)
         view = rng.uniform(1.0, 2.5)
+        vx, vy = view * math.cos(a), view * math.sin(a)
+        peak = rng.uniform(3.0, 5.2) * user.peak_scale
+        # largest peak along the vessel direction that keeps |view + peak * dir| <= max_rotation_deg
+        proj = vx * math.cos(b) + vy * math.sin(b)
+        reach = -proj + math.sqrt(max(0.0, proj**2 - view**2 + max_rotation_deg**2))
+        peak = min(peak, reach)
         return cls(
             insert_s=rng.uniform(2.0, 3.0),
             adjust_s=rng.uniform(3.0, 5.0),
             retract_s=2.0,
-            view_deg=(view * math.cos(a), view * math.sin(a)),
+            view_deg=(vx, vy),
             vessel_dir=(math.cos(b), math.sin(b)),
-            peak_deg=rng.uniform(3.0, 5.2) * user.peak_scale,
+            peak_deg=peak,
             vessel_mm=rng.uniform(6.0, 11.0),
             wiggle=rng.uniform(0.1, 0.35),
             wiggle_phase=rng.uniform(0, 2 * math.pi),
