@@ -35,16 +35,21 @@ def plot_warning_timeline(
         ax.axvspan(time_s[onset], time_s[min(end, len(time_s) - 1)], color="tab:red", alpha=0.25, lw=0)
     top = max(float(np.max(magnitude)) * 1.05, threshold * 1.2)
     ax.fill_between(time_s, top * 0.97, top, where=np.asarray(warning, bool), color="tab:orange", step="post", label="warning")
+    ax.axvspan(0, 0, color="tab:red", alpha=0.25, label="unsafe event")  # legend entry only
+    handles, labels = ax.get_legend_handles_labels()
     if prob is not None:
         ax2 = ax.twinx()
-        ax2.plot(time_s, prob, lw=0.6, color="tab:green", alpha=0.7)
+        ax2.plot(time_s, prob, lw=0.6, color="tab:green", alpha=0.7, label="p(dangerous)")
         ax2.set_ylim(0, 1)
         ax2.set_ylabel("p(dangerous)")
+        h2, l2 = ax2.get_legend_handles_labels()
+        handles, labels = handles + h2, labels + l2
     ax.set_ylim(0, top)
+    ax.set_xlim(float(time_s[0]), float(time_s[-1]))
     ax.set_xlabel("time (s)")
     ax.set_ylabel("force (mN)")
     ax.set_title(title)
-    ax.legend(loc="upper left", fontsize=8)
+    ax.legend(handles, labels, loc="upper left", fontsize=8)
     return _save(fig, path)
 
 
