@@ -36,14 +36,17 @@ def test_train_and_evaluate_cli(tmp_path):
     assert {r.data.tags["surgforce.experiment"] for r in parents} == {"scleral_lstm_h500", "scleral_lstm_h250"}
     parent = next(r for r in parents if r.data.tags["surgforce.experiment"] == "scleral_lstm_h500")
     assert parent.info.status == "FINISHED"
-    for key in ("alpha.mean", "beta.mean", "warning_time_median_s.mean", "false_alarms_per_min.mean", "auroc.mean"):
+    for key in ("alpha.mean", "beta.mean", "false_alarms_per_min.mean", "auroc.mean", "n_predicted.mean"):
         assert key in parent.data.metrics, key
+    # an undefined metric (no predicted event after 2 epochs: no warning time) is left out, not logged as NaN
+    assert ("warning_time_median_s.mean" in parent.data.metrics) == (parent.data.metrics["n_predicted.mean"] > 0)
     assert parent.data.params["dataset.label.horizon_ms"] == "500"
     children = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parent.info.run_id}'")
     assert len(children) == 1 and children[0].data.tags["surgforce.fold"] == "holdout"
     fold = children[0]
-    for key in ("alpha", "beta", "warning_time_median_s", "false_alarms_per_min", "precision", "recall", "f1", "auroc", "train_loss", "val_loss"):
+    for key in ("alpha", "beta", "false_alarms_per_min", "precision", "recall", "f1", "auroc", "train_loss", "val_loss"):
         assert key in fold.data.metrics, key
+    assert ("warning_time_median_s" in fold.data.metrics) == (fold.data.metrics["n_predicted"] > 0)
     arts = {a.path for a in client.list_artifacts(fold.info.run_id)}
     assert "predictions.csv" in arts and "best.ckpt" in arts and any(a.startswith("timeline_") for a in arts)
     assert {a.path for a in client.list_artifacts(parent.info.run_id)} >= {"config.json", "folds.json", "tables"}
