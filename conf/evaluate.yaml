@@ -22,7 +22,7 @@ replay:
   checkpoints:
     C2: checkpoints/scleral_lstm_h250/holdout/best.ckpt
     C3: checkpoints/scleral_lstm_h500/holdout/best.ckpt
-  horizons_ms: {C1: 0, C2: 250, C3: 500}
+  horizons_ms: {C1: 0}   # C2 and C3 use the horizon stored in their checkpoint
 
 checkpoint:
   path: checkpoints/scleral_lstm_h500/holdout/best.ckpt

@@ -73,7 +73,10 @@ def run_replay(
     progress: bool = True,
 ) -> list[ReplayResult]:
     """Every user x repetition x condition; returns one result per trial."""
-    predictors = {c: load_predictor(p)[0] for c, p in checkpoints.items()}
+    loaded = {c: load_predictor(p) for c, p in checkpoints.items()}
+    predictors = {c: pred for c, (pred, _) in loaded.items()}
+    # a predictor's look-back interval is its own horizon; the config gives it for C1 only
+    horizons_ms = {**horizons_ms, **{c: 1000.0 * spec.horizon / spec.sample_rate_hz for c, (_, spec) in loaded.items()}}
     results: list[ReplayResult] = []
     plan = [(u, r) for u in users for r in range(reps)]
     for user, rep in tqdm(plan, desc="closed-loop replay", disable=not progress):

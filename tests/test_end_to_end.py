@@ -108,3 +108,34 @@ def test_same_seed_same_metrics(tmp_path):
     a, b = run("a"), run("b")
     for key in ("beta.mean", "auroc.mean", "f1.mean", "false_alarms_per_min.mean"):
         assert a[key] == b[key], key
+
+
+def test_interrupted_fold_resumes_from_last_checkpoint(tmp_path, monkeypatch):
+    import lightning as L
+
+    from models.warning_module import WarningModule
+
+    cfg = compose_cfg("train", ["experiment=scleral_lstm_h500", "size=smoke", "trainer.max_epochs=3", "callbacks.early_stopping_patience=0",
+                                "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)])
+    seen: list[tuple[str | None, int]] = []
+    real_fit = L.Trainer.fit
+
+    def recording_fit(self, model, *a, ckpt_path=None, **k):
+        seen.append((ckpt_path, -1))
+        return real_fit(self, model, *a, ckpt_path=ckpt_path, **k)
+
+    def crash_after_first_epoch(self):
+        seen.append((None, self.current_epoch))
+        if self.current_epoch == 1 and sum(1 for c, e in seen if e == 1) == 1:
+            raise RuntimeError("power cut")
+
+    monkeypatch.setattr(L.Trainer, "fit", recording_fit)
+    monkeypatch.setattr(WarningModule, "on_train_epoch_end", crash_after_first_epoch, raising=False)
+    with pytest.raises(RuntimeError, match="power cut"):
+        fold_loop.run_experiment(cfg)
+    assert (tmp_path / "checkpoints/scleral_lstm_h500/holdout/last.ckpt").exists()
+    fold_loop.run_experiment(cfg)
+    fits = [c for c, e in seen if e == -1]
+    assert fits[0] is None and fits[1].endswith("last.ckpt")
+    epochs_after_resume = [e for c, e in seen[seen.index((fits[1], -1)):] if e >= 0]
+    assert epochs_after_resume[0] >= 1  # continued, did not start again at epoch 0

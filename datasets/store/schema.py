@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-import numpy as np
+from dataclasses import dataclass
 
 SCHEMA_VERSION = 1
 
@@ -39,7 +37,6 @@ class FamilySchema:
     time_channel: str = "time"
     version: int = SCHEMA_VERSION
     description: str = ""
-    attrs: dict = field(default_factory=dict)
 
     def channel(self, name: str) -> ChannelSpec:
         for spec in self.channels:
@@ -66,15 +63,6 @@ def get_schema(family: str) -> FamilySchema:
     return _SCHEMAS[family]
 
 
-def known_families() -> list[str]:
-    _load_builtin_schemas()
-    return sorted(_SCHEMAS)
-
-
 def _load_builtin_schemas() -> None:
     # Importing the family packages registers their schemas.
     import datasets.scleral.schema  # noqa: F401
-
-
-def check_dtype(spec: ChannelSpec, array: np.ndarray) -> bool:
-    return array.dtype.kind == spec.kind
