@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from datasets.scleral.datamodule import WarningTaskSpec
+from datasets.scleral.datamodule import WarningTaskSpec, ms_to_samples
 from datasets.scleral.generate import trial_seed
 from datasets.scleral.labels import force_magnitude
 from datasets.scleral.simulator import USERS, run_trial
@@ -95,8 +95,8 @@ def run_replay(
             mag = force_magnitude(rec["force"])
             warn = np.array(rec_warn.trace, dtype=bool)
             fs = 1.0 / float(np.median(np.diff(rec["time"])))
-            horizon = int(round(float(horizons_ms.get(cond, 0.0)) / 1000 * fs))
-            counts = event_counts(mag, warn, fs, threshold_mN, horizon, int(round(merge_gap_ms / 1000 * fs)))
+            horizon = ms_to_samples(horizons_ms.get(cond, 0.0), fs)
+            counts = event_counts(mag, warn, fs, threshold_mN, horizon, ms_to_samples(merge_gap_ms, fs))
             results.append(ReplayResult(user, rep, cond, counts, len(mag) / fs, mag, warn))
     return results
 

@@ -12,7 +12,7 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec
+from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec, ms_to_samples
 from datasets.scleral.fbg import FBGCalibration, calibration_validation
 from datasets.store.reader import open_store
 from datasets.store.writer import atomic_write_text
@@ -42,7 +42,7 @@ def replay_study(cfg: DictConfig) -> dict[str, float]:
     )
     frame = replay_frame(results)
     tables = replay_tables(frame, out)
-    merge_gap = int(round(float(cfg.dataset.events.merge_gap_ms) / 1000 * float(cfg.dataset.sample_rate_hz)))
+    merge_gap = ms_to_samples(cfg.dataset.events.merge_gap_ms, cfg.dataset.sample_rate_hz)
     plots = replay_plots(results, tables, out, float(cfg.dataset.label.threshold_mN), merge_gap)
     calib = calibration_validation(FBGCalibration.from_config(cfg.dataset.calibration), seed=int(rc.seed))
     plots.append(plot_calibration(calib["applied_mN"], calib["computed_mN"], calib["rmse_mN"], out / "fbg_calibration.png"))
@@ -62,7 +62,7 @@ def replay_study(cfg: DictConfig) -> dict[str, float]:
             if len(wt):
                 summary[f"warning_time_mean_s.{cond}"] = float(wt.mean())
     atomic_write_text(Path(cfg.paths.metrics_file), json.dumps(summary, indent=1, sort_keys=True))
-    frame.drop(columns=["warning_times_s"]).to_csv(out / "replay_trials.csv", index=False)
+    atomic_write_text(out / "replay_trials.csv", frame.drop(columns=["warning_times_s"]).to_csv(index=False))
 
     tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
     container = OmegaConf.to_container(cfg, resolve=True)
@@ -159,7 +159,7 @@ def evaluate_checkpoint(cfg: DictConfig) -> dict[str, float]:
     with torch.inference_mode():
         preds = [module.predict_step(b, i) for i, b in enumerate(dm.predict_dataloader())]
     table = collect_predictions(preds, ids)
-    merge_gap = int(round(float(cfg.dataset.events.merge_gap_ms) / 1000 * spec.sample_rate_hz))
+    merge_gap = ms_to_samples(cfg.dataset.events.merge_gap_ms, spec.sample_rate_hz)
     metrics, _ = evaluate_predictions(table, {r: dm.magnitude(r) for r in ids}, spec, merge_gap, store.manifest)
     out = Path(cfg.paths.report_dir)
     atomic_write_text(out / "checkpoint_metrics.json", json.dumps(metrics, indent=1, sort_keys=True))

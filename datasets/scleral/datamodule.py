@@ -16,6 +16,11 @@ from datasets.windows import WindowSet, WindowSpec, identity_collate, window_end
 FEATURES = ("Fx", "Fy", "|F|")
 
 
+def ms_to_samples(ms: float, sample_rate_hz: float) -> int:
+    """A duration in ms as a whole number of samples at ``sample_rate_hz``."""
+    return int(round(float(ms) / 1000 * float(sample_rate_hz)))
+
+
 @dataclass(frozen=True)
 class WarningTaskSpec:
     """Sampling of the task, in samples of the 200 Hz stream (built from ms / Hz in the config)."""
@@ -44,14 +49,14 @@ class WarningTaskSpec:
         fs = float(dataset_cfg.sample_rate_hz)
         w, lab = dataset_cfg.window, dataset_cfg.label
         stride = max(1, int(round(fs / float(w.input_rate_hz))))
-        history = int(round(float(w.history_ms) / 1000 * fs / stride))
+        history = int(round(ms_to_samples(w.history_ms, fs) / stride))
         return cls(
             sample_rate_hz=fs,
             history=WindowSpec(history=history, stride=stride),
-            horizon=int(round(float(lab.horizon_ms) / 1000 * fs)),
+            horizon=ms_to_samples(lab.horizon_ms, fs),
             threshold_mN=float(lab.threshold_mN),
             fraction=float(lab.fraction),
-            train_step=max(1, int(round(float(w.train_step_ms) / 1000 * fs))),
+            train_step=max(1, ms_to_samples(w.train_step_ms, fs)),
             eval_step=max(1, int(round(fs / float(w.eval_rate_hz)))),
         )
 

@@ -10,9 +10,10 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from datasets.scleral.datamodule import FEATURES, ScleralWarningDataModule, WarningTaskSpec
+from datasets.scleral.datamodule import FEATURES, ScleralWarningDataModule, WarningTaskSpec, ms_to_samples
 from datasets.scleral.generate import simulate_store
 from datasets.store.reader import RecordingStore, open_store
+from datasets.store.writer import atomic_write_text
 from models.warning_module import WarningModule
 from pipelines.families import FAMILIES
 from pipelines.metrics.warning import EventCounts, classification_metrics, event_counts, hold_status, unsafe_events
@@ -117,12 +118,11 @@ class ScleralFamily:
         rec_ids = dm.ids["test"]
         table = collect_predictions(preds, rec_ids)
         mags = {rid: dm.magnitude(rid) for rid in rec_ids}
-        merge_gap = int(round(float(cfg.dataset.events.merge_gap_ms) / 1000 * spec.sample_rate_hz))
+        merge_gap = ms_to_samples(cfg.dataset.events.merge_gap_ms, spec.sample_rate_hz)
         metrics, streams = evaluate_predictions(table, mags, spec, merge_gap, dm.store.manifest)
         out_dir.mkdir(parents=True, exist_ok=True)
         pred_path = out_dir / "predictions.csv"
-        table.to_csv(pred_path.with_suffix(".tmp"), index=False)
-        pred_path.with_suffix(".tmp").replace(pred_path)
+        atomic_write_text(pred_path, table.to_csv(index=False))
         artifacts = [pred_path]
         for rid in rec_ids[: int(cfg.evaluation.n_plots)]:
             s = streams[rid]
