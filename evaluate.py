@@ -1,8 +1,10 @@
-"""Evaluate without retraining (Hydra entry point).
+"""Evaluate without retraining (Hydra entry point); the modes are the family's reports.
 
-    python evaluate.py mode=tables        # tables from the runs already logged in mlflow
-    python evaluate.py mode=replay        # closed-loop replay study: Tables I-III
+    python evaluate.py mode=tables                          # scleral tables from the runs logged in mlflow
+    python evaluate.py mode=replay                          # scleral closed-loop replay: Tables I-III
     python evaluate.py mode=checkpoint checkpoint.path=checkpoints/scleral_lstm_h500/holdout/best.ckpt
+    python evaluate.py dataset=perforation mode=tables      # perforation Table I and model comparison
+    python evaluate.py dataset=perforation mode=exploration # perforation exploration study: Table II
 """
 
 from __future__ import annotations
@@ -12,18 +14,18 @@ import logging
 import hydra
 from omegaconf import DictConfig
 
-from pipelines.reports import evaluate_checkpoint, replay_study, tables_from_runs
-
 log = logging.getLogger("evaluate")
-MODES = {"tables": tables_from_runs, "replay": replay_study, "checkpoint": evaluate_checkpoint}
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
 def main(cfg: DictConfig) -> None:
-    if cfg.mode not in MODES:
-        raise SystemExit(f"unknown mode '{cfg.mode}'; valid: {', '.join(MODES)}")
+    from pipelines.families import FAMILIES
+
+    reports = FAMILIES.build(cfg.dataset.family).reports
+    if cfg.mode not in reports:
+        raise SystemExit(f"unknown mode '{cfg.mode}' for family '{cfg.dataset.family}'; valid: {', '.join(reports)}")
     try:
-        MODES[cfg.mode](cfg)
+        reports[cfg.mode](cfg)
     except Exception:
         log.exception("evaluate mode=%s failed", cfg.mode)
         raise

@@ -9,11 +9,11 @@ defaults:
 mode: tables       # tables | replay | checkpoint
 size: default
 seed: 0
-name: scleral_${mode}
+name: ${dataset.name}_${mode}
 
 tables:
   # parent runs (experiment names) in table order; null = every completed experiment
-  experiments: [scleral_lstm_h500, scleral_lstm_h250, scleral_rnn_h500, scleral_kalman_h500, scleral_threshold_h500, scleral_kfold_lstm_h500]
+  experiments: ${dataset.report_experiments}
 
 replay:
   users: [U1, U2, U3, U4, U5]
@@ -23,6 +23,14 @@ replay:
     C2: checkpoints/scleral_lstm_h250/holdout/best.ckpt
     C3: checkpoints/scleral_lstm_h500/holdout/best.ckpt
   horizons_ms: {C1: 0}   # C2 and C3 use the horizon stored in their checkpoint
+
+# perforation: the simulated haptic exploration study (Table II)
+exploration:
+  checkpoint: checkpoints/perforation_online/fold0/best.joblib
+  subjects: [S1, S2, S3, S4, S5]
+  presses: 16        # presses per subject at most (alternating films A and B)
+  image_delay_ms: 200
+  seed: 200
 
 checkpoint:
   path: checkpoints/scleral_lstm_h500/holdout/best.ckpt

@@ -14,7 +14,7 @@ defaults:
 size: default
 seed: 0
 # Name of the experiment: the mlflow parent run, the checkpoint and report folders.
-name: ${dataset.name}_${model.name}_h${dataset.label.horizon_ms}
+name: ${dataset.run_name}
 # The value train.py returns to a sweeper (e.g. Optuna); beta alone rewards an always-on warning.
 optimize_metric: f1.mean
 # Resume an unfinished parent run with the same config (skips completed folds).

@@ -1,4 +1,5 @@
-"""Recurrent warning networks: the paper's LSTM and the plain-RNN baseline."""
+"""Recurrent networks over feature histories: the scleral paper's LSTM, the plain-RNN baseline, and
+the GRU risk classifier of the perforation family."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ class RecurrentWarningNet(nn.Module):
     uses_raw_input = False
     trainable = True
 
-    def __init__(self, input_size: int, cell: str = "lstm", hidden_size: int = 100, fc_sizes: tuple[int, ...] = (100, 100)) -> None:
+    def __init__(self, input_size: int, cell: str = "lstm", hidden_size: int = 100, fc_sizes: tuple[int, ...] = (100, 100), n_outputs: int = 1) -> None:
         super().__init__()
         cells = {"lstm": nn.LSTM, "rnn": nn.RNN, "gru": nn.GRU}
         if cell not in cells:
@@ -29,12 +30,15 @@ class RecurrentWarningNet(nn.Module):
         for size in fc_sizes:
             layers += [nn.Linear(width, size), nn.Tanh()]
             width = size
-        layers.append(nn.Linear(width, 1))
+        layers.append(nn.Linear(width, n_outputs))
         self.head = nn.Sequential(*layers)
+        self.n_outputs = n_outputs
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, L, C) -> (B,) logits, or (B, n_outputs) class logits when n_outputs > 1."""
         out, _ = self.rnn(x)
-        return self.head(torch.tanh(out[:, -1])).squeeze(-1)
+        logits = self.head(torch.tanh(out[:, -1]))
+        return logits.squeeze(-1) if self.n_outputs == 1 else logits
 
 
 @NETS.register("lstm")
@@ -45,3 +49,9 @@ def lstm(input_size: int, hidden_size: int = 100, fc_sizes=(100, 100), **_) -> R
 @NETS.register("rnn")
 def rnn(input_size: int, hidden_size: int = 100, fc_sizes=(100, 100), **_) -> RecurrentWarningNet:
     return RecurrentWarningNet(input_size, "rnn", hidden_size, tuple(fc_sizes))
+
+
+@NETS.register("risk_gru")
+def risk_gru(input_size: int, hidden_size: int = 32, fc_sizes=(32,), n_classes: int = 3, **_) -> RecurrentWarningNet:
+    """GRU over a short history of front-end features -> risk-level logits (B, n_classes)."""
+    return RecurrentWarningNet(input_size, "gru", hidden_size, tuple(fc_sizes), n_outputs=n_classes)

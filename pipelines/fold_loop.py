@@ -18,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from datasets.store.writer import atomic_write_text
+from models.estimator import FoldEstimator
 from pipelines.families import FAMILIES
 from pipelines.protocols import Fold, build_folds
 from pipelines.tables import aggregate, write_table
@@ -53,12 +54,35 @@ def experiment_hash(cfg: DictConfig) -> str:
 
 
 def run_fold(cfg: DictConfig, family, store, fold: Fold, run_id: str, ckpt_dir: Path, out_dir: Path, resume: bool) -> FoldResult:
-    """Fit (when the model trains), predict the test recordings, evaluate; checkpoints in ``ckpt_dir``."""
+    """Fit (when the model trains), predict the test recordings, evaluate; checkpoints in ``ckpt_dir``.
+    The model is a LightningModule (Lightning fit / predict) or a ``FoldEstimator`` (its own fit)."""
     if not resume and ckpt_dir.exists():
         shutil.rmtree(ckpt_dir)
     dm = family.datamodule(cfg, store, fold)
     dm.setup("fit")
     module = family.build_module(cfg, dm)
+    if isinstance(module, FoldEstimator):
+        preds, artifacts = _run_estimator(module, dm, ckpt_dir, resume)
+    else:
+        preds, artifacts = _run_lightning(cfg, module, dm, fold, run_id, ckpt_dir, resume)
+    metrics, plots = family.evaluate(cfg, dm, preds, out_dir)
+    metrics.update({"n_train_recordings": len(fold.train), "n_val_recordings": len(fold.val), "n_test_recordings": len(fold.test)})
+    return FoldResult(fold.name, metrics, artifacts + list(plots))
+
+
+def _run_estimator(model: FoldEstimator, dm, ckpt_dir: Path, resume: bool) -> tuple[list, list[Path]]:
+    """Fit (or, resuming, load the fold's saved model), save atomically, predict."""
+    path = ckpt_dir / model.checkpoint_name
+    if resume and path.exists():
+        log.info("loading the fitted model of this fold from %s", path)
+        model = type(model).load(path)
+    else:
+        model.fit_fold(dm)
+        model.save(path)
+    return model.predict_fold(dm), [path]
+
+
+def _run_lightning(cfg: DictConfig, module, dm, fold: Fold, run_id: str, ckpt_dir: Path, resume: bool) -> tuple[list, list[Path]]:
     logger = MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=run_id)
     trainer, ckpt = build_trainer(cfg.trainer, cfg.callbacks, logger, ckpt_dir, has_val=bool(fold.val))
     artifacts: list[Path] = []
@@ -75,9 +99,7 @@ def run_fold(cfg: DictConfig, family, store, fold: Fold, run_id: str, ckpt_dir: 
         ckpt_dir.mkdir(parents=True, exist_ok=True)
         predictor.save_checkpoint(str(ckpt_dir / "best.ckpt"))
         artifacts.append(ckpt_dir / "best.ckpt")
-    metrics, plots = family.evaluate(cfg, dm, preds, out_dir)
-    metrics.update({"n_train_recordings": len(fold.train), "n_val_recordings": len(fold.val), "n_test_recordings": len(fold.test)})
-    return FoldResult(fold.name, metrics, artifacts + list(plots))
+    return preds, artifacts
 
 
 def run_experiment(cfg: DictConfig) -> dict[str, float]:
@@ -123,7 +145,9 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
         tracker.fail(parent)
         raise
     agg = aggregate([r.metrics for r in results])
-    paths = write_fold_table(results, report_dir / "folds_table", cfg)
+    paths = write_fold_table(results, report_dir / "folds_table", cfg, family.main_metrics)
+    if hasattr(family, "experiment_tables"):
+        paths += family.experiment_tables(cfg, [(r.name, r.metrics) for r in results], report_dir)
     tracker.log_metrics(parent, agg)
     tracker.log_artifacts(parent, paths + [report_dir / "folds.json"], "tables")
     atomic_write_text(Path(cfg.paths.metrics_file), json.dumps({k: round(v, 6) for k, v in agg.items()}, indent=1, sort_keys=True))
@@ -131,12 +155,9 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     return agg
 
 
-MAIN_METRICS = ("beta", "warning_time_median_s", "false_alarms_per_min", "precision", "recall", "f1", "auroc", "alpha", "n_events")
-
-
-def write_fold_table(results: list[FoldResult], stem: Path, cfg: DictConfig) -> list[Path]:
-    """One row per fold plus the mean +- SD row."""
-    keys = [k for k in MAIN_METRICS if any(k in r.metrics for r in results)]
+def write_fold_table(results: list[FoldResult], stem: Path, cfg: DictConfig, main_metrics: tuple[str, ...]) -> list[Path]:
+    """One row per fold plus the mean +- SD row, for the family's main metrics."""
+    keys = [k for k in main_metrics if any(k in r.metrics for r in results)]
     rows = [{"fold": r.name, **{k: r.metrics.get(k) for k in keys}} for r in results]
     df = pd.DataFrame(rows)
     agg = aggregate([r.metrics for r in results])

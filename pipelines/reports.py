@@ -86,7 +86,8 @@ def replay_study(cfg: DictConfig) -> dict[str, float]:
     return summary
 
 
-def _latest_parents(tracker: Tracker, names: list[str] | None, kind: str = "parent") -> dict[str, object]:
+def latest_parent_runs(tracker: Tracker, names: list[str] | None, kind: str = "parent") -> dict[str, object]:
+    """The latest completed parent run of each experiment name (all names when ``names`` is None)."""
     runs = tracker.client.search_runs(
         [tracker.experiment_id], filter_string=f"tags.`{KIND_TAG}` = '{kind}' and tags.`{COMPLETE_TAG}` = '1'",
         order_by=["attributes.start_time DESC"], max_results=5000,
@@ -103,7 +104,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     """Model comparison (mean +- SD over folds) and replay tables from completed mlflow runs."""
     tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
     names = list(cfg.tables.experiments) if cfg.tables.get("experiments") else None
-    parents = _latest_parents(tracker, names)
+    parents = latest_parent_runs(tracker, names)
     if not parents:
         raise RuntimeError(f"no completed experiment runs in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; run train.py first")
     rows = []
@@ -124,7 +125,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     out = Path(cfg.paths.report_dir)
     write_table(df, out / "model_comparison", title="Early-warning models on held-out users (mean ± SD over folds)",
                 footnote="beta: predicted / unsafe events; warning time: median over predicted events (s); false alarms per minute of test time.")
-    replays = _latest_parents(tracker, None, kind="replay")
+    replays = latest_parent_runs(tracker, None, kind="replay")
     if replays:
         run = sorted(replays.values(), key=lambda r: r.info.start_time)[-1]
         by_cond = {c.data.tags.get("surgforce.fold"): c.data.metrics for c in tracker.child_runs(run.info.run_id)}

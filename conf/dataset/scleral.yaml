@@ -1,6 +1,9 @@
 # Scleral force early warning (papers/scleral-force-early-warning).
 name: scleral
 family: scleral
+run_name: ${dataset.name}_${model.name}_h${dataset.label.horizon_ms}
+# experiments evaluate.py mode=tables puts in its tables, in order
+report_experiments: [scleral_lstm_h500, scleral_lstm_h250, scleral_rnn_h500, scleral_kalman_h500, scleral_threshold_h500, scleral_kfold_lstm_h500]
 store: ${paths.data_dir}/scleral_${size}.h5
 simulate_if_missing: true
 sample_rate_hz: 200

@@ -19,14 +19,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from datasets.scleral.fbg import FBGCalibration, force_from_shifts
 from datasets.scleral.schema import SCLERAL_SCHEMA
 from datasets.store.errors import DataValidationError
+from datasets.store.tabular import DelimitedTable
 from datasets.store.writer import StoreWriter
 
-_TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
 _WAVELENGTH_SCALE_TO_PM = {"pm": 1.0, "nm": 1e3}
 
 
@@ -62,47 +61,10 @@ class TextImportConfig:
 def read_text_recording(path: str | Path, cfg: TextImportConfig, rec_id: str, calibration: FBGCalibration) -> dict[str, np.ndarray]:
     """One file -> store channels (time s, force mN, and fbg pm when wavelengths are given)."""
     path = Path(path)
-    try:
-        table = pd.read_csv(
-            path, sep=cfg.delimiter, header=0 if cfg.header else None, dtype=str, engine="python", skipinitialspace=True, keep_default_na=False, na_filter=False
-        )
-    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
-        raise DataValidationError(str(path), f"cannot parse delimited text: {exc}", rec_id) from exc
-    first_line = 2 if cfg.header else 1
-
-    def column(ref: Any, role: str) -> tuple[str, pd.Series]:
-        key = ref if cfg.header else int(ref)
-        if cfg.header and isinstance(ref, int):
-            key = table.columns[ref] if ref < len(table.columns) else ref
-        if key not in table.columns:
-            raise DataValidationError(str(path), f"column {ref!r} for '{role}' not found; columns: {list(table.columns)}", rec_id, str(ref))
-        return str(key), table[key]
-
-    def numeric(ref: Any, role: str) -> np.ndarray:
-        name, col = column(ref, role)
-        values = pd.to_numeric(col, errors="coerce").to_numpy(dtype=float)
-        bad = ~np.isfinite(values)
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise DataValidationError(str(path), f"line {i + first_line}: value {col.iloc[i]!r} is not a finite number", rec_id, name)
-        return values
-
-    if len(table) == 0:
-        raise DataValidationError(str(path), "file has no data rows", rec_id)
-    tname, tcol = column(cfg.columns["time"], "time")
-    if cfg.time_format in _TIME_SCALE:
-        t = numeric(cfg.columns["time"], "time") * _TIME_SCALE[cfg.time_format]
-    else:
-        parsed = pd.to_datetime(tcol, format=cfg.time_format, errors="coerce")
-        if parsed.isna().any():
-            i = int(np.argmax(parsed.isna().to_numpy()))
-            raise DataValidationError(str(path), f"line {i + first_line}: time {tcol.iloc[i]!r} does not match format {cfg.time_format!r}", rec_id, tname)
-        t = (parsed - parsed.iloc[0]).dt.total_seconds().to_numpy()
-    steps = np.diff(t)
-    if (steps <= 0).any():
-        i = int(np.argmax(steps <= 0)) + 1
-        raise DataValidationError(str(path), f"line {i + first_line}: timestamps not strictly increasing", rec_id, tname)
-    out: dict[str, np.ndarray] = {"time": t - t[0]}
+    table = DelimitedTable(path, rec_id, cfg.delimiter, cfg.header)
+    numeric = table.numeric
+    t = table.time_seconds(cfg.columns["time"], cfg.time_format)
+    out: dict[str, np.ndarray] = {"time": t}
     if "fbg" in cfg.columns and cfg.columns["fbg"]:
         refs = list(cfg.columns["fbg"])
         if len(refs) not in (6, 9):

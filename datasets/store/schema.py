@@ -65,4 +65,5 @@ def get_schema(family: str) -> FamilySchema:
 
 def _load_builtin_schemas() -> None:
     # Importing the family packages registers their schemas.
+    import datasets.perforation.schema  # noqa: F401
     import datasets.scleral.schema  # noqa: F401

@@ -84,6 +84,7 @@ class ScleralFamily:
     """What the fold loop needs of the scleral family."""
 
     name = "scleral"
+    main_metrics = ("beta", "warning_time_median_s", "false_alarms_per_min", "precision", "recall", "f1", "auroc", "alpha", "n_events")
 
     def simulate(self, cfg: DictConfig) -> Path:
         return simulate(cfg)
@@ -135,3 +136,9 @@ class ScleralFamily:
                 )
             )
         return metrics, artifacts
+
+    @property
+    def reports(self) -> dict:
+        from pipelines.reports import evaluate_checkpoint, replay_study, tables_from_runs
+
+        return {"tables": tables_from_runs, "replay": replay_study, "checkpoint": evaluate_checkpoint}

@@ -1,0 +1,56 @@
+# Perforation risk of a membrane from tip force (papers/perforation-risk-detector).
+name: perforation
+family: perforation
+run_name: ${dataset.name}_${model.name}
+store: ${paths.data_dir}/perforation_${size}.h5
+simulate_if_missing: true
+sample_rate_hz: 1000
+# experiments evaluate.py mode=tables puts in its tables, in order
+report_experiments: [perforation_table1, perforation_online, perforation_gru]
+
+simulate:
+  seed: 0
+  operator: O1
+  film:                       # variation between demonstrations (datasets/perforation/physics.py)
+    stiffness_log_sd: 0.05    # log-normal stiffness scale
+    x_perforation_mean_mm: 6.0
+    x_perforation_sd_mm: 0.15 # critical deflection at the tear
+
+# Demonstrations (each: exploratory pushes, then the perforating push); paper: 8 demonstrations.
+sizes:
+  smoke: {demonstrations: 4, pushes: 2}
+  default: {demonstrations: 12, pushes: 4}
+  paper: {demonstrations: 8, pushes: 4}
+
+label:
+  alpha_1: 0.2     # level 1 from alpha_1 f_p
+  alpha_2: 0.4     # level 2 from alpha_2 f_p
+
+front_end:
+  q_force: 1.0e-5        # N^2 / sample, Kalman process noise of f
+  q_rate: 1.0e-6         # (N / sample)^2, process noise of f_dot
+  r: 0.0036              # N^2, measurement noise (0.06 N SD of the strain gauges)
+  k_bar: 1.0             # N/mm, impedance prior in B (used when fit_impedance is false)
+  c_bar: 0.004           # N s/mm
+  fit_impedance: true    # k_bar, c_bar by least squares on the training demonstrations' contact samples
+  contact_force_N: 0.3
+  lam: 0.9               # RLS forgetting factor (the paper)
+  p0: 1.0                # RLS P0 = I
+  rls_scale: [0.01, 0.1] # regressor scales dx (mm), dx_dot (mm/s) (used when fit_scale is false)
+  fit_scale: true        # RMS of the training regressors
+  trace_max: 1.0e4       # bound on trace(P) against wind-up while the instrument is still
+  velocity_cutoff_hz: 30
+
+features:
+  # smoother: train and evaluate on RTS-smoothed features (the paper's offline Table I);
+  # filter: forward-filter features throughout, the ones the online detector computes
+  train: smoother
+
+sampling:
+  train_step: 4    # every 4th 1 kHz sample (or window end) for training
+  eval_step: 1     # every sample is evaluated, as in the paper's Table I
+
+loader:
+  batch_size: 512
+  eval_batch_size: 8192
+  num_workers: 0

@@ -1,0 +1,12 @@
+# @package _global_
+# The deployed detector: the same SVM trained on forward-filter features (what the online detector
+# computes), 4-fold over demonstrations; its fold0 model drives the exploration study.
+defaults:
+  - override /dataset: perforation
+  - override /model: svm_rbf
+  - override /protocol: kfold_demonstration
+
+name: perforation_online
+dataset:
+  features:
+    train: filter

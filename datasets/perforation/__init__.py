@@ -1,0 +1,1 @@
+"""Perforation-risk family (papers/perforation-risk-detector): axial pushes into a thin film."""

@@ -1,0 +1,174 @@
+"""Data of one perforation fold: front end fitted on the training demonstrations, per-sample
+features and risk levels of the pre-perforation samples, as arrays (SVM) or history windows
+(Lightning classifiers)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+import lightning as L
+import numpy as np
+from torch.utils.data import BatchSampler, DataLoader, RandomSampler, SequentialSampler
+
+from datasets.normalization import fit_standardizer
+from datasets.perforation.frontend import FEATURES, FrontEnd, FrontEndParams, fit_front_end
+from datasets.perforation.labels import pre_perforation, risk_levels
+from datasets.store.errors import DataValidationError
+from datasets.store.reader import RecordingStore
+from datasets.windows import WindowSet, WindowSpec, identity_collate
+
+
+@dataclass(frozen=True)
+class RiskTaskSpec:
+    """Labelling and sampling of the risk task (samples of the 1 kHz stream)."""
+
+    alpha_1: float = 0.2
+    alpha_2: float = 0.4
+    history: int = 1          # steps of feature history a classifier sees (1 = the current sample)
+    history_stride: int = 1   # samples between history steps
+    train_step: int = 1       # one training sample / window every train_step samples
+    eval_step: int = 1        # evaluate every eval_step samples (1 = every sample, as the paper)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def window(self) -> WindowSpec:
+        return WindowSpec(self.history, self.history_stride)
+
+
+@dataclass
+class RecordingFeatures:
+    """One recording's pre-perforation part: features (T, 6) offline (smoother) and online
+    (forward filter), levels (T,) from the smoothed force."""
+
+    features: np.ndarray
+    online: np.ndarray
+    levels: np.ndarray
+    f_p: float
+
+
+class PerforationDataModule(L.LightningDataModule):
+    """Fold data. ``front_end`` holds the impedance prior and RLS scales fitted on the training
+    recordings; ``arrays(split)`` gives (X, y, rec, t) of every ``step``-th labelled sample, with the
+    features of ``train_features``; ``online=True`` gives the forward-filter features instead."""
+
+    def __init__(
+        self, store: RecordingStore, train_ids: list[str], val_ids: list[str], test_ids: list[str], spec: RiskTaskSpec,
+        front_end: FrontEndParams, fit_impedance: bool = True, fit_scale: bool = True, contact_force_N: float = 0.3,
+        batch_size: int = 512, eval_batch_size: int = 8192, num_workers: int = 0, train_features: str = "smoother",
+    ) -> None:
+        super().__init__()
+        if train_features not in ("smoother", "filter"):
+            raise ValueError(f"train_features must be 'smoother' or 'filter', got {train_features!r}")
+        # 'smoother': the paper (train and evaluate on RTS-smoothed features); 'filter': forward-filter
+        # features throughout, the ones the online detector computes
+        self.train_features = train_features
+        self.store, self.spec = store, spec
+        self.ids = {"train": list(train_ids), "val": list(val_ids), "test": list(test_ids)}
+        self.base_front_end = front_end
+        self.fit_impedance, self.fit_scale, self.contact_force_N = fit_impedance, fit_scale, contact_force_N
+        self.batch_size, self.eval_batch_size, self.num_workers = batch_size, eval_batch_size, num_workers
+        self.front_end: FrontEndParams | None = None
+        self.recordings: dict[str, RecordingFeatures] = {}
+        self.sets: dict[str, WindowSet] = {}
+        self.mean: np.ndarray | None = None
+        self.std: np.ndarray | None = None
+
+    def _row(self, rid: str) -> dict:
+        return self.store.manifest.set_index("recording_id").loc[rid].to_dict()
+
+    def _raw(self, rid: str) -> tuple[np.ndarray, np.ndarray, int, float]:
+        row = self._row(rid)
+        n = int(row["perforation_index"])
+        force, depth = self.store.read(rid, "force"), self.store.read(rid, "depth")
+        if not 0 < n <= len(force):
+            raise DataValidationError(str(self.store.path), f"perforation_index {n} outside 1..{len(force)}", rid, "perforation_index")
+        if not float(row["f_p"]) > 0:
+            raise DataValidationError(str(self.store.path), f"f_p is {row['f_p']} (must be > 0)", rid, "f_p")
+        return force, depth, n, float(row["f_p"])
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.recordings:
+            return
+        fs = {float(self._row(r)["sample_rate_hz"]) for split in self.ids.values() for r in split}
+        if len(fs) > 1:
+            raise DataValidationError(str(self.store.path), f"recordings of one fold have different sample rates {sorted(fs)}", field="sample_rate_hz")
+        base = replace(self.base_front_end, sample_rate_hz=fs.pop()) if fs else self.base_front_end
+        fit_on = self.ids["train"] or self.ids["test"]
+        raws = {rid: self._raw(rid) for split in self.ids.values() for rid in split}
+        pre = [(raws[r][0][: raws[r][2]], raws[r][1][: raws[r][2]]) for r in fit_on]
+        if self.ids["train"]:
+            self.front_end = fit_front_end(base, pre, self.contact_force_N, self.fit_impedance, self.fit_scale)
+        else:
+            self.front_end = base
+        fe = FrontEnd(self.front_end)
+        for rid, (force, depth, n, f_p) in raws.items():
+            # Offline, the smoother runs over the samples before the tear only: its backward pass would
+            # otherwise pull the last pre-perforation forces towards the drop. Online, the forward
+            # filter runs over the whole stream (it is causal, so the cut changes nothing before it).
+            feats = fe.features(force[:n], depth[:n], smooth=True)
+            online = fe.features(force, depth, smooth=False)[pre_perforation(len(force), n)]
+            levels = risk_levels(feats[:, 0], f_p, self.spec.alpha_1, self.spec.alpha_2)
+            self.recordings[rid] = RecordingFeatures(feats.astype(np.float32), online.astype(np.float32), levels, f_p)
+        for split in ("train", "val", "test"):
+            if self.ids[split]:
+                step = self.spec.train_step if split == "train" else self.spec.eval_step
+                self.sets[split] = WindowSet(self.ids[split], self._loader(step, online=self.train_features == "filter"), self.spec.window)
+        if "train" in self.sets:
+            self.mean, self.std = fit_standardizer(self.sets["train"].features)
+
+    def _loader(self, step: int, online: bool):
+        span = self.spec.window.span
+
+        def load(rid: str):
+            r = self.recordings[rid]
+            x = r.online if online else r.features
+            # windows need a full history: the first span - 1 samples are padded with the first one
+            padded = np.concatenate([np.repeat(x[:1], span - 1, axis=0), x]) if span > 1 else x
+            labels = np.concatenate([np.full(span - 1, -1), r.levels]).astype(np.float32) if span > 1 else r.levels.astype(np.float32)
+            ends = np.arange(span - 1, len(padded), step, dtype=np.int64)
+            return padded, labels, ends
+
+        return load
+
+    def window_set(self, split: str, online: bool = False) -> WindowSet:
+        """Windows of a split (offline features, or online ones for the deployed detector)."""
+        if not online or self.train_features == "filter":
+            return self.sets[split]
+        step = self.spec.train_step if split == "train" else self.spec.eval_step
+        return WindowSet(self.ids[split], self._loader(step, online=True), self.spec.window)
+
+    def arrays(self, split: str, online: bool = False, step: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(X (N, 6), y (N,), recording index (N,), sample index (N,)) of every ``step``-th sample."""
+        if step is None:
+            step = self.spec.train_step if split == "train" else self.spec.eval_step
+        X, y, rec, t = [], [], [], []
+        for i, rid in enumerate(self.ids[split]):
+            r = self.recordings[rid]
+            idx = np.arange(0, len(r.levels), step)
+            X.append((r.online if (online or self.train_features == "filter") else r.features)[idx])
+            y.append(r.levels[idx])
+            rec.append(np.full(len(idx), i))
+            t.append(idx)
+        return np.concatenate(X), np.concatenate(y), np.concatenate(rec), np.concatenate(t)
+
+    def _dl(self, ds: WindowSet, train: bool) -> DataLoader:
+        sampler = RandomSampler(ds) if train else SequentialSampler(ds)
+        return DataLoader(ds, batch_sampler=BatchSampler(sampler, self.batch_size if train else self.eval_batch_size, drop_last=False),
+                          collate_fn=identity_collate, num_workers=self.num_workers, persistent_workers=self.num_workers > 0)
+
+    def train_dataloader(self) -> DataLoader:
+        return self._dl(self.sets["train"], True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._dl(self.sets["val"], False)
+
+    def predict_dataloader(self) -> DataLoader:
+        return self._dl(self.sets["test"], False)
+
+    def online_predict_dataloader(self) -> DataLoader:
+        return self._dl(self.window_set("test", online=True), False)
+
+
+__all__ = ["FEATURES", "PerforationDataModule", "RiskTaskSpec", "RecordingFeatures"]

@@ -1,0 +1,21 @@
+"""Risk levels of the perforation paper (Sec. II-D): 0 below alpha_1 f_p, 1 between, 2 from alpha_2 f_p,
+with f_p the force at perforation of that demonstration; only pre-perforation samples are labelled."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def risk_levels(f_hat: np.ndarray, f_p: float, alpha_1: float = 0.2, alpha_2: float = 0.4) -> np.ndarray:
+    """(T,) int levels: f < a1 f_p -> 0; a1 f_p <= f < a2 f_p -> 1; f >= a2 f_p -> 2."""
+    if not 0 < alpha_1 < alpha_2:
+        raise ValueError(f"need 0 < alpha_1 < alpha_2, got {alpha_1}, {alpha_2}")
+    if not f_p > 0:
+        raise ValueError(f"force at perforation must be positive, got {f_p}")
+    f = np.asarray(f_hat, dtype=float)
+    return (f >= alpha_1 * f_p).astype(np.int64) + (f >= alpha_2 * f_p).astype(np.int64)
+
+
+def pre_perforation(n_samples: int, perforation_index: int) -> np.ndarray:
+    """(T,) bool mask of the samples before the perforation instant."""
+    return np.arange(n_samples) < int(perforation_index)

@@ -1,0 +1,98 @@
+"""The perforation paper's classifier: C-SVM, RBF kernel, class weights [1, 1.2, 2], on features
+standardised with the training fold's statistics (Sec. II-D, Eq. 5-7)."""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import joblib
+import numpy as np
+from sklearn.preprocessing import StandardScaler
+from sklearn.svm import SVC
+
+from models.compiled_svm import CompiledRBFDecision
+
+log = logging.getLogger(__name__)
+
+
+class RiskSVM:
+    """Fold estimator (``models.estimator.FoldEstimator``) around ``sklearn.svm.SVC``.
+
+    ``train_step``: fit on every ``train_step``-th labelled sample (libsvm's cost grows with the
+    square of the sample count; 1 kHz neighbours are nearly identical). ``meta`` carries what the
+    online detector needs besides the SVM (front-end parameters, task).
+    """
+
+    checkpoint_name = "best.joblib"
+
+    def __init__(self, C: float = 10.0, gamma: float | str = "scale", class_weight: list[float] | None = None,
+                 train_step: int = 4, cache_size_mb: float = 500, max_iter: int = -1) -> None:
+        self.C, self.gamma, self.train_step = float(C), gamma, int(train_step)
+        self.class_weight = list(class_weight or [1.0, 1.2, 2.0])
+        self.cache_size_mb, self.max_iter = float(cache_size_mb), int(max_iter)
+        self.scaler: StandardScaler | None = None
+        self.svc: SVC | None = None
+        self.compiled: CompiledRBFDecision | None = None
+        self.meta: dict[str, Any] = {}
+        self.fit_seconds = 0.0
+
+    @property
+    def trainable(self) -> bool:
+        return True
+
+    def fit(self, X: np.ndarray, y: np.ndarray) -> "RiskSVM":
+        self.scaler = StandardScaler().fit(X)
+        weights = {c: self.class_weight[int(c)] for c in np.unique(y)}
+        self.svc = SVC(C=self.C, kernel="rbf", gamma=self.gamma, class_weight=weights, cache_size=self.cache_size_mb, max_iter=self.max_iter)
+        t0 = time.perf_counter()
+        self.svc.fit(self.scaler.transform(X), y)
+        self.fit_seconds = time.perf_counter() - t0
+        self.compiled = CompiledRBFDecision.from_svc(self.svc, self.scaler.mean_, self.scaler.scale_)
+        log.info("SVC fit on %d samples in %.1f s: %d support vectors", len(y), self.fit_seconds, len(self.svc.support_vectors_))
+        return self
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """scikit-learn's prediction (the reference the compiled path is tested against)."""
+        if self.svc is None:
+            raise RuntimeError("RiskSVM is not fitted")
+        return self.svc.predict(self.scaler.transform(X))
+
+    def predict_one(self, x: np.ndarray) -> int:
+        return self.compiled.predict_one(x)
+
+    @property
+    def n_support(self) -> int:
+        return 0 if self.svc is None else int(len(self.svc.support_vectors_))
+
+    # -- fold loop interface ---------------------------------------------------------------------
+    def fit_fold(self, dm) -> None:
+        X, y, _, _ = dm.arrays("train", step=self.train_step)
+        self.fit(X, y)
+        self.meta = {"front_end": dm.front_end.as_dict(), "task": dm.spec.as_dict()}
+
+    def predict_fold(self, dm) -> list[dict[str, Any]]:
+        out = []
+        # the forward-filter ("online") evaluation is separate only when training used smoothed features
+        for online in (False, True) if dm.train_features == "smoother" else (False,):
+            X, y, rec, t = dm.arrays("test", online=online)
+            out.append({"pred": self.predict(X), "y": y, "rec": rec, "t": t, "online": online})
+        return out
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        joblib.dump(self, tmp)
+        os.replace(tmp, path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "RiskSVM":
+        obj = joblib.load(path)
+        if not isinstance(obj, cls):
+            raise TypeError(f"{path} holds a {type(obj).__name__}, not a {cls.__name__}")
+        return obj
