@@ -1,4 +1,5 @@
-# simulate -> train (each experiment) -> replay (closed loop, Tables I-III) -> tables (from mlflow)
+# Scleral: simulate -> train (each experiment) -> replay (closed loop, Tables I-III) -> tables (from mlflow)
+# Perforation: simulate_perforation -> train_perforation -> exploration (Table II) -> perforation_tables (Table I)
 stages:
   simulate:
     cmd: python -m datasets.simulate dataset=scleral size=${size}
@@ -81,3 +82,76 @@ stages:
       - pipelines/reports.py
     outs:
       - reports/scleral_tables
+
+  simulate_perforation:
+    cmd: python -m datasets.simulate dataset=perforation size=${size}
+    deps:
+      - datasets/simulate.py
+      - datasets/store
+      - datasets/perforation/physics.py
+      - datasets/perforation/simulator.py
+      - datasets/perforation/generate.py
+      - datasets/perforation/schema.py
+      - conf/dataset/perforation.yaml
+    params:
+      - size
+    outs:
+      - data/perforation_${size}.h5
+      - data/perforation_${size}.manifest.csv
+
+  train_perforation:
+    foreach:
+      - perforation_table1
+      - perforation_online
+      - perforation_gru
+    do:
+      cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
+      deps:
+        - data/perforation_${size}.h5
+        - train.py
+        - datasets
+        - models
+        - pipelines
+        - conf/train.yaml
+        - conf/dataset
+        - conf/model
+        - conf/protocol
+        - conf/trainer
+        - conf/callbacks
+        - conf/experiment/${item}.yaml
+      params:
+        - size
+      outs:
+        - checkpoints/${item}
+        - reports/${item}
+      metrics:
+        - reports/metrics/${item}.json:
+            cache: false
+
+  exploration:
+    cmd: python evaluate.py dataset=perforation mode=exploration size=${size}
+    deps:
+      - checkpoints/perforation_online
+      - evaluate.py
+      - datasets
+      - models
+      - pipelines
+      - conf/evaluate.yaml
+      - conf/dataset/perforation.yaml
+    outs:
+      - reports/perforation_exploration
+    metrics:
+      - reports/metrics/perforation_exploration.json:
+          cache: false
+
+  perforation_tables:
+    cmd: python evaluate.py dataset=perforation mode=tables size=${size}
+    deps:
+      - reports/metrics/perforation_table1.json
+      - reports/metrics/perforation_online.json
+      - reports/metrics/perforation_gru.json
+      - reports/metrics/perforation_exploration.json
+      - evaluate.py
+      - pipelines/risk_tables.py
+    outs:
+      - reports/perforation_tables

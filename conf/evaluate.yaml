@@ -6,10 +6,12 @@ defaults:
   - _self_
   - experiment: null
 
-mode: tables       # tables | replay | checkpoint
+mode: tables       # scleral: tables | replay | checkpoint; perforation: tables | exploration
 size: default
 seed: 0
 name: ${dataset.name}_${mode}
+dataset:
+  run_name: ${name}   # no model here: the dataset's run name (used by train.py) is this run's name
 
 tables:
   # parent runs (experiment names) in table order; null = every completed experiment
@@ -30,6 +32,7 @@ exploration:
   subjects: [S1, S2, S3, S4, S5]
   presses: 16        # presses per subject at most (alternating films A and B)
   image_delay_ms: 200
+  latch_withdraw_mm: 1.0   # level 2 stops the advance until the operator withdraws this far; null: no latch
   seed: 200
 
 checkpoint:

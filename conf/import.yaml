@@ -6,6 +6,8 @@ defaults:
   - _self_
 size: default
 name: import
+dataset:
+  run_name: ${name}   # no model here
 hydra:
   job:
     chdir: false

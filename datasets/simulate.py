@@ -1,6 +1,7 @@
 """Write a family's simulated store (Hydra entry point; the DVC 'simulate' stage).
 
     python -m datasets.simulate dataset=scleral size=default
+    python -m datasets.simulate dataset=perforation size=default
 """
 
 from __future__ import annotations
@@ -21,7 +22,9 @@ def main(cfg: DictConfig) -> None:
     family = FAMILIES.build(cfg.dataset.family)
     path = family.simulate(cfg)
     store = open_store(path)
-    log.info("wrote %s: %d recordings; by user: %s", path, len(store.manifest), store.manifest.groupby("user").size().to_dict())
+    group = next((c for c in ("user", "operator") if c in store.manifest.columns), None)
+    counts = store.manifest.groupby(group).size().to_dict() if group else {}
+    log.info("wrote %s: %d recordings; by %s: %s", path, len(store.manifest), group, counts)
 
 
 if __name__ == "__main__":

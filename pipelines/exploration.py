@@ -39,7 +39,8 @@ def subject_seed(base_seed: int, index: int) -> int:
 
 
 def run_exploration(detector: OnlineRiskDetector, subjects: list[str], n_presses: int, seed: int,
-                    bench: BenchParams | None = None, population: FilmPopulation | None = None) -> tuple[pd.DataFrame, dict]:
+                    bench: BenchParams | None = None, population: FilmPopulation | None = None,
+                    latch_withdraw_mm: float | None = 1.0) -> tuple[pd.DataFrame, dict]:
     """One session per subject and system; returns per-session rows and the recorded sessions."""
     bench = bench or BenchParams()
     population = population or FilmPopulation()
@@ -54,7 +55,7 @@ def run_exploration(detector: OnlineRiskDetector, subjects: list[str], n_presses
             subject = ExplorationSubject(SUBJECTS[name], rng, n_presses, image_delay_s=bench.image_delay_s)
             controller = None
             if system == "detector":
-                controller = SafetyController(detector)
+                controller = SafetyController(detector, latch_withdraw_mm)
                 controller.reset()
             res = run_session(subject, film, rng, bench, controller)
             a = res.arrays
@@ -91,7 +92,9 @@ def exploration_study(cfg: DictConfig) -> dict[str, float]:
         raise FileNotFoundError(f"detector checkpoint {ckpt} not found; train it first: python train.py experiment=perforation_table1")
     detector = OnlineRiskDetector.from_checkpoint(ckpt)
     bench = replace(BenchParams(), image_delay_s=float(ec.image_delay_ms) / 1000.0, sample_rate_hz=float(detector.front_end.params.sample_rate_hz))
-    frame, sessions = run_exploration(detector, list(ec.subjects), int(ec.presses), int(ec.seed), bench)
+    population = FilmPopulation(**OmegaConf.to_container(cfg.dataset.simulate.film, resolve=True))
+    latch = None if ec.latch_withdraw_mm is None else float(ec.latch_withdraw_mm)
+    frame, sessions = run_exploration(detector, list(ec.subjects), int(ec.presses), int(ec.seed), bench, population, latch)
     out = Path(cfg.paths.report_dir)
     out.mkdir(parents=True, exist_ok=True)
     t2 = table2(frame)
@@ -113,7 +116,8 @@ def exploration_study(cfg: DictConfig) -> dict[str, float]:
 
     tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
     container = OmegaConf.to_container(cfg, resolve=True)
-    parent, _ = tracker.parent_run(cfg.name, config_hash(container), {"surgforce.family": "perforation", "surgforce.experiment": cfg.name}, resume=False)
+    parent, _ = tracker.parent_run(cfg.name, config_hash(container), {"surgforce.family": "perforation", "surgforce.experiment": cfg.name},
+                                   resume=False)
     tracker.set_tags(parent, {KIND_TAG: "exploration"})
     tracker.log_params(parent, {"exploration": container["exploration"]})
     for system in SYSTEMS:

@@ -48,10 +48,10 @@ def write_table1(folds: list[tuple[str, dict[str, float]]], out_dir: Path, name:
 COMPARISON = (("acc_level0", 1), ("acc_level1", 1), ("acc_level2", 1), ("balanced_accuracy", 1), ("macro_f1", 3))
 
 
-def comparison_row(name: str, model: str, folds: list[dict[str, float]]) -> dict[str, str]:
+def comparison_row(name: str, model: str, features: str, folds: list[dict[str, float]]) -> dict[str, str]:
     """Mean +- SD over folds of the per-level accuracies (%), balanced accuracy (%) and macro F1."""
     agg = aggregate(folds)
-    row = {"experiment": name, "model": model, "folds": str(len(folds))}
+    row = {"experiment": name, "model": model, "trained on": features, "folds": str(len(folds))}
     for prefix, label in (("", ""), ("online.", "online ")):
         for key, digits in COMPARISON:
             scale = 100.0 if key != "macro_f1" else 1.0
@@ -87,9 +87,11 @@ def perforation_tables_from_runs(cfg) -> pd.DataFrame:
         write_table1(folds, out / name, name, note=f"from mlflow run {run.info.run_id}")
         if any("online.n_level0" in m for _, m in folds):
             write_table1(folds, out / name, name, prefix="online.", note=f"from mlflow run {run.info.run_id}")
-        rows.append(comparison_row(name, run.data.tags.get("surgforce.model", "?"), [m for _, m in folds]))
-    df = pd.DataFrame(rows)
+        features = run.data.params.get("dataset.features.train", "?")
+        rows.append(comparison_row(name, run.data.tags.get("surgforce.model", "?"), features, [m for _, m in folds]))
+    df = pd.DataFrame(rows).fillna("-")
     write_table(df, out / "model_comparison", title="Perforation-risk classifiers, 4-fold cross-validation over demonstrations (mean ± SD over folds)",
                 footnote="accuracy per risk level and balanced accuracy in %; "
-                         "'online' columns: features from the forward filter only, as the deployed detector.")
+                         "'online' columns: a model trained on smoothed features run on forward-filter features, as the online detector computes them "
+                         "(a model trained on forward-filter features is its own online evaluation).")
     return df

@@ -84,8 +84,13 @@ def detect_perforation(force_N: np.ndarray, sample_rate_hz: float, det: DropDete
         return None
     i = int(np.argmax(np.where(ok, drop, -np.inf)))
     lo = max(0, i - w)
-    peak = lo + int(np.argmax(f[lo : i + 1]))
-    return peak + 1, float(f[peak])
+    peak_med = lo + int(np.argmax(f[lo : i + 1]))
+    # the median filter rounds the edge off: the instant is the raw maximum next to the filtered peak
+    m = max(1, int(det.median_samples))
+    raw = np.asarray(force_N, dtype=float)
+    a, b = max(0, peak_med - m), min(n, peak_med + m + 1)
+    peak = a + int(np.argmax(raw[a:b]))
+    return peak + 1, float(f[peak_med])
 
 
 def _read_hdf5(path: Path, cfg: PerforationImportConfig, rec_id: str) -> dict[str, np.ndarray]:

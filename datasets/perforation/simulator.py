@@ -47,7 +47,8 @@ class Operator(Protocol):
 
 
 class Gate(Protocol):
-    def gate(self, increment_mm: float) -> float: ...
+    def gate(self, master_mm: float) -> float:
+        """Slave position target for the master's position."""
 
     def update(self, force_N: float, depth_mm: float) -> int: ...
 
@@ -270,15 +271,13 @@ def run_session(
     controller: Gate | None = None,
 ) -> SessionResult:
     """Simulate until the operator is done. ``controller`` (the online safety controller) sees each
-    measured sample and gates the master's increments (a clutch: blocked increments are dropped, so
-    the slave never jumps when motion is re-enabled); without it feedback is always on."""
+    measured sample and turns the master's position into the slave's target (holding the slave when
+    motion is off); without it the slave follows the master and feedback is always on."""
     bench = bench or BenchParams()
     dt = 1.0 / bench.sample_rate_hz
     film = MembraneFilm(film_params)
     slave = SlaveAxis(bench.slave, -2.0, dt)
     sensor = ForceSensor(bench.sensor, rng)
-    slave_target = -2.0
-    prev_master = -2.0
     delay_n = max(1, int(round(bench.image_delay_s / dt)))
     image = deque([slave.x] * (delay_n + 50), maxlen=delay_n + 50)
     recent = deque([0.0] * 20, maxlen=20)
@@ -293,10 +292,7 @@ def run_session(
         seen_before = image[-delay_n - 40]
         perception = Perception(t, felt, seen, seen - seen_before > 0.02, perceived_tear)
         master = operator.command(perception, dt)
-        inc, prev_master = master - prev_master, master
-        if controller is not None:
-            inc = controller.gate(inc)
-        slave_target += inc
+        slave_target = controller.gate(master) if controller is not None else master
         x, v = slave.step(slave_target)
         was_perforated = film.perforated
         f_true = film.force(t, x, v)
