@@ -4,6 +4,8 @@
 2. Windows per second from the store (WindowSet) / naive per-window copy (open, read, slice).
 3. Streaming-step latency on one core (goal < 0.5 ms per 200 Hz sample).
 4. mlflow logging time as a share of training time (goal <= 2 %).
+5. Perforation: Kalman smoother vs statsmodels / pykalman, RLS vs padasip, online detector
+   update vs the 1 ms budget, SVM single-sample path (``benchmarks/perforation.py``).
 
     python -m benchmarks.run [--quick]
 """
@@ -23,6 +25,7 @@ import torch
 from lightning.pytorch.loggers import MLFlowLogger
 from torch.utils.data import DataLoader
 
+from benchmarks.perforation import perforation_rows
 from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec, scleral_features
 from datasets.scleral.generate import simulate_store
 from datasets.store import open_store
@@ -191,49 +194,59 @@ def bench_mlflow_share(dm: ScleralWarningDataModule, epochs: int, tmp: Path) -> 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="tiny sizes (checks the benchmark runs)")
+    ap.add_argument("--family", choices=["all", "scleral", "perforation"], default="all", help="which benchmarks to run")
     args = ap.parse_args()
-    trials, epochs, n_win, steps = (3, 1, 300, 400) if args.quick else (16, 3, 3000, 6000)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        store_path = make_store(tmp, trials)
-        dm = data_module(store_path)
         rows = []
-        r = bench_lightning_overhead(dm, epochs)
-        rows.append(("Lightning epoch / plain PyTorch epoch", r["ratio"], "<= 1.10", f"{r['lightning_epoch_s']:.3f} s vs {r['plain_epoch_s']:.3f} s"))
-        r = bench_windows(store_path, n_win)
-        rows.append(
-            (
-                "store windows/s / naive per-window copy",
-                r["ratio"],
-                ">= 1 (higher is better)",
-                f"{r['store_windows_per_s']:.0f} vs {r['naive_windows_per_s']:.0f} windows/s",
-            )
-        )
-        r = bench_streaming(dm, steps)
-        rows.append(
-            ("streaming step @40 Hz emit / 0.5 ms budget", r["ratio_to_budget_40Hz"], "< 1", f"mean {r['mean_ms_40Hz']:.3f} ms, p99 {r['p99_ms_40Hz']:.3f} ms")
-        )
-        rows.append(
-            (
-                "streaming step @200 Hz emit / 0.5 ms budget",
-                r["ratio_to_budget_200Hz"],
-                "< 1",
-                f"mean {r['mean_ms_200Hz']:.3f} ms, p99 {r['p99_ms_200Hz']:.3f} ms",
-            )
-        )
-        r = bench_mlflow_share(dm, epochs, tmp)
-        rows.append(
-            (
-                "mlflow logging time / training time",
-                r["share"],
-                "<= 0.02",
-                f"{r['logging_s']:.3f} s of {r['fit_s']:.2f} s; one log_metric call {r['log_metric_ms_per_call']:.2f} ms",
-            )
-        )
+        if args.family in ("all", "scleral"):
+            rows += scleral_rows(tmp, args.quick)
+        if args.family in ("all", "perforation"):
+            rows += perforation_rows(tmp, args.quick)
     width = max(len(r[0]) for r in rows)
     print(f"{'benchmark'.ljust(width)}  ratio    goal                     detail")
     for name, ratio, goal, detail in rows:
         print(f"{name.ljust(width)}  {ratio:7.3f}  {goal.ljust(23)}  {detail}")
+
+
+def scleral_rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
+    trials, epochs, n_win, steps = (3, 1, 300, 400) if quick else (16, 3, 3000, 6000)
+    store_path = make_store(tmp, trials)
+    dm = data_module(store_path)
+    rows = []
+    r = bench_lightning_overhead(dm, epochs)
+    rows.append(("Lightning epoch / plain PyTorch epoch", r["ratio"], "<= 1.10", f"{r['lightning_epoch_s']:.3f} s vs {r['plain_epoch_s']:.3f} s"))
+    r = bench_windows(store_path, n_win)
+    rows.append(
+        (
+            "store windows/s / naive per-window copy",
+            r["ratio"],
+            ">= 1 (higher is better)",
+            f"{r['store_windows_per_s']:.0f} vs {r['naive_windows_per_s']:.0f} windows/s",
+        )
+    )
+    r = bench_streaming(dm, steps)
+    rows.append(
+        ("streaming step @40 Hz emit / 0.5 ms budget", r["ratio_to_budget_40Hz"], "< 1", f"mean {r['mean_ms_40Hz']:.3f} ms, p99 {r['p99_ms_40Hz']:.3f} ms")
+    )
+    rows.append(
+        (
+            "streaming step @200 Hz emit / 0.5 ms budget",
+            r["ratio_to_budget_200Hz"],
+            "< 1",
+            f"mean {r['mean_ms_200Hz']:.3f} ms, p99 {r['p99_ms_200Hz']:.3f} ms",
+        )
+    )
+    r = bench_mlflow_share(dm, epochs, tmp)
+    rows.append(
+        (
+            "mlflow logging time / training time",
+            r["share"],
+            "<= 0.02",
+            f"{r['logging_s']:.3f} s of {r['fit_s']:.2f} s; one log_metric call {r['log_metric_ms_per_call']:.2f} ms",
+        )
+    )
+    return rows
 
 
 if __name__ == "__main__":

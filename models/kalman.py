@@ -192,9 +192,9 @@ def rts_smoother(model: StateSpaceModel, z: np.ndarray, offsets: np.ndarray | No
     k_lo = max(0, min(n_c, T - 1))
     if k_lo < T - 1:
         C = smoother_gain(n_c)
-        ks = np.arange(T - 2, k_lo - 1, -1)
-        h = fr.means[ks] @ (np.eye(n) - C @ A).T - d[ks] @ C.T
-        out[ks] = linear_recursion(C, h, out[T - 1])
+        # samples T-2 down to k_lo, as reversed views (no fancy-index copies)
+        h = fr.means[k_lo : T - 1][::-1] @ (np.eye(n) - C @ A).T - d[k_lo : T - 1][::-1] @ C.T
+        out[k_lo : T - 1] = linear_recursion(C, h, out[T - 1])[::-1]
     for k in range(k_lo - 1, -1, -1):
         C = smoother_gain(k)
         out[k] = fr.means[k] + C @ (out[k + 1] - (A @ fr.means[k] + d[k]))

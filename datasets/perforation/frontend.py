@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, replace
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -61,16 +62,26 @@ class FrontEndParams:
         return 1.0 - math.exp(-2 * math.pi * self.velocity_cutoff_hz / self.sample_rate_hz)
 
     def state_model(self, f0: float = 0.0) -> StateSpaceModel:
-        A = np.array([[1.0, 1.0], [0.0, 1.0]])
-        H = np.array([[1.0, 0.0]])
-        Q = np.diag([self.q_force, self.q_rate])
-        R = np.array([[self.r]])
-        return StateSpaceModel(A, H, Q, R, np.array([f0, 0.0]), stationary_covariance(A, H, Q, R))
+        """Eq. 1-2 with P0 the stationary covariance (cached: it depends on Q and R only)."""
+        A, H, Q, R, P0 = _paper_matrices(self.q_force, self.q_rate, self.r)
+        return StateSpaceModel(A, H, Q, R, np.array([f0, 0.0]), P0)
 
     def B(self) -> np.ndarray:
         """Eq. 1's B in per-sample units: c per (mm / sample) is c_bar * fs."""
         c = self.c_bar * self.sample_rate_hz
         return np.array([[self.k_bar, c, 0.0], [0.0, self.k_bar, c]])
+
+
+@lru_cache(maxsize=32)
+def _paper_matrices(q_force: float, q_rate: float, r: float) -> tuple[np.ndarray, ...]:
+    A = np.array([[1.0, 1.0], [0.0, 1.0]])
+    H = np.array([[1.0, 0.0]])
+    Q = np.diag([q_force, q_rate])
+    R = np.array([[r]])
+    out = (A, H, Q, R, stationary_covariance(A, H, Q, R))
+    for m in out:
+        m.setflags(write=False)
+    return out
 
 
 def kinematics(depth_mm: np.ndarray, p: FrontEndParams) -> tuple[np.ndarray, np.ndarray]:
