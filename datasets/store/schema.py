@@ -13,9 +13,12 @@ _SCHEMAS: dict[str, "FamilySchema"] = {}
 class ChannelSpec:
     """One channel of a recording.
 
-    ``shape`` is the per-sample shape (the leading time axis is implicit); ``kind`` is a numpy
+    ``shape`` is the per-sample shape (the leading time axis is implicit; 0 = any size, e.g. the
+    frame size of a video); ``kind`` is a numpy
     dtype kind ('f' float, 'u' unsigned int, 'i' int); ``unit`` and ``rate_hz`` go to attributes.
     ``frame`` channels (images) are chunked one sample per chunk for fast random access.
+    ``clock`` names the time channel this channel is sampled on ('' = the schema's time channel):
+    channels of one clock share a length, channels of different clocks need not.
     """
 
     name: str
@@ -25,6 +28,7 @@ class ChannelSpec:
     required: bool = True
     frame: bool = False
     dtype: str = "float32"
+    clock: str = ""
 
 
 @dataclass(frozen=True)
@@ -47,6 +51,10 @@ class FamilySchema:
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(c.name for c in self.channels)
+
+    def clock_of(self, spec: ChannelSpec) -> str:
+        """The time channel ``spec`` is sampled on."""
+        return spec.clock or self.time_channel
 
 
 def register_schema(schema: FamilySchema) -> FamilySchema:

@@ -23,33 +23,41 @@ def validate_recording(
     for spec in schema.channels:
         if spec.required and spec.name not in arrays:
             raise DataValidationError(file, "missing required channel", rec_id, spec.name)
-    n: int | None = None
+    lengths: dict[str, tuple[int, str]] = {}  # clock -> (length, first channel)
     for spec in schema.channels:
         if spec.name not in arrays:
             continue
         arr = arrays[spec.name]
-        if arr.ndim != 1 + len(spec.shape) or tuple(arr.shape[1:]) != tuple(spec.shape):
+        if arr.ndim != 1 + len(spec.shape) or any(want and got != want for got, want in zip(arr.shape[1:], spec.shape, strict=True)):
             raise DataValidationError(
                 file, f"shape {tuple(arr.shape)} does not match (T, {', '.join(map(str, spec.shape))})".replace(", )", ")"),
                 rec_id, spec.name,
             )
         if arr.dtype.kind != spec.kind:
             raise DataValidationError(file, f"dtype {arr.dtype} is not of kind '{spec.kind}'", rec_id, spec.name)
-        if n is None:
-            n = arr.shape[0]
-        elif arr.shape[0] != n:
-            raise DataValidationError(file, f"length {arr.shape[0]} differs from {n} of the other channels", rec_id, spec.name)
+        clock = schema.clock_of(spec)
+        if clock not in lengths:
+            lengths[clock] = (arr.shape[0], spec.name)
+        elif arr.shape[0] != lengths[clock][0]:
+            other = lengths[clock][1]
+            raise DataValidationError(file, f"length {arr.shape[0]} differs from {lengths[clock][0]} of '{other}' (same clock '{clock}')", rec_id, spec.name)
         if check_values and spec.kind == "f" and not spec.frame:
             bad = ~np.isfinite(arr)
             if bad.any():
                 first = int(np.argwhere(bad)[0][0])
                 raise DataValidationError(file, f"non-finite value at sample {first}", rec_id, spec.name)
+    n = lengths.get(schema.time_channel, (0, ""))[0]
     if not n:
         raise DataValidationError(file, "empty recording (0 samples)", rec_id, schema.time_channel)
-    t = arrays.get(schema.time_channel)
-    if check_values and t is not None and t.shape[0] > 1:
-        steps = np.diff(t)
-        if (steps <= 0).any():
-            first = int(np.argmax(steps <= 0)) + 1
-            raise DataValidationError(file, f"timestamps not strictly increasing at sample {first}", rec_id, schema.time_channel)
+    for clock, (length, _) in lengths.items():
+        t = arrays.get(clock)
+        if t is None:
+            if clock != schema.time_channel:
+                raise DataValidationError(file, f"channels on clock '{clock}' but no such time channel", rec_id, clock)
+            continue
+        if check_values and t.shape[0] > 1:
+            steps = np.diff(t)
+            if (steps <= 0).any():
+                first = int(np.argmax(steps <= 0)) + 1
+                raise DataValidationError(file, f"timestamps not strictly increasing at sample {first}", rec_id, clock)
     return int(n)

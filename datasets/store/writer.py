@@ -79,8 +79,10 @@ class StoreWriter:
             if spec.name not in arrays:
                 continue
             arr = arrays[spec.name].astype(spec.dtype, copy=False)
-            chunks = (1, *spec.shape) if spec.frame else None
-            ds = grp.create_dataset(spec.name, data=arr, chunks=chunks)
+            if spec.frame:  # one frame per chunk: random access by (recording, index) from workers
+                ds = grp.create_dataset(spec.name, data=arr, chunks=(1, *arr.shape[1:]), compression="gzip", compression_opts=1)
+            else:
+                ds = grp.create_dataset(spec.name, data=arr)
             ds.attrs["unit"] = spec.unit
             if rates and spec.name in rates:
                 ds.attrs["rate_hz"] = float(rates[spec.name])

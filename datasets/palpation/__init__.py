@@ -1,0 +1,1 @@
+"""Palpation family (papers/palpation-visual-inertial): force from endoscope video, IMUs, stiffness."""

@@ -1,0 +1,125 @@
+"""Sensors of the palpation recordings: the two 9-axis IMUs on the instrument shafts (ICM-20948
+like, 500 Hz), the three-axis force sensor under the tissue (ATI Mini40 like, 1 kHz) and the
+endoscope's left channel (30 Hz)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from datasets.palpation.scene import TROCARS_MM, shaft_directions
+from datasets.palpation.tissue import DISK_RADIUS_MM, TissueField, contact_force_N
+
+GRAVITY = np.array([0.0, 0.0, -9.81])        # m/s^2
+MAGNETIC_FIELD_UT = np.array([21.0, 2.0, -43.0])
+IMU_OUTSIDE_MM = 160.0                         # IMU bracket distance outside the trocar, along the shaft
+
+
+def _body_frames(s: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) rotation matrices whose columns are the IMU axes (x across, y, z along the shaft)."""
+    ref = np.array([0.0, 1.0, 0.0])
+    x = np.cross(ref, s)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y = np.cross(s, x)
+    return np.stack([x, y, s], axis=2)
+
+
+def imu_readings(tip_mm: np.ndarray, side: str, rate_hz: float, contact_rate: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """(T, 9) accelerometer (m/s^2, with gravity), gyroscope (rad/s), magnetometer (uT) in the body
+    frame of the IMU on the shaft outside the body; ``contact_rate`` (T,) force rate in N/s excites
+    the shaft's vibration."""
+    s = shaft_directions(tip_mm, side)
+    p = (TROCARS_MM[side] - IMU_OUTSIDE_MM * s) / 1000.0  # m
+    dt = 1.0 / rate_hz
+    acc_world = np.gradient(np.gradient(p, dt, axis=0), dt, axis=0)
+    omega_world = np.cross(s, np.gradient(s, dt, axis=0))
+    R = _body_frames(s)
+    Rt = np.transpose(R, (0, 2, 1))
+    acc = np.einsum("tij,tj->ti", Rt, acc_world - GRAVITY)
+    gyro = np.einsum("tij,tj->ti", Rt, omega_world)
+    mag = np.einsum("tij,tj->ti", Rt, np.broadcast_to(MAGNETIC_FIELD_UT, acc.shape))
+    # vibration of the shaft when the tip strikes / leaves the tissue: a damped 70 Hz ring
+    t = np.arange(len(s)) * dt
+    kernel_t = np.arange(int(0.08 * rate_hz)) * dt
+    kernel = np.exp(-kernel_t / 0.02) * np.sin(2 * math.pi * 70.0 * kernel_t)
+    ring = np.convolve(np.abs(contact_rate) * dt, kernel)[: len(t)]
+    acc[:, 0] += 0.6 * ring
+    acc[:, 1] += 0.4 * ring
+    acc += rng.normal(0, 0.03, acc.shape)
+    gyro += rng.normal(0, 0.004, gyro.shape) + rng.normal(0, 0.01, 3)
+    mag += rng.normal(0, 0.6, mag.shape)
+    return np.concatenate([acc, gyro, mag], axis=1).astype(np.float32)
+
+
+def contact_forces(tips: dict[str, np.ndarray], field: TissueField, rate_hz: float, rng: np.random.Generator) -> np.ndarray:
+    """(T, 3) Fx, Fy, Fz (N) measured under the tissue: each instrument's normal indentation force
+    from the local modulus, plus shear from the shaft's inclination and friction while sliding."""
+    dt = 1.0 / rate_hz
+    total = np.zeros((len(next(iter(tips.values()))), 3))
+    for side, tip in tips.items():
+        depth = np.maximum(0.0, -tip[:, 2])
+        rate = np.gradient(depth, dt)
+        inside = np.hypot(tip[:, 0], tip[:, 1]) <= DISK_RADIUS_MM
+        moduli = np.array([field.modulus(u, v) for u, v in tip[:, :2][:: max(1, int(rate_hz // 100))]])
+        moduli = np.repeat(moduli, max(1, int(rate_hz // 100)))[: len(tip)]
+        fz = np.array([contact_force_N(e, d, r) for e, d, r in zip(moduli, depth, rate, strict=True)]) * inside
+        s = shaft_directions(tip, side)
+        incl = s[:, :2] / np.maximum(1e-6, -s[:, 2:3])  # horizontal push per unit of vertical push
+        vel = np.gradient(tip[:, :2], dt, axis=0)
+        speed = np.linalg.norm(vel, axis=1, keepdims=True)
+        friction = 0.08 * vel / np.maximum(speed, 1.0)
+        total[:, 2] += fz
+        total[:, :2] += fz[:, None] * (0.12 * incl + friction)
+    total += rng.normal(0, 0.02, total.shape)
+    return total.astype(np.float32)
+
+
+def render_frames(tips: dict[str, np.ndarray], field: TissueField, size: int, rng: np.random.Generator, view_mm: float = 70.0) -> np.ndarray:
+    """(T, size, size, 3) uint8 top views: torus and tissue (its colour and texture), the dimple the
+    indentation makes (wider and darker with depth), each instrument's shaft and tip, the tip's
+    shadow (its offset shows the height above the tissue), illumination flicker and sensor noise."""
+    spec = field.spec
+    g = np.linspace(-view_mm, view_mm, size)
+    uu, vv = np.meshgrid(g, -g)
+    r = np.hypot(uu, vv)
+    tex_rng = np.random.default_rng(spec.seed + 1)
+    texture = np.zeros_like(uu)
+    for _ in range(6):
+        k = tex_rng.normal(0, 1, 2) / spec.texture_scale_mm
+        texture += np.sin(uu * k[0] + vv * k[1] + tex_rng.uniform(0, 6.3))
+    texture = 1.0 + spec.texture_amplitude * texture / 3.0
+    base = np.where(r[..., None] <= DISK_RADIUS_MM, np.array(spec.colour) * texture[..., None], np.array([0.62, 0.45, 0.47]))
+    base = base * (1.0 - 0.25 * (r / (view_mm * 1.42))[..., None] ** 2)  # vignetting
+    T = len(next(iter(tips.values())))
+    frames = np.empty((T, size, size, 3), dtype=np.uint8)
+    light = np.array([0.45, 0.35])
+    for i in range(T):
+        img = base.copy()
+        for side, tip in tips.items():
+            u, v, z = tip[i]
+            if z < 0:  # dimple: shading of the indented surface
+                depth = -z
+                sigma = 5.0 + 0.9 * depth
+                d2 = (uu - u) ** 2 + (vv - v) ** 2
+                img *= (1.0 - min(0.75, 0.06 * depth) * np.exp(-d2 / (2 * sigma**2)))[..., None]
+                rim = np.exp(-((np.sqrt(d2) - 1.6 * sigma) ** 2) / (2 * 2.0**2))
+                img += (0.05 * min(depth, 10.0) / 10.0 * rim)[..., None]
+            else:  # shadow of the tip on the surface, displaced by its height
+                su, sv = u + light[0] * z, v + light[1] * z
+                img *= (1.0 - 0.35 * np.exp(-((uu - su) ** 2 + (vv - sv) ** 2) / (2 * 3.5**2)))[..., None]
+            # the shaft: from the trocar's projection to the tip
+            tu, tv = TROCARS_MM[side][0], TROCARS_MM[side][1]
+            du, dv = u - tu, v - tv
+            L = math.hypot(du, dv) + 1e-9
+            along = ((uu - tu) * du + (vv - tv) * dv) / L
+            across = np.abs((uu - tu) * dv - (vv - tv) * du) / L
+            width = 4.0 + 0.03 * max(z, 0.0)
+            shaft = (along > 0) & (along < L) & (across < width)
+            img[shaft] = np.array([0.35, 0.36, 0.38]) * (0.9 + 0.1 * along[shaft][:, None] / L)
+            tipmask = (uu - u) ** 2 + (vv - v) ** 2 < (4.5 + 0.05 * max(z, 0.0)) ** 2
+            img[tipmask] = np.array([0.72, 0.73, 0.75])
+        img *= 1.0 + 0.03 * rng.normal()
+        img += rng.normal(0, 0.015, img.shape)
+        frames[i] = np.clip(img * 255.0, 0, 255).astype(np.uint8)
+    return frames

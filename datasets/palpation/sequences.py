@@ -1,0 +1,147 @@
+"""Per-recording sequences of the palpation task at the common rate: backbone features of the
+frames (cached once per backbone, weights, input size, store and recording), the 18 IMU channels,
+the tissue's Young's modulus and the force targets."""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+from tqdm import tqdm
+
+from datasets.palpation.resample import common_length, fourier_resample
+from datasets.store.errors import DataValidationError
+from datasets.store.reader import RecordingStore
+
+log = logging.getLogger(__name__)
+
+AXES = {"fx": 0, "fy": 1, "fz": 2}
+IMAGENET_MEAN = torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1)
+IMAGENET_STD = torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1)
+
+
+@dataclass(frozen=True)
+class SequenceSpec:
+    """Common rate (Hz), tolerance on unequal stream durations (s), force axes to predict."""
+
+    rate_hz: float = 6.0
+    duration_tolerance_s: float = 0.5
+    outputs: tuple[str, ...] = ("fz",)
+
+
+@dataclass
+class Sequence:
+    """One recording at the common rate: video (T, 3, H, W) float in [0, 1] or None, imu (T, 18) or
+    None, youngs_modulus (kPa, NaN when unknown), targets (T, n_out) N."""
+
+    rec_id: str
+    frames: np.ndarray | None
+    imu: np.ndarray | None
+    youngs_modulus: float
+    targets: np.ndarray
+
+
+def store_digest(store: RecordingStore) -> str:
+    """Content hash of a store file (part of the feature-cache key)."""
+    h = hashlib.sha1()
+    with open(store.path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 22), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+def load_sequence(store: RecordingStore, rec_id: str, spec: SequenceSpec) -> Sequence:
+    """Resample one recording's streams to ``spec.rate_hz`` after aligning their start times."""
+    row = store.manifest.set_index("recording_id").loc[rec_id]
+    t_force = store.read(rec_id, "time")
+    streams = {"force": t_force}
+    if store.has_channel(rec_id, "imu_time"):
+        streams["imu"] = store.read(rec_id, "imu_time")
+    if store.has_channel(rec_id, "frame_time"):
+        streams["frames"] = store.read(rec_id, "frame_time")
+    t0 = {k: v - v[0] for k, v in streams.items()}
+    durations = {k: float(v[-1] + (v[1] - v[0] if len(v) > 1 else 0.0)) for k, v in t0.items()}
+    n_out, duration = common_length(durations, spec.rate_hz, spec.duration_tolerance_s, str(store.path), rec_id)
+    force = store.read(rec_id, "force")
+    n_axes = int(row.get("force_axes", force.shape[1]))
+    want = [AXES[a] for a in spec.outputs]
+    if n_axes == 1 and want != [AXES["fz"]]:
+        raise DataValidationError(str(store.path), f"recording has one force axis (Fz) but outputs {list(spec.outputs)} were asked for",
+                                  rec_id, "force")
+    targets = fourier_resample(force[:, want], t0["force"], duration, n_out)
+    imu = None
+    if "imu" in streams:
+        imu = np.concatenate([store.read(rec_id, "imu_left"), store.read(rec_id, "imu_right")], axis=1)
+        imu = fourier_resample(imu, t0["imu"], duration, n_out)
+    frames = None
+    if "frames" in streams:
+        video = store.read(rec_id, "frames").astype(np.float32) / 255.0
+        frames = np.clip(fourier_resample(video, t0["frames"], duration, n_out), 0.0, 1.0).transpose(0, 3, 1, 2)
+    ym = float(row["youngs_modulus_kpa"]) if row.get("youngs_modulus_kpa") is not None else float("nan")
+    return Sequence(rec_id, frames, imu, ym, targets)
+
+
+class FeatureCache:
+    """Backbone features of a recording's resampled frames, computed once and kept as .npy files
+    under ``root/<backbone>-<weights>-<input>/<store digest>-<rate>/<recording>.npy``."""
+
+    def __init__(self, root: str | Path, backbone: str, weights: str, input_size: int, store: RecordingStore, rate_hz: float,
+                 batch_size: int = 64) -> None:
+        self.backbone_name, self.weights, self.input_size = backbone, weights, int(input_size)
+        tag = Path(str(weights)).stem if weights not in ("none", "imagenet") else weights
+        self.dir = Path(root) / f"{backbone}-{tag}-{self.input_size}" / f"{store_digest(store)}-{rate_hz:g}Hz"
+        self.batch_size = batch_size
+        self._model = None
+        self.hits = self.misses = 0
+
+    def path(self, rec_id: str) -> Path:
+        return self.dir / f"{rec_id}.npy"
+
+    def _encoder(self):
+        if self._model is None:
+            from models.backbones import build_backbone
+
+            self._model, _ = build_backbone(self.backbone_name, self.weights)
+        return self._model
+
+    @torch.inference_mode()
+    def encode(self, frames: np.ndarray) -> np.ndarray:
+        """(T, 3, H, W) in [0, 1] -> (T, D) features (resized, ImageNet-normalised)."""
+        model = self._encoder()
+        out = []
+        for i in range(0, len(frames), self.batch_size):
+            x = torch.from_numpy(np.ascontiguousarray(frames[i : i + self.batch_size]))
+            if x.shape[-1] != self.input_size:
+                x = F.interpolate(x, size=(self.input_size, self.input_size), mode="bilinear", align_corners=False)
+            out.append(model((x - IMAGENET_MEAN) / IMAGENET_STD).float().numpy())
+        return np.concatenate(out)
+
+    def features(self, seq: Sequence) -> np.ndarray:
+        p = self.path(seq.rec_id)
+        if p.exists():
+            self.hits += 1
+            return np.load(p)
+        if seq.frames is None:
+            raise DataValidationError("", "recording has no video but a video backbone was asked for", seq.rec_id, "frames")
+        self.misses += 1
+        feats = self.encode(seq.frames).astype(np.float32)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}.npy")
+        np.save(tmp, feats)
+        os.replace(tmp, p)
+        return feats
+
+    def fill(self, seqs: list[Sequence], progress: bool = True) -> dict[str, np.ndarray]:
+        todo = [s for s in seqs if not self.path(s.rec_id).exists()]
+        out = {}
+        for s in tqdm(seqs, desc=f"features {self.backbone_name}", disable=not progress or not todo):
+            out[s.rec_id] = self.features(s)
+        if todo:
+            log.info("feature cache %s: %d recordings encoded, %d reused", self.dir, len(todo), len(seqs) - len(todo))
+        return out

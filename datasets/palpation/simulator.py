@@ -1,0 +1,52 @@
+"""One simulated palpation recording: the operator's instrument motion, the indentation forces from
+the local Young's modulus, the IMUs on the shafts and the endoscope frames, each at its own rate.
+
+Causal chain (nothing is painted from the label): operator style and task -> tip trajectories ->
+(a) indentation depth x local modulus -> force under the tissue; (b) shaft pivoting about the
+trocar -> IMU specific force, angular rate, magnetic field; (c) the scene -> frames showing the
+dimple, the instruments and their shadows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from datasets.palpation.scene import OPERATORS, tip_trajectories
+from datasets.palpation.sensors import contact_forces, imu_readings, render_frames
+from datasets.palpation.tissue import tissue_field
+
+
+@dataclass(frozen=True)
+class Rates:
+    force_hz: float = 1000.0
+    imu_hz: float = 500.0
+    video_hz: float = 30.0
+
+
+def simulate_recording(tissue: str, task: str, operator: str, duration_s: float, seed: int, frame_size: int = 32,
+                       rates: Rates | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    """Channels (force clock 'time', 'imu_time', 'frame_time') and manifest fields of one recording."""
+    rates = rates or Rates()
+    rng = np.random.default_rng(seed)
+    field = tissue_field(tissue)
+    tips = tip_trajectories(task, OPERATORS[operator], duration_s, rates.force_hz, rng)
+    force = contact_forces(tips, field, rates.force_hz, rng)
+    n = len(force)
+    t = np.arange(n) / rates.force_hz
+    step_imu = int(round(rates.force_hz / rates.imu_hz))
+    fz_rate = np.gradient(force[:, 2].astype(float), 1.0 / rates.force_hz)
+    channels: dict[str, np.ndarray] = {"time": t, "force": force}
+    channels["imu_time"] = t[::step_imu]
+    for side in ("left", "right"):
+        tip = tips[side][::step_imu]
+        channels[f"imu_{side}"] = imu_readings(tip, side, rates.imu_hz, fz_rate[::step_imu], rng)
+    # frames at exactly video_hz: the force-clock sample nearest to each frame instant
+    idx = np.minimum(n - 1, np.round(np.arange(int(duration_s * rates.video_hz)) * rates.force_hz / rates.video_hz).astype(int))
+    channels["frame_time"] = t[idx]
+    channels["frames"] = render_frames({s: tips[s][idx] for s in tips}, field, frame_size, rng)
+    meta = {"operator": operator, "tissue": tissue, "task": task, "youngs_modulus_kpa": field.mean_kpa, "force_axes": 3,
+            "has_video": True, "has_imu": True, "duration_s": float(duration_s), "seed": int(seed),
+            "force_rate_hz": rates.force_hz, "imu_rate_hz": rates.imu_hz, "video_rate_hz": rates.video_hz, "frame_size": frame_size}
+    return channels, meta

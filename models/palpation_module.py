@@ -1,0 +1,57 @@
+"""LightningModule of the palpation force estimator: MSE over the valid time steps, Adam with
+weight decay; input statistics from the training recordings kept as buffers."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+
+from models.palpation_net import PalpationNet
+
+
+class PalpationModule(L.LightningModule):
+    """Batch dict: video (B, T, D) | imu (B, T, 18) | modulus (B,) | y (B, T, n_out) | mask (B, T)."""
+
+    trainable = True
+
+    def __init__(self, video_dim: int, imu_dim: int, use_modulus: bool, temporal: str, hidden: int, proj: int, n_out: int,
+                 dropout: float = 0.1, lr: float = 1e-4, weight_decay: float = 1e-4, info: dict[str, Any] | None = None) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        self.net = PalpationNet(video_dim, imu_dim, use_modulus, temporal, hidden, proj, n_out, dropout)
+        for name, dim in (("video", video_dim), ("imu", imu_dim), ("modulus", 1)):
+            self.register_buffer(f"{name}_mean", torch.zeros(max(dim, 1)))
+            self.register_buffer(f"{name}_std", torch.ones(max(dim, 1)))
+
+    def set_normalizer(self, stats: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+        for name, (mean, std) in stats.items():
+            getattr(self, f"{name}_mean").copy_(torch.as_tensor(mean, dtype=torch.float32).reshape(-1))
+            getattr(self, f"{name}_std").copy_(torch.as_tensor(std, dtype=torch.float32).reshape(-1))
+
+    def forward(self, batch: dict) -> torch.Tensor:
+        hp = self.hparams
+        video = (batch["video"] - self.video_mean) / self.video_std if hp.video_dim else None
+        imu = (batch["imu"] - self.imu_mean) / self.imu_std if hp.imu_dim else None
+        modulus = ((batch["modulus"] - self.modulus_mean) / self.modulus_std) if hp.use_modulus else None
+        return self.net(video, imu, modulus)
+
+    def _loss(self, pred: torch.Tensor, batch: dict) -> torch.Tensor:
+        m = batch["mask"].unsqueeze(-1).to(pred.dtype)
+        return ((pred - batch["y"]) ** 2 * m).sum() / (m.sum() * pred.shape[-1]).clamp_min(1.0)
+
+    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
+        loss = self._loss(self(batch), batch)
+        self.log("train_loss", loss, on_step=False, on_epoch=True, prog_bar=True, batch_size=len(batch["y"]), sync_dist=True)
+        return loss
+
+    def validation_step(self, batch: dict, batch_idx: int) -> None:
+        self.log("val_loss", self._loss(self(batch), batch), on_epoch=True, prog_bar=True, batch_size=len(batch["y"]), sync_dist=True)
+
+    def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
+        return {"pred": self(batch), "y": batch["y"], "mask": batch["mask"], "rec": batch["rec"]}
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
