@@ -26,6 +26,7 @@ from models.kalman import rts_smoother
 from models.online_risk_detector import OnlineRiskDetector
 from models.risk_svm import RiskSVM
 from models.rls import rls_batch
+from pipelines.families.perforation import SVMFoldEstimator
 
 
 def _best(fn, repeats: int) -> float:
@@ -93,7 +94,7 @@ def bench_detector(store_path: Path, steps: int) -> dict[str, float]:
     dm = PerforationDataModule(store, ids[1:], [], ids[:1], RiskTaskSpec(train_step=4), FrontEndParams(), train_features="filter")
     dm.setup()
     svm = RiskSVM()
-    svm.fit_fold(dm)
+    SVMFoldEstimator(svm).fit_fold(dm)
     det = OnlineRiskDetector(dm.front_end, svm)
     force, depth = store.read(ids[0], "force").tolist(), store.read(ids[0], "depth").tolist()
     steps = min(steps, len(force))

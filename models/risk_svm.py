@@ -20,18 +20,12 @@ log = logging.getLogger(__name__)
 
 
 class RiskSVM:
-    """Fold estimator (``models.estimator.FoldEstimator``) around ``sklearn.svm.SVC``.
-
-    ``train_step``: fit on every ``train_step``-th labelled sample (libsvm's cost grows with the
-    square of the sample count; 1 kHz neighbours are nearly identical). ``meta`` carries what the
-    online detector needs besides the SVM (front-end parameters, task).
-    """
-
-    checkpoint_name = "best.joblib"
+    """Standardiser + ``sklearn.svm.SVC`` on (N, 6) features, with the compiled single-sample path.
+    ``meta`` carries what the online detector needs besides the SVM (front-end parameters, task)."""
 
     def __init__(self, C: float = 10.0, gamma: float | str = "scale", class_weight: list[float] | None = None,
-                 train_step: int = 4, cache_size_mb: float = 500, max_iter: int = -1) -> None:
-        self.C, self.gamma, self.train_step = float(C), gamma, int(train_step)
+                 cache_size_mb: float = 500, max_iter: int = -1) -> None:
+        self.C, self.gamma = float(C), gamma
         self.class_weight = list(class_weight or [1.0, 1.2, 2.0])
         self.cache_size_mb, self.max_iter = float(cache_size_mb), int(max_iter)
         self.scaler: StandardScaler | None = None
@@ -39,10 +33,6 @@ class RiskSVM:
         self.compiled: CompiledRBFDecision | None = None
         self.meta: dict[str, Any] = {}
         self.fit_seconds = 0.0
-
-    @property
-    def trainable(self) -> bool:
-        return True
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "RiskSVM":
         self.scaler = StandardScaler().fit(X)
@@ -67,20 +57,6 @@ class RiskSVM:
     @property
     def n_support(self) -> int:
         return 0 if self.svc is None else int(len(self.svc.support_vectors_))
-
-    # -- fold loop interface ---------------------------------------------------------------------
-    def fit_fold(self, dm) -> None:
-        X, y, _, _ = dm.arrays("train", step=self.train_step)
-        self.fit(X, y)
-        self.meta = {"front_end": dm.front_end.as_dict(), "task": dm.spec.as_dict()}
-
-    def predict_fold(self, dm) -> list[dict[str, Any]]:
-        out = []
-        # the forward-filter ("online") evaluation is separate only when training used smoothed features
-        for online in (False, True) if dm.train_features == "smoother" else (False,):
-            X, y, rec, t = dm.arrays("test", online=online)
-            out.append({"pred": self.predict(X), "y": y, "rec": rec, "t": t, "online": online})
-        return out
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)

@@ -18,8 +18,8 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from datasets.store.writer import atomic_write_text
-from models.estimator import FoldEstimator
 from pipelines.families import FAMILIES
+from pipelines.fold_estimator import FoldEstimator
 from pipelines.protocols import Fold, build_folds
 from pipelines.tables import aggregate, write_table
 from pipelines.tracking import Tracker, config_hash

@@ -14,7 +14,7 @@ from models.warning_module import WarningModule
 
 
 def test_registry_lists_valid_names_on_error():
-    with pytest.raises(KeyError, match="valid: instant_threshold, kalman_forecast, lstm, rnn"):
+    with pytest.raises(KeyError, match="valid: instant_threshold, kalman_forecast, lstm, risk_gru, rnn"):
         NETS.build("transformer", input_size=3)
 
 

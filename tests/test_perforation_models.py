@@ -19,6 +19,7 @@ from models.compiled_svm import CompiledRBFDecision
 from models.online_risk_detector import OnlineRiskDetector
 from models.risk_classifier import RiskClassifierModule
 from models.risk_svm import RiskSVM
+from pipelines.families.perforation import SVMFoldEstimator
 from pipelines.metrics.classification import confusion, per_class_metrics
 from pipelines.safety_controller import LEVEL_ACTIONS, SafetyController
 
@@ -59,7 +60,7 @@ def fold(tmp_path_factory):
     dm = PerforationDataModule(store, ids[:3], [], ids[3:], RiskTaskSpec(train_step=4), FrontEndParams(), train_features="filter")
     dm.setup()
     svm = RiskSVM(C=10.0)
-    svm.fit_fold(dm)
+    SVMFoldEstimator(svm).fit_fold(dm)
     return store, dm, svm
 
 

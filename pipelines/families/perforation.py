@@ -63,6 +63,37 @@ def prediction_frame(preds: list[dict[str, Any]], rec_ids: list[str], t_offset: 
                          "y": cat["y"].astype(int), "pred": cat["pred"].astype(int)})
 
 
+class SVMFoldEstimator:
+    """The SVM as a ``FoldEstimator``: fits on the fold's training samples (every
+    ``dataset.sampling.train_step``-th: libsvm's cost grows with the square of the sample count and
+    1 kHz neighbours are nearly identical), predicts every test sample, saves with its front end."""
+
+    checkpoint_name = "best.joblib"
+
+    def __init__(self, svm: RiskSVM) -> None:
+        self.svm = svm
+
+    def fit_fold(self, dm: PerforationDataModule) -> None:
+        X, y, _, _ = dm.arrays("train")
+        self.svm.fit(X, y)
+        self.svm.meta = {"front_end": dm.front_end.as_dict(), "task": dm.spec.as_dict(), "train_features": dm.train_features}
+
+    def predict_fold(self, dm: PerforationDataModule) -> list[dict[str, Any]]:
+        out = []
+        # the forward-filter ("online") evaluation is separate only when training used smoothed features
+        for online in (False, True) if dm.train_features == "smoother" else (False,):
+            X, y, rec, t = dm.arrays("test", online=online)
+            out.append({"pred": self.svm.predict(X), "y": y, "rec": rec, "t": t, "online": online})
+        return out
+
+    def save(self, path: str | Path) -> Path:
+        return self.svm.save(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "SVMFoldEstimator":
+        return cls(RiskSVM.load(path))
+
+
 @FAMILIES.register("perforation")
 class PerforationFamily:
     """What the fold loop needs of the perforation family."""
@@ -94,7 +125,8 @@ class PerforationFamily:
     def build_module(self, cfg: DictConfig, dm: PerforationDataModule):
         m = cfg.model
         if m.kind == "svm":
-            return RiskSVM(C=float(m.C), gamma=m.gamma, class_weight=list(m.class_weight), cache_size_mb=float(m.cache_size_mb), max_iter=int(m.max_iter))
+            return SVMFoldEstimator(RiskSVM(C=float(m.C), gamma=m.gamma, class_weight=list(m.class_weight),
+                                            cache_size_mb=float(m.cache_size_mb), max_iter=int(m.max_iter)))
         if m.kind == "lightning":
             module = RiskClassifierModule(
                 net=m.net, net_kwargs=OmegaConf.to_container(m.net_kwargs, resolve=True), n_features=len(FEATURES), n_classes=3,
