@@ -22,6 +22,7 @@ resume: true
 
 evaluation:
   n_plots: 3
+  crop_s: 10     # palpation: seconds of each recording in the ground-truth vs prediction plots
 
 hydra:
   job:

@@ -4,6 +4,7 @@
     python train.py experiment=scleral_lstm_h500 dataset.store=data/scleral_lab.h5 protocol.train_groups=[S1]
     python -m datasets.import_recordings dataset=perforation importer=perforation importer.files='raw/perforation/*.csv'
     python train.py experiment=perforation_table1 dataset.store=data/perforation_imported.h5
+    python -m datasets.import_recordings dataset=palpation importer=palpation importer.files=raw/palpation/index.csv
 """
 
 from __future__ import annotations
@@ -33,8 +34,12 @@ def main(cfg: DictConfig) -> None:
         from datasets.perforation.importer import PerforationImportConfig, import_demonstrations
 
         path = import_demonstrations(str(cfg.importer.files), cfg.importer.out, PerforationImportConfig.from_config(cfg.importer.settings))
+    elif family == "palpation":
+        from datasets.palpation.importer import PalpationImportConfig, import_palpation
+
+        path = import_palpation(str(cfg.importer.files), cfg.importer.out, PalpationImportConfig.from_config(cfg.importer.settings))
     else:
-        raise SystemExit(f"no importer for family '{family}'; valid: scleral, perforation")
+        raise SystemExit(f"no importer for family '{family}'; valid: scleral, perforation, palpation")
     store = open_store(path)
     log.info("imported %d recordings into %s", len(store.manifest), path)
 

@@ -96,6 +96,7 @@ _tv("densenet201", "densenet201", 1920, _classifier_to_identity("classifier"), 2
 _tv("mobilenet_v3_small", "mobilenet_v3_small", 576, lambda m: (setattr(m, "classifier", nn.Identity()), m)[1], 224, 32, True)
 _tv("efficientnet_b0", "efficientnet_b0", 1280, _classifier_to_identity("classifier"), 224, 32, True)
 _tv("vit_b_16", "vit_b_16", 768, _vit_strip, 224, 224, False)
+_tv("vit_l_16", "vit_l_16", 1024, _vit_strip, 224, 224, False)
 _timm("inception_resnet_v2", "inception_resnet_v2", 1536, 299, 75)
 _timm("nasnet", "nasnetalarge", 4032, 331, 331)
 

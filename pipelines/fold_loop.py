@@ -38,6 +38,16 @@ class FoldResult:
     artifacts: list[Path] = field(default_factory=list)
 
 
+def with_overrides(cfg: DictConfig, overrides: tuple[str, ...]) -> DictConfig:
+    """``cfg`` with Hydra-style ``key=value`` overrides applied (a variant of the ``variants`` protocol)."""
+    if not overrides:
+        return cfg
+    bad = [o for o in overrides if "=" not in o]
+    if bad:
+        raise ValueError(f"overrides must be key=value, got {bad}")
+    return OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(overrides)))
+
+
 def resolved(cfg: DictConfig) -> dict[str, Any]:
     return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
 
@@ -130,10 +140,13 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
                 log.info("fold %s already complete in run %s: skipped", fold.name, done.info.run_id)
                 results.append(FoldResult(fold.name, dict(done.data.metrics)))
                 continue
-            run_id = tracker.nested_run(parent, fold.name)
+            run_id = tracker.nested_run(parent, fold.name, {"surgforce.variant": fold.variant} if fold.variant else None)
             tracker.log_dict(run_id, fold.as_dict(), "fold.json")
+            fold_cfg = with_overrides(cfg, fold.overrides)
+            if fold.overrides:
+                tracker.log_params(run_id, {"variant": fold.variant, "overrides": list(fold.overrides)})
             try:
-                res = run_fold(cfg, family, store, fold, run_id, ckpt_root / fold.name, report_dir / fold.name, resume=resumed)
+                res = run_fold(fold_cfg, family, store, fold, run_id, ckpt_root / fold.name, report_dir / fold.name, resume=resumed)
             except BaseException:
                 tracker.fail(run_id)
                 raise

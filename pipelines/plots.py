@@ -141,3 +141,23 @@ def plot_exploration_session(time_s: np.ndarray, force: np.ndarray, f_p: float, 
         axes[2].set_yticks([0, 1, 2], ["0: motion, no feedback", "1: motion + feedback", "2: motion stopped"], fontsize=7)
     axes[-1].set_xlabel("time (s)")
     return _save(fig, path)
+
+
+def plot_force_crops(table, rec_ids: list[str], axes: list[str], crop_s: float, path: str | Path, title: str = "") -> Path:
+    """Ground truth vs prediction over a ``crop_s`` crop of each recording (the palpation paper's
+    Fig. 4 / 5): one row per recording, one column per force axis."""
+    n = max(1, len(rec_ids))
+    fig, ax = plt.subplots(n, len(axes), figsize=(5 * len(axes) + 3, 2.3 * n), squeeze=False)
+    for i, rid in enumerate(rec_ids):
+        g = table[table["recording_id"] == rid]
+        g = g[g["t_s"] < g["t_s"].min() + crop_s]
+        for j, a in enumerate(axes):
+            ax[i, j].plot(g["t_s"], g[f"{a}_true"], color="k", lw=1.0, label="gt")
+            ax[i, j].plot(g["t_s"], g[f"{a}_pred"], color="tab:red", lw=1.0, ls="--", label="predicted")
+            ax[i, j].set_ylabel(f"{a.upper()} (N)")
+            ax[i, j].set_title(f"{rid}", fontsize=8)
+            ax[i, j].legend(fontsize=7, loc="upper right")
+    for j in range(len(axes)):
+        ax[-1, j].set_xlabel("time (s)")
+    fig.suptitle(title, fontsize=9)
+    return _save(fig, path)

@@ -20,12 +20,15 @@ PROTOCOLS: Registry = Registry("protocol")
 
 @dataclass(frozen=True)
 class Fold:
-    """One fold: recording ids for training, validation (model selection) and test."""
+    """One fold: recording ids for training, validation (model selection) and test. A fold of the
+    ``variants`` protocol also names its variant and the config overrides that make it."""
 
     name: str
     train: tuple[str, ...]
     val: tuple[str, ...]
     test: tuple[str, ...]
+    variant: str = ""
+    overrides: tuple[str, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
@@ -92,6 +95,104 @@ def group_kfold(
     for k, (tr, te) in enumerate(splits):
         train, val = _split_validation(manifest, list(ids[tr]), val_group_col or group_col, val_fraction, seed + k)
         folds.append(Fold(f"fold{k}", tuple(train), tuple(val), tuple(sorted(ids[te]))))
+    return folds
+
+
+@PROTOCOLS.register("balanced_kfold")
+def balanced_kfold(
+    manifest: pd.DataFrame, balance_cols: list[str], n_splits: int = 5, val_fraction: float = 0.0, seed: int = 0, **_: Any,
+) -> list[Fold]:
+    """K folds of equal size (within one) balanced over each column of ``balance_cols`` (the
+    palpation paper: five subsets of 46 recordings balanced over task, tissue and operator).
+    Greedy: recordings in a seeded random order, each to the fold with the fewest recordings, then
+    the fewest of its task / tissue / operator values; then improving swaps."""
+    for col in balance_cols:
+        _require(manifest, col)
+    if len(manifest) < n_splits:
+        raise ValueError(f"{n_splits} folds need at least {n_splits} recordings, found {len(manifest)}")
+    rng = np.random.default_rng(seed)
+    rows = manifest.iloc[rng.permutation(len(manifest))]
+    sizes = np.zeros(n_splits)
+    counts = {col: {} for col in balance_cols}
+    assign: dict[str, int] = {}
+    for _, row in rows.iterrows():
+        cost = sizes * (len(balance_cols) * len(manifest) + 1)
+        for col in balance_cols:
+            cost = cost + counts[col].setdefault(str(row[col]), np.zeros(n_splits))
+        best = np.flatnonzero(cost == cost.min())
+        k = int(best[rng.integers(len(best))])
+        assign[row["recording_id"]] = k
+        sizes[k] += 1
+        for col in balance_cols:
+            counts[col][str(row[col])][k] += 1
+    # then swaps between folds (sizes stay equal) while they lower the imbalance of every column
+    ids = list(assign)
+    values = {col: manifest.set_index("recording_id").loc[ids, col].astype(str).to_dict() for col in balance_cols}
+
+    def imbalance(col: str, value: str) -> float:
+        c = counts[col][value]
+        return float(((c - c.mean()) ** 2).sum())
+
+    for _ in range(50 * len(ids)):
+        a, b = ids[rng.integers(len(ids))], ids[rng.integers(len(ids))]
+        ka, kb = assign[a], assign[b]
+        if ka == kb:
+            continue
+        touched = {(col, values[col][a]) for col in balance_cols} | {(col, values[col][b]) for col in balance_cols}
+        before = sum(imbalance(c, v) for c, v in touched)
+        for col in balance_cols:
+            counts[col][values[col][a]][[ka, kb]] += [-1, 1]
+            counts[col][values[col][b]][[kb, ka]] += [-1, 1]
+        if sum(imbalance(c, v) for c, v in touched) < before:
+            assign[a], assign[b] = kb, ka
+        else:  # undo
+            for col in balance_cols:
+                counts[col][values[col][a]][[ka, kb]] -= [-1, 1]
+                counts[col][values[col][b]][[kb, ka]] -= [-1, 1]
+    folds = []
+    for k in range(n_splits):
+        test = sorted(r for r, f in assign.items() if f == k)
+        rest = sorted(r for r, f in assign.items() if f != k)
+        train, val = _split_validation(manifest, rest, "recording_id", val_fraction, seed + k)
+        folds.append(Fold(f"fold{k}", tuple(train), tuple(val), tuple(test)))
+    return folds
+
+
+@PROTOCOLS.register("leave_one_group_out")
+def leave_one_group_out(
+    manifest: pd.DataFrame, group_col: str, val_fraction: float = 0.0, seed: int = 0, **_: Any,
+) -> list[Fold]:
+    """One fold per value of ``group_col`` (e.g. tissue): every recording of that value is tested,
+    none of it is in training or validation."""
+    _require(manifest, group_col)
+    groups = sorted(manifest[group_col].astype(str).unique())
+    if len(groups) < 2:
+        raise ValueError(f"leave-one-out over '{group_col}' needs at least 2 groups, found {groups}")
+    folds = []
+    for k, g in enumerate(groups):
+        is_g = manifest[group_col].astype(str) == g
+        train, val = _split_validation(manifest, list(manifest.loc[~is_g, "recording_id"]), "recording_id", val_fraction, seed + k)
+        folds.append(Fold(f"out_{g}", tuple(train), tuple(val), tuple(sorted(manifest.loc[is_g, "recording_id"]))))
+    return folds
+
+
+@PROTOCOLS.register("variants")
+def variants(manifest: pd.DataFrame, base: dict[str, Any], variants: dict[str, dict[str, Any]], seed: int = 0, **_: Any) -> list[Fold]:
+    """Another protocol run once per variant (an ablation, architectures of one table): each
+    variant has config ``overrides`` (Hydra dotlist) and may replace the ``protocol``. Folds are
+    named ``<variant>/<fold>``; with the same protocol every variant sees the same folds."""
+    if not variants:
+        raise ValueError("the variants protocol needs at least one variant")
+    folds = []
+    for name, v in variants.items():
+        if "/" in name:
+            raise ValueError(f"variant name '{name}' must not contain '/'")
+        v = dict(v or {})
+        inner = v.get("protocol") or base
+        if inner.get("name") == "variants":
+            raise ValueError("variants cannot nest")
+        for f in build_folds(manifest, inner, seed):
+            folds.append(Fold(f"{name}/{f.name}", f.train, f.val, f.test, variant=name, overrides=tuple(v.get("overrides") or ())))
     return folds
 
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from datasets.palpation.schema import PALPATION_SCHEMA
 from datasets.palpation.scene import TASKS
+from datasets.palpation.schema import PALPATION_SCHEMA
 from datasets.palpation.simulator import Rates, simulate_recording
 from datasets.palpation.tissue import TISSUES
 from datasets.store.writer import StoreWriter

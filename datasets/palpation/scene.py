@@ -89,8 +89,10 @@ def tip_trajectories(task: str, style: OperatorStyle, duration_s: float, rate_hz
     for side in ("left", "right"):
         f = rng.uniform(8, 12)
         tips[side] += style.tremor_mm * np.stack([np.sin(2 * math.pi * f * t + rng.uniform(0, 6.3)) for _ in range(3)], axis=1)
-        drift = np.cumsum(rng.normal(0, 0.02, (len(t), 3)), axis=0)
-        tips[side] += drift - drift.mean(axis=0)
+        # slow postural drift (0.05-0.3 Hz), smooth so that it adds no spurious acceleration
+        for axis in range(3):
+            for _ in range(2):
+                tips[side][:, axis] += rng.uniform(0.1, 0.4) * np.sin(2 * math.pi * rng.uniform(0.05, 0.3) * t + rng.uniform(0, 6.3))
     return tips
 
 

@@ -73,5 +73,6 @@ def get_schema(family: str) -> FamilySchema:
 
 def _load_builtin_schemas() -> None:
     # Importing the family packages registers their schemas.
+    import datasets.palpation.schema  # noqa: F401
     import datasets.perforation.schema  # noqa: F401
     import datasets.scleral.schema  # noqa: F401

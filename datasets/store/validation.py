@@ -49,7 +49,7 @@ def validate_recording(
     n = lengths.get(schema.time_channel, (0, ""))[0]
     if not n:
         raise DataValidationError(file, "empty recording (0 samples)", rec_id, schema.time_channel)
-    for clock, (length, _) in lengths.items():
+    for clock in lengths:
         t = arrays.get(clock)
         if t is None:
             if clock != schema.time_channel:

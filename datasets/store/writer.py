@@ -80,7 +80,7 @@ class StoreWriter:
                 continue
             arr = arrays[spec.name].astype(spec.dtype, copy=False)
             if spec.frame:  # one frame per chunk: random access by (recording, index) from workers
-                ds = grp.create_dataset(spec.name, data=arr, chunks=(1, *arr.shape[1:]), compression="gzip", compression_opts=1)
+                ds = grp.create_dataset(spec.name, data=arr, chunks=(1, *arr.shape[1:]))
             else:
                 ds = grp.create_dataset(spec.name, data=arr)
             ds.attrs["unit"] = spec.unit

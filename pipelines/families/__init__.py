@@ -5,4 +5,4 @@ from models.registry import Registry
 
 FAMILIES: Registry = Registry("family")
 
-from pipelines.families import perforation, scleral  # noqa: E402,F401
+from pipelines.families import palpation, perforation, scleral  # noqa: E402,F401

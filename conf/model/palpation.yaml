@@ -1,0 +1,16 @@
+# The paper's network (Fig. 3): backbone features + IMU (two-layer network) -> temporal model ->
+# Young's modulus joined before the last layer -> Fz (or Fx, Fy, Fz). MSE, Adam, weight decay 1e-4.
+name: ${model.backbone}_${model.temporal}
+kind: palpation
+backbone: densenet201      # models/backbones.py: vgg16 resnet18 resnet50 inception_v3 densenet121 densenet201
+                           # mobilenet_v3_small efficientnet_b0 vit_b_16 inception_resnet_v2 nasnet
+weights: none              # none (random, offline) | imagenet (hub) | /path/to/state_dict.pt
+input_size: 32             # frames are resized to this before the backbone (the paper: 224 / 299 / 331)
+temporal: bilstm           # none | lstm | bilstm | gru
+hidden: 16                 # temporal units per direction
+proj: 32                   # common feature space of video and IMU
+dropout: 0.1
+inputs: {video: true, imu: true, modulus: true}
+outputs: [fz]              # or [fx, fy, fz]
+lr: 1.0e-3                 # the paper: 1e-4 for 1e4 epochs
+weight_decay: 1.0e-4

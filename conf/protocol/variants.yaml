@@ -1,0 +1,5 @@
+# The base protocol once per variant given by the experiment (protocol.variants: name -> overrides
+# and optionally its own protocol); one nested mlflow run per variant and fold.
+name: variants
+base: {name: balanced_kfold, balance_cols: [task, tissue, operator], n_splits: 5, val_fraction: 0.1}
+variants: {}
