@@ -1,5 +1,6 @@
 # Scleral: simulate -> train (each experiment) -> replay (closed loop, Tables I-III) -> tables (from mlflow)
 # Perforation: simulate_perforation -> train_perforation -> exploration (Table II) -> perforation_tables (Table I)
+# Palpation: simulate_palpation -> train_palpation (Tables II-IV, features cached in data/feature_cache) -> palpation_tables
 stages:
   simulate:
     cmd: python -m datasets.simulate dataset=scleral size=${size}
@@ -155,3 +156,62 @@ stages:
       - pipelines/risk_tables.py
     outs:
       - reports/perforation_tables
+
+  simulate_palpation:
+    cmd: python -m datasets.simulate dataset=palpation size=${size}
+    deps:
+      - datasets/simulate.py
+      - datasets/store
+      - datasets/palpation/tissue.py
+      - datasets/palpation/scene.py
+      - datasets/palpation/sensors.py
+      - datasets/palpation/simulator.py
+      - datasets/palpation/generate.py
+      - datasets/palpation/schema.py
+      - conf/dataset/palpation.yaml
+    params:
+      - size
+    outs:
+      - data/palpation_${size}.h5
+      - data/palpation_${size}.manifest.csv
+
+  train_palpation:
+    foreach:
+      - palpation_table2
+      - palpation_table3
+      - palpation_table4
+    do:
+      cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
+      deps:
+        - data/palpation_${size}.h5
+        - train.py
+        - datasets
+        - models
+        - pipelines
+        - conf/train.yaml
+        - conf/dataset
+        - conf/model
+        - conf/protocol
+        - conf/trainer
+        - conf/callbacks
+        - conf/experiment/${item}.yaml
+      params:
+        - size
+      outs:
+        - checkpoints/${item}
+        - reports/${item}
+      metrics:
+        - reports/metrics/${item}.json:
+            cache: false
+
+  palpation_tables:
+    cmd: python evaluate.py dataset=palpation mode=tables size=${size}
+    deps:
+      - reports/metrics/palpation_table2.json
+      - reports/metrics/palpation_table3.json
+      - reports/metrics/palpation_table4.json
+      - evaluate.py
+      - pipelines/palpation_tables.py
+      - pipelines/statistics.py
+    outs:
+      - reports/palpation_tables

@@ -18,8 +18,7 @@ log = logging.getLogger("train")
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 def main(cfg: DictConfig) -> float:
-    """Returns the metric a sweeper optimises (``cfg.optimize_metric``: F1, since beta alone rewards
-    an always-on warning)."""
+    """Returns the metric a sweeper optimises (``cfg.optimize_metric``, set per dataset)."""
     try:
         metrics = run_experiment(cfg)
     except Exception:

@@ -6,6 +6,8 @@
 4. mlflow logging time as a share of training time (goal <= 2 %).
 5. Perforation: Kalman smoother vs statsmodels / pykalman, RLS vs padasip, online detector
    update vs the 1 ms budget, SVM single-sample path (``benchmarks/perforation.py``).
+6. Palpation: frames per second through the data path vs a naive loop, feature-cache speed-up
+   on a second run (``benchmarks/palpation.py``).
 
     python -m benchmarks.run [--quick]
 """
@@ -25,6 +27,7 @@ import torch
 from lightning.pytorch.loggers import MLFlowLogger
 from torch.utils.data import DataLoader
 
+from benchmarks.palpation import palpation_rows
 from benchmarks.perforation import perforation_rows
 from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec, scleral_features
 from datasets.scleral.generate import simulate_store
@@ -194,7 +197,7 @@ def bench_mlflow_share(dm: ScleralWarningDataModule, epochs: int, tmp: Path) -> 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="tiny sizes (checks the benchmark runs)")
-    ap.add_argument("--family", choices=["all", "scleral", "perforation"], default="all", help="which benchmarks to run")
+    ap.add_argument("--family", choices=["all", "scleral", "perforation", "palpation"], default="all", help="which benchmarks to run")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -203,6 +206,8 @@ def main() -> None:
             rows += scleral_rows(tmp, args.quick)
         if args.family in ("all", "perforation"):
             rows += perforation_rows(tmp, args.quick)
+        if args.family in ("all", "palpation"):
+            rows += palpation_rows(tmp, args.quick)
     width = max(len(r[0]) for r in rows)
     print(f"{'benchmark'.ljust(width)}  ratio    goal                     detail")
     for name, ratio, goal, detail in rows:

@@ -15,8 +15,8 @@ size: default
 seed: 0
 # Name of the experiment: the mlflow parent run, the checkpoint and report folders.
 name: ${dataset.run_name}
-# The value train.py returns to a sweeper (e.g. Optuna); beta alone rewards an always-on warning.
-optimize_metric: f1.mean
+# The value train.py returns to a sweeper (e.g. Optuna), per dataset.
+optimize_metric: ${dataset.optimize_metric}
 # Resume an unfinished parent run with the same config (skips completed folds).
 resume: true
 

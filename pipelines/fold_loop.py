@@ -157,7 +157,7 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     except BaseException:
         tracker.fail(parent)
         raise
-    agg = aggregate([r.metrics for r in results])
+    agg = aggregate_results(results)
     paths = write_fold_table(results, report_dir / "folds_table", cfg, family.main_metrics)
     if hasattr(family, "experiment_tables"):
         paths += family.experiment_tables(cfg, [(r.name, r.metrics) for r in results], report_dir)
@@ -168,12 +168,27 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     return agg
 
 
+def aggregate_results(results: list[FoldResult]) -> dict[str, float]:
+    """Mean / SD over folds; with variants (folds named '<variant>/<fold>') per variant, as
+    '<variant>/<metric>.mean', since an average over different models means nothing."""
+    variants = sorted({r.name.rpartition("/")[0] for r in results})
+    if variants == [""]:
+        return aggregate([r.metrics for r in results])
+    out: dict[str, float] = {}
+    for v in variants:
+        for k, val in aggregate([r.metrics for r in results if r.name.rpartition("/")[0] == v]).items():
+            out[f"{v}/{k}"] = val
+    return out
+
+
 def write_fold_table(results: list[FoldResult], stem: Path, cfg: DictConfig, main_metrics: tuple[str, ...]) -> list[Path]:
     """One row per fold plus the mean +- SD row, for the family's main metrics."""
     keys = [k for k in main_metrics if any(k in r.metrics for r in results)]
     rows = [{"fold": r.name, **{k: r.metrics.get(k) for k in keys}} for r in results]
     df = pd.DataFrame(rows)
-    agg = aggregate([r.metrics for r in results])
-    df.loc[len(df)] = {"fold": "mean", **{k: agg.get(f"{k}.mean") for k in keys}}
-    df.loc[len(df)] = {"fold": "sd", **{k: agg.get(f"{k}.sd") for k in keys}}
+    variants = sorted({r.name.rpartition("/")[0] for r in results})
+    for v in variants:
+        agg = aggregate([r.metrics for r in results if r.name.rpartition("/")[0] == v])
+        df.loc[len(df)] = {"fold": f"{v}/mean" if v else "mean", **{k: agg.get(f"{k}.mean") for k in keys}}
+        df.loc[len(df)] = {"fold": f"{v}/sd" if v else "sd", **{k: agg.get(f"{k}.sd") for k in keys}}
     return write_table(df.round(4), stem, title=f"{cfg.name}: per-fold test metrics")

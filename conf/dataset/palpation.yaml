@@ -8,6 +8,7 @@ feature_cache: ${paths.data_dir}/feature_cache    # backbone features, once per 
 resample_hz: 6.0              # every stream is Fourier-resampled to this rate (360 points per 60 s)
 duration_tolerance_s: 0.5     # streams of one recording may differ this much in duration
 report_experiments: [palpation_table2, palpation_table3, palpation_table4]
+optimize_metric: r2_fz.mean   # what train.py returns to a sweeper
 
 simulate:
   seed: 0
@@ -20,4 +21,4 @@ sizes:
   paper: {per_cell: 20, bimanual_t150: 10, duration_s: 60, frame_size: 64}
 
 loader:
-  batch_size: 16     # recordings (whole sequences) per batch
+  batch_size: 4      # recordings (whole sequences) per batch

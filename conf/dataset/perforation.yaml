@@ -2,6 +2,7 @@
 name: perforation
 family: perforation
 run_name: ${dataset.name}_${model.name}
+optimize_metric: balanced_accuracy.mean   # what train.py returns to a sweeper
 store: ${paths.data_dir}/perforation_${size}.h5
 simulate_if_missing: true
 sample_rate_hz: 1000

@@ -2,6 +2,7 @@
 name: scleral
 family: scleral
 run_name: ${dataset.name}_${model.name}_h${dataset.label.horizon_ms}
+optimize_metric: f1.mean   # what train.py returns to a sweeper (beta alone rewards an always-on warning)
 # experiments evaluate.py mode=tables puts in its tables, in order
 report_experiments: [scleral_lstm_h500, scleral_lstm_h250, scleral_rnn_h500, scleral_kalman_h500, scleral_threshold_h500, scleral_kfold_lstm_h500]
 store: ${paths.data_dir}/scleral_${size}.h5

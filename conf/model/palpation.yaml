@@ -7,10 +7,10 @@ backbone: densenet201      # models/backbones.py: vgg16 resnet18 resnet50 incept
 weights: none              # none (random, offline) | imagenet (hub) | /path/to/state_dict.pt
 input_size: 32             # frames are resized to this before the backbone (the paper: 224 / 299 / 331)
 temporal: bilstm           # none | lstm | bilstm | gru
-hidden: 16                 # temporal units per direction
+hidden: 32                 # temporal units per direction (the paper: 6)
 proj: 32                   # common feature space of video and IMU
 dropout: 0.1
 inputs: {video: true, imu: true, modulus: true}
 outputs: [fz]              # or [fx, fy, fz]
-lr: 1.0e-3                 # the paper: 1e-4 for 1e4 epochs
+lr: 3.0e-3                 # the paper: 1e-4 for 1e4 epochs (CPU budget: 30 epochs)
 weight_decay: 1.0e-4

@@ -1,0 +1,69 @@
+"""Palpation benchmarks (part of `make bench`), ratios measured in the same run:
+
+1. Frames per second through the data path (store -> decoded, resized, normalised tensor batch)
+   against a naive loop that opens the file for every frame.
+2. The feature cache: setting up a fold's data the second time (features read from the cache)
+   against the first time (frames resampled and encoded by the backbone).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from datasets.palpation.datamodule import InputSpec, PalpationDataModule, _cached_sequence
+from datasets.palpation.generate import recording_plan, simulate_store
+from datasets.palpation.sequences import SequenceSpec
+from datasets.store import open_store
+
+
+def bench_frames(store_path: Path, n_frames: int, size: int = 64) -> dict[str, float]:
+    store = open_store(store_path)
+    rid = store.recording_ids[0]
+    total = len(store.read(rid, "frame_time"))
+    idx = np.arange(min(n_frames, total))
+    t0 = time.perf_counter()
+    for i in range(0, len(idx), 64):  # the data path: one slice read per batch from the open handle
+        x = torch.from_numpy(store.read(rid, "frames", slice(int(idx[i]), int(idx[min(i + 63, len(idx) - 1)]) + 1))).permute(0, 3, 1, 2)
+        F.interpolate(x.float() / 255.0, size=(size, size), mode="bilinear", align_corners=False)
+    fast = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for i in idx:  # naive: open, read one frame, close, resize it alone
+        with h5py.File(store_path, "r") as h5:
+            f = h5["recordings"][rid]["frames"][int(i)]
+        F.interpolate(torch.from_numpy(f).permute(2, 0, 1)[None].float() / 255.0, size=(size, size), mode="bilinear", align_corners=False)
+    naive = time.perf_counter() - t0
+    return {"fast_fps": len(idx) / fast, "naive_fps": len(idx) / naive, "ratio": naive / fast}
+
+
+def bench_feature_cache(store_path: Path, tmp: Path, backbone: str = "resnet18") -> dict[str, float]:
+    store = open_store(store_path)
+    ids = store.recording_ids
+
+    def setup() -> float:
+        _cached_sequence.cache_clear()
+        dm = PalpationDataModule(store, ids[2:], [], ids[:2], SequenceSpec(), InputSpec(), backbone, "none", 32, str(tmp / "cache"), progress=False)
+        t0 = time.perf_counter()
+        dm.setup()
+        return time.perf_counter() - t0
+
+    cold, warm = setup(), setup()
+    return {"cold_s": cold, "warm_s": warm, "ratio": cold / warm}
+
+
+def palpation_rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
+    per_cell, duration, n_frames = (1, 3.0, 60) if quick else (2, 12.0, 300)
+    store_path = simulate_store(tmp / "palpation_bench.h5", recording_plan(["O1", "O2"], per_cell), duration, 32, seed=4, progress=False)
+    rows = []
+    r = bench_frames(store_path, n_frames)
+    rows.append(("frames/s data path / naive per-frame open", r["ratio"], ">= 1 (higher is better)",
+                 f"{r['fast_fps']:.0f} vs {r['naive_fps']:.0f} frames/s (store -> resized tensor)"))
+    r = bench_feature_cache(store_path, tmp)
+    rows.append(("fold setup without / with the feature cache", r["ratio"], ">= 1 (higher is better)",
+                 f"{r['cold_s']:.2f} s first run vs {r['warm_s']:.2f} s second run (resnet18, {len(open_store(store_path).recording_ids)} recordings)"))
+    return rows

@@ -1,0 +1,40 @@
+"""The palpation family end to end on the smoke size: train.py with the variants protocol (Table IV:
+5-fold baseline, leave one tissue out, three axes), mlflow nested runs per variant and fold,
+evaluate.py regenerating the table from mlflow."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from mlflow.tracking import MlflowClient
+
+from tests.test_end_to_end import run_cli
+
+pytestmark = pytest.mark.slow
+
+
+def test_palpation_table4_through_mlflow(tmp_path):
+    run_cli("train.py", ["experiment=palpation_table4", "size=smoke", "trainer.max_epochs=2", "trainer.enable_progress_bar=false"], tmp_path)
+    client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    exp = client.get_experiment_by_name("surgforce-palpation")
+    parent = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")[0]
+    assert parent.info.status == "FINISHED"
+    for key in ("fz_baseline/r2_fz.mean", "fz_unseen_tissue/rmse_fz.mean", "combined/r2_fx.mean"):
+        assert key in parent.data.metrics, key
+    children = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parent.info.run_id}'", max_results=100)
+    names = sorted(c.data.tags["surgforce.fold"] for c in children)
+    assert len(names) == 5 + 4 + 5 and "fz_unseen_tissue/out_T150" in names and "combined/fold4" in names
+    unseen = next(c for c in children if c.data.tags["surgforce.fold"] == "fz_unseen_tissue/out_T150")
+    assert unseen.data.tags["surgforce.variant"] == "fz_unseen_tissue"
+    assert {"predictions.csv", "recording_metrics.csv", "force_crops.png"} <= {a.path for a in client.list_artifacts(unseen.info.run_id)}
+    fold = json.loads((tmp_path / "reports/palpation_table4/folds.json").read_text())
+    out = next(f for f in fold if f["name"] == "fz_unseen_tissue/out_T150")
+    assert all("-T150-" in r for r in out["test"]) and not any("-T150-" in r for r in out["train"] + out["val"])
+    assert (tmp_path / "reports/palpation_table4/table4_unseen_tissue_three_axis.md").exists()
+
+    run_cli("evaluate.py", ["dataset=palpation", "mode=tables", "tables.experiments=[palpation_table4]"], tmp_path)
+    table = (tmp_path / "reports/palpation_tables/palpation_table4/table4_unseen_tissue_three_axis.md").read_text()
+    for row in ("Fz baseline", "Fz unseen tissue", "Fz combined", "Fy combined", "Fx combined"):
+        assert row in table, row
+    assert (tmp_path / "data/feature_cache").exists()  # features were cached, once
