@@ -36,6 +36,7 @@ class BackboneSpec:
 
 
 BACKBONES: Registry = Registry("backbone")
+RANDOM_INIT_SEED = 0
 
 
 def _tv(name: str, builder: str, dim: int, strip: Callable[[nn.Module], nn.Module], input_size: int, min_input: int, light: bool, **kw):
@@ -93,7 +94,7 @@ _tv("resnet50", "resnet50", 2048, _classifier_to_identity("fc"), 224, 32, False)
 _tv("inception_v3", "inception_v3", 2048, _inception_strip, 299, 75, False, aux_logits=True, init_weights=True)
 _tv("densenet121", "densenet121", 1024, _classifier_to_identity("classifier"), 224, 32, True)
 _tv("densenet201", "densenet201", 1920, _classifier_to_identity("classifier"), 224, 32, True)
-_tv("mobilenet_v3_small", "mobilenet_v3_small", 576, lambda m: (setattr(m, "classifier", nn.Identity()), m)[1], 224, 32, True)
+_tv("mobilenet_v3_small", "mobilenet_v3_small", 576, _classifier_to_identity("classifier"), 224, 32, True)
 _tv("efficientnet_b0", "efficientnet_b0", 1280, _classifier_to_identity("classifier"), 224, 32, True)
 _tv("vit_b_16", "vit_b_16", 768, _vit_strip, 224, 224, False)
 _tv("vit_l_16", "vit_l_16", 1024, _vit_strip, 224, 224, False)
@@ -105,8 +106,12 @@ def build_backbone(name: str, weights: str = "none") -> tuple[nn.Module, Backbon
     """The backbone in eval mode. ``weights``: none | imagenet | a local state-dict path."""
     spec = BACKBONES.build(name)
     if weights == "none":
-        model = spec.build(False)
-        log.info("backbone %s: random initialisation (weights=none; no pretrained weights offline)", name)
+        # a fixed seed, and the caller's random stream untouched: the same random features whenever
+        # and wherever they are computed (they are cached under weights=none)
+        with torch.random.fork_rng():
+            torch.manual_seed(RANDOM_INIT_SEED)
+            model = spec.build(False)
+        log.info("backbone %s: random initialisation, seed %d (weights=none; no pretrained weights offline)", name, RANDOM_INIT_SEED)
     elif weights == "imagenet":
         try:
             model = spec.build(True)

@@ -3,7 +3,7 @@ common rate), inputs as the model variant asks (video features, IMU, Young's mod
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import lru_cache
 
 import lightning as L
@@ -35,22 +35,7 @@ def _store(path: str, mtime_ns: int) -> RecordingStore:
 @lru_cache(maxsize=4096)
 def _cached_sequence(path: str, mtime_ns: int, rec_id: str, spec: SequenceSpec, with_frames: bool) -> Sequence:
     """Resampled sequences are kept per process: folds and variants of one run share them."""
-    store = _store(path, mtime_ns)
-    return load_sequence(store if with_frames else _NoFrames(store), rec_id, spec)
-
-
-class _NoFrames:
-    """A store view that hides the frames (their features come from the cache)."""
-
-    def __init__(self, store: RecordingStore) -> None:
-        self._s = store
-        self.path, self.manifest = store.path, store.manifest
-
-    def read(self, rec_id, channel, sl=None):
-        return self._s.read(rec_id, channel, sl)
-
-    def has_channel(self, rec_id, channel):
-        return channel not in ("frames", "frame_time") and self._s.has_channel(rec_id, channel)
+    return load_sequence(_store(path, mtime_ns), rec_id, spec, with_frames)
 
 
 def collate(items: list[dict]) -> dict[str, torch.Tensor]:
@@ -149,7 +134,3 @@ class PalpationDataModule(L.LightningDataModule):
 
     def predict_dataloader(self) -> DataLoader:
         return self._dl("test", False)
-
-
-def with_outputs(spec: SequenceSpec, outputs: list[str]) -> SequenceSpec:
-    return replace(spec, outputs=tuple(outputs))

@@ -16,7 +16,7 @@ def common_length(durations: dict[str, float], rate_hz: float, tolerance_s: floa
         longest, shortest = max(durations, key=durations.get), min(durations, key=durations.get)
         raise DataValidationError(file, f"stream durations differ by {hi - lo:.3f} s > tolerance {tolerance_s} s "
                                         f"('{longest}' {hi:.3f} s vs '{shortest}' {lo:.3f} s)", rec_id, shortest)
-    return max(1, int(np.floor(lo * rate_hz + 1e-9))), lo
+    return max(1, int(np.floor(lo * rate_hz * (1 + 1e-9) + 1e-9))), lo  # tolerate rounding of the last timestamp
 
 
 def fourier_resample(x: np.ndarray, t: np.ndarray, duration_s: float, n_out: int) -> np.ndarray:

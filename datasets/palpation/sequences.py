@@ -56,8 +56,10 @@ def store_digest(store: RecordingStore) -> str:
     return h.hexdigest()[:16]
 
 
-def load_sequence(store: RecordingStore, rec_id: str, spec: SequenceSpec) -> Sequence:
-    """Resample one recording's streams to ``spec.rate_hz`` after aligning their start times."""
+def load_sequence(store: RecordingStore, rec_id: str, spec: SequenceSpec, with_frames: bool = True) -> Sequence:
+    """Resample one recording's streams to ``spec.rate_hz`` after aligning their start times.
+    ``with_frames=False`` skips decoding the frames (their features are cached); the time grid is
+    the same either way, as every stream's clock enters the common duration."""
     row = store.manifest.set_index("recording_id").loc[rec_id]
     t_force = store.read(rec_id, "time")
     streams = {"force": t_force}
@@ -80,7 +82,7 @@ def load_sequence(store: RecordingStore, rec_id: str, spec: SequenceSpec) -> Seq
         imu = np.concatenate([store.read(rec_id, "imu_left"), store.read(rec_id, "imu_right")], axis=1)
         imu = fourier_resample(imu, t0["imu"], duration, n_out)
     frames = None
-    if "frames" in streams:
+    if "frames" in streams and with_frames:
         video = store.read(rec_id, "frames").astype(np.float32) / 255.0
         frames = np.clip(fourier_resample(video, t0["frames"], duration, n_out), 0.0, 1.0).transpose(0, 3, 1, 2)
     ym = float(row["youngs_modulus_kpa"]) if row.get("youngs_modulus_kpa") is not None else float("nan")
@@ -97,6 +99,7 @@ class FeatureCache:
         tag = Path(str(weights)).stem if weights not in ("none", "imagenet") else weights
         self.dir = Path(root) / f"{backbone}-{tag}-{self.input_size}" / f"{store_digest(store)}-{rate_hz:g}Hz"
         self.batch_size = batch_size
+        self.store_path = str(store.path)
         self._model = None
         self.hits = self.misses = 0
 
@@ -128,7 +131,7 @@ class FeatureCache:
             self.hits += 1
             return np.load(p)
         if seq.frames is None:
-            raise DataValidationError("", "recording has no video but a video backbone was asked for", seq.rec_id, "frames")
+            raise DataValidationError(self.store_path, "recording has no video but a video backbone was asked for", seq.rec_id, "frames")
         self.misses += 1
         feats = self.encode(seq.frames).astype(np.float32)
         p.parent.mkdir(parents=True, exist_ok=True)
