@@ -15,10 +15,11 @@ from sklearn.metrics import r2_score
 from datasets.palpation.datamodule import InputSpec, PalpationDataModule
 from datasets.palpation.generate import recording_plan, simulate_store
 from datasets.palpation.sequences import SequenceSpec
-from datasets.store.reader import RecordingStore, open_store
+from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.palpation_module import PalpationModule
 from pipelines.families import FAMILIES
+from pipelines.families.common import open_or_simulate
 from pipelines.plots import plot_force_crops
 from pipelines.protocols import Fold
 
@@ -69,12 +70,7 @@ class PalpationFamily:
         return simulate(cfg)
 
     def ensure_store(self, cfg: DictConfig) -> RecordingStore:
-        path = Path(cfg.dataset.store)
-        if not path.exists():
-            if not cfg.dataset.get("simulate_if_missing", True):
-                raise FileNotFoundError(f"store {path} does not exist; run python -m datasets.simulate dataset=palpation")
-            simulate(cfg)
-        return open_store(path)
+        return open_or_simulate(cfg, simulate)
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> PalpationDataModule:
         m, d = cfg.model, cfg.dataset

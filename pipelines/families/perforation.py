@@ -15,11 +15,12 @@ from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
 from datasets.perforation.frontend import FEATURES, FrontEndParams
 from datasets.perforation.generate import simulate_store
 from datasets.perforation.physics import FilmPopulation
-from datasets.store.reader import RecordingStore, open_store
+from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.risk_classifier import RiskClassifierModule
 from models.risk_svm import RiskSVM
 from pipelines.families import FAMILIES
+from pipelines.families.common import open_or_simulate
 from pipelines.metrics.classification import per_class_metrics
 from pipelines.plots import plot_confusion, plot_risk_timeline
 from pipelines.protocols import Fold
@@ -106,12 +107,7 @@ class PerforationFamily:
         return simulate(cfg)
 
     def ensure_store(self, cfg: DictConfig) -> RecordingStore:
-        path = Path(cfg.dataset.store)
-        if not path.exists():
-            if not cfg.dataset.get("simulate_if_missing", True):
-                raise FileNotFoundError(f"store {path} does not exist; run the simulate stage (python -m datasets.simulate dataset=perforation)")
-            simulate(cfg)
-        return open_store(path)
+        return open_or_simulate(cfg, simulate)
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> PerforationDataModule:
         fe, ld = cfg.dataset.front_end, cfg.dataset.loader

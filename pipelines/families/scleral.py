@@ -12,10 +12,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from datasets.scleral.datamodule import FEATURES, ScleralWarningDataModule, WarningTaskSpec, ms_to_samples
 from datasets.scleral.generate import simulate_store
-from datasets.store.reader import RecordingStore, open_store
+from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.warning_module import WarningModule
 from pipelines.families import FAMILIES
+from pipelines.families.common import open_or_simulate
 from pipelines.metrics.warning import EventCounts, classification_metrics, event_counts, hold_status, unsafe_events
 from pipelines.plots import plot_warning_timeline
 from pipelines.protocols import Fold
@@ -90,12 +91,7 @@ class ScleralFamily:
         return simulate(cfg)
 
     def ensure_store(self, cfg: DictConfig) -> RecordingStore:
-        path = Path(cfg.dataset.store)
-        if not path.exists():
-            if not cfg.dataset.get("simulate_if_missing", True):
-                raise FileNotFoundError(f"store {path} does not exist; run the simulate stage (python -m datasets.simulate)")
-            simulate(cfg)
-        return open_store(path)
+        return open_or_simulate(cfg, simulate)
 
     def task_spec(self, cfg: DictConfig) -> WarningTaskSpec:
         return WarningTaskSpec.from_config(cfg.dataset)
