@@ -7,7 +7,7 @@
 5. Perforation: Kalman smoother vs statsmodels / pykalman, RLS vs padasip, online detector
    update vs the 1 ms budget, SVM single-sample path (``benchmarks/perforation.py``).
 6. Palpation: frames per second through the data path vs a naive loop, feature-cache speed-up
-   on a second run (``benchmarks/palpation.py``).
+   on a second run, fine-tuned vs frozen training epoch (``benchmarks/palpation.py``).
 
     python -m benchmarks.run [--quick]
 """

@@ -1,5 +1,6 @@
 """LightningModule of the palpation force estimator: MSE over the valid time steps, Adam with
-weight decay; input statistics from the training recordings kept as buffers."""
+weight decay; input statistics from the training recordings kept as buffers. With ``finetune`` the
+backbone is part of the module and trains end to end (its own learning rate) on the frames."""
 
 from __future__ import annotations
 
@@ -10,30 +11,57 @@ import numpy as np
 import torch
 
 from models.palpation_net import PalpationNet
+from models.video_encoder import VideoEncoder, center_per_recording
 
 
 class PalpationModule(L.LightningModule):
-    """Batch dict: video (B, T, D) | imu (B, T, 18) | modulus (B,) | y (B, T, n_out) | mask (B, T)."""
+    """Batch dict: video (B, T, D) cached features, or frames (B, T, 3, H, W) uint8 when fine-tuning
+    | imu (B, T, 18) | modulus (B,) kPa | y (B, T, n_out) N | mask (B, T).
+
+    ``finetune``: None (frozen backbone, cached features) or {backbone, input_size, lr, chunk,
+    checkpointing}; the encoder starts from random weights (seeded) and the caller loads the
+    configured ones with ``load_backbone`` (a checkpoint restores the fine-tuned ones)."""
 
     trainable = True
 
     def __init__(self, video_dim: int, imu_dim: int, use_modulus: bool, temporal: str, hidden: int, proj: int, n_out: int,
-                 dropout: float = 0.1, lr: float = 1e-4, weight_decay: float = 1e-4, info: dict[str, Any] | None = None) -> None:
+                 dropout: float = 0.1, lr: float = 1e-4, weight_decay: float = 1e-4, info: dict[str, Any] | None = None,
+                 video_norm: str = "train", finetune: dict[str, Any] | None = None) -> None:
         super().__init__()
         self.save_hyperparameters()
         self.net = PalpationNet(video_dim, imu_dim, use_modulus, temporal, hidden, proj, n_out, dropout)
         for name, dim in (("video", video_dim), ("imu", imu_dim), ("modulus", 1)):
             self.register_buffer(f"{name}_mean", torch.zeros(max(dim, 1)))
             self.register_buffer(f"{name}_std", torch.ones(max(dim, 1)))
+        self.encoder: VideoEncoder | None = None
+        if finetune and video_dim:
+            from models.backbones import build_backbone
+
+            backbone, _ = build_backbone(str(finetune["backbone"]), "none")
+            self.encoder = VideoEncoder(backbone, int(finetune["input_size"]), int(finetune.get("chunk", 64)),
+                                        bool(finetune.get("checkpointing", True)))
+
+    def load_backbone(self, backbone: torch.nn.Module) -> None:
+        """Start the fine-tuned encoder from ``backbone``'s weights (those the feature statistics came from)."""
+        if self.encoder is None:
+            raise RuntimeError("load_backbone: this module does not fine-tune a backbone (finetune is off or video is removed)")
+        self.encoder.backbone.load_state_dict(backbone.state_dict())
 
     def set_normalizer(self, stats: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
         for name, (mean, std) in stats.items():
             getattr(self, f"{name}_mean").copy_(torch.as_tensor(mean, dtype=torch.float32).reshape(-1))
             getattr(self, f"{name}_std").copy_(torch.as_tensor(std, dtype=torch.float32).reshape(-1))
 
+    def video_features(self, batch: dict) -> torch.Tensor:
+        """(B, T, D) features before standardisation: cached, or from the trainable encoder."""
+        if self.encoder is None:
+            return batch["video"]
+        feats = self.encoder(batch["frames"])
+        return center_per_recording(feats, batch["mask"]) if self.hparams.video_norm == "recording" else feats
+
     def forward(self, batch: dict) -> torch.Tensor:
         hp = self.hparams
-        video = (batch["video"] - self.video_mean) / self.video_std if hp.video_dim else None
+        video = (self.video_features(batch) - self.video_mean) / self.video_std if hp.video_dim else None
         imu = (batch["imu"] - self.imu_mean) / self.imu_std if hp.imu_dim else None
         modulus = ((batch["modulus"] - self.modulus_mean) / self.modulus_std) if hp.use_modulus else None
         return self.net(video, imu, modulus)
@@ -54,4 +82,7 @@ class PalpationModule(L.LightningModule):
         return {"pred": self(batch), "y": batch["y"], "mask": batch["mask"], "rec": batch["rec"]}
 
     def configure_optimizers(self):
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        groups = [{"params": list(self.net.parameters()), "lr": self.hparams.lr}]
+        if self.encoder is not None:
+            groups.append({"params": list(self.encoder.parameters()), "lr": float(self.hparams.finetune["lr"])})
+        return torch.optim.Adam(groups, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)

@@ -22,7 +22,8 @@ class PalpationNet(nn.Module):
             raise ValueError("the network needs video or IMU input (both are removed)")
         if temporal not in TEMPORAL:
             raise KeyError(f"unknown temporal model '{temporal}'; valid: {', '.join(TEMPORAL)}")
-        self.video = nn.Sequential(nn.Dropout(dropout), nn.Linear(video_dim, proj), nn.ReLU()) if video_dim else None
+        # dropout on the projected features (on the 1-4k backbone features it costs more than the network)
+        self.video = nn.Sequential(nn.Linear(video_dim, proj), nn.ReLU(), nn.Dropout(dropout)) if video_dim else None
         self.imu = nn.Sequential(nn.Linear(imu_dim, proj), nn.ReLU(), nn.Linear(proj, proj), nn.ReLU()) if imu_dim else None
         width = proj * (int(bool(video_dim)) + int(bool(imu_dim)))
         self.temporal_kind = temporal

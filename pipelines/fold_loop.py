@@ -4,6 +4,7 @@ an interrupted fold continues from its ``last.ckpt``."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import shutil
@@ -63,11 +64,22 @@ def experiment_hash(cfg: DictConfig) -> str:
     return config_hash(data)
 
 
+def fold_seed(seed: int, fold_name: str) -> int:
+    """The random seed of one fold: from the experiment seed and the fold's name without its variant
+    prefix, so a fold's result depends neither on the folds run before it (a resumed run, a skipped
+    fold) nor on the experiment it is part of (the same model in Table II and Table III)."""
+    base = fold_name.rpartition("/")[2]
+    digest = hashlib.sha1(f"{int(seed)}:{base}".encode()).digest()
+    return int.from_bytes(digest[:4], "little") % (2**31 - 1)
+
+
 def run_fold(cfg: DictConfig, family, store, fold: Fold, run_id: str, ckpt_dir: Path, out_dir: Path, resume: bool) -> FoldResult:
     """Fit (when the model trains), predict the test recordings, evaluate; checkpoints in ``ckpt_dir``.
-    The model is a LightningModule (Lightning fit / predict) or a ``FoldEstimator`` (its own fit)."""
+    The model is a LightningModule (Lightning fit / predict) or a ``FoldEstimator`` (its own fit).
+    Every random stream is seeded from ``fold_seed`` first."""
     if not resume and ckpt_dir.exists():
         shutil.rmtree(ckpt_dir)
+    L.seed_everything(fold_seed(int(cfg.seed), fold.name), workers=True, verbose=False)
     dm = family.datamodule(cfg, store, fold)
     dm.setup("fit")
     module = family.build_module(cfg, dm)

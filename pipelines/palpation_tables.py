@@ -145,21 +145,14 @@ def palpation_tables_from_runs(cfg) -> list[Path]:
     """Tables II-IV again from the completed mlflow runs (no retraining)."""
     import tempfile
 
-    from pipelines.reports import latest_parent_runs
-    from pipelines.tracking import COMPLETE_TAG, Tracker
+    from pipelines.reports import completed_children, completed_experiments
 
-    tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
-    names = list(cfg.tables.experiments) if cfg.tables.get("experiments") else None
-    parents = latest_parent_runs(tracker, names)
-    if not parents:
-        raise RuntimeError(f"no completed experiment runs in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; run train.py first")
+    tracker, _, parents = completed_experiments(cfg)
     out = Path(cfg.paths.report_dir)
     paths: list[Path] = []
     for name, run in parents.items():
         runs = []
-        for c in tracker.child_runs(run.info.run_id):
-            if c.data.tags.get(COMPLETE_TAG) != "1":
-                continue
+        for c in completed_children(tracker, run.info.run_id):
             fold_name = c.data.tags.get("surgforce.fold", c.info.run_name)
             variant, _, fold = fold_name.rpartition("/")
             rec = None

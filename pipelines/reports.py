@@ -100,13 +100,26 @@ def latest_parent_runs(tracker: Tracker, names: list[str] | None, kind: str = "p
     return latest
 
 
-def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
-    """Model comparison (mean +- SD over folds) and replay tables from completed mlflow runs."""
+def completed_experiments(cfg: DictConfig) -> tuple[Tracker, list[str] | None, dict[str, object]]:
+    """The tracker of ``cfg.tracking``, the experiment names asked for (``cfg.tables.experiments``,
+    None for all) and the latest completed parent run of each; an error when there is none."""
     tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
     names = list(cfg.tables.experiments) if cfg.tables.get("experiments") else None
     parents = latest_parent_runs(tracker, names)
     if not parents:
         raise RuntimeError(f"no completed experiment runs in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; run train.py first")
+    return tracker, names, parents
+
+
+def completed_children(tracker: Tracker, run_id: str) -> list:
+    """The completed nested (fold) runs of a parent run, in the order they ran (the protocol's)."""
+    children = [c for c in tracker.child_runs(run_id) if c.data.tags.get(COMPLETE_TAG) == "1"]
+    return sorted(children, key=lambda c: c.info.start_time)
+
+
+def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
+    """Model comparison (mean +- SD over folds) and replay tables from completed mlflow runs."""
+    tracker, names, parents = completed_experiments(cfg)
     rows = []
     for name in (names or sorted(parents)):
         if name not in parents:
@@ -117,7 +130,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
         params = run.data.params
         row = {"experiment": name, "model": run.data.tags.get("surgforce.model", "?"),
                "horizon_ms": params.get("dataset.label.horizon_ms", "?"), "protocol": run.data.tags.get("surgforce.protocol", "?"),
-               "folds": sum(c.data.tags.get(COMPLETE_TAG) == "1" for c in tracker.child_runs(run.info.run_id))}
+               "folds": len(completed_children(tracker, run.info.run_id))}
         for key, digits in COMPARISON_METRICS:
             row[key] = mean_sd(m.get(f"{key}.mean", float("nan")), m.get(f"{key}.sd"), digits)
         rows.append(row)

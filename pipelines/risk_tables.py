@@ -65,23 +65,17 @@ def comparison_row(name: str, model: str, features: str, folds: list[dict[str, f
 def perforation_tables_from_runs(cfg) -> pd.DataFrame:
     """Table I of each listed experiment and the classifier comparison, from completed mlflow runs
     (no retraining)."""
-    from pipelines.reports import latest_parent_runs
-    from pipelines.tracking import COMPLETE_TAG, Tracker
+    from pipelines.reports import completed_children, completed_experiments
 
-    tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
-    names = list(cfg.tables.experiments) if cfg.tables.get("experiments") else None
-    parents = latest_parent_runs(tracker, names)
-    if not parents:
-        raise RuntimeError(f"no completed experiment runs in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; run train.py first")
+    tracker, names, parents = completed_experiments(cfg)
     out = Path(cfg.paths.report_dir)
     rows = []
     for name in names or sorted(parents):
         if name not in parents:
             continue
         run = parents[name]
-        children = sorted((c for c in tracker.child_runs(run.info.run_id) if c.data.tags.get(COMPLETE_TAG) == "1"),
-                          key=lambda c: c.data.tags.get("surgforce.fold", ""))
-        folds = [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics)) for c in children]
+        folds = [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics))
+                 for c in completed_children(tracker, run.info.run_id)]
         if not folds:
             continue
         write_table1(folds, out / name, name, note=f"from mlflow run {run.info.run_id}")

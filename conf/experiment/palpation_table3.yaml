@@ -7,6 +7,6 @@ defaults:
 
 name: palpation_table3
 trainer:
-  max_epochs: 30     # CPU budget; the paper trained 1e4 epochs at lr 1e-4
+  max_epochs: 60     # CPU budget; the paper trained 1e4 epochs at lr 1e-4
 callbacks:
-  early_stopping_patience: 6
+  early_stopping_patience: 10

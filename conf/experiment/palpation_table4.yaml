@@ -15,6 +15,6 @@ protocol:
       protocol: {name: leave_one_group_out, group_col: tissue, val_fraction: 0.1}
     combined: {overrides: ["model.outputs=[fx,fy,fz]"]}
 trainer:
-  max_epochs: 30     # CPU budget; the paper trained 1e4 epochs at lr 1e-4
+  max_epochs: 60     # CPU budget; the paper trained 1e4 epochs at lr 1e-4
 callbacks:
-  early_stopping_patience: 6
+  early_stopping_patience: 10

@@ -3,6 +3,7 @@ common rate), inputs as the model variant asks (video features, IMU, Young's mod
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -25,6 +26,9 @@ class InputSpec:
     modulus: bool = True
 
 
+VIDEO_NORMS = ("train", "recording")
+
+
 @lru_cache(maxsize=8)
 def _store(path: str, mtime_ns: int) -> RecordingStore:
     from datasets.store.reader import open_store
@@ -39,14 +43,17 @@ def _cached_sequence(path: str, mtime_ns: int, rec_id: str, spec: SequenceSpec, 
 
 
 def collate(items: list[dict]) -> dict[str, torch.Tensor]:
-    """Pad sequences of different lengths; ``mask`` marks the valid steps."""
+    """Pad sequences of different lengths (any trailing shape and dtype); ``mask`` marks the valid
+    steps. An input the variant does not use is a (B, T, 1) zero placeholder."""
     T = max(len(it["y"]) for it in items)
     out: dict[str, torch.Tensor] = {}
-    for key in ("video", "imu", "y"):
-        if items[0].get(key) is None:
-            out[key] = torch.zeros(len(items), T, 1)
+    for key in ("video", "imu", "frames", "y"):
+        first = items[0].get(key)
+        if first is None:
+            if key != "frames":
+                out[key] = torch.zeros(len(items), T, 1)
             continue
-        arr = np.zeros((len(items), T, items[0][key].shape[1]), dtype=np.float32)
+        arr = np.zeros((len(items), T, *first.shape[1:]), dtype=first.dtype)
         for i, it in enumerate(items):
             arr[i, : len(it[key])] = it[key]
         out[key] = torch.from_numpy(arr)
@@ -60,10 +67,18 @@ def collate(items: list[dict]) -> dict[str, torch.Tensor]:
 
 
 class PalpationDataModule(L.LightningDataModule):
+    """Items per recording: ``video`` cached backbone features (T, D) (centred per recording with
+    ``video_norm='recording'``), ``imu`` (T, 18), ``modulus`` kPa, ``y`` (T, n_out) N and, with
+    ``finetune``, the resampled ``frames`` (T, 3, H, W) uint8 for the trainable encoder. ``stats``:
+    mean / SD of each input over the training recordings (the features of the initial weights)."""
+
     def __init__(self, store: RecordingStore, train_ids: list[str], val_ids: list[str], test_ids: list[str], spec: SequenceSpec,
                  inputs: InputSpec, backbone: str, weights: str, input_size: int, cache_dir: str, batch_size: int = 8,
-                 progress: bool = True) -> None:
+                 progress: bool = True, video_norm: str = "train", finetune: bool = False) -> None:
         super().__init__()
+        if video_norm not in VIDEO_NORMS:
+            raise KeyError(f"unknown video_norm '{video_norm}'; valid: {', '.join(VIDEO_NORMS)}")
+        self.video_norm, self.finetune = video_norm, bool(finetune) and inputs.video
         self.store, self.spec, self.inputs = store, spec, inputs
         self.ids = {"train": list(train_ids), "val": list(val_ids), "test": list(test_ids)}
         self.backbone, self.weights, self.input_size, self.cache_dir = backbone, weights, input_size, cache_dir
@@ -93,25 +108,28 @@ class PalpationDataModule(L.LightningDataModule):
         if self.items:
             return
         self._check_inputs()
-        import os
-
         mtime = os.stat(self.store.path).st_mtime_ns
         if self.inputs.video:
             self.cache = FeatureCache(self.cache_dir, self.backbone, self.weights, self.input_size, self.store, self.spec.rate_hz)
         seqs = {}
         for rid in self.all_ids:
-            need_frames = self.inputs.video and not self.cache.path(rid).exists()
+            need_frames = self.inputs.video and (self.finetune or not self.cache.path(rid).exists())
             seqs[rid] = _cached_sequence(str(self.store.path), mtime, rid, self.spec, need_frames)
         feats = self.cache.fill(list(seqs.values()), self.progress) if self.cache else {}
+        if self.video_norm == "recording":
+            # each recording's features less their mean over the recording: what is static in the
+            # scene (the tissue's colour and texture, the lighting) is removed, what moves remains
+            feats = {rid: f - f.mean(0, keepdims=True) for rid, f in feats.items()}
+        train_ids = self.ids["train"] or self.ids["test"]
+        if feats:
+            self.video_dim = int(next(iter(feats.values())).shape[1])
+            v = np.concatenate([feats[r] for r in train_ids])
+            self.stats["video"] = (v.mean(0), np.maximum(v.std(0), 1e-6))
         for i, rid in enumerate(self.all_ids):
             s = seqs[rid]
-            self.items[rid] = {"video": feats.get(rid), "imu": s.imu if self.inputs.imu else None, "modulus": s.youngs_modulus,
-                               "y": s.targets, "rec": i}
-        self.video_dim = int(next(iter(feats.values())).shape[1]) if feats else 0
-        train = [self.items[r] for r in (self.ids["train"] or self.ids["test"])]
-        if self.inputs.video:
-            v = np.concatenate([it["video"] for it in train])
-            self.stats["video"] = (v.mean(0), np.maximum(v.std(0), 1e-6))
+            self.items[rid] = {"video": None if self.finetune else feats.get(rid), "frames": s.frames if self.finetune else None,
+                               "imu": s.imu if self.inputs.imu else None, "modulus": s.youngs_modulus, "y": s.targets, "rec": i}
+        train = [self.items[r] for r in train_ids]
         if self.inputs.imu:
             m = np.concatenate([it["imu"] for it in train])
             self.stats["imu"] = (m.mean(0), np.maximum(m.std(0), 1e-6))

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.nn import functional as F
 from tqdm import tqdm
 
 from datasets.palpation.resample import common_length, fourier_resample
@@ -22,8 +21,6 @@ from datasets.store.reader import RecordingStore
 log = logging.getLogger(__name__)
 
 AXES = {"fx": 0, "fy": 1, "fz": 2}
-IMAGENET_MEAN = torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1)
-IMAGENET_STD = torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1)
 
 
 @dataclass(frozen=True)
@@ -37,8 +34,8 @@ class SequenceSpec:
 
 @dataclass
 class Sequence:
-    """One recording at the common rate: video (T, 3, H, W) float in [0, 1] or None, imu (T, 18) or
-    None, youngs_modulus (kPa, NaN when unknown), targets (T, n_out) N."""
+    """One recording at the common rate: video (T, 3, H, W) uint8 or None, imu (T, 18) or None,
+    youngs_modulus (kPa, NaN when unknown), targets (T, n_out) N."""
 
     rec_id: str
     frames: np.ndarray | None
@@ -84,20 +81,25 @@ def load_sequence(store: RecordingStore, rec_id: str, spec: SequenceSpec, with_f
     frames = None
     if "frames" in streams and with_frames:
         video = store.read(rec_id, "frames").astype(np.float32) / 255.0
-        frames = np.clip(fourier_resample(video, t0["frames"], duration, n_out), 0.0, 1.0).transpose(0, 3, 1, 2)
+        resampled = np.clip(fourier_resample(video, t0["frames"], duration, n_out), 0.0, 1.0).transpose(0, 3, 1, 2)
+        # back to 8 bits: a quarter of the memory, and the one input both the feature cache and a
+        # fine-tuned encoder see
+        frames = np.rint(resampled * 255.0).astype(np.uint8)
     ym = float(row["youngs_modulus_kpa"]) if row.get("youngs_modulus_kpa") is not None else float("nan")
     return Sequence(rec_id, frames, imu, ym, targets)
 
 
 class FeatureCache:
     """Backbone features of a recording's resampled frames, computed once and kept as .npy files
-    under ``root/<backbone>-<weights>-<input>/<store digest>-<rate>/<recording>.npy``."""
+    under ``root/<backbone>-<weights>-<input>/<store digest>-<rate>-<version>/<recording>.npy``."""
+
+    VERSION = "v2"  # of the encoding (uint8 frames); a change makes earlier files unused
 
     def __init__(self, root: str | Path, backbone: str, weights: str, input_size: int, store: RecordingStore, rate_hz: float,
                  batch_size: int = 64) -> None:
         self.backbone_name, self.weights, self.input_size = backbone, weights, int(input_size)
         tag = Path(str(weights)).stem if weights not in ("none", "imagenet") else weights
-        self.dir = Path(root) / f"{backbone}-{tag}-{self.input_size}" / f"{store_digest(store)}-{rate_hz:g}Hz"
+        self.dir = Path(root) / f"{backbone}-{tag}-{self.input_size}" / f"{store_digest(store)}-{rate_hz:g}Hz-{self.VERSION}"
         self.batch_size = batch_size
         self.store_path = str(store.path)
         self._model = None
@@ -109,21 +111,17 @@ class FeatureCache:
     def _encoder(self):
         if self._model is None:
             from models.backbones import build_backbone
+            from models.video_encoder import VideoEncoder
 
-            self._model, _ = build_backbone(self.backbone_name, self.weights)
+            backbone, _ = build_backbone(self.backbone_name, self.weights)
+            self._model = VideoEncoder(backbone, self.input_size, self.batch_size, checkpointing=False)
         return self._model
 
     @torch.inference_mode()
     def encode(self, frames: np.ndarray) -> np.ndarray:
-        """(T, 3, H, W) in [0, 1] -> (T, D) features (resized, ImageNet-normalised)."""
-        model = self._encoder()
-        out = []
-        for i in range(0, len(frames), self.batch_size):
-            x = torch.from_numpy(np.ascontiguousarray(frames[i : i + self.batch_size]))
-            if x.shape[-1] != self.input_size:
-                x = F.interpolate(x, size=(self.input_size, self.input_size), mode="bilinear", align_corners=False)
-            out.append(model((x - IMAGENET_MEAN) / IMAGENET_STD).float().numpy())
-        return np.concatenate(out)
+        """(T, 3, H, W) uint8 -> (T, D) features (resized, ImageNet-normalised)."""
+        x = torch.from_numpy(np.ascontiguousarray(frames))[None]
+        return self._encoder()(x)[0].float().numpy()
 
     def features(self, seq: Sequence) -> np.ndarray:
         p = self.path(seq.rec_id)

@@ -78,15 +78,26 @@ class PalpationFamily:
         inputs = InputSpec(bool(m.inputs.video), bool(m.inputs.imu), bool(m.inputs.modulus))
         return PalpationDataModule(store, list(fold.train), list(fold.val), list(fold.test), spec, inputs, str(m.backbone), str(m.weights),
                                    int(m.input_size), str(d.feature_cache), int(d.loader.batch_size),
-                                   progress=bool(cfg.trainer.get("enable_progress_bar", True)))
+                                   progress=bool(cfg.trainer.get("enable_progress_bar", True)), video_norm=str(m.video_norm),
+                                   finetune=bool(m.finetune.enabled))
 
     def build_module(self, cfg: DictConfig, dm: PalpationDataModule) -> PalpationModule:
         m = cfg.model
+        finetune = None
+        if dm.finetune:
+            finetune = {"backbone": str(m.backbone), "input_size": int(m.input_size), "lr": float(m.finetune.lr),
+                        "chunk": int(m.finetune.chunk), "checkpointing": bool(m.finetune.checkpointing)}
         module = PalpationModule(dm.video_dim, 18 if dm.inputs.imu else 0, dm.inputs.modulus, str(m.temporal), int(m.hidden), int(m.proj),
                                  len(m.outputs), float(m.dropout), float(m.lr), float(m.weight_decay),
                                  info={"backbone": str(m.backbone), "weights": str(m.weights), "outputs": list(m.outputs),
-                                       "rate_hz": dm.spec.rate_hz})
+                                       "rate_hz": dm.spec.rate_hz},
+                                 video_norm=str(m.video_norm), finetune=finetune)
         module.set_normalizer(dm.stats)
+        if finetune and str(m.weights) != "none":
+            # "none" is the same seeded random initialisation the module was built with
+            from models.backbones import build_backbone
+
+            module.load_backbone(build_backbone(str(m.backbone), str(m.weights))[0])
         return module
 
     def evaluate(self, cfg: DictConfig, dm: PalpationDataModule, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
