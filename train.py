@@ -11,7 +11,7 @@ import logging
 import hydra
 from omegaconf import DictConfig
 
-from pipelines.fold_loop import run_experiment
+from pipelines.fold_loop import objective, run_experiment
 
 log = logging.getLogger("train")
 
@@ -26,7 +26,7 @@ def main(cfg: DictConfig) -> float:
         raise
     key = cfg.optimize_metric
     log.info("%s: %s", cfg.name, {k: round(v, 4) for k, v in metrics.items() if k.endswith(".mean") and "." not in k[:-5]})
-    return float(metrics.get(key, float("nan")))
+    return objective(metrics, key)
 
 
 if __name__ == "__main__":

@@ -180,6 +180,18 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     return agg
 
 
+def objective(metrics: dict[str, float], key: str) -> float:
+    """The value a sweeper optimises. A variants experiment has one value per variant
+    ('<variant>/<metric>'): name one (e.g. optimize_metric=Dense-BiLSTM/r2_fz.mean); a key that is
+    absent gives NaN with a warning that lists the candidates."""
+    if key in metrics:
+        return float(metrics[key])
+    candidates = sorted(k for k in metrics if k.endswith("/" + key))
+    log.warning("optimize_metric '%s' is not among the results%s; returning NaN", key,
+                f" (per variant: {', '.join(candidates)})" if candidates else "")
+    return float("nan")
+
+
 def aggregate_results(results: list[FoldResult]) -> dict[str, float]:
     """Mean / SD over folds; with variants (folds named '<variant>/<fold>') per variant, as
     '<variant>/<metric>.mean', since an average over different models means nothing."""

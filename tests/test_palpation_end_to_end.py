@@ -38,3 +38,27 @@ def test_palpation_table4_through_mlflow(tmp_path):
     for row in ("Fz baseline", "Fz unseen tissue", "Fz combined", "Fy combined", "Fx combined"):
         assert row in table, row
     assert (tmp_path / "data/feature_cache").exists()  # features were cached, once
+
+
+def test_identical_configurations_agree_across_experiments_and_variants(tmp_path):
+    """A fold's result depends on the seed and the fold, not on what ran before it: the same model
+    as variant 'a' (first), as variant 'b' (after a different model) and in an experiment of its
+    own gives the same metrics."""
+    from omegaconf import OmegaConf
+
+    from pipelines.fold_loop import run_experiment
+    from tests.conftest import compose_cfg, tmp_overrides
+
+    def experiment(name: str, variants: dict) -> dict[str, float]:
+        cfg = compose_cfg("train", ["dataset=palpation", "model=palpation", "protocol=variants", f"name={name}", "size=smoke",
+                                    "trainer.max_epochs=2", "trainer.enable_progress_bar=false", "model.backbone=resnet18",
+                                    "protocol.base.n_splits=2", *tmp_overrides(tmp_path)])
+        cfg.protocol.variants = OmegaConf.create(variants)
+        return run_experiment(cfg)
+
+    both = experiment("with_variants", {"a": {"overrides": []}, "gru": {"overrides": ["model.temporal=gru"]}, "b": {"overrides": []}})
+    alone = experiment("alone", {"a": {"overrides": []}})
+    for key in ("r2_fz.mean", "rmse_fz.mean", "r2_fz.sd"):
+        assert both[f"a/{key}"] == pytest.approx(both[f"b/{key}"], abs=1e-9), key
+        assert both[f"a/{key}"] == pytest.approx(alone[f"a/{key}"], abs=1e-9), key
+    assert both["gru/r2_fz.mean"] != pytest.approx(both["a/r2_fz.mean"], abs=1e-6)

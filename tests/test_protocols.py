@@ -59,3 +59,25 @@ def test_clear_errors():
     with pytest.raises(ValueError, match="no recording has user"):
         build_folds(man, {"name": "holdout", "group_col": "user", "train_groups": ["U9"]}, 0)
     assert "holdout" in PROTOCOLS.names()
+
+
+def test_fold_seed_depends_on_seed_and_fold_not_on_variant():
+    from pipelines.fold_loop import fold_seed
+
+    assert fold_seed(0, "Dense-BiLSTM/fold0") == fold_seed(0, "all/fold0") == fold_seed(0, "fold0")
+    assert len({fold_seed(0, f"fold{k}") for k in range(5)}) == 5
+    assert fold_seed(1, "fold0") != fold_seed(0, "fold0")
+    assert 0 <= fold_seed(123, "out_T150") < 2**31 - 1
+
+
+def test_objective_names_the_variant_candidates(caplog):
+    import math
+
+    from pipelines.fold_loop import objective
+
+    metrics = {"r2_fz.mean": 0.8, "a/r2_fz.mean": 0.7, "b/r2_fz.mean": 0.9}
+    assert objective(metrics, "r2_fz.mean") == 0.8
+    assert objective(metrics, "b/r2_fz.mean") == 0.9
+    with caplog.at_level("WARNING"):
+        assert math.isnan(objective({"a/r2_fz.mean": 0.7}, "r2_fz.mean"))
+    assert "a/r2_fz.mean" in caplog.text
