@@ -130,15 +130,17 @@ def balanced_kfold(
     values = {col: manifest.set_index("recording_id").loc[ids, col].astype(str).to_dict() for col in balance_cols}
 
     def imbalance(col: str, value: str) -> float:
+        # n_splits^2 x the squared deviations from the mean: integers, so exact in floating point
+        # and independent of the order of summation (a set's order changes with PYTHONHASHSEED)
         c = counts[col][value]
-        return float(((c - c.mean()) ** 2).sum())
+        return float(((c * n_splits - c.sum()) ** 2).sum())
 
     for _ in range(50 * len(ids)):
         a, b = ids[rng.integers(len(ids))], ids[rng.integers(len(ids))]
         ka, kb = assign[a], assign[b]
         if ka == kb:
             continue
-        touched = {(col, values[col][a]) for col in balance_cols} | {(col, values[col][b]) for col in balance_cols}
+        touched = sorted({(col, values[col][a]) for col in balance_cols} | {(col, values[col][b]) for col in balance_cols})
         before = sum(imbalance(c, v) for c, v in touched)
         for col in balance_cols:
             counts[col][values[col][a]][[ka, kb]] += [-1, 1]

@@ -81,3 +81,25 @@ def test_objective_names_the_variant_candidates(caplog):
     with caplog.at_level("WARNING"):
         assert math.isnan(objective({"a/r2_fz.mean": 0.7}, "r2_fz.mean"))
     assert "a/r2_fz.mean" in caplog.text
+
+
+def test_balanced_kfold_is_the_same_in_every_process():
+    """The folds must not depend on the interpreter's string-hash seed (set iteration order)."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT
+
+    code = (
+        "import itertools, json, pandas as pd\n"
+        "from pipelines.protocols import balanced_kfold\n"
+        "rows = [dict(recording_id=f'{o}-{t}-{k}-{i}', operator=o, tissue=t, task=k) for i, (o, t, k) in enumerate(itertools.product("
+        "['O1','O2','O3','O4'], ['T270','T250','T150','T120'], ['right','left','bimanual']*2))]\n"
+        "print(json.dumps([f.test for f in balanced_kfold(pd.DataFrame(rows), ['task','tissue','operator'], 5, 0.1, seed=0)]))\n"
+    )
+    outs = set()
+    for hash_seed in ("1", "2", "3"):
+        env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONHASHSEED=hash_seed)
+        outs.add(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True, cwd=ROOT).stdout)
+    assert len(outs) == 1
