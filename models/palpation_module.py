@@ -81,6 +81,18 @@ class PalpationModule(L.LightningModule):
     def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
         return {"pred": self(batch), "y": batch["y"], "mask": batch["mask"], "rec": batch["rec"]}
 
+    def configure_gradient_clipping(self, optimizer, gradient_clip_val=None, gradient_clip_algorithm=None) -> None:
+        """Clip each parameter group (head, fine-tuned backbone) on its own: one norm over both
+        would let the backbone's large gradients shrink the head's updates. With one group this is
+        Lightning's clipping."""
+        if not gradient_clip_val:
+            return
+        for group in optimizer.param_groups:
+            if gradient_clip_algorithm == "value":
+                torch.nn.utils.clip_grad_value_(group["params"], float(gradient_clip_val))
+            else:
+                torch.nn.utils.clip_grad_norm_(group["params"], float(gradient_clip_val))
+
     def configure_optimizers(self):
         groups = [{"params": list(self.net.parameters()), "lr": self.hparams.lr}]
         if self.encoder is not None:

@@ -100,3 +100,22 @@ def test_finetuning_trains_the_backbone_and_is_restored(store, tmp_path):
     batch = collate([dm.items[r] for r in dm.ids["test"]])
     with torch.no_grad():
         torch.testing.assert_close(loaded(batch), module.eval()(batch))
+
+
+def test_gradient_clipping_is_per_parameter_group(store, tmp_path):
+    """With a frozen backbone (one group) it is Lightning's global clipping; with a fine-tuned one
+    the head's gradient norm is clipped without the backbone's."""
+    dm = _dm(store, tmp_path, True)
+    module = _module(dm).train()
+    batch = collate([dm.items[r] for r in dm.ids["train"][:2]])
+    module._loss(module(batch), batch).backward()
+    opt = module.configure_optimizers()
+    head = [p for p in module.net.parameters() if p.grad is not None]
+    expected = [p.grad.clone() for p in head]
+    norm = float(torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in expected])))
+    module.configure_gradient_clipping(opt, 0.5, "norm")
+    scale = min(1.0, 0.5 / (norm + 1e-6))
+    for p, g in zip(head, expected):
+        torch.testing.assert_close(p.grad, g * scale, rtol=1e-5, atol=1e-8)
+    enc = [p.grad for p in module.encoder.parameters() if p.grad is not None]
+    assert float(torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in enc]))) <= 0.5 + 1e-4
