@@ -117,6 +117,10 @@ class FeatureCache:
             self._model = VideoEncoder(backbone, self.input_size, self.batch_size, checkpointing=False)
         return self._model
 
+    def backbone(self) -> torch.nn.Module:
+        """The backbone with the configured weights, built (and its weights loaded) once."""
+        return self._encoder().backbone
+
     @torch.inference_mode()
     def encode(self, frames: np.ndarray) -> np.ndarray:
         """(T, 3, H, W) uint8 -> (T, D) features (resized, ImageNet-normalised)."""

@@ -94,10 +94,9 @@ class PalpationFamily:
                                  video_norm=str(m.video_norm), finetune=finetune)
         module.set_normalizer(dm.stats)
         if finetune and str(m.weights) != "none":
-            # "none" is the same seeded random initialisation the module was built with
-            from models.backbones import build_backbone
-
-            module.load_backbone(build_backbone(str(m.backbone), str(m.weights))[0])
+            # "none" is the same seeded random initialisation the module was built with; other
+            # weights come from the feature cache's backbone (loaded once, from the hub or a file)
+            module.load_backbone(dm.cache.backbone())
         return module
 
     def evaluate(self, cfg: DictConfig, dm: PalpationDataModule, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
