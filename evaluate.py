@@ -1,10 +1,12 @@
 """Evaluate without retraining (Hydra entry point); the modes are the family's reports.
 
-    python evaluate.py mode=tables                          # scleral tables from the runs logged in mlflow
-    python evaluate.py mode=replay                          # scleral closed-loop replay: Tables I-III
-    python evaluate.py mode=checkpoint checkpoint.path=checkpoints/scleral_lstm_h500/holdout/best.ckpt
-    python evaluate.py dataset=perforation mode=tables      # perforation Table I and model comparison
-    python evaluate.py dataset=perforation mode=exploration # perforation exploration study: Table II
+    python evaluate.py dataset=<family> mode=tables     # the family's tables again from the runs in mlflow
+    python evaluate.py dataset=<family> mode=<study>    # a family's study (e.g. a closed-loop study)
+
+(the README's recipes list every family's modes)
+
+A family's modes are the ``reports`` of its adapter (``pipelines/families/<family>/adapter.py``);
+their settings are in ``conf/studies/<family>.yaml``.
 """
 
 from __future__ import annotations
@@ -19,11 +21,11 @@ log = logging.getLogger("evaluate")
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
 def main(cfg: DictConfig) -> None:
-    from pipelines.families import FAMILIES
+    from pipelines.families.base import load_family
 
-    reports = FAMILIES.build(cfg.dataset.family).reports
+    reports = load_family(cfg.dataset).reports
     if cfg.mode not in reports:
-        raise SystemExit(f"unknown mode '{cfg.mode}' for family '{cfg.dataset.family}'; valid: {', '.join(reports)}")
+        raise SystemExit(f"unknown mode '{cfg.mode}' for family '{cfg.dataset.family}'; valid: {', '.join(reports) or '(none)'}")
     try:
         reports[cfg.mode](cfg)
     except Exception:

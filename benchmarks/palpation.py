@@ -59,7 +59,7 @@ def bench_feature_cache(store_path: Path, tmp: Path, backbone: str = "resnet18")
 
 
 def bench_finetune_epoch(store_path: Path, tmp: Path, backbone: str = "resnet18") -> dict[str, float]:
-    from models.palpation_module import PalpationModule
+    from models.palpation.module import PalpationModule
 
     store = open_store(store_path)
     ids = store.recording_ids

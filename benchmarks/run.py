@@ -33,8 +33,8 @@ from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpe
 from datasets.scleral.generate import simulate_store
 from datasets.store import open_store
 from datasets.windows import WindowSet, WindowSpec, window_ends
-from models.streaming import StreamingWarningPredictor
-from models.warning_module import WarningModule
+from models.scleral.streaming import StreamingWarningPredictor
+from models.scleral.warning_module import WarningModule
 
 SPEC = WarningTaskSpec(200.0, WindowSpec(20, 5), horizon=100, threshold_mN=160.0, fraction=0.1, train_step=5, eval_step=5)
 

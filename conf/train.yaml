@@ -2,7 +2,7 @@
 defaults:
   - paths: default
   - dataset: scleral
-  - model: lstm
+  - model: scleral/lstm
   - protocol: holdout_user
   - trainer: cpu
   - callbacks: default

@@ -1,10 +1,11 @@
 """Import real recordings into a store (Hydra entry point).
 
-    python -m datasets.import_recordings importer.files='raw/scleral/*.csv' importer.out=data/scleral_lab.h5
-    python train.py experiment=scleral_lstm_h500 dataset.store=data/scleral_lab.h5 protocol.train_groups=[S1]
-    python -m datasets.import_recordings dataset=perforation importer=perforation importer.files='raw/perforation/*.csv'
-    python train.py experiment=perforation_table1 dataset.store=data/perforation_imported.h5
-    python -m datasets.import_recordings dataset=palpation importer=palpation importer.files=raw/palpation/index.csv
+    python -m datasets.import_recordings dataset=<family> importer=<family's importer> importer.files='raw/*.csv' importer.out=data/lab.h5
+    python train.py experiment=<experiment> dataset.store=data/lab.h5
+
+(the README's "Bring your own recordings" has each family's command)
+
+The family's ``importer.import_from_config`` does the work (``datasets.plugins``).
 """
 
 from __future__ import annotations
@@ -19,27 +20,13 @@ log = logging.getLogger("import")
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="import")
 def main(cfg: DictConfig) -> None:
+    from datasets.plugins import family_function
     from datasets.store.reader import open_store
 
-    family = cfg.importer.family
-    if family == "scleral":
-        from datasets.scleral.fbg import FBGCalibration
-        from datasets.scleral.importer import TextImportConfig, import_text_recordings
-
-        path = import_text_recordings(
-            str(cfg.importer.files), cfg.importer.out, TextImportConfig.from_config(cfg.importer.text),
-            FBGCalibration.from_config(cfg.dataset.calibration),
-        )
-    elif family == "perforation":
-        from datasets.perforation.importer import PerforationImportConfig, import_demonstrations
-
-        path = import_demonstrations(str(cfg.importer.files), cfg.importer.out, PerforationImportConfig.from_config(cfg.importer.settings))
-    elif family == "palpation":
-        from datasets.palpation.importer import PalpationImportConfig, import_palpation
-
-        path = import_palpation(str(cfg.importer.files), cfg.importer.out, PalpationImportConfig.from_config(cfg.importer.settings))
-    else:
-        raise SystemExit(f"no importer for family '{family}'; valid: scleral, perforation, palpation")
+    if cfg.importer.family != cfg.dataset.family:
+        raise SystemExit(f"importer '{cfg.importer.family}' does not match dataset '{cfg.dataset.family}': "
+                         f"use dataset={cfg.importer.family} or importer=<one of family {cfg.dataset.family}>")
+    path = family_function(cfg.dataset, "importer", "import_from_config")(cfg)
     store = open_store(path)
     log.info("imported %d recordings into %s", len(store.manifest), path)
 

@@ -1,7 +1,8 @@
-"""Write a family's simulated store (Hydra entry point; the DVC 'simulate' stage).
+"""Write a family's simulated store (Hydra entry point; the DVC 'simulate' stages).
 
-    python -m datasets.simulate dataset=scleral size=default
-    python -m datasets.simulate dataset=perforation size=default
+    python -m datasets.simulate dataset=<family> size=default      # e.g. the default simulated store of a family
+
+The family's ``generate.simulate_from_config`` does the work (``datasets.plugins``).
 """
 
 from __future__ import annotations
@@ -16,15 +17,15 @@ log = logging.getLogger("simulate")
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train")
 def main(cfg: DictConfig) -> None:
+    from datasets.plugins import family_function
     from datasets.store.reader import open_store
-    from pipelines.families import FAMILIES
 
-    family = FAMILIES.build(cfg.dataset.family)
-    path = family.simulate(cfg)
+    path = family_function(cfg.dataset, "generate", "simulate_from_config")(cfg)
     store = open_store(path)
-    group = next((c for c in ("user", "operator") if c in store.manifest.columns), None)
-    counts = store.manifest.groupby(group).size().to_dict() if group else {}
-    log.info("wrote %s: %d recordings; by %s: %s", path, len(store.manifest), group, counts)
+    man = store.manifest
+    group = next((c for c in store.schema.manifest_columns if c in man.columns and man[c].nunique() < len(man)), None)
+    counts = man.groupby(group).size().to_dict() if group else {}
+    log.info("wrote %s: %d recordings; by %s: %s", path, len(man), group, counts)
 
 
 if __name__ == "__main__":

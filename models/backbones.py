@@ -1,4 +1,4 @@
-"""Vision backbones for the palpation family: a registry of ImageNet models with their classifier
+"""Vision backbones: a registry of ImageNet models with their classifier
 removed, each carrying its default input size (timm style).
 
 torchvision provides VGG16, ResNet, Inception-v3, DenseNet, MobileNet, EfficientNet and ViT; timm

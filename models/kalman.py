@@ -1,6 +1,6 @@
 """Linear-Gaussian Kalman filter and Rauch-Tung-Striebel smoother with a known control input.
 
-Model (the perforation paper's Eq. 1-2 is the case n = 2, m = 1)::
+Model (a force-and-rate tracker with the commanded motion as input is the case n = 2, m = 1)::
 
     s[k+1] = A s[k] + d[k] + w[k],   w ~ N(0, Q)      d[k] = B u[k], the control offset
     z[k]   = H s[k] + v[k],          v ~ N(0, R)

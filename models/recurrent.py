@@ -1,15 +1,13 @@
-"""Recurrent networks over feature histories: the scleral paper's LSTM, the plain-RNN baseline, and
-the GRU risk classifier of the perforation family."""
+"""A recurrent network over feature histories: one recurrent layer (LSTM, RNN or GRU), tanh, fully
+connected layers, one logit or class logits. Families register their configurations in ``NETS``."""
 
 from __future__ import annotations
 
 import torch
 from torch import nn
 
-from models.registry import NETS
 
-
-class RecurrentWarningNet(nn.Module):
+class RecurrentNet(nn.Module):
     """One recurrent layer -> tanh -> fully connected layers -> one logit.
 
     The paper: LSTM(100), tanh, two FC(100), sigmoid output (BCE). Input (B, L, C) normalised
@@ -39,19 +37,3 @@ class RecurrentWarningNet(nn.Module):
         out, _ = self.rnn(x)
         logits = self.head(torch.tanh(out[:, -1]))
         return logits.squeeze(-1) if self.n_outputs == 1 else logits
-
-
-@NETS.register("lstm")
-def lstm(input_size: int, hidden_size: int = 100, fc_sizes=(100, 100), **_) -> RecurrentWarningNet:
-    return RecurrentWarningNet(input_size, "lstm", hidden_size, tuple(fc_sizes))
-
-
-@NETS.register("rnn")
-def rnn(input_size: int, hidden_size: int = 100, fc_sizes=(100, 100), **_) -> RecurrentWarningNet:
-    return RecurrentWarningNet(input_size, "rnn", hidden_size, tuple(fc_sizes))
-
-
-@NETS.register("risk_gru")
-def risk_gru(input_size: int, hidden_size: int = 32, fc_sizes=(32,), n_classes: int = 3, **_) -> RecurrentWarningNet:
-    """GRU over a short history of front-end features -> risk-level logits (B, n_classes)."""
-    return RecurrentWarningNet(input_size, "gru", hidden_size, tuple(fc_sizes), n_outputs=n_classes)

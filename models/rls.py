@@ -1,4 +1,4 @@
-"""Recursive least squares with a forgetting factor (the perforation paper's Eq. 4), in a form that
+"""Recursive least squares with a forgetting factor (e.g. an online contact-impedance estimate), in a form that
 stays numerically stable at lambda = 0.9.
 
     K_n = P_{n-1} u_n / (lambda + u_n^T P_{n-1} u_n)

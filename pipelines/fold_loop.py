@@ -1,10 +1,10 @@
-"""The fold loop: protocol -> for each fold (data, model, Lightning fit / predict, metrics) ->
-aggregation, tables, mlflow. Resumable: completed folds of an unfinished parent run are skipped and
-an interrupted fold continues from its ``last.ckpt``."""
+"""The fold loop: protocol -> for each fold (data, the fold's stages fitted and predicted, metrics)
+-> aggregation, tables, mlflow. Resumable: completed folds of an unfinished parent run are skipped,
+finished stages of an interrupted fold are loaded and an interrupted stage continues from its
+``last.ckpt``."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import shutil
@@ -14,17 +14,16 @@ from typing import Any
 
 import lightning as L
 import pandas as pd
-from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from datasets.seeding import named_seed
 from datasets.store.writer import atomic_write_text
-from pipelines.families import FAMILIES
-from pipelines.fold_estimator import FoldEstimator
+from pipelines.families.base import Family, check_model_family, load_family
 from pipelines.protocols import Fold, build_folds
+from pipelines.stages import run_stages
 from pipelines.tables import aggregate, write_table
 from pipelines.tracking import Tracker, config_hash
-from pipelines.trainer import build_predict_trainer, build_trainer
 
 log = logging.getLogger(__name__)
 
@@ -68,66 +67,30 @@ def fold_seed(seed: int, fold_name: str) -> int:
     """The random seed of one fold: from the experiment seed and the fold's name without its variant
     prefix, so a fold's result depends neither on the folds run before it (a resumed run, a skipped
     fold) nor on the experiment it is part of (the same model in Table II and Table III)."""
-    base = fold_name.rpartition("/")[2]
-    digest = hashlib.sha1(f"{int(seed)}:{base}".encode()).digest()
-    return int.from_bytes(digest[:4], "little") % (2**31 - 1)
+    return named_seed(seed, fold_name.rpartition("/")[2])
 
 
-def run_fold(cfg: DictConfig, family, store, fold: Fold, run_id: str, ckpt_dir: Path, out_dir: Path, resume: bool) -> FoldResult:
-    """Fit (when the model trains), predict the test recordings, evaluate; checkpoints in ``ckpt_dir``.
-    The model is a LightningModule (Lightning fit / predict) or a ``FoldEstimator`` (its own fit).
-    Every random stream is seeded from ``fold_seed`` first."""
+def run_fold(cfg: DictConfig, family: Family, store, fold: Fold, run_id: str, ckpt_dir: Path, out_dir: Path, resume: bool) -> FoldResult:
+    """Fit the fold's stages (each a LightningModule or a ``FoldEstimator``, checkpoints under
+    ``ckpt_dir``), predict the test recordings, evaluate. Every random stream is seeded from
+    ``fold_seed`` first."""
     if not resume and ckpt_dir.exists():
         shutil.rmtree(ckpt_dir)
-    L.seed_everything(fold_seed(int(cfg.seed), fold.name), workers=True, verbose=False)
+    seed = fold_seed(int(cfg.seed), fold.name)
+    L.seed_everything(seed, workers=True, verbose=False)
     dm = family.datamodule(cfg, store, fold)
     dm.setup("fit")
-    module = family.build_module(cfg, dm)
-    if isinstance(module, FoldEstimator):
-        preds, artifacts = _run_estimator(module, dm, ckpt_dir, resume)
-    else:
-        preds, artifacts = _run_lightning(cfg, module, dm, fold, run_id, ckpt_dir, resume)
-    metrics, plots = family.evaluate(cfg, dm, preds, out_dir)
+    outputs = run_stages(cfg, family.stages(cfg, dm), dm, seed, run_id, ckpt_dir, resume)
+    metrics, plots = family.evaluate_fold(cfg, dm, outputs, out_dir)
     metrics.update({"n_train_recordings": len(fold.train), "n_val_recordings": len(fold.val), "n_test_recordings": len(fold.test)})
-    return FoldResult(fold.name, metrics, artifacts + list(plots))
-
-
-def _run_estimator(model: FoldEstimator, dm, ckpt_dir: Path, resume: bool) -> tuple[list, list[Path]]:
-    """Fit (or, resuming, load the fold's saved model), save atomically, predict."""
-    path = ckpt_dir / model.checkpoint_name
-    if resume and path.exists():
-        log.info("loading the fitted model of this fold from %s", path)
-        model = type(model).load(path)
-    else:
-        model.fit_fold(dm)
-        model.save(path)
-    return model.predict_fold(dm), [path]
-
-
-def _run_lightning(cfg: DictConfig, module, dm, fold: Fold, run_id: str, ckpt_dir: Path, resume: bool) -> tuple[list, list[Path]]:
-    logger = MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=run_id)
-    trainer, ckpt = build_trainer(cfg.trainer, cfg.callbacks, logger, ckpt_dir, has_val=bool(fold.val))
-    artifacts: list[Path] = []
-    if module.trainable:
-        last = ckpt_dir / "last.ckpt"
-        trainer.fit(module, datamodule=dm, ckpt_path=str(last) if (resume and last.exists()) else None)
-        best = Path(ckpt.best_model_path) if ckpt.best_model_path else last
-        module = type(module).load_from_checkpoint(str(best), map_location="cpu")
-        artifacts.append(best)
-    predictor = build_predict_trainer(cfg.trainer)
-    preds = predictor.predict(module, dataloaders=dm.predict_dataloader())
-    if not module.trainable:
-        # keep a checkpoint of the baseline too, so replay and checkpoint evaluation treat all alike
-        ckpt_dir.mkdir(parents=True, exist_ok=True)
-        predictor.save_checkpoint(str(ckpt_dir / "best.ckpt"))
-        artifacts.append(ckpt_dir / "best.ckpt")
-    return preds, artifacts
+    return FoldResult(fold.name, metrics, outputs.artifacts + list(plots))
 
 
 def run_experiment(cfg: DictConfig) -> dict[str, float]:
     """Run every fold of ``cfg.protocol`` and return the aggregated metrics (``<m>.mean`` / ``.sd``)."""
     L.seed_everything(int(cfg.seed), workers=True)
-    family = FAMILIES.build(cfg.dataset.family)
+    family = load_family(cfg.dataset)
+    check_model_family(cfg)
     store = family.ensure_store(cfg)
     folds = build_folds(store.manifest, resolved(cfg.protocol), int(cfg.seed))
     tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
@@ -171,8 +134,7 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
         raise
     agg = aggregate_results(results)
     paths = write_fold_table(results, report_dir / "folds_table", cfg, family.main_metrics)
-    if hasattr(family, "experiment_tables"):
-        paths += family.experiment_tables(cfg, [(r.name, r.metrics) for r in results], report_dir)
+    paths += family.experiment_tables(cfg, [(r.name, r.metrics) for r in results], report_dir)
     tracker.log_metrics(parent, agg)
     tracker.log_artifacts(parent, paths + [report_dir / "folds.json"], "tables")
     atomic_write_text(Path(cfg.paths.metrics_file), json.dumps({k: round(v, 6) for k, v in agg.items()}, indent=1, sort_keys=True))

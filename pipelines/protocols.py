@@ -54,8 +54,8 @@ def holdout_by_group(
     manifest: pd.DataFrame, group_col: str, train_groups: list[Any], val_fraction: float = 0.2,
     val_group_col: str = "recording_id", seed: int = 0, **_: Any,
 ) -> list[Fold]:
-    """Train on the recordings whose ``group_col`` is in ``train_groups``, test on all others (the
-    scleral paper: train on one user, test on the other users)."""
+    """Train on the recordings whose ``group_col`` is in ``train_groups``, test on all others (e.g.
+    train on one user, test on the other users)."""
     _require(manifest, group_col)
     train_set = {str(g) for g in train_groups}
     in_train = manifest[group_col].astype(str).isin(train_set)
@@ -102,8 +102,8 @@ def group_kfold(
 def balanced_kfold(
     manifest: pd.DataFrame, balance_cols: list[str], n_splits: int = 5, val_fraction: float = 0.0, seed: int = 0, **_: Any,
 ) -> list[Fold]:
-    """K folds of equal size (within one) balanced over each column of ``balance_cols`` (the
-    palpation paper: five subsets of 46 recordings balanced over task, tissue and operator).
+    """K folds of equal size (within one) balanced over each column of ``balance_cols`` (e.g.
+    five subsets of 46 recordings balanced over task, tissue and operator).
     Greedy: recordings in a seeded random order, each to the fold with the fewest recordings, then
     the fewest of its task / tissue / operator values; then improving swaps."""
     for col in balance_cols:

@@ -1,4 +1,4 @@
-"""Statistics of the palpation paper's tables: repeated-measures ANOVA over folds (statsmodels'
+"""Statistics of model-comparison tables: repeated-measures ANOVA over folds (statsmodels'
 AnovaRM; no sphericity correction), Bonferroni-corrected paired t-tests against a reference model
 (scipy), and the significance mark."""
 

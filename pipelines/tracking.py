@@ -20,6 +20,7 @@ import mlflow
 from mlflow.entities import Metric, Param, RunTag
 from mlflow.tracking import MlflowClient
 from mlflow.utils.time import get_current_time_millis
+from omegaconf import DictConfig
 
 PARENT_TAG = "mlflow.parentRunId"
 HASH_TAG = "surgforce.config_hash"
@@ -135,6 +136,38 @@ class Tracker:
 
     def log_dict(self, run_id: str, data: Any, name: str) -> None:
         self.client.log_dict(run_id, data, name)
+
+
+# -- queries of completed runs (what the tables of every family read) -------------------------
+def latest_parent_runs(tracker: Tracker, names: list[str] | None, kind: str = "parent") -> dict[str, object]:
+    """The latest completed parent run of each experiment name (all names when ``names`` is None)."""
+    runs = tracker.client.search_runs(
+        [tracker.experiment_id], filter_string=f"tags.`{KIND_TAG}` = '{kind}' and tags.`{COMPLETE_TAG}` = '1'",
+        order_by=["attributes.start_time DESC"], max_results=5000,
+    )
+    latest: dict[str, object] = {}
+    for run in runs:
+        name = run.data.tags.get("surgforce.experiment", run.info.run_name)
+        if (names is None or name in names) and name not in latest:
+            latest[name] = run
+    return latest
+
+
+def completed_experiments(cfg: DictConfig) -> tuple[Tracker, list[str] | None, dict[str, object]]:
+    """The tracker of ``cfg.tracking``, the experiment names asked for (``cfg.tables.experiments``,
+    None for all) and the latest completed parent run of each; an error when there is none."""
+    tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
+    names = list(cfg.tables.experiments) if cfg.tables.get("experiments") else None
+    parents = latest_parent_runs(tracker, names)
+    if not parents:
+        raise RuntimeError(f"no completed experiment runs in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; run train.py first")
+    return tracker, names, parents
+
+
+def completed_children(tracker: Tracker, run_id: str) -> list:
+    """The completed nested (fold) runs of a parent run, in the order they ran (the protocol's)."""
+    children = [c for c in tracker.child_runs(run_id) if c.data.tags.get(COMPLETE_TAG) == "1"]
+    return sorted(children, key=lambda c: c.info.start_time)
 
 
 @contextmanager

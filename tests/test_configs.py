@@ -30,13 +30,32 @@ def test_other_roots_compose(root, overrides, tmp_path):
     OmegaConf.to_container(cfg, resolve=True)
 
 
-@pytest.mark.parametrize("group", ["trainer=gpu", "trainer=ddp", "trainer=ddp_cpu", "tracking=server", "protocol=kfold_user", "model=kalman",
-                                   "dataset=perforation model=svm_rbf protocol=kfold_demonstration", "dataset=perforation model=risk_gru"])
+@pytest.mark.parametrize("group", ["trainer=gpu", "trainer=ddp", "trainer=ddp_cpu", "tracking=server", "protocol=kfold_user", "model=scleral/kalman",
+                                   "dataset=perforation model=perforation/svm_rbf protocol=kfold_demonstration", "dataset=perforation model=perforation/gru"])
 def test_groups_compose(group):
     OmegaConf.to_container(compose_cfg("train", group.split()), resolve=True)
 
 
-def test_unknown_choice_lists_the_valid_ones():
+def test_unknown_choice_names_the_missing_config():
     with pytest.raises(ConfigCompositionException) as err:
-        compose_cfg("train", ["model=transformer"])
-    assert "lstm" in str(err.value.__cause__ or err.value) or "Available options" in str(err.value.__cause__ or err.value)
+        compose_cfg("train", ["model=scleral/transformer"])
+    assert "model/scleral/transformer" in str(err.value.__cause__ or err.value)
+
+
+def test_model_of_another_family_is_refused_naming_the_valid_ones():
+    from pipelines.families.base import check_model_family
+
+    cfg = compose_cfg("train", ["dataset=palpation", "model=scleral/lstm"])
+    with pytest.raises(ValueError) as err:
+        check_model_family(cfg)
+    assert "palpation/visual_inertial" in str(err.value) and "'scleral'" in str(err.value)
+    check_model_family(compose_cfg("train", ["dataset=palpation", "model=palpation/visual_inertial"]))
+
+
+MODELS = sorted(str(p.relative_to(Path(CONF) / "model").with_suffix("")) for p in (Path(CONF) / "model").rglob("*.yaml"))
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_every_model_sits_in_its_family_folder(model):
+    cfg = compose_cfg("train", [f"dataset={model.split('/')[0]}", f"model={model}"])
+    assert cfg.model.family == model.split("/")[0]

@@ -74,7 +74,7 @@ def test_train_and_evaluate_cli(tmp_path):
 
 
 def test_resume_skips_completed_folds(tmp_path, monkeypatch):
-    cfg = compose_cfg("train", ["model=threshold", "protocol=kfold_trial", "protocol.n_splits=3", "size=smoke", "name=resume_test",
+    cfg = compose_cfg("train", ["model=scleral/threshold", "protocol=kfold_trial", "protocol.n_splits=3", "size=smoke", "name=resume_test",
                                 "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)])
     real = fold_loop.run_fold
     calls: list[str] = []
@@ -113,7 +113,7 @@ def test_same_seed_same_metrics(tmp_path):
 def test_interrupted_fold_resumes_from_last_checkpoint(tmp_path, monkeypatch):
     import lightning as L
 
-    from models.warning_module import WarningModule
+    from models.scleral.warning_module import WarningModule
 
     cfg = compose_cfg("train", ["experiment=scleral_lstm_h500", "size=smoke", "trainer.max_epochs=3", "callbacks.early_stopping_patience=0",
                                 "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)])

@@ -7,10 +7,10 @@ import torch
 from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec
 from datasets.store import open_store
 from datasets.windows import WindowSpec
-from models.baselines import InstantThresholdNet, KalmanForecastNet
+from models.scleral.baselines import InstantThresholdNet, KalmanForecastNet
 from models.registry import NETS
-from models.streaming import StreamingWarningPredictor
-from models.warning_module import WarningModule
+from models.scleral.streaming import StreamingWarningPredictor
+from models.scleral.warning_module import WarningModule
 
 
 def test_registry_lists_valid_names_on_error():

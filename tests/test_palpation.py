@@ -19,8 +19,8 @@ from datasets.palpation.simulator import simulate_recording
 from datasets.palpation.tissue import TISSUES, contact_force_N, tissue_field
 from datasets.store.errors import DataValidationError
 from datasets.store.reader import open_store
-from models.palpation_net import PalpationNet
-from pipelines.families.palpation import cell_metrics
+from models.palpation.net import PalpationNet
+from pipelines.families.palpation.adapter import cell_metrics
 from pipelines.protocols import balanced_kfold, build_folds, leave_one_group_out
 from pipelines.statistics import paired_vs_reference, rm_anova
 

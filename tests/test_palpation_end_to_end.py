@@ -50,7 +50,7 @@ def test_identical_configurations_agree_across_experiments_and_variants(tmp_path
     from tests.conftest import compose_cfg, tmp_overrides
 
     def experiment(name: str, variants: dict) -> dict[str, float]:
-        cfg = compose_cfg("train", ["dataset=palpation", "model=palpation", "protocol=variants", f"name={name}", "size=smoke",
+        cfg = compose_cfg("train", ["dataset=palpation", "model=palpation/visual_inertial", "protocol=variants", f"name={name}", "size=smoke",
                                     "trainer.max_epochs=2", "trainer.enable_progress_bar=false", "model.backbone=resnet18",
                                     "protocol.base.n_splits=2", *tmp_overrides(tmp_path)])
         cfg.protocol.variants = OmegaConf.create(variants)

@@ -17,7 +17,7 @@ from datasets.palpation.generate import recording_plan, simulate_store
 from datasets.palpation.sequences import SequenceSpec
 from datasets.store.reader import open_store
 from models.backbones import build_backbone
-from models.palpation_module import PalpationModule
+from models.palpation.module import PalpationModule
 from models.video_encoder import VideoEncoder, center_per_recording
 
 

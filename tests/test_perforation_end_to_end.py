@@ -9,7 +9,7 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 import pipelines.fold_loop as fold_loop
-from models.risk_svm import RiskSVM
+from models.perforation.risk_svm import RiskSVM
 from tests.conftest import compose_cfg, tmp_overrides
 from tests.test_end_to_end import run_cli
 
@@ -60,7 +60,7 @@ def test_perforation_train_and_evaluate_cli(tmp_path):
 def test_perforation_resume_loads_fitted_folds(tmp_path, monkeypatch):
     """A crash after fold2's SVM was fitted and saved: resuming skips fold0-1, loads fold2's model
     instead of fitting it again, and fits fold3."""
-    from pipelines.families.perforation import PerforationFamily
+    from pipelines.families.perforation.adapter import PerforationFamily
 
     cfg = compose_cfg("train", ["experiment=perforation_table1", "size=smoke", *tmp_overrides(tmp_path)])
     real_eval = PerforationFamily.evaluate

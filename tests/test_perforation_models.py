@@ -16,12 +16,12 @@ from datasets.perforation.frontend import FrontEndParams
 from datasets.perforation.generate import simulate_store
 from datasets.store.reader import open_store
 from models.compiled_svm import CompiledRBFDecision
-from models.online_risk_detector import OnlineRiskDetector
-from models.risk_classifier import RiskClassifierModule
-from models.risk_svm import RiskSVM
-from pipelines.families.perforation import SVMFoldEstimator
+from pipelines.families.perforation.online_detector import OnlineRiskDetector
+from models.perforation.risk_classifier import RiskClassifierModule
+from models.perforation.risk_svm import RiskSVM
+from pipelines.families.perforation.adapter import SVMFoldEstimator
 from pipelines.metrics.classification import confusion, per_class_metrics
-from pipelines.safety_controller import LEVEL_ACTIONS, SafetyController
+from pipelines.families.perforation.safety_controller import LEVEL_ACTIONS, SafetyController
 
 
 def test_compiled_decision_reproduces_sklearn():
@@ -138,7 +138,7 @@ def test_gru_classifier_shapes_and_class_weights(fold):
 
 
 def test_exploration_detector_prevents_perforations(fold):
-    from pipelines.exploration import run_exploration, table2
+    from pipelines.families.perforation.exploration import run_exploration, table2
 
     _, dm, svm = fold
     det = OnlineRiskDetector(dm.front_end, svm)

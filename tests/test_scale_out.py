@@ -34,7 +34,7 @@ def parents(uri):
 
 
 def test_joblib_multirun_two_parallel_jobs(tmp_path):
-    run(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "model=threshold,kalman", f"hydra.sweep.dir={tmp_path}/multirun"], tmp_path)
+    run(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "model=scleral/threshold,scleral/kalman", f"hydra.sweep.dir={tmp_path}/multirun"], tmp_path)
     names = sorted(r.data.tags["surgforce.experiment"] for r in parents(f"sqlite:///{tmp_path}/mlflow.db"))
     assert names == ["scleral_kalman_h500", "scleral_threshold_h500"]
 
@@ -72,7 +72,7 @@ def test_mlflow_tracking_server_on_loopback(tmp_path):
                 if time.time() > deadline or server.poll() is not None:
                     raise AssertionError("mlflow server did not start") from None
                 time.sleep(0.5)
-        run(["model=threshold", "tracking=server", f"hydra.run.dir={tmp_path}/out"], tmp_path, uri=url)
+        run(["model=scleral/threshold", "tracking=server", f"hydra.run.dir={tmp_path}/out"], tmp_path, uri=url)
         (run_,) = parents(url)
         assert "beta.mean" in run_.data.metrics
         client = MlflowClient(url)

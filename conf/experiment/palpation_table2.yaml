@@ -3,7 +3,7 @@
 # documented subset of light backbones at 32 x 32; `size=paper` with the paper's nine (see README).
 defaults:
   - override /dataset: palpation
-  - override /model: palpation
+  - override /model: palpation/visual_inertial
   - override /protocol: variants
 
 name: palpation_table2

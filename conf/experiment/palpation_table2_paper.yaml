@@ -4,7 +4,7 @@
 #   python train.py experiment=palpation_table2_paper size=paper trainer=gpu model.weights=imagenet
 defaults:
   - override /dataset: palpation
-  - override /model: palpation
+  - override /model: palpation/visual_inertial
   - override /protocol: variants
 
 name: palpation_table2_paper

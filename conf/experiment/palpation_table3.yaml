@@ -2,7 +2,7 @@
 # Table III: ablation of the best model (Dense-BiLSTM): without Young's modulus, IMU, video.
 defaults:
   - override /dataset: palpation
-  - override /model: palpation
+  - override /model: palpation/visual_inertial
   - override /protocol: ablation
 
 name: palpation_table3

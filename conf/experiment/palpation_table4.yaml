@@ -3,7 +3,7 @@
 # Fz baseline (5-fold, all inputs) of the same model.
 defaults:
   - override /dataset: palpation
-  - override /model: palpation
+  - override /model: palpation/visual_inertial
   - override /protocol: variants
 
 name: palpation_table4

@@ -2,7 +2,7 @@
 # The neural comparison: a GRU classifier on the same features, labels, folds and class weights.
 defaults:
   - override /dataset: perforation
-  - override /model: risk_gru
+  - override /model: perforation/gru
   - override /protocol: kfold_demonstration
 
 name: perforation_gru

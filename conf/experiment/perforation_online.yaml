@@ -3,7 +3,7 @@
 # computes), 4-fold over demonstrations; its fold0 model drives the exploration study.
 defaults:
   - override /dataset: perforation
-  - override /model: svm_rbf
+  - override /model: perforation/svm_rbf
   - override /protocol: kfold_demonstration
 
 name: perforation_online

@@ -1,16 +1,11 @@
 # @package _global_
 # The LSTM 500 ms ahead under 5-fold cross-validation over trials (all users), stratified by user.
 defaults:
-  - override /dataset: scleral
-  - override /model: lstm
+  - base/scleral
+  - override /model: scleral/lstm
   - override /protocol: kfold_trial
 
 name: scleral_kfold_lstm_h500
-dataset:
-  label:
-    horizon_ms: 500
-  loader:
-    shuffle: true
 model:
   lr: 1.0e-3
 trainer:

@@ -1,19 +1,12 @@
 # @package _global_
 # The paper's LSTM, 250 ms ahead, trained on user U0, tested on U1-U5 (Tables II-III, C2 predictor).
 defaults:
-  - override /dataset: scleral
-  - override /model: lstm
-  - override /protocol: holdout_user
+  - base/scleral
+  - override /model: scleral/lstm
 
 name: scleral_lstm_h250
 dataset:
   label:
     horizon_ms: 250
-  loader:
-    shuffle: true
 model:
-  # The paper's Adam 2e-5 needed 90 GPU-minutes; on 2 CPU cores we use 1e-3 and shuffled windows
-  # (model.lr=2e-5 dataset.loader.shuffle=false restores the paper's setting).
-  lr: 1.0e-3
-trainer:
-  max_epochs: 40
+  lr: 1.0e-3   # CPU budget, as scleral_lstm_h500

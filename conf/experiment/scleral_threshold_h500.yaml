@@ -1,15 +1,10 @@
 # @package _global_
-# Baseline: threshold, 500 ms ahead, same data and protocol as scleral_lstm_h500.
+# Baseline: the instantaneous threshold (condition C1), same data and protocol as scleral_lstm_h500.
 defaults:
-  - override /dataset: scleral
-  - override /model: threshold
-  - override /protocol: holdout_user
+  - base/scleral
+  - override /model: scleral/threshold
 
 name: scleral_threshold_h500
 dataset:
-  label:
-    horizon_ms: 500
-  loader:
-    shuffle: true
   window:
     eval_rate_hz: 200   # the alarm of condition C1 reacts at every sensor sample

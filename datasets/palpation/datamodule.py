@@ -85,7 +85,7 @@ class PalpationDataModule(L.LightningDataModule):
         self.batch_size, self.progress = batch_size, progress
         self.items: dict[str, dict] = {}
         self.stats: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self.video_dim = 0
+        self.video_dim = self.imu_dim = 0  # feature widths, known after setup
         self.cache: FeatureCache | None = None
 
     @property
@@ -132,6 +132,7 @@ class PalpationDataModule(L.LightningDataModule):
         train = [self.items[r] for r in train_ids]
         if self.inputs.imu:
             m = np.concatenate([it["imu"] for it in train])
+            self.imu_dim = int(m.shape[1])
             self.stats["imu"] = (m.mean(0), np.maximum(m.std(0), 1e-6))
         ym = np.array([it["modulus"] for it in train], dtype=float)
         if self.inputs.modulus:

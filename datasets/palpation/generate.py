@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from omegaconf import DictConfig
 from tqdm import tqdm
 
 from datasets.palpation.scene import TASKS
 from datasets.palpation.schema import PALPATION_SCHEMA
 from datasets.palpation.simulator import Rates, simulate_recording
 from datasets.palpation.tissue import TISSUES
+from datasets.seeding import indexed_seed
 from datasets.store.writer import StoreWriter
 
 
@@ -26,7 +28,7 @@ def recording_plan(operators: list[str], per_cell: int, bimanual_t150: int | Non
 
 
 def recording_seed(base_seed: int, operator: str, tissue: str, task: str, rep: int) -> int:
-    return int(base_seed) * 1_000_003 + int(operator[1:]) * 100_003 + int(tissue[1:]) * 1_009 + TASKS.index(task) * 101 + rep
+    return indexed_seed(base_seed, (100_003, int(operator[1:])), (1_009, int(tissue[1:])), (101, TASKS.index(task)), (1, rep))
 
 
 def simulate_store(path: str | Path, plan: list[tuple[str, str, str, int]], duration_s: float, frame_size: int, seed: int = 0,
@@ -41,3 +43,11 @@ def simulate_store(path: str | Path, plan: list[tuple[str, str, str, int]], dura
                           "imu_right": rates.imu_hz, "frame_time": rates.video_hz, "frames": rates.video_hz}
             writer.add(f"{operator}-{tissue}-{task}-{rep:02d}", channels, meta, rates=clock_rate)
     return Path(path)
+
+
+def simulate_from_config(cfg: DictConfig, progress: bool = True) -> Path:
+    """Write the simulated recordings of ``cfg.size`` to ``cfg.dataset.store``."""
+    size = cfg.dataset.sizes[cfg.size]
+    plan = recording_plan(list(cfg.dataset.simulate.operators), int(size.per_cell), size.get("bimanual_t150"))
+    return simulate_store(cfg.dataset.store, plan, float(size.duration_s), int(size.frame_size), seed=int(cfg.dataset.simulate.seed),
+                          progress=progress)

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from omegaconf import DictConfig
 
 from datasets.palpation.schema import IMU_CHANNELS, PALPATION_SCHEMA
 from datasets.store.errors import DataValidationError
@@ -168,3 +169,8 @@ def import_palpation(index_csv: str | Path, out_path: str | Path, cfg: Palpation
                     "duration_s": min(durations.values())}
             writer.add(rid, channels, meta)
     return Path(out_path)
+
+
+def import_from_config(cfg: DictConfig) -> Path:
+    """The import of ``python -m datasets.import_recordings`` (``cfg.importer``: files = the index CSV, out, settings)."""
+    return import_palpation(str(cfg.importer.files), cfg.importer.out, PalpationImportConfig.from_config(cfg.importer.settings))

@@ -31,6 +31,9 @@ class SequenceSpec:
     duration_tolerance_s: float = 0.5
     outputs: tuple[str, ...] = ("fz",)
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "outputs", tuple(self.outputs))  # hashable, whatever sequence a config gave
+
 
 @dataclass
 class Sequence:

@@ -5,17 +5,19 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from datasets.perforation.physics import FilmPopulation
 from datasets.perforation.schema import PERFORATION_SCHEMA
 from datasets.perforation.simulator import BenchParams, DemonstrationOperator, run_session
+from datasets.seeding import indexed_seed
 from datasets.store.writer import StoreWriter
 
 
 def demonstration_seed(base_seed: int, index: int) -> int:
     """Seed of one demonstration, independent of how many others are drawn."""
-    return int(base_seed) * 1_000_003 + 7919 * (index + 1)
+    return indexed_seed(base_seed, (7919, index + 1))
 
 
 def simulate_demonstration(seed: int, n_pushes: int, population: FilmPopulation | None = None, bench: BenchParams | None = None):
@@ -49,3 +51,12 @@ def simulate_store(path: str | Path, n_demonstrations: int, n_pushes: int, seed:
             meta.update({"demonstration": i, "operator": operator, "sample_rate_hz": bench.sample_rate_hz, "source": "simulator"})
             writer.add(f"D{i:03d}", arrays, meta, rates={k: bench.sample_rate_hz for k in arrays})
     return Path(path)
+
+
+def simulate_from_config(cfg: DictConfig, progress: bool = True) -> Path:
+    """Write the simulated demonstrations of ``cfg.size`` to ``cfg.dataset.store``."""
+    size = cfg.dataset.sizes[cfg.size]
+    sim = cfg.dataset.simulate
+    population = FilmPopulation(**OmegaConf.to_container(sim.film, resolve=True))
+    return simulate_store(cfg.dataset.store, int(size.demonstrations), int(size.pushes), seed=int(sim.seed), operator=str(sim.operator),
+                          progress=progress, population=population)

@@ -21,6 +21,7 @@ from typing import Any
 
 import h5py
 import numpy as np
+from omegaconf import DictConfig
 from scipy.ndimage import median_filter
 
 from datasets.perforation.schema import PERFORATION_SCHEMA
@@ -199,3 +200,8 @@ def import_demonstrations(pattern: str | list[str], out_path: str | Path, cfg: P
             meta["source"] = f
             writer.add(rec_id, channels, meta, rates={k: info["sample_rate_hz"] for k in channels})
     return Path(out_path)
+
+
+def import_from_config(cfg: DictConfig) -> Path:
+    """The import of ``python -m datasets.import_recordings`` (``cfg.importer``: files, out, settings)."""
+    return import_demonstrations(str(cfg.importer.files), cfg.importer.out, PerforationImportConfig.from_config(cfg.importer.settings))

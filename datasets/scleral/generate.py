@@ -4,17 +4,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from omegaconf import DictConfig
 from tqdm import tqdm
 
 from datasets.scleral.schema import SCLERAL_SCHEMA
 from datasets.scleral.simulator import USERS, EyePhysics, run_trial
+from datasets.seeding import indexed_seed
 from datasets.store.writer import StoreWriter
 
 
 def trial_seed(base_seed: int, user: str, trial: int, condition: str = "C0") -> int:
     """Deterministic seed of one trial, independent of how many other trials are drawn."""
     cond = {"C0": 0, "C1": 1, "C2": 2, "C3": 3}.get(condition, 9)
-    return int(base_seed) * 1_000_003 + int(user[1:]) * 10_007 + trial * 31 + cond
+    return indexed_seed(base_seed, (10_007, int(user[1:])), (31, trial), (1, cond))
 
 
 def simulate_store(
@@ -46,3 +48,13 @@ def simulate_store(
             rate = meta["sample_rate_hz"]
             writer.add(f"{user}-T{i:03d}", arrays, meta, rates={k: rate for k in arrays})
     return Path(path)
+
+
+def simulate_from_config(cfg: DictConfig, progress: bool = True) -> Path:
+    """Write the simulated store of ``cfg.size`` to ``cfg.dataset.store``."""
+    size = cfg.dataset.sizes[cfg.size]
+    return simulate_store(
+        cfg.dataset.store, train_user=cfg.dataset.simulate.train_user, train_trials=int(size.train_trials),
+        test_users=list(cfg.dataset.simulate.test_users), test_trials=int(size.test_trials),
+        seed=int(cfg.dataset.simulate.seed), progress=progress,
+    )

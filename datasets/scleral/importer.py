@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from omegaconf import DictConfig
 
 from datasets.scleral.fbg import FBGCalibration, force_from_shifts
 from datasets.scleral.schema import SCLERAL_SCHEMA
@@ -106,3 +107,9 @@ def import_text_recordings(pattern: str | list[str], out_path: str | Path, cfg: 
             meta.update({"sample_rate_hz": round(rate, 3), "source": f, "duration_s": float(arrays["time"][-1])})
             writer.add(rec_id, arrays, meta, rates={k: rate for k in arrays})
     return Path(out_path)
+
+
+def import_from_config(cfg: DictConfig) -> Path:
+    """The import of ``python -m datasets.import_recordings`` (``cfg.importer``: files, out, text)."""
+    return import_text_recordings(str(cfg.importer.files), cfg.importer.out, TextImportConfig.from_config(cfg.importer.text),
+                                  FBGCalibration.from_config(cfg.dataset.calibration))

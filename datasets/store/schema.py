@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib import import_module
 
 SCHEMA_VERSION = 1
 
@@ -64,15 +65,13 @@ def register_schema(schema: FamilySchema) -> FamilySchema:
 
 
 def get_schema(family: str) -> FamilySchema:
-    """The registered schema of ``family``; KeyError listing the known ones otherwise."""
-    _load_builtin_schemas()
+    """The schema of ``family``: registered already (a family outside this repository registers its
+    own on import), or registered by importing ``datasets.<family>.schema``; KeyError otherwise."""
     if family not in _SCHEMAS:
-        raise KeyError(f"unknown family '{family}'; known: {sorted(_SCHEMAS)}")
+        try:
+            import_module(f"datasets.{family}.schema")
+        except ModuleNotFoundError as err:
+            raise KeyError(f"unknown family '{family}': no module datasets.{family}.schema and no registered schema; known: {sorted(_SCHEMAS)}") from err
+    if family not in _SCHEMAS:
+        raise KeyError(f"datasets.{family}.schema registers no schema for '{family}'; known: {sorted(_SCHEMAS)}")
     return _SCHEMAS[family]
-
-
-def _load_builtin_schemas() -> None:
-    # Importing the family packages registers their schemas.
-    import datasets.palpation.schema  # noqa: F401
-    import datasets.perforation.schema  # noqa: F401
-    import datasets.scleral.schema  # noqa: F401

@@ -27,7 +27,7 @@ from datasets.store.validation import validate_recording
 
 
 def manifest_csv_path(store_path: str | Path) -> Path:
-    """``data/scleral.h5`` -> ``data/scleral.manifest.csv``."""
+    """``data/<family>_<size>.h5`` -> ``data/<family>_<size>.manifest.csv``."""
     p = Path(store_path)
     return p.with_suffix(".manifest.csv")
 

@@ -1,5 +1,5 @@
-"""Multi-class metrics of per-sample predictions: per-class accuracy with counts (the perforation
-paper's Table I reports, per risk level, correct / total), confusion matrix, balanced accuracy."""
+"""Multi-class metrics of per-sample predictions: per-class accuracy with counts (a table of
+per-level results reports correct / total), confusion matrix, balanced accuracy."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Early-warning metrics of the scleral paper (alpha, beta, early warning time) plus the ones that
+"""Early-warning metrics (alpha: unsafe time share, beta: predicted share of unsafe events, early warning time) plus the ones that
 keep beta honest (false-alarm rate, precision, recall, F1, AUROC).
 
 Definitions (all on one recording's evaluated span, samples at ``fs`` Hz):

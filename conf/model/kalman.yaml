@@ -1,9 +1,0 @@
-# Constant-velocity Kalman filter on |F| over the history, extrapolated over the horizon.
-name: kalman
-net: kalman_forecast
-net_kwargs:
-  accel_psd: 1.0e4   # white-acceleration PSD, mN^2 / s^3 (picked from 1e3, 1e4, 5e4, 2e5 on the default size)
-  meas_var: 9.0      # measurement variance, mN^2 (FBG noise ~ 2.3 mN RMS)
-lr: 0.0
-weight_decay: 0.0
-pos_weight: null

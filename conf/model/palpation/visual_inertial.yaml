@@ -1,0 +1,33 @@
+# The paper's network (Fig. 3): backbone features + IMU (two-layer network) -> temporal model ->
+# Young's modulus joined before the last layer -> Fz (or Fx, Fy, Fz). MSE, Adam, weight decay 1e-4.
+name: ${model.backbone}_${model.temporal}
+family: palpation
+backbone: densenet201      # models/backbones.py: vgg16 resnet18 resnet50 inception_v3 densenet121 densenet201
+                           # mobilenet_v3_small efficientnet_b0 vit_b_16 inception_resnet_v2 nasnet
+weights: none              # none (random, offline) | imagenet (hub) | /path/to/state_dict.pt
+input_size: 32             # frames are resized to this before the backbone (the paper: 224 / 299 / 331)
+temporal: bilstm           # none | lstm | bilstm | gru
+hidden: 64                 # temporal units per direction (the paper: 6)
+proj: 32                   # common feature space of video and IMU
+dropout: 0.1
+inputs: {video: true, imu: true, modulus: true}
+video_norm: train          # train: features standardised by the training recordings' statistics (the paper)
+                           # recording: each recording's own mean removed first (static appearance: tissue
+                           # colour, lighting); offline, like the BiLSTM, as it uses the whole recording
+finetune:                  # end-to-end fine-tuning of the backbone (default: frozen, cached features)
+  enabled: false
+  lr: 1.0e-5               # backbone learning rate (the head keeps model.lr)
+  chunk: 64                # frames per backbone call
+  checkpointing: true      # recompute each chunk's activations in the backward pass (memory of one chunk)
+outputs: [fz]              # or [fx, fy, fz]
+lr: 3.0e-3                 # the paper: 1e-4 for 1e4 epochs (CPU budget: 60 epochs)
+weight_decay: 1.0e-4
+module:                    # the adapter adds the input widths, outputs, info and fine-tuning from the data
+  _target_: models.palpation.module.PalpationModule
+  temporal: ${model.temporal}
+  hidden: ${model.hidden}
+  proj: ${model.proj}
+  dropout: ${model.dropout}
+  lr: ${model.lr}
+  weight_decay: ${model.weight_decay}
+  video_norm: ${model.video_norm}

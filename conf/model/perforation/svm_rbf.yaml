@@ -1,0 +1,17 @@
+# The paper's C-SVM with an RBF kernel and class weights [1, 1.2, 2] (scikit-learn SVC).
+name: svm_rbf
+family: perforation
+C: 10.0
+gamma: scale        # a float, or 'scale' (1 / (n_features * var)) on standardised features
+class_weight: [1.0, 1.2, 2.0]
+cache_size_mb: 500
+max_iter: -1
+window: {history: 1, stride: 1}   # one feature vector per sample
+estimator:
+  _target_: models.perforation.risk_svm.RiskSVM
+  _convert_: all
+  C: ${model.C}
+  gamma: ${model.gamma}
+  class_weight: ${model.class_weight}
+  cache_size_mb: ${model.cache_size_mb}
+  max_iter: ${model.max_iter}

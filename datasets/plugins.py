@@ -1,0 +1,36 @@
+"""Where a family's dataset code lives: the package ``datasets.<family>`` by default, or the package
+that a dataset config names in ``dataset.package`` (a family kept outside this repository). Its
+modules by convention: ``schema`` (registers the store schema), ``generate``
+(``simulate_from_config(cfg) -> Path``), ``importer`` (``import_from_config(cfg) -> Path``)."""
+
+from __future__ import annotations
+
+from importlib import import_module
+from types import ModuleType
+from typing import Any
+
+
+def dataset_package(dataset_cfg: Any) -> str:
+    """The package of the family that ``dataset_cfg`` (the ``dataset`` config node) belongs to."""
+    return str(dataset_cfg.get("package") or f"datasets.{dataset_cfg.family}")
+
+
+def family_module(dataset_cfg: Any, part: str) -> ModuleType:
+    """``<package>.<part>`` of the dataset's family; a clear error when the family has none."""
+    name = f"{dataset_package(dataset_cfg)}.{part}"
+    try:
+        return import_module(name)
+    except ModuleNotFoundError as err:
+        if err.name is not None and name.startswith(err.name):
+            raise ModuleNotFoundError(f"family '{dataset_cfg.family}' has no module {name} (a family's dataset package holds schema, "
+                                      f"generate and importer modules)") from err
+        raise
+
+
+def family_function(dataset_cfg: Any, part: str, function: str):
+    """The function ``function`` of ``<package>.<part>``; an error naming both when it is missing."""
+    module = family_module(dataset_cfg, part)
+    fn = getattr(module, function, None)
+    if fn is None:
+        raise AttributeError(f"{module.__name__} defines no {function}(cfg) for family '{dataset_cfg.family}'")
+    return fn

@@ -1,0 +1,347 @@
+"""Closed-loop study harness: conditions x subjects x repetitions on common random numbers.
+
+A study (a subclass of ``ClosedLoopStudy``) names its conditions, subjects and number of repetitions,
+gives the seed of each (subject, repetition) - shared by every condition, so that conditions differ
+only by the policy in the loop - builds one policy per condition and runs one episode, which returns
+a record (one row of the study's frame) and optionally a trace (large arrays a plot needs, kept in
+memory only).
+
+``run_study`` runs the episodes not done yet, journals each record atomically in the report folder
+(a crashed run resumes from it: done episodes are not rerun), then calls the study's hooks for
+tables, plots and summary metrics, writes the metrics JSON and logs an mlflow parent run (kind tag
+``study.kind``) with one nested run per condition. The journal is removed once all of that is done,
+so the next run of a finished study starts afresh.
+
+Every record passes through its JSON form before it enters the frame, so a resumed run and an
+uninterrupted one give the same frame, tables and metrics. A trace the plots ask for that this
+process did not keep (its episode was done before a restart, or ``keep_trace`` said no) is made by
+running that episode again: episodes must be deterministic given their key and policy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+from abc import ABC, abstractmethod
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from datasets.store.writer import atomic_write_text
+from pipelines.tracking import KIND_TAG, Tracker, config_hash
+
+log = logging.getLogger(__name__)
+
+JOURNAL_NAME = "episodes.partial.jsonl"
+# config keys that do not change what an episode computes (left out of the journal's fingerprint)
+RUN_KEYS = ("resume", "tracking")
+
+
+@dataclass(frozen=True)
+class EpisodeKey:
+    """One episode: ``condition`` for ``subject``'s repetition ``rep``, on the random stream ``seed``
+    (the same for every condition of one (subject, rep): common random numbers)."""
+
+    condition: str
+    subject: str
+    rep: int
+    seed: int
+
+    @property
+    def cell(self) -> tuple[str, str, int]:
+        return self.condition, self.subject, self.rep
+
+
+@dataclass
+class Episode:
+    """What an episode gives: its record (a dict or dataclass of JSON-serialisable values, numpy
+    scalars and arrays included) and an optional trace for plots (any object, never written)."""
+
+    record: Any
+    trace: Any = None
+
+
+class ClosedLoopStudy(ABC):
+    """What ``run_study`` asks of a study; everything but ``seed``, ``policy`` and ``episode`` has a default."""
+
+    kind: str = "closed_loop"  # value of the mlflow kind tag of the parent run
+    conditions: Sequence[str] = ()
+    subjects: Sequence[str] = ()
+    reps: int = 1
+
+    @abstractmethod
+    def seed(self, subject: str, rep: int) -> int:
+        """The random stream of (subject, rep), shared by all conditions."""
+
+    @abstractmethod
+    def policy(self, condition: str) -> Any:
+        """The policy of a condition (built once per run, when its first episode needs it)."""
+
+    @abstractmethod
+    def episode(self, key: EpisodeKey, policy: Any) -> Episode:
+        """Run one episode; must depend only on ``key`` and ``policy`` (reset any policy state here)."""
+
+    def keep_trace(self, key: EpisodeKey) -> bool:
+        """Keep this episode's trace in memory for the plots (others are rerun when asked for)."""
+        return False
+
+    def fingerprint(self) -> Any:
+        """What the episodes depend on beyond the config (e.g. checkpoint digests); JSON-serialisable."""
+        return None
+
+    def tables(self, frame: pd.DataFrame, out_dir: Path) -> dict[str, pd.DataFrame]:
+        """Write the study's tables (and files) under ``out_dir``; return them by name."""
+        return {}
+
+    def plots(self, frame: pd.DataFrame, tables: dict[str, pd.DataFrame], traces: Traces, out_dir: Path) -> list[Path]:
+        """Write plots under ``out_dir``; ``traces(condition, subject, rep)`` gives an episode's trace."""
+        return []
+
+    def summary(self, frame: pd.DataFrame, tables: dict[str, pd.DataFrame]) -> dict[str, float]:
+        """Metrics of the whole study: the metrics JSON and the parent run's metrics."""
+        return {}
+
+    def condition_metrics(self, condition: str, rows: pd.DataFrame) -> dict[str, float]:
+        """Metrics of one condition's nested run from its rows of the frame."""
+        return {}
+
+    def params(self) -> dict[str, Any]:
+        """Params of the parent run (nested dicts are flattened)."""
+        return {}
+
+    def artifacts(self, out_dir: Path) -> list[Path]:
+        """Files and folders logged with the parent run (the journal is never logged)."""
+        return [out_dir]
+
+
+def plan(study: ClosedLoopStudy) -> list[EpisodeKey]:
+    """Every episode in run order: subject, then repetition, then condition (one seed per (subject, rep))."""
+    if len(set(study.subjects)) != len(study.subjects) or len(set(study.conditions)) != len(study.conditions):
+        raise ValueError(f"subjects and conditions must be unique: {list(study.subjects)}, {list(study.conditions)}")
+    keys = []
+    for subject in study.subjects:
+        for rep in range(int(study.reps)):
+            seed = int(study.seed(subject, rep))
+            keys.extend(EpisodeKey(c, subject, rep, seed) for c in study.conditions)
+    return keys
+
+
+def normalise_record(record: Any) -> dict[str, Any]:
+    """A record as it reads back from JSON (dataclass -> dict, numpy -> Python, tuples -> lists)."""
+    if dataclasses.is_dataclass(record) and not isinstance(record, type):
+        record = dataclasses.asdict(record)
+    return json.loads(json.dumps(dict(record), default=_json_default))
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.bool_):
+        return bool(o)
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"episode record value of type {type(o).__name__} is not JSON-serialisable: {o!r}")
+
+
+def file_digest(path: str | Path) -> str:
+    """sha256 of a file's bytes (for ``fingerprint``: a retrained checkpoint invalidates the journal)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def require_checkpoint(path: str | Path, what: str = "checkpoint") -> Path:
+    """``path`` if it exists; else an error that names the experiment writing it, read from the
+    ``<root>/checkpoints/<experiment>/<fold>/<file>`` layout of ``paths.checkpoint_dir``."""
+    path = Path(path)
+    if path.exists():
+        return path
+    parts = path.parts
+    hint = f"; train it first: python train.py experiment={parts[-3]}" if len(parts) >= 4 and parts[-4] == "checkpoints" else ""
+    raise FileNotFoundError(f"{what} {path} not found{hint}")
+
+
+class EpisodeJournal:
+    """Records of done episodes: a JSON-lines file, a header line with the study's fingerprint, then one
+    line per episode (key and record), rewritten atomically after each episode. A journal with another
+    fingerprint (config, checkpoints) is discarded."""
+
+    def __init__(self, path: str | Path, fingerprint: str, resume: bool = True) -> None:
+        self.path = Path(path)
+        self.fingerprint = fingerprint
+        if not resume:
+            self.remove()
+        self.entries: dict[EpisodeKey, dict[str, Any]] = self._load()
+
+    def _load(self) -> dict[EpisodeKey, dict[str, Any]]:
+        if not self.path.exists():
+            return {}
+        lines = self.path.read_text().splitlines()
+        if not lines or json.loads(lines[0]).get("fingerprint") != self.fingerprint:
+            log.info("%s belongs to another configuration; starting afresh", self.path)
+            return {}
+        entries = {}
+        for line in lines[1:]:
+            e = json.loads(line)
+            entries[EpisodeKey(e["condition"], e["subject"], int(e["rep"]), int(e["seed"]))] = e["record"]
+        log.info("resuming: %d episodes done in %s", len(entries), self.path)
+        return entries
+
+    def add(self, key: EpisodeKey, record: dict[str, Any]) -> None:
+        self.entries[key] = record
+        lines = [json.dumps({"fingerprint": self.fingerprint})]
+        lines += [json.dumps({**dataclasses.asdict(k), "record": r}) for k, r in self.entries.items()]
+        atomic_write_text(self.path, "\n".join(lines) + "\n")
+
+    def remove(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+
+class Policies:
+    """The study's policies, each built on first use."""
+
+    def __init__(self, study: ClosedLoopStudy) -> None:
+        self.study = study
+        self._built: dict[str, Any] = {}
+
+    def __getitem__(self, condition: str) -> Any:
+        if condition not in self._built:
+            self._built[condition] = self.study.policy(condition)
+        return self._built[condition]
+
+
+@dataclass
+class Traces:
+    """``traces(condition, subject, rep)``: an episode's trace, kept from this run or made by rerunning it."""
+
+    study: ClosedLoopStudy
+    policies: Policies
+    keys: dict[tuple[str, str, int], EpisodeKey]
+    records: dict[EpisodeKey, dict[str, Any]]
+    kept: dict[EpisodeKey, Any] = field(default_factory=dict)
+
+    def __call__(self, condition: str, subject: str, rep: int = 0) -> Any:
+        key = self.keys[(condition, subject, rep)]
+        if key not in self.kept:
+            ep = self.study.episode(key, self.policies[key.condition])
+            if normalise_record(ep.record) != self.records[key]:
+                log.warning("episode %s rerun for its trace gave another record: the episode is not deterministic", key)
+            self.kept[key] = ep.trace
+        return self.kept[key]
+
+
+@dataclass
+class EpisodeSet:
+    """All episodes of a study in plan order: their keys, normalised records and traces."""
+
+    keys: list[EpisodeKey]
+    records: dict[EpisodeKey, dict[str, Any]]
+    traces: Traces
+
+    def frame(self) -> pd.DataFrame:
+        """One row per episode (the study's record columns), in plan order."""
+        return pd.DataFrame([self.records[k] for k in self.keys])
+
+    def mask(self, condition: str) -> np.ndarray:
+        """Rows of ``frame()`` that belong to ``condition``, shape (n_episodes,)."""
+        return np.array([k.condition == condition for k in self.keys], dtype=bool)
+
+
+def run_episodes(study: ClosedLoopStudy, journal: EpisodeJournal | None = None, progress: bool = True) -> EpisodeSet:
+    """Run every planned episode not in ``journal`` (each new record is added to it at once)."""
+    keys = plan(study)
+    planned = set(keys)
+    done = {k: r for k, r in (journal.entries if journal else {}).items() if k in planned}
+    policies = Policies(study)
+    records, kept = dict(done), {}
+    todo = [k for k in keys if k not in done]
+    bar = tqdm(todo, desc=f"{study.kind} episodes", total=len(keys), initial=len(keys) - len(todo), disable=not progress)
+    for key in bar:
+        ep = study.episode(key, policies[key.condition])
+        records[key] = normalise_record(ep.record)
+        if journal is not None:
+            journal.add(key, records[key])
+        if study.keep_trace(key):
+            kept[key] = ep.trace
+    bar.close()
+    return EpisodeSet(keys, records, Traces(study, policies, {k.cell: k for k in keys}, records, kept))
+
+
+@dataclass
+class StudyResult:
+    """A finished study: its frame, tables, summary metrics, mlflow parent run id and episodes."""
+
+    frame: pd.DataFrame
+    tables: dict[str, pd.DataFrame]
+    summary: dict[str, float]
+    run_id: str
+    episodes: EpisodeSet
+
+
+def run_study(study: ClosedLoopStudy, cfg: DictConfig) -> StudyResult:
+    """Episodes (resumed from the journal unless ``cfg.resume`` is false) -> tables, plots, summary ->
+    ``cfg.paths.metrics_file`` -> mlflow (``cfg.tracking``, run name ``cfg.name``)."""
+    out = Path(cfg.paths.report_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    container = OmegaConf.to_container(cfg, resolve=True)
+    journal = EpisodeJournal(out / JOURNAL_NAME, study_fingerprint(container, study), resume=bool(cfg.get("resume", True)))
+    episodes = run_episodes(study, journal, progress=bool(cfg.get("progress", True)))
+    frame = episodes.frame()
+    tables = study.tables(frame, out)
+    study.plots(frame, tables, episodes.traces, out)
+    summary = study.summary(frame, tables)
+    atomic_write_text(Path(cfg.paths.metrics_file), json.dumps(summary, indent=1, sort_keys=True))
+    run_id = log_study(study, cfg, container, episodes, frame, summary, exclude=journal.path)
+    journal.remove()
+    return StudyResult(frame, tables, summary, run_id, episodes)
+
+
+def study_fingerprint(container: dict[str, Any], study: ClosedLoopStudy) -> str:
+    """Hash of the resolved config (less ``RUN_KEYS``) and the study's own fingerprint."""
+    return config_hash({"config": {k: v for k, v in container.items() if k not in RUN_KEYS}, "study": study.fingerprint()})
+
+
+def log_study(study: ClosedLoopStudy, cfg: DictConfig, container: dict[str, Any], episodes: EpisodeSet, frame: pd.DataFrame,
+              summary: dict[str, float], exclude: Path | None = None) -> str:
+    """Parent run (kind ``study.kind``, the study's params, summary and artifacts), one nested run per condition."""
+    tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
+    tags = {"surgforce.experiment": str(cfg.name)}
+    family = OmegaConf.select(cfg, "dataset.family")
+    if family is not None:
+        tags = {"surgforce.family": str(family), **tags}
+    parent, _ = tracker.parent_run(str(cfg.name), config_hash(container), tags, resume=False)
+    try:
+        tracker.set_tags(parent, {KIND_TAG: study.kind})
+        tracker.log_params(parent, study.params())
+        for condition in study.conditions:
+            run = tracker.nested_run(parent, condition)
+            tracker.log_metrics(run, study.condition_metrics(condition, frame[episodes.mask(condition)]))
+            tracker.complete(run)
+        tracker.log_metrics(parent, summary)
+        log_artifact_tree(tracker, parent, study.artifacts(Path(cfg.paths.report_dir)), exclude)
+        tracker.complete(parent)
+    except BaseException:
+        tracker.fail(parent)
+        raise
+    return parent
+
+
+def log_artifact_tree(tracker: Tracker, run_id: str, paths: Iterable[str | Path], exclude: Path | None = None) -> None:
+    """Log files and folders at the artifact root as ``client.log_artifacts`` would, leaving ``exclude`` out."""
+    for p in map(Path, paths):
+        for child in sorted(p.iterdir()) if p.is_dir() else [p]:
+            if exclude is not None and child.resolve() == exclude.resolve():
+                continue
+            tracker.log_artifacts(run_id, [child], artifact_path=child.name if child.is_dir() else None)

@@ -1,0 +1,120 @@
+"""The family contract: what the fold loop (``train.py``) and ``evaluate.py`` ask of a family, with
+defaults for what families share. A family is a package found by its name:
+
+- ``datasets/<family>/``: ``schema`` (the store's channels), ``generate.simulate_from_config``,
+  ``importer.import_from_config``, the datamodule (see ``datasets.plugins``);
+- ``models/<family>/``: its networks and estimators;
+- ``pipelines/families/<family>/adapter.py``: ``FAMILY``, a ``Family`` subclass (this contract),
+  with its studies, tables and controllers beside it.
+
+A family outside this repository names its modules in its dataset config: ``dataset.package`` (the
+dataset package) and ``dataset.adapter`` (the adapter module). Nothing central lists the families.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from importlib import import_module
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig
+
+from datasets.plugins import family_function, family_module
+from datasets.store.reader import RecordingStore, open_store
+from pipelines.protocols import Fold
+from pipelines.stages import Stage, StageOutputs
+
+
+class Family:
+    """Base of every family adapter. Subclasses set ``name`` and ``main_metrics`` and implement
+    ``datamodule``, ``build_module`` (or ``stages``) and ``evaluate`` (or ``evaluate_fold``)."""
+
+    name: str = ""
+    main_metrics: tuple[str, ...] = ()  # the columns of the per-fold table
+
+    # -- data -----------------------------------------------------------------------------------
+    def simulate(self, cfg: DictConfig) -> Path:
+        """Write the simulated store of ``cfg.size`` (the dataset package's ``generate`` module)."""
+        return family_function(cfg.dataset, "generate", "simulate_from_config")(cfg)
+
+    def ensure_store(self, cfg: DictConfig) -> RecordingStore:
+        """The store at ``cfg.dataset.store``; simulated first when missing and ``simulate_if_missing``."""
+        family_module(cfg.dataset, "schema")  # registers the store schema the reader checks against
+        path = Path(cfg.dataset.store)
+        if not path.exists():
+            if not cfg.dataset.get("simulate_if_missing", True):
+                raise FileNotFoundError(f"store {path} does not exist; run the simulate stage (python -m datasets.simulate dataset={cfg.dataset.name})")
+            self.simulate(cfg)
+        return open_store(path)
+
+    def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> Any:
+        """The fold's datamodule (a LightningDataModule with ``ids`` = {train, val, test} lists)."""
+        raise NotImplementedError(f"family '{self.name}' defines no datamodule")
+
+    # -- the models of a fold ---------------------------------------------------------------------
+    def build_module(self, cfg: DictConfig, dm: Any) -> Any:
+        """The single model of a one-stage family: a LightningModule or a ``FoldEstimator``."""
+        raise NotImplementedError(f"family '{self.name}' defines neither build_module nor stages")
+
+    def stages(self, cfg: DictConfig, dm: Any) -> list[Stage]:
+        """The ordered stages of a fold; by default one stage, ``build_module``."""
+        return [Stage("model", lambda fitted: self.build_module(cfg, dm))]
+
+    # -- evaluation -------------------------------------------------------------------------------
+    def evaluate(self, cfg: DictConfig, dm: Any, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+        """Metrics and artifacts (predictions, plots) of the last stage's test predictions."""
+        raise NotImplementedError(f"family '{self.name}' defines neither evaluate nor evaluate_fold")
+
+    def evaluate_fold(self, cfg: DictConfig, dm: Any, outputs: StageOutputs, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+        """Metrics of a fold from all its stages; by default ``evaluate`` on the last stage."""
+        last = outputs.last
+        return self.evaluate(cfg, outputs.datamodules.get(last, dm), outputs.predictions[last], out_dir)
+
+    def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:
+        """Tables of a finished experiment beyond the per-fold table (e.g. a paper's table)."""
+        return []
+
+    # -- evaluate.py ------------------------------------------------------------------------------
+    @property
+    def reports(self) -> dict[str, Callable[[DictConfig], Any]]:
+        """``evaluate.py mode=<name>`` -> function of the config (tables from mlflow, studies)."""
+        return {}
+
+
+def adapter_module(dataset_cfg: Any) -> str:
+    """The adapter module of the dataset's family: ``dataset.adapter`` or ``pipelines.families.<family>.adapter``."""
+    return str(dataset_cfg.get("adapter") or f"pipelines.families.{dataset_cfg.family}.adapter")
+
+
+def load_family(dataset_cfg: Any) -> Family:
+    """The family adapter of ``dataset_cfg`` (the ``dataset`` config node), found by its name."""
+    name = adapter_module(dataset_cfg)
+    try:
+        module = import_module(name)
+    except ModuleNotFoundError as err:
+        if err.name is not None and name.startswith(err.name):
+            known = sorted(p.name for p in Path(__file__).parent.iterdir() if (p / "adapter.py").exists())
+            raise ModuleNotFoundError(f"unknown family '{dataset_cfg.family}': no adapter module {name}; families here: {', '.join(known)}") from err
+        raise
+    family = getattr(module, "FAMILY", None)
+    if family is None:
+        raise AttributeError(f"{name} defines no FAMILY (the family's Family subclass)")
+    family = family() if isinstance(family, type) else family
+    if not isinstance(family, Family):
+        raise TypeError(f"{name}.FAMILY is not a pipelines.families.base.Family")
+    if family.name != dataset_cfg.family:
+        raise ValueError(f"{name}.FAMILY is family '{family.name}', the dataset config says '{dataset_cfg.family}'")
+    return family
+
+
+def check_model_family(cfg: DictConfig) -> None:
+    """Refuse a model of another family (``model.family`` against ``dataset.family``), naming the
+    models of the dataset's family (the files of ``conf/model/<family>/``)."""
+    model_family = cfg.model.get("family")
+    if model_family is None or model_family == cfg.dataset.family:
+        return
+    conf = Path(__file__).resolve().parents[2] / "conf" / "model" / str(cfg.dataset.family)
+    valid = sorted(f"{cfg.dataset.family}/{p.stem}" for p in conf.glob("*.yaml")) if conf.is_dir() else []
+    raise ValueError(f"model '{cfg.model.name}' belongs to family '{model_family}', the dataset to '{cfg.dataset.family}'; "
+                     f"valid models: {', '.join(valid) or '(see the family documentation)'} (e.g. model={valid[0] if valid else '<family>/<model>'})")

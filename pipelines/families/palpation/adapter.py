@@ -1,0 +1,122 @@
+"""The palpation family's entry: store (simulate / open), fold data with the variant's inputs, the
+visual-inertial network, RMSE / R² per task and tissue, Fig. 4 / 5 style plots."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig
+from sklearn.metrics import r2_score
+
+from datasets.palpation.datamodule import InputSpec, PalpationDataModule
+from datasets.palpation.sequences import SequenceSpec
+from datasets.store.reader import RecordingStore
+from datasets.store.writer import atomic_write_text
+from models.palpation.module import PalpationModule
+from pipelines.families.base import Family
+from pipelines.families.palpation.tables import local_runs, palpation_tables_from_runs, write_experiment_tables
+from pipelines.plots import plot_force_crops
+from pipelines.protocols import Fold
+
+
+def rmse(y: np.ndarray, p: np.ndarray) -> float:
+    return float(np.sqrt(np.mean((np.asarray(y) - np.asarray(p)) ** 2)))
+
+
+def cell_metrics(table: pd.DataFrame, axes: list[str]) -> dict[str, float]:
+    """RMSE and R² of each output axis, overall and per (task, tissue) over the samples of the cell."""
+    out: dict[str, float] = {}
+    for a in axes:
+        y, p = table[f"{a}_true"].to_numpy(), table[f"{a}_pred"].to_numpy()
+        out[f"rmse_{a}"], out[f"r2_{a}"] = rmse(y, p), float(r2_score(y, p))
+        for (task, tissue), g in table.groupby(["task", "tissue"]):
+            yt, pt = g[f"{a}_true"].to_numpy(), g[f"{a}_pred"].to_numpy()
+            out[f"rmse_{a}.{task}.{tissue}"] = rmse(yt, pt)
+            if len(yt) > 1 and np.var(yt) > 0:
+                out[f"r2_{a}.{task}.{tissue}"] = float(r2_score(yt, pt))
+    return out
+
+
+def recording_metrics(table: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
+    rows = []
+    for rid, g in table.groupby("recording_id"):
+        for a in axes:
+            y, p = g[f"{a}_true"].to_numpy(), g[f"{a}_pred"].to_numpy()
+            rows.append({"recording_id": rid, "task": g["task"].iloc[0], "tissue": g["tissue"].iloc[0], "operator": g["operator"].iloc[0],
+                         "axis": a, "rmse": rmse(y, p), "r2": float(r2_score(y, p)) if np.var(y) > 0 else float("nan")})
+    return pd.DataFrame(rows)
+
+
+class PalpationFamily(Family):
+    """What the fold loop and evaluate.py need of the palpation family."""
+
+    name = "palpation"
+    main_metrics = ("rmse_fz", "r2_fz", "rmse_fx", "r2_fx", "rmse_fy", "r2_fy")
+
+    def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> PalpationDataModule:
+        m, d = cfg.model, cfg.dataset
+        spec = SequenceSpec(float(d.resample_hz), float(d.duration_tolerance_s), tuple(m.outputs))
+        inputs = InputSpec(bool(m.inputs.video), bool(m.inputs.imu), bool(m.inputs.modulus))
+        return PalpationDataModule(store, list(fold.train), list(fold.val), list(fold.test), spec, inputs, str(m.backbone), str(m.weights),
+                                   int(m.input_size), str(d.feature_cache), int(d.loader.batch_size),
+                                   progress=bool(cfg.trainer.get("enable_progress_bar", True)), video_norm=str(m.video_norm),
+                                   finetune=bool(m.finetune.enabled))
+
+    def build_module(self, cfg: DictConfig, dm: PalpationDataModule) -> PalpationModule:
+        m = cfg.model
+        finetune = None
+        if dm.finetune:
+            finetune = {"backbone": str(m.backbone), "input_size": int(m.input_size), "lr": float(m.finetune.lr),
+                        "chunk": int(m.finetune.chunk), "checkpointing": bool(m.finetune.checkpointing)}
+        module = instantiate(cfg.model.module, video_dim=dm.video_dim, imu_dim=dm.imu_dim, use_modulus=dm.inputs.modulus, n_out=len(m.outputs),
+                             info={"backbone": str(m.backbone), "weights": str(m.weights), "outputs": list(m.outputs), "rate_hz": dm.spec.rate_hz},
+                             finetune=finetune)
+        module.set_normalizer(dm.stats)
+        if finetune and str(m.weights) != "none":
+            # "none" is the same seeded random initialisation the module was built with; other
+            # weights come from the feature cache's backbone (loaded once, from the hub or a file)
+            module.load_backbone(dm.cache.backbone())
+        return module
+
+    def evaluate(self, cfg: DictConfig, dm: PalpationDataModule, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+        axes = list(cfg.model.outputs)
+        man = dm.store.manifest.set_index("recording_id")
+        all_ids = dm.all_ids
+        rows = []
+        for p in preds:
+            pred, y, mask, rec = (p[k].cpu().numpy() if isinstance(p[k], torch.Tensor) else p[k] for k in ("pred", "y", "mask", "rec"))
+            for b in range(len(rec)):
+                rid = all_ids[int(rec[b])]
+                n = int(mask[b].sum())
+                frame = {"recording_id": rid, "step": np.arange(n), "t_s": np.arange(n) / dm.spec.rate_hz}
+                for j, a in enumerate(axes):
+                    frame[f"{a}_true"], frame[f"{a}_pred"] = y[b, :n, j], pred[b, :n, j]
+                f = pd.DataFrame(frame)
+                for col in ("task", "tissue", "operator"):
+                    f[col] = man.loc[rid, col]
+                rows.append(f)
+        table = pd.concat(rows, ignore_index=True)
+        metrics = cell_metrics(table, axes)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        paths = [out_dir / "predictions.csv", out_dir / "recording_metrics.csv"]
+        atomic_write_text(paths[0], table.to_csv(index=False))
+        atomic_write_text(paths[1], recording_metrics(table, axes).to_csv(index=False))
+        shown = [g["recording_id"].iloc[0] for _, g in table.groupby("task")][: int(cfg.evaluation.n_plots)]
+        paths.append(plot_force_crops(table, shown, axes, float(cfg.evaluation.crop_s), out_dir / "force_crops.png", title=f"{cfg.name}: {out_dir}"))
+        return metrics, paths
+
+    def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:
+        return write_experiment_tables(str(cfg.name), local_runs(folds, out_dir), out_dir)
+
+    @property
+    def reports(self) -> dict[str, Callable[[DictConfig], Any]]:
+        return {"tables": palpation_tables_from_runs}
+
+
+FAMILY = PalpationFamily

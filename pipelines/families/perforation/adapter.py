@@ -1,0 +1,156 @@
+"""The perforation family's entry: store (simulate / open), fold data, SVM or Lightning classifier,
+per-level evaluation, Table I."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
+from datasets.perforation.frontend import FEATURES, FrontEndParams
+from datasets.store.reader import RecordingStore
+from datasets.store.writer import atomic_write_text
+from models.perforation.risk_svm import RiskSVM
+from pipelines.families.base import Family
+from pipelines.families.perforation.exploration import exploration_study
+from pipelines.families.perforation.tables import LEVEL_NAMES, perforation_tables_from_runs, write_table1
+from pipelines.metrics.classification import per_class_metrics
+from pipelines.plots import plot_confusion, plot_risk_timeline
+from pipelines.protocols import Fold
+
+
+def task_spec(cfg: DictConfig) -> RiskTaskSpec:
+    w = cfg.model.get("window") or {}
+    return RiskTaskSpec(
+        alpha_1=float(cfg.dataset.label.alpha_1), alpha_2=float(cfg.dataset.label.alpha_2),
+        history=int(w.get("history", 1)), history_stride=int(w.get("stride", 1)),
+        train_step=int(cfg.dataset.sampling.train_step), eval_step=int(cfg.dataset.sampling.eval_step),
+    )
+
+
+def front_end_params(cfg: DictConfig) -> FrontEndParams:
+    fe = OmegaConf.to_container(cfg.dataset.front_end, resolve=True)
+    fe.pop("fit_impedance", None)
+    fe.pop("fit_scale", None)
+    fe.pop("contact_force_N", None)
+    return FrontEndParams.from_dict({**fe, "sample_rate_hz": float(cfg.dataset.sample_rate_hz)})
+
+
+def prediction_frame(preds: list[dict[str, Any]], rec_ids: list[str], t_offset: int = 0) -> pd.DataFrame:
+    """Predictions (estimator dicts or Lightning batches) -> recording_id, t (sample), y, pred."""
+    def arr(p, k):
+        v = p[k]
+        return v.cpu().numpy() if isinstance(v, torch.Tensor) else np.asarray(v)
+
+    cat = {k: np.concatenate([arr(p, k) for p in preds]) for k in ("pred", "y", "rec", "t")}
+    return pd.DataFrame({"recording_id": np.asarray(rec_ids)[cat["rec"]], "t": cat["t"] - t_offset,
+                         "y": cat["y"].astype(int), "pred": cat["pred"].astype(int)})
+
+
+class SVMFoldEstimator:
+    """The SVM as a ``FoldEstimator``: fits on the fold's training samples (every
+    ``dataset.sampling.train_step``-th: libsvm's cost grows with the square of the sample count and
+    1 kHz neighbours are nearly identical), predicts every test sample, saves with its front end."""
+
+    checkpoint_name = "best.joblib"
+
+    def __init__(self, svm: RiskSVM) -> None:
+        self.svm = svm
+
+    def fit_fold(self, dm: PerforationDataModule) -> None:
+        X, y, _, _ = dm.arrays("train")
+        self.svm.fit(X, y)
+        self.svm.meta = {"front_end": dm.front_end.as_dict(), "task": dm.spec.as_dict(), "train_features": dm.train_features}
+
+    def predict_fold(self, dm: PerforationDataModule) -> list[dict[str, Any]]:
+        out = []
+        # the forward-filter ("online") evaluation is separate only when training used smoothed features
+        for online in (False, True) if dm.train_features == "smoother" else (False,):
+            X, y, rec, t = dm.arrays("test", online=online)
+            out.append({"pred": self.svm.predict(X), "y": y, "rec": rec, "t": t, "online": online})
+        return out
+
+    def save(self, path: str | Path) -> Path:
+        return self.svm.save(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "SVMFoldEstimator":
+        return cls(RiskSVM.load(path))
+
+
+class PerforationFamily(Family):
+    """What the fold loop and evaluate.py need of the perforation family."""
+
+    name = "perforation"
+    main_metrics = ("acc_level0", "acc_level1", "acc_level2", "accuracy", "balanced_accuracy", "macro_f1",
+                    "online.acc_level0", "online.acc_level1", "online.acc_level2")
+
+    def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> PerforationDataModule:
+        fe, ld = cfg.dataset.front_end, cfg.dataset.loader
+        return PerforationDataModule(
+            store, list(fold.train), list(fold.val), list(fold.test), task_spec(cfg), front_end_params(cfg),
+            fit_impedance=bool(fe.fit_impedance), fit_scale=bool(fe.fit_scale), contact_force_N=float(fe.contact_force_N),
+            batch_size=int(ld.batch_size), eval_batch_size=int(ld.eval_batch_size), num_workers=int(ld.num_workers),
+            train_features=str(cfg.dataset.features.train),
+        )
+
+    def build_module(self, cfg: DictConfig, dm: PerforationDataModule):
+        """The SVM (``model.estimator``) as a FoldEstimator, or a Lightning classifier (``model.module``)."""
+        m = cfg.model
+        if m.get("estimator") is not None:
+            return SVMFoldEstimator(instantiate(m.estimator))
+        if m.get("module") is not None:
+            module = instantiate(m.module, n_features=len(FEATURES), n_classes=3, task=dm.spec.as_dict(), front_end=dm.front_end.as_dict())
+            if dm.mean is not None:
+                module.set_normalizer(dm.mean, dm.std)
+            return module
+        raise KeyError(f"model '{m.name}' of the perforation family has neither 'estimator' (scikit-learn) nor 'module' (Lightning)")
+
+    def evaluate(self, cfg: DictConfig, dm: PerforationDataModule, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+        rec_ids = dm.ids["test"]
+        offset = dm.spec.window.span - 1
+        offline = [p for p in preds if not p.get("online", False)]
+        online = [p for p in preds if p.get("online", False)]
+        table = prediction_frame(offline, rec_ids, 0 if "online" in preds[0] else offset)
+        metrics = per_class_metrics(table["y"].to_numpy(), table["pred"].to_numpy(), 3)
+        if online:
+            on = prediction_frame(online, rec_ids)
+            metrics.update(per_class_metrics(on["y"].to_numpy(), on["pred"].to_numpy(), 3, prefix="online."))
+            table = table.merge(on.rename(columns={"pred": "online_pred"})[["recording_id", "t", "online_pred"]], on=["recording_id", "t"], how="left")
+        metrics["n_samples"] = float(len(table))
+        out_dir.mkdir(parents=True, exist_ok=True)
+        pred_path = out_dir / "predictions.csv"
+        atomic_write_text(pred_path, table.to_csv(index=False))
+        cm = np.array([[metrics[f"cm_{i}_{j}"] for j in range(3)] for i in range(3)])
+        artifacts = [pred_path, plot_confusion(cm, LEVEL_NAMES, out_dir / "confusion.png", title=f"{cfg.name}: {out_dir.name}")]
+        fs = float(dm.front_end.sample_rate_hz)
+        for rid in rec_ids[: int(cfg.evaluation.n_plots)]:
+            rows = table[table["recording_id"] == rid].sort_values("t")
+            rec = dm.recordings[rid]
+            t = rows["t"].to_numpy()
+            force = dm.store.read(rid, "force")[: len(rec.levels)]
+            artifacts.append(plot_risk_timeline(
+                t / fs, force[t], rec.features[t, 0], rec.f_p, (dm.spec.alpha_1, dm.spec.alpha_2), rows["y"].to_numpy(),
+                rows["pred"].to_numpy(), rec.features[t, 4], out_dir / f"timeline_{rid}.png", title=f"{cfg.name}: {rid} (before perforation)",
+            ))
+        return metrics, artifacts
+
+    def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:
+        paths = write_table1(folds, out_dir, cfg.name)
+        if any("online.n_level0" in m for _, m in folds):
+            paths += write_table1(folds, out_dir, cfg.name, prefix="online.")
+        return paths
+
+    @property
+    def reports(self) -> dict[str, Callable[[DictConfig], Any]]:
+        return {"tables": perforation_tables_from_runs, "exploration": exploration_study}
+
+
+FAMILY = PerforationFamily

@@ -1,0 +1,269 @@
+"""Closed-loop replay of the scleral validation study (the paper's Section III-B, Tables I-III).
+
+Simulated users perform vessel-following trials while a warning sounds from: nothing (C0), the
+instantaneous threshold (C1), the LSTM predictor 250 ms ahead (C2), 500 ms ahead (C3). The user
+hears a warning after the reaction time and slows down, backs off and re-centres the pivot (see
+``datasets.scleral.simulator``). The conditions of one repetition share the trial seed (the same
+vessel, noise and behaviour draws), so they differ only by the feedback. The study runs on the
+closed-loop harness (``pipelines.closed_loop``): one episode = one trial of (condition, user, rep).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+
+from datasets.scleral.datamodule import WarningTaskSpec, ms_to_samples
+from datasets.scleral.fbg import FBGCalibration, calibration_validation
+from datasets.scleral.generate import trial_seed
+from datasets.scleral.labels import force_magnitude
+from datasets.scleral.simulator import USERS, run_trial
+from datasets.store.writer import atomic_write_text
+from models.scleral.streaming import StreamingWarningPredictor
+from models.scleral.warning_module import WarningModule
+from pipelines.closed_loop import ClosedLoopStudy, Episode, EpisodeKey, Traces, file_digest, require_checkpoint, run_study
+from pipelines.metrics.warning import event_counts, unsafe_events
+from pipelines.plots import plot_calibration, plot_grouped_bars, plot_warning_timeline
+from pipelines.tables import mean_sd, write_table
+
+log = logging.getLogger(__name__)
+
+CONDITIONS = ("C0", "C1", "C2", "C3")
+PREDICTOR_CONDITIONS = ("C2", "C3")
+
+
+class RecordingWarning:
+    """Wraps a warning source; remembers the status it gave after each sample."""
+
+    def __init__(self, source: Callable[[np.ndarray], bool] | None) -> None:
+        self.source = source
+        self.trace: list[bool] = []
+
+    def __call__(self, force: np.ndarray) -> bool:
+        w = bool(self.source(force)) if self.source is not None else False
+        self.trace.append(w)
+        return w
+
+
+def load_predictor(ckpt: str | Path, emit_rate_hz: float | None = None) -> tuple[StreamingWarningPredictor, WarningTaskSpec]:
+    """Streaming predictor of a trained checkpoint, at the checkpoint's evaluation rate by default."""
+    module = WarningModule.load_from_checkpoint(str(ckpt), map_location="cpu")
+    spec = WarningTaskSpec.from_dict(module.hparams.task)
+    emit = spec.eval_step if emit_rate_hz is None else max(1, int(round(spec.sample_rate_hz / emit_rate_hz)))
+    return StreamingWarningPredictor(module, spec.history.history, spec.history.stride, emit), spec
+
+
+@dataclass
+class WarningPolicy:
+    """A condition's warning source and the look-back interval (ms) its events are scored with."""
+
+    horizon_ms: float
+    threshold_mN: float | None = None  # C1: warn while |F| > threshold
+    predictor: StreamingWarningPredictor | None = None  # C2, C3
+
+    def source(self) -> Callable[[np.ndarray], bool] | None:
+        """The warning function of a new trial (the predictor is reset); None: no warning (C0)."""
+        if self.predictor is not None:
+            self.predictor.reset()
+            return self.predictor.update
+        if self.threshold_mN is not None:
+            thr = self.threshold_mN
+            return lambda f: float(np.hypot(f[0], f[1])) > thr
+        return None
+
+
+@dataclass
+class ReplayTrace:
+    """One trial's force magnitude (mN) and warning status per sample, shape (n,), at ``fs`` Hz."""
+
+    magnitude: np.ndarray
+    warning: np.ndarray
+    fs: float
+
+
+class ReplayStudy(ClosedLoopStudy):
+    """Users x repetitions x conditions C0-C3; the record of a trial is its alpha, events, predictions,
+    warning times, false alarms and duration."""
+
+    kind = "replay"
+    conditions = CONDITIONS
+
+    def __init__(self, users: list[str], reps: int, checkpoints: dict[str, str], threshold_mN: float, horizons_ms: dict[str, float],
+                 merge_gap_ms: float, seed: int = 100, calibration: FBGCalibration | None = None, params: dict[str, Any] | None = None) -> None:
+        unknown = [u for u in users if u not in USERS]
+        if unknown:
+            raise KeyError(f"unknown users {unknown}; valid: {sorted(USERS)}")
+        missing = [c for c in PREDICTOR_CONDITIONS if c not in checkpoints]
+        if missing:
+            raise KeyError(f"replay.checkpoints has no checkpoint for {missing}")
+        for cond, path in checkpoints.items():
+            require_checkpoint(path, f"checkpoint of {cond}")
+        self.subjects, self.reps = list(users), int(reps)
+        self.checkpoints = dict(checkpoints)
+        self.threshold_mN, self.horizons_ms, self.merge_gap_ms = float(threshold_mN), dict(horizons_ms), float(merge_gap_ms)
+        self.base_seed = int(seed)
+        self.calibration_model = calibration
+        self._params = params or {}
+
+    # -- episodes ------------------------------------------------------------------------------
+    def seed(self, subject: str, rep: int) -> int:
+        return trial_seed(self.base_seed, subject, rep, "R")
+
+    def policy(self, condition: str) -> WarningPolicy:
+        horizon_ms = float(self.horizons_ms.get(condition, 0.0))
+        predictor = None
+        if condition in self.checkpoints:  # a predictor's look-back interval is its own horizon
+            predictor, spec = load_predictor(self.checkpoints[condition])
+            horizon_ms = 1000.0 * spec.horizon / spec.sample_rate_hz
+        if condition == "C0":
+            return WarningPolicy(horizon_ms)
+        if condition == "C1":
+            return WarningPolicy(horizon_ms, threshold_mN=self.threshold_mN)
+        return WarningPolicy(horizon_ms, predictor=predictor)
+
+    def episode(self, key: EpisodeKey, policy: WarningPolicy) -> Episode:
+        rec_warn = RecordingWarning(policy.source())
+        rec = run_trial(USERS[key.subject], key.seed, warning_fn=rec_warn)
+        mag = force_magnitude(rec["force"])
+        warn = np.array(rec_warn.trace, dtype=bool)
+        fs = 1.0 / float(np.median(np.diff(rec["time"])))
+        counts = event_counts(mag, warn, fs, self.threshold_mN, ms_to_samples(policy.horizon_ms, fs), ms_to_samples(self.merge_gap_ms, fs))
+        s = counts.summary()
+        record = {
+            "user": key.subject, "rep": key.rep, "condition": key.condition, "alpha": s["alpha"], "n_events": counts.n_events,
+            "n_predicted": counts.n_predicted, "warning_times_s": list(counts.warning_times_s),
+            "false_alarms_per_min": s["false_alarms_per_min"], "duration_s": len(mag) / fs,
+        }
+        return Episode(record, ReplayTrace(mag, warn, fs))
+
+    def keep_trace(self, key: EpisodeKey) -> bool:
+        return key.subject == self.subjects[0] and key.rep == 0
+
+    def fingerprint(self) -> dict[str, str]:
+        return {c: file_digest(p) for c, p in sorted(self.checkpoints.items())}
+
+    # -- reports -------------------------------------------------------------------------------
+    @cached_property
+    def calibration(self) -> dict[str, Any] | None:
+        """FBG calibration validation (the paper's Fig. 6), when the study has a calibration."""
+        return None if self.calibration_model is None else calibration_validation(self.calibration_model, seed=self.base_seed)
+
+    def tables(self, frame: pd.DataFrame, out_dir: Path) -> dict[str, pd.DataFrame]:
+        tables = replay_tables(frame, out_dir)
+        atomic_write_text(out_dir / "replay_trials.csv", frame.drop(columns=["warning_times_s"]).to_csv(index=False))
+        return tables
+
+    def plots(self, frame: pd.DataFrame, tables: dict[str, pd.DataFrame], traces: Traces, out_dir: Path) -> list[Path]:
+        paths = replay_plots(traces, self.subjects[:1] if self.reps else [], tables, out_dir, self.threshold_mN, self.merge_gap_ms)
+        if self.calibration is not None:
+            c = self.calibration
+            paths.append(plot_calibration(c["applied_mN"], c["computed_mN"], c["rmse_mN"], out_dir / "fbg_calibration.png"))
+        return paths
+
+    def summary(self, frame: pd.DataFrame, tables: dict[str, pd.DataFrame]) -> dict[str, float]:
+        ordering = alpha_ordering(frame)
+        summary = {} if self.calibration is None else {"calibration_rmse_mN": self.calibration["rmse_mN"]}
+        summary.update({"alpha_order_users_ok": float(sum(ordering.values())), "n_users": float(len(ordering))})
+        for cond in CONDITIONS:
+            c = frame[frame["condition"] == cond]
+            summary[f"alpha.{cond}"] = float(c["alpha"].mean())
+            summary[f"duration_s.{cond}"] = float(c["duration_s"].mean())
+            if cond != "C0" and c["n_events"].sum():
+                summary[f"beta.{cond}"] = float(c["n_predicted"].sum() / c["n_events"].sum())
+                wt = np.concatenate([np.asarray(w, float) for w in c["warning_times_s"]])
+                if len(wt):
+                    summary[f"warning_time_mean_s.{cond}"] = float(wt.mean())
+        return summary
+
+    def condition_metrics(self, condition: str, rows: pd.DataFrame) -> dict[str, float]:
+        by_user = rows.groupby("user")
+        m = {f"alpha.{u}": float(g["alpha"].mean()) for u, g in by_user}
+        m.update({f"n_events.{u}": float(g["n_events"].sum()) for u, g in by_user})
+        m.update({f"n_predicted.{u}": float(g["n_predicted"].sum()) for u, g in by_user})
+        m.update({f"duration_s.{u}": float(g["duration_s"].mean()) for u, g in by_user})
+        return m
+
+    def params(self) -> dict[str, Any]:
+        return self._params
+
+
+def replay_tables(frame: pd.DataFrame, out_dir: Path) -> dict[str, pd.DataFrame]:
+    """Tables I (alpha %), II (beta), III (early warning time) and operating time, per user and condition."""
+    users = sorted(frame["user"].unique())
+    t1, t2, t3, t4 = [], [], [], []
+    for user in users + ["all"]:
+        sub = frame if user == "all" else frame[frame["user"] == user]
+        row1, row2, row3, row4 = {"user": user}, {"user": user}, {"user": user}, {"user": user}
+        for cond in CONDITIONS:
+            c = sub[sub["condition"] == cond]
+            if c.empty:
+                continue
+            row1[cond] = round(100 * float(c["alpha"].mean()), 2)
+            row4[cond] = mean_sd(float(c["duration_s"].mean()), float(c["duration_s"].std(ddof=1)) if len(c) > 1 else None, 1)
+            if cond != "C0":
+                n_ev, n_pr = int(c["n_events"].sum()), int(c["n_predicted"].sum())
+                row2[cond] = f"{n_pr / n_ev:.3f} ({n_pr}/{n_ev})" if n_ev else "-"
+                wt = np.concatenate([np.asarray(w, float) for w in c["warning_times_s"]]) if len(c) else np.zeros(0)
+                row3[cond] = mean_sd(float(wt.mean()), float(wt.std(ddof=1)) if len(wt) > 1 else None, 3) if len(wt) else "-"
+        t1.append(row1), t2.append(row2), t3.append(row3), t4.append(row4)
+    tables = {
+        "table1_alpha": pd.DataFrame(t1),
+        "table2_beta": pd.DataFrame(t2),
+        "table3_warning_time": pd.DataFrame(t3),
+        "operating_time": pd.DataFrame(t4),
+    }
+    notes = {
+        "table1_alpha": "Unsafe force time percentage alpha (%), mean over repetitions; C0 none, C1 instantaneous, C2 250 ms, C3 500 ms ahead.",
+        "table2_beta": "Successful prediction rate beta = predicted / unsafe events (a warning within the horizon before onset; C1: at onset).",
+        "table3_warning_time": "Early warning time (s), mean +- SD over predicted events.",
+        "operating_time": "Trial duration (s), mean +- SD.",
+    }
+    for name, df in tables.items():
+        write_table(df, out_dir / name, title=name.replace("_", " "), footnote=notes[name])
+    return tables
+
+
+def alpha_ordering(frame: pd.DataFrame) -> dict[str, bool]:
+    """Per user: does mean alpha satisfy C3 <= C2 <= C1 <= C0?"""
+    out = {}
+    for user, sub in frame.groupby("user"):
+        a = sub.groupby("condition")["alpha"].mean()
+        out[user] = bool(a["C3"] <= a["C2"] <= a["C1"] <= a["C0"])
+    return out
+
+
+def replay_plots(traces: Traces, users: list[str], tables: dict[str, pd.DataFrame], out_dir: Path, threshold_mN: float, merge_gap_ms: float) -> list[Path]:
+    """Alpha per user and condition (bars) and, for ``users``' repetition 0, each condition's warning
+    timeline (Fig. 7 style) on the trial's own time axis (its sampling rate)."""
+    t1 = tables["table1_alpha"]
+    paths = [plot_grouped_bars(t1, "user", [c for c in CONDITIONS if c in t1], "alpha (%)", out_dir / "alpha_by_condition.png", "Unsafe time by condition")]
+    for user in users:
+        for cond in CONDITIONS:
+            tr: ReplayTrace = traces(cond, user, 0)
+            t = np.arange(len(tr.magnitude)) / tr.fs
+            ev = unsafe_events(tr.magnitude, threshold_mN, ms_to_samples(merge_gap_ms, tr.fs))
+            paths.append(plot_warning_timeline(t, tr.magnitude, tr.warning, threshold_mN, ev, out_dir / f"replay_{user}_{cond}.png", f"{user} rep 0, {cond}"))
+    return paths
+
+
+def replay_study(cfg: DictConfig) -> dict[str, float]:
+    """Run the replay (``cfg.replay``), write Tables I-III (+ operating time, calibration report), log to mlflow."""
+    rc = cfg.replay
+    container = OmegaConf.to_container(cfg, resolve=True)
+    study = ReplayStudy(
+        list(rc.users), int(rc.reps), dict(rc.checkpoints), float(cfg.dataset.label.threshold_mN), dict(rc.horizons_ms),
+        float(cfg.dataset.events.merge_gap_ms), seed=int(rc.seed), calibration=FBGCalibration.from_config(cfg.dataset.calibration),
+        params={"replay": container["replay"], "dataset.label": container["dataset"]["label"]},
+    )
+    summary = run_study(study, cfg).summary
+    log.info("replay: alpha C0..C3 = %s, ordering ok for %d/%d users",
+             [round(summary[f"alpha.{c}"], 4) for c in CONDITIONS], int(summary["alpha_order_users_ok"]), int(summary["n_users"]))
+    return summary

@@ -1,0 +1,93 @@
+"""A family defined entirely under tests/ (tests/tiny_family: schema, simulator, datamodules,
+models, adapter and configs) runs through train.py and evaluate.py end to end, with no file outside
+tests/ naming it; its folds have two stages with their own checkpoints, and an experiment
+interrupted in the second stage resumes with the first stage loaded, not refitted."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from sklearn.metrics import mean_squared_error
+
+from tests.conftest import ROOT
+
+pytestmark = pytest.mark.slow
+
+TINY_CONF = ROOT / "tests" / "tiny_family" / "conf"
+
+
+def run(script: str, args: list[str], root: Path, env_extra: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT), **(env_extra or {}))
+    cmd = [sys.executable, script, f"hydra.searchpath=[file://{TINY_CONF}]", "dataset=tiny", f"paths.root={root}",
+           f"tracking.uri=sqlite:///{root}/mlflow.db", f"hydra.run.dir={root}/outputs", *args]
+    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+
+
+def train(root: Path, env_extra: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    return run("train.py", ["experiment=tiny_two_stage", "size=smoke", "trainer.enable_progress_bar=false"], root, env_extra)
+
+
+def test_no_file_outside_tests_names_the_tiny_family():
+    tracked = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    offenders = [f for f in tracked if not f.startswith("tests/") and (ROOT / f).is_file() and f.endswith((".py", ".yaml"))
+                 and "tiny_family" in (ROOT / f).read_text(errors="ignore")]
+    assert offenders == []
+
+
+def test_tiny_family_trains_in_two_stages_and_evaluates(tmp_path):
+    proc = train(tmp_path)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    metrics = json.loads((tmp_path / "reports/metrics/tiny_two_stage.json").read_text())
+    assert {"rmse_encoder.mean", "rmse_ridge.mean"} <= set(metrics)
+    for fold in ("fold0", "fold1", "fold2"):
+        folder = tmp_path / "checkpoints/tiny_two_stage" / fold
+        assert (folder / "encoder" / "best.ckpt").exists() and (folder / "encoder" / "stage.json").exists()
+        assert (folder / "ridge" / "best.joblib").exists()
+        # the fold's metric is the RMSE of its saved predictions (an independent computation)
+        pred = pd.read_csv(tmp_path / "reports/tiny_two_stage" / fold / "predictions.csv")
+        assert pred["y"].notna().all()
+    # evaluate.py finds the family by name, with no studies file of its own
+    proc = run("evaluate.py", ["mode=tables"], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    table = pd.read_csv(tmp_path / "reports/tiny_tables/tiny_comparison.csv")
+    assert table["experiment"].tolist() == ["tiny_two_stage"] and table["folds"].tolist() == [3]
+
+
+def test_rmse_matches_sklearn_on_saved_predictions(tmp_path):
+    assert train(tmp_path).returncode == 0
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    exp = client.get_experiment_by_name("surgforce-tiny")
+    runs = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'fold'")
+    assert len(runs) == 3
+    for run in runs:
+        pred = pd.read_csv(tmp_path / "reports/tiny_two_stage" / run.data.tags["surgforce.fold"] / "predictions.csv")
+        assert run.data.metrics["rmse_ridge"] == pytest.approx(mean_squared_error(pred["y"], pred["pred"]) ** 0.5, rel=1e-5)
+        # each stage's training curve is in the fold's run under the stage's prefix
+        assert client.get_metric_history(run.info.run_id, "encoder-train_loss")
+
+
+def test_interrupted_second_stage_resumes_with_the_first_loaded(tmp_path):
+    crashed = train(tmp_path, {"TINY_CRASH_STAGE": "ridge"})
+    assert crashed.returncode != 0 and "simulated crash in stage 'ridge'" in crashed.stderr
+    encoder = tmp_path / "checkpoints/tiny_two_stage/fold0/encoder/best.ckpt"
+    assert encoder.exists() and not (tmp_path / "checkpoints/tiny_two_stage/fold0/ridge/best.joblib").exists()
+    mtime = encoder.stat().st_mtime_ns
+    resumed = train(tmp_path)
+    assert resumed.returncode == 0, resumed.stderr[-4000:]
+    log = resumed.stdout + resumed.stderr
+    assert "(resumed)" in log and "stage already fitted" in log
+    assert encoder.stat().st_mtime_ns == mtime  # loaded, not refitted
+    # and the result equals an uninterrupted run's
+    fresh = tmp_path / "fresh"
+    assert train(fresh).returncode == 0
+    a = json.loads((tmp_path / "reports/metrics/tiny_two_stage.json").read_text())
+    b = json.loads((fresh / "reports/metrics/tiny_two_stage.json").read_text())
+    assert a == b

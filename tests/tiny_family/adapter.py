@@ -1,0 +1,73 @@
+"""The tiny family's adapter: two stages per fold, RMSE of both, a table from mlflow."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig
+
+from datasets.store.reader import RecordingStore
+from pipelines.families.base import Family
+from pipelines.protocols import Fold
+from pipelines.stages import Stage, StageOutputs
+from pipelines.tables import mean_sd, write_table
+from pipelines.tracking import completed_children, completed_experiments
+from tests.tiny_family.data import EncodedData, TinyDataModule
+
+
+def rmse(pred: np.ndarray, y: np.ndarray) -> float:
+    return float(np.sqrt(np.mean((np.asarray(pred) - np.asarray(y)) ** 2)))
+
+
+def _cat(preds: list[dict[str, Any]], key: str) -> np.ndarray:
+    return np.concatenate([p[key].numpy() if isinstance(p[key], torch.Tensor) else np.asarray(p[key]) for p in preds])
+
+
+class TinyFamily(Family):
+    name = "tiny"
+    main_metrics = ("rmse_encoder", "rmse_ridge")
+
+    def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> TinyDataModule:
+        return TinyDataModule(store, fold.train, fold.val, fold.test, int(cfg.dataset.loader.batch_size))
+
+    def stages(self, cfg: DictConfig, dm: TinyDataModule) -> list[Stage]:
+        return [
+            Stage("encoder", lambda fitted: instantiate(cfg.model.encoder)),
+            Stage("ridge", lambda fitted: instantiate(cfg.model.ridge), datamodule=lambda fitted: EncodedData(dm, fitted["encoder"])),
+        ]
+
+    def evaluate_fold(self, cfg: DictConfig, dm: Any, outputs: StageOutputs, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+        metrics = {f"rmse_{name}": rmse(_cat(p, "pred"), _cat(p, "y")) for name, p in outputs.predictions.items()}
+        out_dir.mkdir(parents=True, exist_ok=True)
+        path = out_dir / "predictions.csv"
+        pd.DataFrame({"y": _cat(outputs.predictions["ridge"], "y"), "pred": _cat(outputs.predictions["ridge"], "pred")}).to_csv(path, index=False)
+        return metrics, [path]
+
+    @property
+    def reports(self) -> dict[str, Callable[[DictConfig], Any]]:
+        return {"tables": tables_from_runs}
+
+
+def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
+    """RMSE of both stages per experiment (mean ± SD over folds) from the completed mlflow runs."""
+    tracker, names, parents = completed_experiments(cfg)
+    rows = []
+    for name, run in sorted(parents.items()):
+        folds = [c.data.metrics for c in completed_children(tracker, run.info.run_id)]
+        row = {"experiment": name, "folds": len(folds)}
+        for key in TinyFamily.main_metrics:
+            vals = np.array([m[key] for m in folds])
+            row[key] = mean_sd(float(vals.mean()), float(vals.std(ddof=1)) if len(vals) > 1 else None, 4)
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    write_table(df, Path(cfg.paths.report_dir) / "tiny_comparison", title="tiny family: RMSE per stage")
+    return df
+
+
+FAMILY = TinyFamily
