@@ -6,6 +6,8 @@ stages:
     cmd: python -m datasets.simulate dataset=scleral size=${size}
     deps:
       - datasets/simulate.py
+      - datasets/plugins.py
+      - datasets/seeding.py
       - datasets/store
       - datasets/scleral/simulator.py
       - datasets/scleral/fbg.py
@@ -40,6 +42,7 @@ stages:
         - conf/protocol
         - conf/trainer
         - conf/callbacks
+        - conf/experiment/base
         - conf/experiment/${item}.yaml
       params:
         - size
@@ -60,6 +63,8 @@ stages:
       - models
       - pipelines
       - conf/evaluate.yaml
+      - conf/studies/scleral.yaml
+      - conf/dataset/scleral.yaml
     params:
       - replay_reps
       - replay_users
@@ -80,7 +85,12 @@ stages:
       - reports/metrics/scleral_kfold_lstm_h500.json
       - reports/metrics/scleral_replay.json
       - evaluate.py
-      - pipelines/reports.py
+      - pipelines/families/scleral
+      - pipelines/tables.py
+      - pipelines/tracking.py
+      - pipelines/plots.py
+      - conf/evaluate.yaml
+      - conf/dataset/scleral.yaml
     outs:
       - reports/scleral_tables
 
@@ -88,6 +98,8 @@ stages:
     cmd: python -m datasets.simulate dataset=perforation size=${size}
     deps:
       - datasets/simulate.py
+      - datasets/plugins.py
+      - datasets/seeding.py
       - datasets/store
       - datasets/perforation/physics.py
       - datasets/perforation/simulator.py
@@ -119,6 +131,7 @@ stages:
         - conf/protocol
         - conf/trainer
         - conf/callbacks
+        - conf/experiment/base
         - conf/experiment/${item}.yaml
       params:
         - size
@@ -138,6 +151,7 @@ stages:
       - models
       - pipelines
       - conf/evaluate.yaml
+      - conf/studies/perforation.yaml
       - conf/dataset/perforation.yaml
     outs:
       - reports/perforation_exploration
@@ -153,7 +167,13 @@ stages:
       - reports/metrics/perforation_gru.json
       - reports/metrics/perforation_exploration.json
       - evaluate.py
-      - pipelines/risk_tables.py
+      - pipelines/families/perforation
+      - pipelines/metrics
+      - pipelines/tables.py
+      - pipelines/tracking.py
+      - pipelines/plots.py
+      - conf/evaluate.yaml
+      - conf/dataset/perforation.yaml
     outs:
       - reports/perforation_tables
 
@@ -161,6 +181,8 @@ stages:
     cmd: python -m datasets.simulate dataset=palpation size=${size}
     deps:
       - datasets/simulate.py
+      - datasets/plugins.py
+      - datasets/seeding.py
       - datasets/store
       - datasets/palpation/tissue.py
       - datasets/palpation/scene.py
@@ -194,6 +216,7 @@ stages:
         - conf/protocol
         - conf/trainer
         - conf/callbacks
+        - conf/experiment/base
         - conf/experiment/${item}.yaml
       params:
         - size
@@ -211,7 +234,12 @@ stages:
       - reports/metrics/palpation_table3.json
       - reports/metrics/palpation_table4.json
       - evaluate.py
-      - pipelines/palpation_tables.py
+      - pipelines/families/palpation
       - pipelines/statistics.py
+      - pipelines/tables.py
+      - pipelines/tracking.py
+      - pipelines/plots.py
+      - conf/evaluate.yaml
+      - conf/dataset/palpation.yaml
     outs:
       - reports/palpation_tables

@@ -84,7 +84,7 @@ def bench_finetune_epoch(store_path: Path, tmp: Path, backbone: str = "resnet18"
     return {"frozen_s": frozen, "finetune_s": tuned, "ratio": tuned / frozen}
 
 
-def palpation_rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
+def rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
     per_cell, duration, n_frames = (1, 3.0, 60) if quick else (2, 12.0, 300)
     store_path = simulate_store(tmp / "palpation_bench.h5", recording_plan(["O1", "O2"], per_cell), duration, 32, seed=4, progress=False)
     rows = []

@@ -118,7 +118,7 @@ def bench_detector(store_path: Path, steps: int) -> dict[str, float]:
             "agreement": min(agreement, full_agree)}
 
 
-def perforation_rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
+def rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
     demos, repeats, rls_n, steps = (4, 1, 5_000, 1_000) if quick else (8, 5, 100_000, 7_000)
     store_path = simulate_store(tmp / "perforation_bench.h5", demos, 4, seed=5, progress=False)
     store = open_store(store_path)

@@ -28,18 +28,17 @@ class BackboneSpec:
 
     name: str
     build: Callable[[bool], nn.Module]
-    feature_dim: int
-    input_size: int          # the paper's input (e.g. 224); small frames are resized to ``min_input``
-    min_input: int           # smallest input the architecture accepts
+    feature_dim: int         # width D of the (B, D) features
+    input_size: int          # the architecture's usual input (e.g. 224), named in the input-size error
+    min_input: int           # smallest input the architecture accepts (build_backbone refuses less)
     source: str              # torchvision | timm
-    light: bool              # cheap enough for the CPU default
 
 
 BACKBONES: Registry = Registry("backbone")
 RANDOM_INIT_SEED = 0
 
 
-def _tv(name: str, builder: str, dim: int, strip: Callable[[nn.Module], nn.Module], input_size: int, min_input: int, light: bool, **kw):
+def _tv(name: str, builder: str, dim: int, strip: Callable[[nn.Module], nn.Module], input_size: int, min_input: int, **kw):
     def build(pretrained: bool) -> nn.Module:
         import torchvision.models as tvm
 
@@ -47,7 +46,7 @@ def _tv(name: str, builder: str, dim: int, strip: Callable[[nn.Module], nn.Modul
         model = fn(weights="DEFAULT" if pretrained else None, **kw)
         return strip(model)
 
-    spec = BackboneSpec(name, build, dim, input_size, min_input, "torchvision", light)
+    spec = BackboneSpec(name, build, dim, input_size, min_input, "torchvision")
     BACKBONES.register(name)(lambda: spec)
     return spec
 
@@ -58,7 +57,7 @@ def _timm(name: str, model_name: str, dim: int, input_size: int, min_input: int)
 
         return timm.create_model(model_name, pretrained=pretrained, num_classes=0)
 
-    spec = BackboneSpec(name, build, dim, input_size, min_input, "timm", False)
+    spec = BackboneSpec(name, build, dim, input_size, min_input, "timm")
     BACKBONES.register(name)(lambda: spec)
     return spec
 
@@ -88,23 +87,27 @@ def _vit_strip(m: nn.Module) -> nn.Module:
     return m
 
 
-_tv("vgg16", "vgg16", 4096, _vgg_strip, 224, 32, False)
-_tv("resnet18", "resnet18", 512, _classifier_to_identity("fc"), 224, 32, True)
-_tv("resnet50", "resnet50", 2048, _classifier_to_identity("fc"), 224, 32, False)
-_tv("inception_v3", "inception_v3", 2048, _inception_strip, 299, 75, False, aux_logits=True, init_weights=True)
-_tv("densenet121", "densenet121", 1024, _classifier_to_identity("classifier"), 224, 32, True)
-_tv("densenet201", "densenet201", 1920, _classifier_to_identity("classifier"), 224, 32, True)
-_tv("mobilenet_v3_small", "mobilenet_v3_small", 576, _classifier_to_identity("classifier"), 224, 32, True)
-_tv("efficientnet_b0", "efficientnet_b0", 1280, _classifier_to_identity("classifier"), 224, 32, True)
-_tv("vit_b_16", "vit_b_16", 768, _vit_strip, 224, 224, False)
-_tv("vit_l_16", "vit_l_16", 1024, _vit_strip, 224, 224, False)
+_tv("vgg16", "vgg16", 4096, _vgg_strip, 224, 32)
+_tv("resnet18", "resnet18", 512, _classifier_to_identity("fc"), 224, 32)
+_tv("resnet50", "resnet50", 2048, _classifier_to_identity("fc"), 224, 32)
+_tv("inception_v3", "inception_v3", 2048, _inception_strip, 299, 75, aux_logits=True, init_weights=True)
+_tv("densenet121", "densenet121", 1024, _classifier_to_identity("classifier"), 224, 32)
+_tv("densenet201", "densenet201", 1920, _classifier_to_identity("classifier"), 224, 32)
+_tv("mobilenet_v3_small", "mobilenet_v3_small", 576, _classifier_to_identity("classifier"), 224, 32)
+_tv("efficientnet_b0", "efficientnet_b0", 1280, _classifier_to_identity("classifier"), 224, 32)
+_tv("vit_b_16", "vit_b_16", 768, _vit_strip, 224, 224)
+_tv("vit_l_16", "vit_l_16", 1024, _vit_strip, 224, 224)
 _timm("inception_resnet_v2", "inception_resnet_v2", 1536, 299, 75)
 _timm("nasnet", "nasnetalarge", 4032, 331, 331)
 
 
-def build_backbone(name: str, weights: str = "none") -> tuple[nn.Module, BackboneSpec]:
-    """The backbone in eval mode. ``weights``: none | imagenet | a local state-dict path."""
+def build_backbone(name: str, weights: str = "none", input_size: int | None = None) -> tuple[nn.Module, BackboneSpec]:
+    """The backbone in eval mode. ``weights``: none | imagenet | a local state-dict path; frames of
+    ``input_size`` pixels (when given) must be at least the architecture's ``min_input``."""
     spec = BACKBONES.build(name)
+    if input_size is not None and int(input_size) < spec.min_input:
+        raise ValueError(f"backbone {name} needs inputs of at least {spec.min_input} pixels (usually {spec.input_size}), "
+                         f"got model.input_size={input_size}")
     if weights == "none":
         # a fixed seed, and the caller's random stream untouched: the same random features whenever
         # and wherever they are computed (they are cached under weights=none)

@@ -87,3 +87,15 @@ def test_streaming_predictor_equals_batch_model(smoke_store, emit_every):
     got = np.array([probs[t] for t in t_batch])
     np.testing.assert_allclose(got, p_batch, atol=2e-6)
     assert stream.warning == (probs[max(probs)] > 0.5)
+
+
+def test_backbone_spec_feature_width_and_minimum_input():
+    import torch
+
+    from models.backbones import build_backbone
+
+    model, spec = build_backbone("resnet18", "none", input_size=32)
+    with torch.inference_mode():
+        assert model(torch.zeros(2, 3, 32, 32)).shape == (2, spec.feature_dim)
+    with pytest.raises(ValueError, match="at least 224"):
+        build_backbone("vit_b_16", "none", input_size=32)

@@ -116,7 +116,7 @@ class FeatureCache:
             from models.backbones import build_backbone
             from models.video_encoder import VideoEncoder
 
-            backbone, _ = build_backbone(self.backbone_name, self.weights)
+            backbone, _ = build_backbone(self.backbone_name, self.weights, self.input_size)
             self._model = VideoEncoder(backbone, self.input_size, self.batch_size, checkpointing=False)
         return self._model
 

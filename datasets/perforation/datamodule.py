@@ -132,13 +132,6 @@ class PerforationDataModule(L.LightningDataModule):
 
         return load
 
-    def window_set(self, split: str, online: bool = False) -> WindowSet:
-        """Windows of a split (offline features, or online ones for the deployed detector)."""
-        if not online or self.train_features == "filter":
-            return self.sets[split]
-        step = self.spec.train_step if split == "train" else self.spec.eval_step
-        return WindowSet(self.ids[split], self._loader(step, online=True), self.spec.window)
-
     def arrays(self, split: str, online: bool = False, step: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(X (N, 6), y (N,), recording index (N,), sample index (N,)) of every ``step``-th sample."""
         if step is None:
@@ -166,9 +159,6 @@ class PerforationDataModule(L.LightningDataModule):
 
     def predict_dataloader(self) -> DataLoader:
         return self._dl(self.sets["test"], False)
-
-    def online_predict_dataloader(self) -> DataLoader:
-        return self._dl(self.window_set("test", online=True), False)
 
 
 __all__ = ["FEATURES", "PerforationDataModule", "RiskTaskSpec", "RecordingFeatures"]

@@ -35,7 +35,7 @@ class PalpationModule(TaskModule):
         if finetune and video_dim:
             from models.backbones import build_backbone
 
-            backbone, _ = build_backbone(str(finetune["backbone"]), "none")
+            backbone, _ = build_backbone(str(finetune["backbone"]), "none", int(finetune["input_size"]))
             self.encoder = VideoEncoder(backbone, int(finetune["input_size"]), int(finetune.get("chunk", 64)),
                                         bool(finetune.get("checkpointing", True)))
 

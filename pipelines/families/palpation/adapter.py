@@ -20,8 +20,8 @@ from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.palpation.module import PalpationModule
 from pipelines.families.base import Family
+from pipelines.families.palpation.plots import plot_force_crops
 from pipelines.families.palpation.tables import local_runs, palpation_tables_from_runs, write_experiment_tables
-from pipelines.plots import plot_force_crops
 from pipelines.protocols import Fold
 
 

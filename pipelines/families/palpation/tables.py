@@ -156,12 +156,11 @@ def palpation_tables_from_runs(cfg) -> list[Path]:
             fold_name = c.data.tags.get("surgforce.fold", c.info.run_name)
             variant, _, fold = fold_name.rpartition("/")
             rec = None
-            with tempfile.TemporaryDirectory() as tmp:
-                try:
-                    local = tracker.client.download_artifacts(c.info.run_id, "recording_metrics.csv", tmp)
-                    rec = pd.read_csv(local)
-                except Exception:  # older runs without the artifact
-                    rec = None
+            if any(a.path == "recording_metrics.csv" for a in tracker.client.list_artifacts(c.info.run_id)):
+                with tempfile.TemporaryDirectory() as tmp:  # a failing download is an error, not a missing file
+                    rec = pd.read_csv(tracker.client.download_artifacts(c.info.run_id, "recording_metrics.csv", tmp))
+            else:
+                log.warning("run %s (%s) has no recording_metrics.csv: Table IV rows by recording leave it out", c.info.run_id, fold_name)
             runs.append(FoldRun(variant, fold, dict(c.data.metrics), rec))
         written = write_experiment_tables(name, runs, out / name)
         if not written:

@@ -20,9 +20,10 @@ from datasets.store.writer import atomic_write_text
 from models.perforation.risk_svm import RiskSVM
 from pipelines.families.base import Family
 from pipelines.families.perforation.exploration import exploration_study
+from pipelines.families.perforation.plots import plot_risk_timeline
 from pipelines.families.perforation.tables import LEVEL_NAMES, perforation_tables_from_runs, write_table1
 from pipelines.metrics.classification import per_class_metrics
-from pipelines.plots import plot_confusion, plot_risk_timeline
+from pipelines.plots import plot_confusion
 from pipelines.protocols import Fold
 
 

@@ -16,9 +16,9 @@ from datasets.store.writer import atomic_write_text
 from models.scleral.warning_module import WarningModule
 from pipelines.families.base import Family
 from pipelines.families.scleral.evaluation import collect_predictions, evaluate_predictions
+from pipelines.families.scleral.plots import plot_warning_timeline
 from pipelines.families.scleral.reports import evaluate_checkpoint, replay_study, tables_from_runs
 from pipelines.metrics.warning import unsafe_events
-from pipelines.plots import plot_warning_timeline
 from pipelines.protocols import Fold
 
 
