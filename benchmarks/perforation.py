@@ -23,10 +23,10 @@ from datasets.perforation.frontend import FrontEndParams, control_offsets, kinem
 from datasets.perforation.generate import simulate_store
 from datasets.store import open_store
 from models.kalman import rts_smoother
-from pipelines.families.perforation.online_detector import OnlineRiskDetector
 from models.perforation.risk_svm import RiskSVM
 from models.rls import rls_batch
 from pipelines.families.perforation.adapter import SVMFoldEstimator
+from pipelines.families.perforation.online_detector import OnlineRiskDetector
 
 
 def _best(fn, repeats: int) -> float:

@@ -11,6 +11,8 @@ defaults:
 mode: tables       # the family's reports: scleral tables | replay | checkpoint; perforation tables | exploration; palpation tables
 size: default
 seed: 0
+resume: true       # a study interrupted mid-way continues from its episode journal (false: start afresh)
+progress: true     # progress bar over a study's episodes
 name: ${dataset.name}_${mode}
 dataset:
   run_name: ${name}   # no model here: the dataset's run name (used by train.py) is this run's name

@@ -236,7 +236,7 @@ class Traces:
         key = self.keys[(condition, subject, rep)]
         if key not in self.kept:
             ep = self.study.episode(key, self.policies[key.condition])
-            if normalise_record(ep.record) != self.records[key]:
+            if json.dumps(normalise_record(ep.record)) != json.dumps(self.records[key]):  # as text: NaN equals NaN
                 log.warning("episode %s rerun for its trace gave another record: the episode is not deterministic", key)
             self.kept[key] = ep.trace
         return self.kept[key]

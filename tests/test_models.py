@@ -7,13 +7,15 @@ import torch
 from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec
 from datasets.store import open_store
 from datasets.windows import WindowSpec
-from models.scleral.baselines import InstantThresholdNet, KalmanForecastNet
 from models.registry import NETS
+from models.scleral.baselines import InstantThresholdNet, KalmanForecastNet
 from models.scleral.streaming import StreamingWarningPredictor
 from models.scleral.warning_module import WarningModule
 
 
 def test_registry_lists_valid_names_on_error():
+    import models.perforation.risk_classifier  # noqa: F401  (each family registers its networks on import)
+
     with pytest.raises(KeyError, match="valid: instant_threshold, kalman_forecast, lstm, risk_gru, rnn"):
         NETS.build("transformer", input_size=3)
 

@@ -47,7 +47,7 @@ def _module(dm: PalpationDataModule, video_norm: str = "train") -> PalpationModu
 def test_finetuned_model_starts_as_the_frozen_one(store, tmp_path, video_norm):
     frozen_dm, ft_dm = _dm(store, tmp_path, False, video_norm), _dm(store, tmp_path, True, video_norm)
     for key in ("video", "imu", "modulus"):
-        for a, b in zip(frozen_dm.stats.get(key, ()), ft_dm.stats.get(key, ())):
+        for a, b in zip(frozen_dm.stats.get(key, ()), ft_dm.stats.get(key, ()), strict=True):
             np.testing.assert_array_equal(a, b)
     frozen, ft = _module(frozen_dm, video_norm).eval(), _module(ft_dm, video_norm).eval()
     assert ft.encoder is not None and frozen.encoder is None
@@ -115,7 +115,7 @@ def test_gradient_clipping_is_per_parameter_group(store, tmp_path):
     norm = float(torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in expected])))
     module.configure_gradient_clipping(opt, 0.5, "norm")
     scale = min(1.0, 0.5 / (norm + 1e-6))
-    for p, g in zip(head, expected):
+    for p, g in zip(head, expected, strict=True):
         torch.testing.assert_close(p.grad, g * scale, rtol=1e-5, atol=1e-8)
     enc = [p.grad for p in module.encoder.parameters() if p.grad is not None]
     assert float(torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in enc]))) <= 0.5 + 1e-4

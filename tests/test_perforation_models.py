@@ -16,12 +16,12 @@ from datasets.perforation.frontend import FrontEndParams
 from datasets.perforation.generate import simulate_store
 from datasets.store.reader import open_store
 from models.compiled_svm import CompiledRBFDecision
-from pipelines.families.perforation.online_detector import OnlineRiskDetector
 from models.perforation.risk_classifier import RiskClassifierModule
 from models.perforation.risk_svm import RiskSVM
 from pipelines.families.perforation.adapter import SVMFoldEstimator
-from pipelines.metrics.classification import confusion, per_class_metrics
+from pipelines.families.perforation.online_detector import OnlineRiskDetector
 from pipelines.families.perforation.safety_controller import LEVEL_ACTIONS, SafetyController
+from pipelines.metrics.classification import confusion, per_class_metrics
 
 
 def test_compiled_decision_reproduces_sklearn():

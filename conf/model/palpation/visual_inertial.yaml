@@ -24,6 +24,7 @@ lr: 3.0e-3                 # the paper: 1e-4 for 1e4 epochs (CPU budget: 60 epoc
 weight_decay: 1.0e-4
 module:                    # the adapter adds the input widths, outputs, info and fine-tuning from the data
   _target_: models.palpation.module.PalpationModule
+  _convert_: all
   temporal: ${model.temporal}
   hidden: ${model.hidden}
   proj: ${model.proj}

@@ -10,6 +10,7 @@ weight_decay: 0.0
 pos_weight: null
 module:                # the LightningModule; the adapter adds what the data decides (net_kwargs of the task, n_features, task)
   _target_: models.scleral.warning_module.WarningModule
+  _convert_: all
   net: ${model.net}
   lr: ${model.lr}
   weight_decay: ${model.weight_decay}

@@ -26,8 +26,8 @@ from datasets.seeding import indexed_seed
 from datasets.store.writer import atomic_write_text
 from pipelines.closed_loop import ClosedLoopStudy, Episode, EpisodeKey, Traces, file_digest, require_checkpoint, run_episodes, run_study
 from pipelines.families.perforation.online_detector import OnlineRiskDetector
+from pipelines.families.perforation.plots import plot_exploration_session
 from pipelines.families.perforation.safety_controller import SafetyController
-from pipelines.plots import plot_exploration_session
 from pipelines.tables import write_table
 
 log = logging.getLogger(__name__)

@@ -30,8 +30,9 @@ from datasets.store.writer import atomic_write_text
 from models.scleral.streaming import StreamingWarningPredictor
 from models.scleral.warning_module import WarningModule
 from pipelines.closed_loop import ClosedLoopStudy, Episode, EpisodeKey, Traces, file_digest, require_checkpoint, run_study
+from pipelines.families.scleral.plots import plot_calibration, plot_warning_timeline
 from pipelines.metrics.warning import event_counts, unsafe_events
-from pipelines.plots import plot_calibration, plot_grouped_bars, plot_warning_timeline
+from pipelines.plots import plot_grouped_bars
 from pipelines.tables import mean_sd, write_table
 
 log = logging.getLogger(__name__)
