@@ -235,6 +235,8 @@ stages:
       - reports/metrics/palpation_table4.json
       - evaluate.py
       - pipelines/families/palpation
+      - datasets/palpation/scene.py
+      - datasets/palpation/tissue.py
       - pipelines/statistics.py
       - pipelines/tables.py
       - pipelines/tracking.py

@@ -1,7 +1,7 @@
 """Train and evaluate one experiment over its protocol's folds (Hydra entry point).
 
-    python train.py experiment=scleral_lstm_h500
-    python train.py experiment=scleral_lstm_h500 size=smoke trainer.max_epochs=2
+    python train.py experiment=<recipe in conf/experiment>
+    python train.py experiment=<recipe> size=smoke trainer.max_epochs=2     # any override, Hydra syntax
 """
 
 from __future__ import annotations

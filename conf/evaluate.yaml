@@ -8,7 +8,7 @@ defaults:
   - _self_
   - experiment: null
 
-mode: tables       # the family's reports: scleral tables | replay | checkpoint; perforation tables | exploration; palpation tables
+mode: tables       # one of the family's reports (its adapter's `reports`; the README lists them)
 size: default
 seed: 0
 resume: true       # a study interrupted mid-way continues from its episode journal (false: start afresh)

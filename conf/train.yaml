@@ -3,6 +3,7 @@ defaults:
   - paths: default
   - dataset: scleral
   - model: scleral/lstm
+  - optional datamodule: ${dataset}
   - protocol: holdout_user
   - trainer: cpu
   - callbacks: default
@@ -22,7 +23,6 @@ resume: true
 
 evaluation:
   n_plots: 3
-  crop_s: 10     # palpation: seconds of each recording in the ground-truth vs prediction plots
 
 hydra:
   job:

@@ -34,3 +34,18 @@ def family_function(dataset_cfg: Any, part: str, function: str):
     if fn is None:
         raise AttributeError(f"{module.__name__} defines no {function}(cfg) for family '{dataset_cfg.family}'")
     return fn
+
+
+def load_schema(family: str, package: str | None = None) -> None:
+    """Register ``family``'s store schema by importing ``<package>.schema`` (default
+    ``datasets.<family>``), unless it is registered already (a family outside this repository
+    registers its own when its package is imported)."""
+    from datasets.store.schema import is_registered
+
+    if not is_registered(family):
+        name = f"{package or f'datasets.{family}'}.schema"
+        try:
+            import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name is None or not name.startswith(err.name):
+                raise

@@ -42,7 +42,7 @@ log = logging.getLogger(__name__)
 
 JOURNAL_NAME = "episodes.partial.jsonl"
 # config keys that do not change what an episode computes (left out of the journal's fingerprint)
-RUN_KEYS = ("resume", "tracking")
+RUN_KEYS = ("resume", "tracking", "progress")
 
 
 @dataclass(frozen=True)
@@ -169,7 +169,9 @@ def require_checkpoint(path: str | Path, what: str = "checkpoint") -> Path:
     if path.exists():
         return path
     parts = path.parts
-    hint = f"; train it first: python train.py experiment={parts[-3]}" if len(parts) >= 4 and parts[-4] == "checkpoints" else ""
+    # <root>/checkpoints/<experiment>/<fold>/[<stage>/]<file>: the experiment follows the last 'checkpoints'
+    at = len(parts) - 1 - parts[::-1].index("checkpoints") if "checkpoints" in parts else -1
+    hint = f"; train it first: python train.py experiment={parts[at + 1]}" if 0 <= at < len(parts) - 3 else ""
     raise FileNotFoundError(f"{what} {path} not found{hint}")
 
 

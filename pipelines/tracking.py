@@ -11,8 +11,10 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import json
+import logging
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +29,8 @@ HASH_TAG = "surgforce.config_hash"
 FOLD_TAG = "surgforce.fold"
 COMPLETE_TAG = "surgforce.complete"
 KIND_TAG = "surgforce.kind"
+
+log = logging.getLogger(__name__)
 
 
 def config_hash(config: dict[str, Any]) -> str:
@@ -168,6 +172,29 @@ def completed_children(tracker: Tracker, run_id: str) -> list:
     """The completed nested (fold) runs of a parent run, in the order they ran (the protocol's)."""
     children = [c for c in tracker.child_runs(run_id) if c.data.tags.get(COMPLETE_TAG) == "1"]
     return sorted(children, key=lambda c: c.info.start_time)
+
+
+@dataclass
+class ExperimentRuns:
+    """One experiment as the tables read it: its latest completed parent run and the completed fold
+    runs under it, in the order they ran."""
+
+    name: str
+    parent: Any
+    folds: list
+
+
+def completed_experiment_runs(cfg: DictConfig) -> tuple[Tracker, list[ExperimentRuns]]:
+    """The experiments of ``cfg.tables.experiments`` (all, by name, when null) that have a completed
+    parent run, in table order; a listed experiment without one is left out with a warning."""
+    tracker, names, parents = completed_experiments(cfg)
+    out = []
+    for name in names or sorted(parents):
+        if name not in parents:
+            log.warning("experiment %s has no completed run in %s; left out of the tables", name, cfg.tracking.uri)
+            continue
+        out.append(ExperimentRuns(name, parents[name], completed_children(tracker, parents[name].info.run_id)))
+    return tracker, out
 
 
 @contextmanager

@@ -115,12 +115,28 @@ def generic_files() -> list[Path]:
     return [p for p in source_files().values() if not any(d in p.parents for d in family_dirs)]
 
 
+# a family's name, also inside identifiers such as scleral_lstm_h500 (only letters around it end it)
+FAMILY_NAME = re.compile(r"(?<![A-Za-z])(" + "|".join(FAMILIES) + r")(?![A-Za-z])", re.IGNORECASE)
+# the root configs choose the embedded default family; that line is a choice, not family code
+DEFAULT_CHOICE = re.compile(r"^\s*- (dataset|model|importer): ")
+
+
+def generic_configs() -> list[Path]:
+    """Root configs and the config groups every family shares."""
+    conf = ROOT / "conf"
+    return sorted(conf.glob("*.yaml")) + [p for g in ("protocol", "trainer", "callbacks", "tracking", "paths") for p in (conf / g).glob("*.yaml")]
+
+
 def test_generic_modules_name_no_family():
     assert set(FAMILIES) >= {"scleral", "perforation", "palpation"}
-    pattern = re.compile(r"\b(" + "|".join(FAMILIES) + r")\b", re.IGNORECASE)
-    offenders = [f"{p.relative_to(ROOT)}:{i}: {line.strip()}" for p in generic_files()
-                 for i, line in enumerate(p.read_text().splitlines(), 1) if pattern.search(line)]
+    offenders = [f"{p.relative_to(ROOT)}:{i}: {line.strip()}" for p in generic_files() + generic_configs()
+                 for i, line in enumerate(p.read_text().splitlines(), 1) if FAMILY_NAME.search(line) and not DEFAULT_CHOICE.match(line)]
     assert offenders == [], "family names in generic modules:\n" + "\n".join(offenders)
+
+
+def test_family_name_pattern():
+    assert FAMILY_NAME.search("experiment=scleral_lstm_h500") and FAMILY_NAME.search("the Palpation paper")
+    assert not FAMILY_NAME.search("perforations per system") and not FAMILY_NAME.search("sclerals")
 
 
 def test_every_family_has_its_three_packages():

@@ -22,3 +22,6 @@ sizes:
 
 loader:
   batch_size: 4      # recordings (whole sequences) per batch
+
+plots:
+  crop_s: 10          # seconds of each recording in the ground-truth vs prediction plots

@@ -2,8 +2,7 @@
 # Table II: architectures (backbone x temporal model), 5-fold balanced CV. The CPU default runs a
 # documented subset of light backbones at 32 x 32; `size=paper` with the paper's nine (see README).
 defaults:
-  - override /dataset: palpation
-  - override /model: palpation/visual_inertial
+  - base/palpation
   - override /protocol: variants
 
 name: palpation_table2
@@ -14,7 +13,3 @@ protocol:
     Mobile-BiLSTM: {overrides: [model.backbone=mobilenet_v3_small, model.temporal=bilstm]}
     DenseNet: {overrides: [model.backbone=densenet201, model.temporal=none]}
     Dense-LSTM: {overrides: [model.backbone=densenet201, model.temporal=lstm]}
-trainer:
-  max_epochs: 60     # CPU budget; the paper trained 1e4 epochs at lr 1e-4
-callbacks:
-  early_stopping_patience: 10

@@ -3,8 +3,7 @@
 # DenseNet without a temporal model and with an LSTM; each backbone at its own input size.
 #   python train.py experiment=palpation_table2_paper size=paper trainer=gpu model.weights=imagenet
 defaults:
-  - override /dataset: palpation
-  - override /model: palpation/visual_inertial
+  - base/palpation
   - override /protocol: variants
 
 name: palpation_table2_paper

@@ -2,8 +2,7 @@
 # Table IV: Fz on unseen tissue (leave one tissue out) and three-axis forces (5-fold), against the
 # Fz baseline (5-fold, all inputs) of the same model.
 defaults:
-  - override /dataset: palpation
-  - override /model: palpation/visual_inertial
+  - base/palpation
   - override /protocol: variants
 
 name: palpation_table4
@@ -14,7 +13,3 @@ protocol:
       overrides: []
       protocol: {name: leave_one_group_out, group_col: tissue, val_fraction: 0.1}
     combined: {overrides: ["model.outputs=[fx,fy,fz]"]}
-trainer:
-  max_epochs: 60     # CPU budget; the paper trained 1e4 epochs at lr 1e-4
-callbacks:
-  early_stopping_patience: 10

@@ -1,9 +1,8 @@
 # @package _global_
 # The neural comparison: a GRU classifier on the same features, labels, folds and class weights.
 defaults:
-  - override /dataset: perforation
+  - base/perforation
   - override /model: perforation/gru
-  - override /protocol: kfold_demonstration
 
 name: perforation_gru
 protocol:

@@ -2,9 +2,8 @@
 # The deployed detector: the same SVM trained on forward-filter features (what the online detector
 # computes), 4-fold over demonstrations; its fold0 model drives the exploration study.
 defaults:
-  - override /dataset: perforation
+  - base/perforation
   - override /model: perforation/svm_rbf
-  - override /protocol: kfold_demonstration
 
 name: perforation_online
 dataset:

@@ -5,3 +5,7 @@ defaults:
   - override /model: scleral/kalman
 
 name: scleral_kalman_h500
+model:
+  lr: 0.0          # not trained
+trainer:
+  max_epochs: 30   # not trained (the trainer's default)

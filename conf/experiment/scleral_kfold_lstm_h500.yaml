@@ -6,7 +6,5 @@ defaults:
   - override /protocol: kfold_trial
 
 name: scleral_kfold_lstm_h500
-model:
-  lr: 1.0e-3
 trainer:
   max_epochs: 12   # 5 folds x 12 epochs keeps `make repro` under 10 minutes on 2 cores

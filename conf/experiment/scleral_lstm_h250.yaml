@@ -8,5 +8,3 @@ name: scleral_lstm_h250
 dataset:
   label:
     horizon_ms: 250
-model:
-  lr: 1.0e-3   # CPU budget, as scleral_lstm_h500

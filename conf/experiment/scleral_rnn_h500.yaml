@@ -4,6 +4,4 @@ defaults:
   - base/scleral
   - override /model: scleral/rnn
 
-name: scleral_rnn_h500
-model:
-  lr: 1.0e-3   # as the LSTM experiment (CPU budget); the paper gives no RNN settings
+name: scleral_rnn_h500  # the paper gives no RNN settings: those of the LSTM

@@ -8,3 +8,7 @@ name: scleral_threshold_h500
 dataset:
   window:
     eval_rate_hz: 200   # the alarm of condition C1 reacts at every sensor sample
+model:
+  lr: 0.0          # not trained
+trainer:
+  max_epochs: 30   # not trained (the trainer's default)

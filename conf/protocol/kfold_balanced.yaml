@@ -1,4 +1,4 @@
-# Five folds balanced over task, tissue and operator (the palpation paper: 5 x 46 recordings).
+# Five folds of equal size balanced over task, tissue and operator.
 name: balanced_kfold
 balance_cols: [task, tissue, operator]
 n_splits: 5

@@ -1,4 +1,4 @@
-# The perforation paper's 4-fold cross-validation over demonstrations.
+# Group k-fold over demonstrations (recording_id), 4 folds: each demonstration tested once.
 name: group_kfold
 group_col: recording_id
 n_splits: 4

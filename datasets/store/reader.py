@@ -14,6 +14,7 @@ import h5py
 import numpy as np
 import pandas as pd
 
+from datasets.plugins import load_schema
 from datasets.store.errors import DataValidationError
 from datasets.store.schema import SCHEMA_VERSION, FamilySchema, get_schema
 from datasets.store.validation import validate_recording
@@ -43,6 +44,7 @@ class RecordingStore:
         except OSError as exc:
             raise DataValidationError(str(self.path), f"not a readable HDF5 file (truncated or another format): {exc}") from exc
         try:
+            load_schema(family)
             self.schema: FamilySchema = get_schema(family)
         except KeyError as exc:
             raise DataValidationError(str(self.path), str(exc.args[0]), field="family") from exc

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import import_module
 
 SCHEMA_VERSION = 1
 
@@ -65,13 +64,12 @@ def register_schema(schema: FamilySchema) -> FamilySchema:
 
 
 def get_schema(family: str) -> FamilySchema:
-    """The schema of ``family``: registered already (a family outside this repository registers its
-    own on import), or registered by importing ``datasets.<family>.schema``; KeyError otherwise."""
+    """The registered schema of ``family``; KeyError listing the known ones otherwise (a family's
+    ``schema`` module registers it on import: ``datasets.plugins.load_schema``)."""
     if family not in _SCHEMAS:
-        try:
-            import_module(f"datasets.{family}.schema")
-        except ModuleNotFoundError as err:
-            raise KeyError(f"unknown family '{family}': no module datasets.{family}.schema and no registered schema; known: {sorted(_SCHEMAS)}") from err
-    if family not in _SCHEMAS:
-        raise KeyError(f"datasets.{family}.schema registers no schema for '{family}'; known: {sorted(_SCHEMAS)}")
+        raise KeyError(f"unknown family '{family}': no schema registered; known: {sorted(_SCHEMAS)}")
     return _SCHEMAS[family]
+
+
+def is_registered(family: str) -> bool:
+    return family in _SCHEMAS

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import os
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -68,6 +69,8 @@ class RiskSVM:
 
     @classmethod
     def load(cls, path: str | Path) -> "RiskSVM":
+        """A saved model; files written before the class moved here (``models.risk_svm``) load too."""
+        sys.modules.setdefault("models.risk_svm", sys.modules[__name__])
         obj = joblib.load(path)
         if not isinstance(obj, cls):
             raise TypeError(f"{path} holds a {type(obj).__name__}, not a {cls.__name__}")

@@ -20,7 +20,7 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from datasets.plugins import family_function, family_module
+from datasets.plugins import dataset_package, family_function, load_schema
 from datasets.store.reader import RecordingStore, open_store
 from pipelines.protocols import Fold
 from pipelines.stages import Stage, StageOutputs
@@ -40,7 +40,7 @@ class Family:
 
     def ensure_store(self, cfg: DictConfig) -> RecordingStore:
         """The store at ``cfg.dataset.store``; simulated first when missing and ``simulate_if_missing``."""
-        family_module(cfg.dataset, "schema")  # registers the store schema the reader checks against
+        load_schema(cfg.dataset.family, dataset_package(cfg.dataset))  # the schema the reader checks the store against
         path = Path(cfg.dataset.store)
         if not path.exists():
             if not cfg.dataset.get("simulate_if_missing", True):

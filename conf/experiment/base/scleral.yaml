@@ -1,7 +1,7 @@
 # @package _global_
 # What every scleral experiment shares: the holdout over users (train U0, test U1-U5), 500 ms
 # ahead, shuffled training windows (the paper keeps them in order: dataset.loader.shuffle=false),
-# 40 epochs with early stopping. An experiment includes it first and changes what differs.
+# Adam 1e-3, 40 epochs with early stopping. An experiment includes it first and changes what differs.
 defaults:
   - override /dataset: scleral
   - override /protocol: holdout_user
@@ -11,5 +11,9 @@ dataset:
     horizon_ms: 500
   loader:
     shuffle: true
+model:
+  # The paper's Adam 2e-5 needed 90 GPU-minutes; on 2 CPU cores we use 1e-3 and shuffled windows
+  # (model.lr=2e-5 dataset.loader.shuffle=false restores the paper's setting).
+  lr: 1.0e-3
 trainer:
   max_epochs: 40

@@ -14,8 +14,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 from sklearn.metrics import r2_score
 
-from datasets.palpation.datamodule import InputSpec, PalpationDataModule
-from datasets.palpation.sequences import SequenceSpec
+from datasets.palpation.datamodule import PalpationDataModule
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.palpation.module import PalpationModule
@@ -60,13 +59,7 @@ class PalpationFamily(Family):
     main_metrics = ("rmse_fz", "r2_fz", "rmse_fx", "r2_fx", "rmse_fy", "r2_fy")
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> PalpationDataModule:
-        m, d = cfg.model, cfg.dataset
-        spec = SequenceSpec(float(d.resample_hz), float(d.duration_tolerance_s), tuple(m.outputs))
-        inputs = InputSpec(bool(m.inputs.video), bool(m.inputs.imu), bool(m.inputs.modulus))
-        return PalpationDataModule(store, list(fold.train), list(fold.val), list(fold.test), spec, inputs, str(m.backbone), str(m.weights),
-                                   int(m.input_size), str(d.feature_cache), int(d.loader.batch_size),
-                                   progress=bool(cfg.trainer.get("enable_progress_bar", True)), video_norm=str(m.video_norm),
-                                   finetune=bool(m.finetune.enabled))
+        return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test))
 
     def build_module(self, cfg: DictConfig, dm: PalpationDataModule) -> PalpationModule:
         m = cfg.model
@@ -108,7 +101,7 @@ class PalpationFamily(Family):
         atomic_write_text(paths[0], table.to_csv(index=False))
         atomic_write_text(paths[1], recording_metrics(table, axes).to_csv(index=False))
         shown = [g["recording_id"].iloc[0] for _, g in table.groupby("task")][: int(cfg.evaluation.n_plots)]
-        paths.append(plot_force_crops(table, shown, axes, float(cfg.evaluation.crop_s), out_dir / "force_crops.png", title=f"{cfg.name}: {out_dir}"))
+        paths.append(plot_force_crops(table, shown, axes, float(cfg.dataset.plots.crop_s), out_dir / "force_crops.png", title=f"{cfg.name}: {out_dir}"))
         return metrics, paths
 
     def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:

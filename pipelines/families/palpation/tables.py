@@ -5,6 +5,7 @@ over recordings, Table IV) per task and tissue, with significance marks."""
 from __future__ import annotations
 
 import logging
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from datasets.palpation.scene import TASKS
 from datasets.palpation.tissue import TISSUES
 from pipelines.statistics import mark, paired_vs_reference, rm_anova
 from pipelines.tables import mean_sd, write_table
+from pipelines.tracking import completed_experiment_runs
 
 log = logging.getLogger(__name__)
 
@@ -143,16 +145,13 @@ def local_runs(results: list[tuple[str, dict[str, float]]], report_dir: Path) ->
 
 def palpation_tables_from_runs(cfg) -> list[Path]:
     """Tables II-IV again from the completed mlflow runs (no retraining)."""
-    import tempfile
-
-    from pipelines.tracking import completed_children, completed_experiments
-
-    tracker, _, parents = completed_experiments(cfg)
+    tracker, experiments = completed_experiment_runs(cfg)
     out = Path(cfg.paths.report_dir)
     paths: list[Path] = []
-    for name, run in parents.items():
+    for exp in experiments:
+        name = exp.name
         runs = []
-        for c in completed_children(tracker, run.info.run_id):
+        for c in exp.folds:
             fold_name = c.data.tags.get("surgforce.fold", c.info.run_name)
             variant, _, fold = fold_name.rpartition("/")
             rec = None

@@ -94,13 +94,7 @@ class PerforationFamily(Family):
                     "online.acc_level0", "online.acc_level1", "online.acc_level2")
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> PerforationDataModule:
-        fe, ld = cfg.dataset.front_end, cfg.dataset.loader
-        return PerforationDataModule(
-            store, list(fold.train), list(fold.val), list(fold.test), task_spec(cfg), front_end_params(cfg),
-            fit_impedance=bool(fe.fit_impedance), fit_scale=bool(fe.fit_scale), contact_force_N=float(fe.contact_force_N),
-            batch_size=int(ld.batch_size), eval_batch_size=int(ld.eval_batch_size), num_workers=int(ld.num_workers),
-            train_features=str(cfg.dataset.features.train),
-        )
+        return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test), task_spec(cfg), front_end_params(cfg))
 
     def build_module(self, cfg: DictConfig, dm: PerforationDataModule):
         """The SVM (``model.estimator``) as a FoldEstimator, or a Lightning classifier (``model.module``)."""

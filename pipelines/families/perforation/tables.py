@@ -11,6 +11,7 @@ import pandas as pd
 from pipelines.metrics.classification import confusion_from_metrics
 from pipelines.plots import plot_confusion
 from pipelines.tables import aggregate, mean_sd, write_table
+from pipelines.tracking import completed_experiment_runs
 
 LEVELS = (0, 1, 2)
 LEVEL_NAMES = ["level 0", "level 1", "level 2"]
@@ -65,17 +66,12 @@ def comparison_row(name: str, model: str, features: str, folds: list[dict[str, f
 def perforation_tables_from_runs(cfg) -> pd.DataFrame:
     """Table I of each listed experiment and the classifier comparison, from completed mlflow runs
     (no retraining)."""
-    from pipelines.tracking import completed_children, completed_experiments
-
-    tracker, names, parents = completed_experiments(cfg)
+    _, experiments = completed_experiment_runs(cfg)
     out = Path(cfg.paths.report_dir)
     rows = []
-    for name in names or sorted(parents):
-        if name not in parents:
-            continue
-        run = parents[name]
-        folds = [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics))
-                 for c in completed_children(tracker, run.info.run_id)]
+    for exp in experiments:
+        name, run = exp.name, exp.parent
+        folds = [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics)) for c in exp.folds]
         if not folds:
             continue
         write_table1(folds, out / name, name, note=f"from mlflow run {run.info.run_id}")

@@ -42,12 +42,7 @@ class ScleralFamily(Family):
         return WarningTaskSpec.from_config(cfg.dataset)
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> ScleralWarningDataModule:
-        ld = cfg.dataset.loader
-        return ScleralWarningDataModule(
-            store, list(fold.train), list(fold.val), list(fold.test), self.task_spec(cfg),
-            batch_size=int(ld.batch_size), shuffle=bool(ld.shuffle), num_workers=int(ld.num_workers),
-            eval_batch_size=int(ld.eval_batch_size),
-        )
+        return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test), self.task_spec(cfg))
 
     def build_module(self, cfg: DictConfig, dm: ScleralWarningDataModule) -> WarningModule:
         module = build_module(cfg, dm.spec)

@@ -18,7 +18,7 @@ from models.scleral.warning_module import WarningModule
 from pipelines.families.scleral.evaluation import collect_predictions, evaluate_predictions
 from pipelines.families.scleral.replay import CONDITIONS, replay_study
 from pipelines.tables import mean_sd, write_table
-from pipelines.tracking import completed_children, completed_experiments, latest_parent_runs
+from pipelines.tracking import completed_experiment_runs, latest_parent_runs
 
 log = logging.getLogger(__name__)
 
@@ -32,18 +32,15 @@ COMPARISON_METRICS = (
 
 def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     """Model comparison (mean +- SD over folds) and replay tables from completed mlflow runs."""
-    tracker, names, parents = completed_experiments(cfg)
+    tracker, experiments = completed_experiment_runs(cfg)
     rows = []
-    for name in (names or sorted(parents)):
-        if name not in parents:
-            log.warning("experiment %s has no completed run; left out of the table", name)
-            continue
-        run = parents[name]
+    for exp in experiments:
+        run = exp.parent
         m = run.data.metrics
         params = run.data.params
-        row = {"experiment": name, "model": run.data.tags.get("surgforce.model", "?"),
+        row = {"experiment": exp.name, "model": run.data.tags.get("surgforce.model", "?"),
                "horizon_ms": params.get("dataset.label.horizon_ms", "?"), "protocol": run.data.tags.get("surgforce.protocol", "?"),
-               "folds": len(completed_children(tracker, run.info.run_id))}
+               "folds": len(exp.folds)}
         for key, digits in COMPARISON_METRICS:
             row[key] = mean_sd(m.get(f"{key}.mean", float("nan")), m.get(f"{key}.sd"), digits)
         rows.append(row)

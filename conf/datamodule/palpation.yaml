@@ -1,0 +1,24 @@
+# The palpation fold datamodule (chosen with the dataset): the streams at the common rate, the
+# model's inputs, frozen backbone features from the cache (or frames when fine-tuning); the adapter
+# adds the store and the fold's recording ids.
+_target_: datasets.palpation.datamodule.PalpationDataModule
+_partial_: true
+_convert_: all
+spec:
+  _target_: datasets.palpation.sequences.SequenceSpec
+  rate_hz: ${dataset.resample_hz}
+  duration_tolerance_s: ${dataset.duration_tolerance_s}
+  outputs: ${model.outputs}
+inputs:
+  _target_: datasets.palpation.datamodule.InputSpec
+  video: ${model.inputs.video}
+  imu: ${model.inputs.imu}
+  modulus: ${model.inputs.modulus}
+backbone: ${model.backbone}
+weights: ${model.weights}
+input_size: ${model.input_size}
+cache_dir: ${dataset.feature_cache}
+batch_size: ${dataset.loader.batch_size}
+progress: ${oc.select:trainer.enable_progress_bar,true}
+video_norm: ${model.video_norm}
+finetune: ${model.finetune.enabled}

@@ -1,0 +1,11 @@
+# @package _global_
+# What every palpation experiment shares: the visual-inertial network and the CPU training budget
+# (the paper trained 1e4 epochs at lr 1e-4).
+defaults:
+  - override /dataset: palpation
+  - override /model: palpation/visual_inertial
+
+trainer:
+  max_epochs: 60
+callbacks:
+  early_stopping_patience: 10
