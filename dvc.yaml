@@ -38,6 +38,7 @@ stages:
         - pipelines
         - conf/train.yaml
         - conf/dataset
+        - conf/datamodule
         - conf/model
         - conf/protocol
         - conf/trainer
@@ -127,6 +128,7 @@ stages:
         - pipelines
         - conf/train.yaml
         - conf/dataset
+        - conf/datamodule
         - conf/model
         - conf/protocol
         - conf/trainer
@@ -212,6 +214,7 @@ stages:
         - pipelines
         - conf/train.yaml
         - conf/dataset
+        - conf/datamodule
         - conf/model
         - conf/protocol
         - conf/trainer
