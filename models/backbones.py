@@ -71,7 +71,7 @@ def _classifier_to_identity(attr: str) -> Callable[[nn.Module], nn.Module]:
 
 
 def _vgg_strip(m: nn.Module) -> nn.Module:
-    # the paper removes the last two layers: keep the first fully connected layer (4096) as features
+    # drop the last two classifier layers: the first fully connected layer (4096) gives the features
     m.classifier = nn.Sequential(*list(m.classifier.children())[:2])
     return m
 

@@ -8,10 +8,10 @@ from torch import nn
 
 
 class RecurrentNet(nn.Module):
-    """One recurrent layer -> tanh -> fully connected layers -> one logit.
+    """One recurrent layer -> tanh -> fully connected layers -> one logit (or ``n_outputs`` class logits).
 
-    The paper: LSTM(100), tanh, two FC(100), sigmoid output (BCE). Input (B, L, C) normalised
-    features; output (B,) logits (the sigmoid lives in the loss and in ``predict``).
+    Input (B, L, C) normalised features; output (B,) logits (a sigmoid, if any, lives in the loss and
+    in ``predict``) or (B, n_outputs).
     """
 
     uses_raw_input = False

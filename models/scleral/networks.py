@@ -1,4 +1,5 @@
-"""The scleral paper's LSTM and the plain-RNN baseline, registered in ``NETS``."""
+"""The scleral paper's LSTM (one LSTM layer of 100, tanh, two FC of 100, a sigmoid output with BCE) and
+the plain-RNN baseline with the same head, registered in ``NETS``."""
 
 from __future__ import annotations
 
