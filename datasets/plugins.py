@@ -15,16 +15,25 @@ def dataset_package(dataset_cfg: Any) -> str:
     return str(dataset_cfg.get("package") or f"datasets.{dataset_cfg.family}")
 
 
-def family_module(dataset_cfg: Any, part: str) -> ModuleType:
-    """``<package>.<part>`` of the dataset's family; a clear error when the family has none."""
-    name = f"{dataset_package(dataset_cfg)}.{part}"
+def import_if_present(name: str) -> ModuleType | None:
+    """The module ``name``, or None when it (or a package above it) does not exist; an import that
+    fails inside the module still raises."""
     try:
         return import_module(name)
     except ModuleNotFoundError as err:
         if err.name is not None and name.startswith(err.name):
-            raise ModuleNotFoundError(f"family '{dataset_cfg.family}' has no module {name} (a family's dataset package holds schema, "
-                                      f"generate and importer modules)") from err
+            return None
         raise
+
+
+def family_module(dataset_cfg: Any, part: str) -> ModuleType:
+    """``<package>.<part>`` of the dataset's family; a clear error when the family has none."""
+    name = f"{dataset_package(dataset_cfg)}.{part}"
+    module = import_if_present(name)
+    if module is None:
+        raise ModuleNotFoundError(f"family '{dataset_cfg.family}' has no module {name} (a family's dataset package holds schema, "
+                                  f"generate and importer modules)")
+    return module
 
 
 def family_function(dataset_cfg: Any, part: str, function: str):
@@ -43,9 +52,4 @@ def load_schema(family: str, package: str | None = None) -> None:
     from datasets.store.schema import is_registered
 
     if not is_registered(family):
-        name = f"{package or f'datasets.{family}'}.schema"
-        try:
-            import_module(name)
-        except ModuleNotFoundError as err:
-            if err.name is None or not name.startswith(err.name):
-                raise
+        import_if_present(f"{package or f'datasets.{family}'}.schema")

@@ -25,7 +25,7 @@ import hashlib
 import json
 import logging
 from abc import ABC, abstractmethod
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -332,18 +332,9 @@ def log_study(study: ClosedLoopStudy, cfg: DictConfig, container: dict[str, Any]
             tracker.log_metrics(run, study.condition_metrics(condition, frame[episodes.mask(condition)]))
             tracker.complete(run)
         tracker.log_metrics(parent, summary)
-        log_artifact_tree(tracker, parent, study.artifacts(Path(cfg.paths.report_dir)), exclude)
+        tracker.log_artifacts(parent, study.artifacts(Path(cfg.paths.report_dir)), exclude=exclude)
         tracker.complete(parent)
     except BaseException:
         tracker.fail(parent)
         raise
     return parent
-
-
-def log_artifact_tree(tracker: Tracker, run_id: str, paths: Iterable[str | Path], exclude: Path | None = None) -> None:
-    """Log files and folders at the artifact root as ``client.log_artifacts`` would, leaving ``exclude`` out."""
-    for p in map(Path, paths):
-        for child in sorted(p.iterdir()) if p.is_dir() else [p]:
-            if exclude is not None and child.resolve() == exclude.resolve():
-                continue
-            tracker.log_artifacts(run_id, [child], artifact_path=child.name if child.is_dir() else None)

@@ -130,10 +130,17 @@ class Tracker:
     def set_tags(self, run_id: str, tags: dict[str, str]) -> None:
         self.client.log_batch(run_id, tags=[RunTag(k, str(v)) for k, v in tags.items()])
 
-    def log_artifacts(self, run_id: str, paths: Iterable[str | Path], artifact_path: str | None = None) -> None:
+    def log_artifacts(self, run_id: str, paths: Iterable[str | Path], artifact_path: str | None = None, exclude: Path | None = None) -> None:
+        """Files and folders (a folder's contents at ``artifact_path``); ``exclude``, a file inside a
+        folder, is left out (the folder's other entries are logged one by one)."""
         for p in paths:
             p = Path(p)
-            if p.is_dir():
+            if p.is_dir() and exclude is not None and p.resolve() in exclude.resolve().parents:
+                for child in sorted(p.iterdir()):
+                    if child.resolve() != exclude.resolve():
+                        sub = child.name if artifact_path is None else f"{artifact_path}/{child.name}"
+                        self.log_artifacts(run_id, [child], sub if child.is_dir() else artifact_path, exclude)
+            elif p.is_dir():
                 self.client.log_artifacts(run_id, str(p), artifact_path)
             elif p.exists():
                 self.client.log_artifact(run_id, str(p), artifact_path)

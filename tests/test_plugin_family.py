@@ -33,6 +33,13 @@ def train(root: Path, env_extra: dict[str, str] | None = None) -> subprocess.Com
     return run("train.py", ["experiment=tiny_two_stage", "size=smoke", "trainer.enable_progress_bar=false"], root, env_extra)
 
 
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
+    """One uninterrupted training run of the tiny experiment, shared by the tests that read it."""
+    root = tmp_path_factory.mktemp("tiny")
+    return root, train(root)
+
+
 def test_no_file_outside_tests_names_the_tiny_family():
     tracked = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
     offenders = [f for f in tracked if not f.startswith("tests/") and (ROOT / f).is_file() and f.endswith((".py", ".yaml"))
@@ -40,8 +47,8 @@ def test_no_file_outside_tests_names_the_tiny_family():
     assert offenders == []
 
 
-def test_tiny_family_trains_in_two_stages_and_evaluates(tmp_path):
-    proc = train(tmp_path)
+def test_tiny_family_trains_in_two_stages_and_evaluates(trained):
+    tmp_path, proc = trained
     assert proc.returncode == 0, proc.stderr[-4000:]
     metrics = json.loads((tmp_path / "reports/metrics/tiny_two_stage.json").read_text())
     assert {"rmse_encoder.mean", "rmse_ridge.mean"} <= set(metrics)
@@ -59,8 +66,9 @@ def test_tiny_family_trains_in_two_stages_and_evaluates(tmp_path):
     assert table["experiment"].tolist() == ["tiny_two_stage"] and table["folds"].tolist() == [3]
 
 
-def test_rmse_matches_sklearn_on_saved_predictions(tmp_path):
-    assert train(tmp_path).returncode == 0
+def test_rmse_matches_sklearn_on_saved_predictions(trained):
+    tmp_path, proc = trained
+    assert proc.returncode == 0
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
@@ -74,7 +82,7 @@ def test_rmse_matches_sklearn_on_saved_predictions(tmp_path):
         assert client.get_metric_history(run.info.run_id, "encoder-train_loss")
 
 
-def test_interrupted_second_stage_resumes_with_the_first_loaded(tmp_path):
+def test_interrupted_second_stage_resumes_with_the_first_loaded(tmp_path, trained):
     crashed = train(tmp_path, {"TINY_CRASH_STAGE": "ridge"})
     assert crashed.returncode != 0 and "simulated crash in stage 'ridge'" in crashed.stderr
     encoder = tmp_path / "checkpoints/tiny_two_stage/fold0/encoder/best.ckpt"
@@ -86,8 +94,8 @@ def test_interrupted_second_stage_resumes_with_the_first_loaded(tmp_path):
     assert "(resumed)" in log and "stage already fitted" in log
     assert encoder.stat().st_mtime_ns == mtime  # loaded, not refitted
     # and the result equals an uninterrupted run's
-    fresh = tmp_path / "fresh"
-    assert train(fresh).returncode == 0
+    fresh, proc = trained
+    assert proc.returncode == 0
     a = json.loads((tmp_path / "reports/metrics/tiny_two_stage.json").read_text())
     b = json.loads((fresh / "reports/metrics/tiny_two_stage.json").read_text())
     assert a == b

@@ -14,13 +14,12 @@ dataset package) and ``dataset.adapter`` (the adapter module). Nothing central l
 from __future__ import annotations
 
 from collections.abc import Callable
-from importlib import import_module
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig
 
-from datasets.plugins import dataset_package, family_function, load_schema
+from datasets.plugins import dataset_package, family_function, import_if_present, load_schema
 from datasets.store.reader import RecordingStore, open_store
 from pipelines.protocols import Fold
 from pipelines.stages import Stage, StageOutputs
@@ -90,13 +89,10 @@ def adapter_module(dataset_cfg: Any) -> str:
 def load_family(dataset_cfg: Any) -> Family:
     """The family adapter of ``dataset_cfg`` (the ``dataset`` config node), found by its name."""
     name = adapter_module(dataset_cfg)
-    try:
-        module = import_module(name)
-    except ModuleNotFoundError as err:
-        if err.name is not None and name.startswith(err.name):
-            known = sorted(p.name for p in Path(__file__).parent.iterdir() if (p / "adapter.py").exists())
-            raise ModuleNotFoundError(f"unknown family '{dataset_cfg.family}': no adapter module {name}; families here: {', '.join(known)}") from err
-        raise
+    module = import_if_present(name)
+    if module is None:
+        known = sorted(p.name for p in Path(__file__).parent.iterdir() if (p / "adapter.py").exists())
+        raise ModuleNotFoundError(f"unknown family '{dataset_cfg.family}': no adapter module {name}; families here: {', '.join(known)}")
     family = getattr(module, "FAMILY", None)
     if family is None:
         raise AttributeError(f"{name} defines no FAMILY (the family's Family subclass)")
