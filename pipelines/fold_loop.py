@@ -1,5 +1,6 @@
-"""The fold loop: protocol -> for each fold (data, the fold's stages fitted and predicted, metrics)
--> aggregation, tables, mlflow. Resumable: completed folds of an unfinished parent run are skipped,
+"""The fold loop: protocol -> for each fold (data, the fold's stages fitted and predicted, test
+metrics, then the same fitted stages scored on the fold's validation recordings) -> aggregation,
+tables, mlflow. What a sweeper gets is a validation value (``val/<metric>``), never a test one. Resumable: completed folds of an unfinished parent run are skipped,
 finished stages of an interrupted fold are loaded and an interrupted stage continues from its
 ``last.ckpt``."""
 
@@ -8,7 +9,7 @@ from __future__ import annotations
 import json
 import logging
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,8 @@ from pipelines.tables import aggregate, write_table
 from pipelines.tracking import Tracker, config_hash
 
 log = logging.getLogger(__name__)
+
+VAL_PREFIX = "val/"  # metrics of the fold's validation recordings: what a sweeper may optimise
 
 # Keys that do not change results and so stay out of the config hash.
 _VOLATILE = ("tracking", "paths", "resume", "trainer.enable_progress_bar")
@@ -82,8 +85,25 @@ def run_fold(cfg: DictConfig, family: Family, store, fold: Fold, run_id: str, ck
     dm.setup("fit")
     outputs = run_stages(cfg, family.stages(cfg, dm), dm, seed, run_id, ckpt_dir, resume)
     metrics, plots = family.evaluate_fold(cfg, dm, outputs, out_dir)
+    if fold.val:
+        metrics.update(validation_metrics(cfg, family, store, fold, seed, run_id, ckpt_dir, out_dir / "validation"))
     metrics.update({"n_train_recordings": len(fold.train), "n_val_recordings": len(fold.val), "n_test_recordings": len(fold.test)})
     return FoldResult(fold.name, metrics, outputs.artifacts + list(plots))
+
+
+def validation_metrics(cfg: DictConfig, family: Family, store, fold: Fold, seed: int, run_id: str, ckpt_dir: Path,
+                       out_dir: Path) -> dict[str, float]:
+    """The fold's fitted stages scored on its validation recordings by the family's own evaluation:
+    the datamodule is built again with the validation recordings as its test split (training and
+    validation unchanged, so normalisation and anything tuned on validation are the same), the stages
+    are loaded from their checkpoints (nothing is refitted), no plots. Keys ``val/<metric>``."""
+    vcfg = with_overrides(cfg, ("evaluation.n_plots=0", "evaluation.split=val"))
+    L.seed_everything(seed, workers=True, verbose=False)
+    dm = family.datamodule(vcfg, store, replace(fold, test=fold.val))
+    dm.setup("fit")
+    outputs = run_stages(vcfg, family.stages(vcfg, dm), dm, seed, run_id, ckpt_dir, resume=True)
+    metrics, _ = family.evaluate_fold(vcfg, dm, outputs, out_dir)
+    return {VAL_PREFIX + k: v for k, v in metrics.items()}
 
 
 def run_experiment(cfg: DictConfig) -> dict[str, float]:
@@ -143,14 +163,19 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
 
 
 def objective(metrics: dict[str, float], key: str) -> float:
-    """The value a sweeper optimises. A variants experiment has one value per variant
-    ('<variant>/<metric>'): name one (e.g. optimize_metric=Dense-BiLSTM/r2_fz.mean); a key that is
+    """The value a sweeper optimises: a validation metric (``val/<metric>.mean``; a test metric is
+    refused, selecting on test recordings would make every test figure optimistic). A variants
+    experiment has one value per variant ('<variant>/val/<metric>.mean'): name one; a key that is
     absent gives NaN with a warning that lists the candidates."""
+    if not (key.startswith(VAL_PREFIX) or f"/{VAL_PREFIX}" in key):
+        raise ValueError(f"optimize_metric '{key}' is a test metric; a sweeper must get a validation value: "
+                         f"optimize_metric={VAL_PREFIX}{key.rpartition('/')[2]} (with protocol.val_fraction > 0)")
     if key in metrics:
         return float(metrics[key])
     candidates = sorted(k for k in metrics if k.endswith("/" + key))
-    log.warning("optimize_metric '%s' is not among the results%s; returning NaN", key,
-                f" (per variant: {', '.join(candidates)})" if candidates else "")
+    hint = (f" (per variant: {', '.join(candidates)})" if candidates else
+            " (no validation recordings? the protocol's val_fraction must be > 0)" if not any(VAL_PREFIX in k for k in metrics) else "")
+    log.warning("optimize_metric '%s' is not among the results%s; returning NaN", key, hint)
     return float("nan")
 
 

@@ -51,3 +51,46 @@ def paired_vs_reference(values: pd.DataFrame, reference: str, subject: str = "fo
 
 def mark(p: float, alpha: float = 0.05) -> str:
     return "*" if p == p and p < alpha else ""
+
+
+@dataclass(frozen=True)
+class Margin:
+    """How much a model beats a baseline over paired units (folds, users, recordings): the mean of
+    the paired differences (model - baseline, sign flipped when lower is better, so a positive margin
+    always means the model is better), their sample SD, the paired t-test's p (two-sided, scipy) and n."""
+
+    diff: float
+    sd: float
+    p: float
+    n: int
+
+    def describe(self, digits: int = 3, unit: str = "") -> str:
+        """'+0.042 ± 0.013 (paired t, p = 0.021, n = 5)'; '-' when there is nothing to compare."""
+        if self.n == 0 or self.diff != self.diff:
+            return "-"
+        sd = f" ± {self.sd:.{digits}f}" if self.sd == self.sd else ""
+        p = f"p = {self.p:.3g}, " if self.p == self.p else ""
+        return f"{self.diff:+.{digits}f}{unit}{sd} (paired t, {p}n = {self.n})"
+
+
+def paired_margin(model: pd.Series | dict, baseline: pd.Series | dict, higher_is_better: bool = True) -> Margin:
+    """The margin of ``model`` over ``baseline``: both map a unit (fold, user) to a metric value;
+    units missing or NaN in either are dropped. With one unit there is no SD and no test (NaN)."""
+    a, b = pd.Series(model, dtype=float), pd.Series(baseline, dtype=float)
+    both = pd.concat([a.rename("m"), b.rename("b")], axis=1, join="inner").dropna()
+    if both.empty:
+        return Margin(float("nan"), float("nan"), float("nan"), 0)
+    d = (both["m"] - both["b"]).to_numpy() * (1.0 if higher_is_better else -1.0)
+    if len(d) < 2:
+        return Margin(float(d.mean()), float("nan"), float("nan"), len(d))
+    sd = float(d.std(ddof=1))
+    p = float(stats.ttest_rel(both["m"], both["b"]).pvalue) if sd > 0 else (0.0 if d.mean() != 0 else 1.0)
+    return Margin(float(d.mean()), sd, p, len(d))
+
+
+def best_row(values: dict[str, float], higher_is_better: bool = True) -> str | None:
+    """The name with the best value (NaN ignored); None when all are missing."""
+    finite = {k: v for k, v in values.items() if v == v}
+    if not finite:
+        return None
+    return (max if higher_is_better else min)(finite, key=finite.get)

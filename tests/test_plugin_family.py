@@ -99,3 +99,35 @@ def test_interrupted_second_stage_resumes_with_the_first_loaded(tmp_path, traine
     a = json.loads((tmp_path / "reports/metrics/tiny_two_stage.json").read_text())
     b = json.loads((fresh / "reports/metrics/tiny_two_stage.json").read_text())
     assert a == b
+
+
+def test_sweep_objective_is_the_validation_value(trained):
+    """What train.py returns to a sweeper is the validation RMSE (from the fold's validation
+    recordings, recomputed here by scikit-learn from the saved validation predictions), not the
+    test RMSE beside it; a test metric as objective is refused."""
+    tmp_path, proc = trained
+    assert proc.returncode == 0
+    from hydra import compose, initialize_config_dir
+
+    import train
+
+    overrides = [f"hydra.searchpath=[file://{TINY_CONF}]", "dataset=tiny", f"paths.root={tmp_path}", f"tracking.uri=sqlite:///{tmp_path}/mlflow.db",
+                 "experiment=tiny_two_stage", "size=smoke", "trainer.enable_progress_bar=false"]
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("train", overrides=overrides)
+        bad = compose("train", overrides=overrides + ["optimize_metric=rmse_ridge.mean"])
+    value = train.main.__wrapped__(cfg)  # resumes the finished run: every fold is read back from mlflow
+    metrics = json.loads((tmp_path / "reports/metrics/tiny_two_stage.json").read_text())
+    folds = json.loads((tmp_path / "reports/tiny_two_stage/folds.json").read_text())
+    val_rmse, test_rmse = [], []
+    for fold in folds:
+        assert fold["val"] and not set(fold["val"]) & set(fold["test"])
+        for split, out in (("validation/", val_rmse), ("", test_rmse)):
+            pred = pd.read_csv(tmp_path / "reports/tiny_two_stage" / fold["name"] / split / "predictions.csv")
+            out.append(mean_squared_error(pred["y"], pred["pred"]) ** 0.5)
+    assert value == pytest.approx(sum(val_rmse) / len(val_rmse), rel=1e-5)
+    assert value == pytest.approx(metrics["val/rmse_ridge.mean"], abs=1e-6)
+    assert abs(value - metrics["rmse_ridge.mean"]) > 1e-3  # the two splits differ, and the sweeper got validation's
+    assert metrics["rmse_ridge.mean"] == pytest.approx(sum(test_rmse) / len(test_rmse), abs=1e-6)
+    with pytest.raises(ValueError, match="test metric.*optimize_metric=val/rmse_ridge.mean"):
+        train.main.__wrapped__(bad)

@@ -75,12 +75,25 @@ def test_objective_names_the_variant_candidates(caplog):
 
     from pipelines.fold_loop import objective
 
-    metrics = {"r2_fz.mean": 0.8, "a/r2_fz.mean": 0.7, "b/r2_fz.mean": 0.9}
-    assert objective(metrics, "r2_fz.mean") == 0.8
-    assert objective(metrics, "b/r2_fz.mean") == 0.9
+    metrics = {"val/r2_fz.mean": 0.8, "r2_fz.mean": 0.1, "a/val/r2_fz.mean": 0.7, "b/val/r2_fz.mean": 0.9}
+    assert objective(metrics, "val/r2_fz.mean") == 0.8
+    assert objective(metrics, "b/val/r2_fz.mean") == 0.9
     with caplog.at_level("WARNING"):
-        assert math.isnan(objective({"a/r2_fz.mean": 0.7}, "r2_fz.mean"))
-    assert "a/r2_fz.mean" in caplog.text
+        assert math.isnan(objective({"a/val/r2_fz.mean": 0.7}, "val/r2_fz.mean"))
+    assert "a/val/r2_fz.mean" in caplog.text
+    with caplog.at_level("WARNING"):
+        assert math.isnan(objective({"r2_fz.mean": 0.7}, "val/r2_fz.mean"))
+    assert "val_fraction" in caplog.text
+
+
+def test_objective_refuses_a_test_metric():
+    import pytest
+
+    from pipelines.fold_loop import objective
+
+    for key in ("r2_fz.mean", "a/r2_fz.mean"):
+        with pytest.raises(ValueError, match="test metric"):
+            objective({key: 0.5}, key)
 
 
 def test_balanced_kfold_is_the_same_in_every_process():

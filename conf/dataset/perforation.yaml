@@ -2,7 +2,7 @@
 name: perforation
 family: perforation
 run_name: ${dataset.name}_${model.name}
-optimize_metric: balanced_accuracy.mean   # what train.py returns to a sweeper
+optimize_metric: val/balanced_accuracy.mean   # what train.py returns to a sweeper, on the validation recordings
 store: ${paths.data_dir}/perforation_${size}.h5
 simulate_if_missing: true
 sample_rate_hz: 1000

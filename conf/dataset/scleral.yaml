@@ -2,7 +2,7 @@
 name: scleral
 family: scleral
 run_name: ${dataset.name}_${model.name}_h${dataset.label.horizon_ms}
-optimize_metric: f1.mean   # what train.py returns to a sweeper (beta alone rewards an always-on warning)
+optimize_metric: val/f1.mean   # what train.py returns to a sweeper, on the validation recordings (beta alone rewards an always-on warning)
 # experiments evaluate.py mode=tables puts in its tables, in order
 report_experiments: [scleral_lstm_h500, scleral_lstm_h250, scleral_rnn_h500, scleral_kalman_h500, scleral_threshold_h500, scleral_kfold_lstm_h500]
 store: ${paths.data_dir}/scleral_${size}.h5
@@ -39,6 +39,21 @@ loader:
 
 events:
   merge_gap_ms: 100    # unsafe runs closer than this are one event
+  # ONE look-back for every predictor (C1, C2 250 ms, C3 500 ms, baselines): beta counts an event when a
+  # warning sample lies in [onset - lookback, onset), so the beta of every row compares. 500 ms = the
+  # longest horizon of the paper; false alarms are judged on the same interval.
+  lookback_ms: 500
+  # beta_react counts only warnings with lead >= the reaction time: the paper's users react to the
+  # auditory warning after ~250 ms (datasets/scleral/simulator.py UserProfile.reaction_s), so a shorter
+  # lead cannot avert the event.
+  reaction_ms: 250
+
+# Fair operating points (evaluate.py mode=tables): beta / beta_react / lead against false alarms per
+# minute over the decision threshold of every predictor, and a table at one common false-alarm rate;
+# each predictor's cut for that rate is chosen on the fold's validation recordings, the row reports test.
+operating_point:
+  false_alarms_per_min: 2.0   # about one false alarm per half-minute trial: the rate at which the paper's users still heeded the alarm
+  n_cuts: 60                  # decision thresholds per curve (quantiles of the predictor's score)
 
 calibration:
   k_one: [[0.1223, -0.2994], [-0.2960, 0.0518], [0.1736, 0.2475]]

@@ -4,7 +4,7 @@ family: tiny
 package: tests.tiny_family                 # schema, generate
 adapter: tests.tiny_family.adapter         # FAMILY
 run_name: ${dataset.name}_${model.name}
-optimize_metric: rmse_ridge.mean
+optimize_metric: val/rmse_ridge.mean
 report_experiments: null
 store: ${paths.data_dir}/tiny_${size}.h5
 simulate_if_missing: true
