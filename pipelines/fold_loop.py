@@ -1,8 +1,8 @@
 """The fold loop: protocol -> for each fold (data, the fold's stages fitted and predicted, test
 metrics, then the same fitted stages scored on the fold's validation recordings) -> aggregation,
-tables, mlflow. What a sweeper gets is a validation value (``val/<metric>``), never a test one. Resumable: completed folds of an unfinished parent run are skipped,
-finished stages of an interrupted fold are loaded and an interrupted stage continues from its
-``last.ckpt``."""
+tables, mlflow. What a sweeper gets is a validation value (``val/<metric>``), never a test one.
+Resumable: completed folds of an unfinished parent run are skipped, finished stages of an
+interrupted fold are loaded and an interrupted stage continues from its ``last.ckpt``."""
 
 from __future__ import annotations
 
