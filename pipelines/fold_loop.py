@@ -193,8 +193,11 @@ def aggregate_results(results: list[FoldResult]) -> dict[str, float]:
 
 
 def write_fold_table(results: list[FoldResult], stem: Path, cfg: DictConfig, main_metrics: tuple[str, ...]) -> list[Path]:
-    """One row per fold plus the mean +- SD row, for the family's main metrics."""
-    keys = [k for k in main_metrics if any(k in r.metrics for r in results)]
+    """One row per fold plus the mean +- SD row, for the family's main metrics (test recordings) and
+    the validation metric a sweeper gets (``optimize_metric`` without its variant and ``.mean``)."""
+    selected = str(cfg.get("optimize_metric") or "")
+    selected = selected[selected.find(VAL_PREFIX):].removesuffix(".mean") if VAL_PREFIX in selected else ""
+    keys = [k for k in (*main_metrics, selected) if k and any(k in r.metrics for r in results)]
     rows = [{"fold": r.name, **{k: r.metrics.get(k) for k in keys}} for r in results]
     df = pd.DataFrame(rows)
     variants = sorted({r.name.rpartition("/")[0] for r in results})
@@ -202,4 +205,5 @@ def write_fold_table(results: list[FoldResult], stem: Path, cfg: DictConfig, mai
         agg = aggregate([r.metrics for r in results if r.name.rpartition("/")[0] == v])
         df.loc[len(df)] = {"fold": f"{v}/mean" if v else "mean", **{k: agg.get(f"{k}.mean") for k in keys}}
         df.loc[len(df)] = {"fold": f"{v}/sd" if v else "sd", **{k: agg.get(f"{k}.sd") for k in keys}}
-    return write_table(df.round(4), stem, title=f"{cfg.name}: per-fold test metrics")
+    return write_table(df.round(4), stem, title=f"{cfg.name}: per-fold test metrics",
+                       footnote=f"{selected}: on the validation recordings of each fold (what a sweeper optimises)" if selected in keys else "")

@@ -28,3 +28,23 @@ def test_write_table_files(tmp_path):
     assert md.startswith("### Table I") and "| U1" in md and "alpha in %" in md
     assert pd.read_csv(paths[1]).equals(df)
     assert "\\begin{tabular}" in paths[2].read_text()
+
+
+def test_paired_margin_against_scipy_and_by_hand():
+    from scipy import stats
+
+    from pipelines.statistics import best_row, paired_margin
+
+    model = {"fold0": 0.90, "fold1": 0.80, "fold2": 0.85, "fold3": 0.70}
+    base = {"fold0": 0.80, "fold1": 0.78, "fold2": 0.75, "fold4": 0.99}  # fold3 / fold4 unpaired: dropped
+    m = paired_margin(model, base)
+    d = np.array([0.10, 0.02, 0.10])
+    assert m.n == 3 and m.diff == pytest.approx(d.mean()) and m.sd == pytest.approx(d.std(ddof=1))
+    assert m.p == pytest.approx(stats.ttest_rel([0.90, 0.80, 0.85], [0.80, 0.78, 0.75]).pvalue)
+    # lower is better (RMSE): the sign flips so a positive margin still means "the model is better"
+    assert paired_margin({"a": 1.0, "b": 2.0}, {"a": 1.5, "b": 2.1}, higher_is_better=False).diff == pytest.approx(0.3)
+    assert paired_margin({"a": 1.0}, {"a": 0.5}).describe() == "+0.500 (paired t, n = 1)"
+    assert paired_margin({}, {"a": 0.5}).describe() == "-"
+    assert m.describe(2).startswith("+0.07 ± 0.05 (paired t, p = ")
+    assert best_row({"x": 1.0, "y": float("nan"), "z": 3.0}) == "z" and best_row({"x": 1.0, "z": 3.0}, higher_is_better=False) == "x"
+    assert best_row({"x": float("nan")}) is None
