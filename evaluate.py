@@ -21,16 +21,14 @@ log = logging.getLogger("evaluate")
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
 def main(cfg: DictConfig) -> None:
+    from datasets.store.errors import user_errors_without_traceback
     from pipelines.families.base import load_family
 
-    reports = load_family(cfg.dataset).reports
-    if cfg.mode not in reports:
-        raise SystemExit(f"unknown mode '{cfg.mode}' for family '{cfg.dataset.family}'; valid: {', '.join(reports) or '(none)'}")
-    try:
+    with user_errors_without_traceback(log, f"evaluate mode={cfg.mode}"):
+        reports = load_family(cfg.dataset).reports
+        if cfg.mode not in reports:
+            raise ValueError(f"unknown mode '{cfg.mode}' for family '{cfg.dataset.family}'; valid: {', '.join(reports) or '(none)'}")
         reports[cfg.mode](cfg)
-    except Exception:
-        log.exception("evaluate mode=%s failed", cfg.mode)
-        raise
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 
     python train.py experiment=<recipe in conf/experiment>
     python train.py experiment=<recipe> size=smoke trainer.max_epochs=2     # any override, Hydra syntax
+
+A data or config error prints its located message and exits with status 1 (HYDRA_FULL_ERROR=1: with the traceback).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import logging
 import hydra
 from omegaconf import DictConfig
 
+from datasets.store.errors import user_errors_without_traceback
 from pipelines.fold_loop import objective, run_experiment
 
 log = logging.getLogger("train")
@@ -19,14 +22,10 @@ log = logging.getLogger("train")
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 def main(cfg: DictConfig) -> float:
     """Returns the metric a sweeper optimises (``cfg.optimize_metric``, set per dataset)."""
-    try:
+    with user_errors_without_traceback(log, f"experiment {cfg.get('name')}"):
         metrics = run_experiment(cfg)
-    except Exception:
-        log.exception("experiment %s failed", cfg.get("name"))
-        raise
-    key = cfg.optimize_metric
-    log.info("%s: %s", cfg.name, {k: round(v, 4) for k, v in metrics.items() if k.endswith(".mean") and "." not in k[:-5]})
-    return objective(metrics, key)
+        log.info("%s: %s", cfg.name, {k: round(v, 4) for k, v in metrics.items() if k.endswith(".mean") and "." not in k[:-5]})
+        return objective(metrics, cfg.optimize_metric)
 
 
 if __name__ == "__main__":

@@ -21,14 +21,16 @@ log = logging.getLogger("import")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="import")
 def main(cfg: DictConfig) -> None:
     from datasets.plugins import family_function
+    from datasets.store.errors import user_errors_without_traceback
     from datasets.store.reader import open_store
 
-    if cfg.importer.family != cfg.dataset.family:
-        raise SystemExit(f"importer '{cfg.importer.family}' does not match dataset '{cfg.dataset.family}': "
-                         f"use dataset={cfg.importer.family} or importer=<one of family {cfg.dataset.family}>")
-    path = family_function(cfg.dataset, "importer", "import_from_config")(cfg)
-    store = open_store(path)
-    log.info("imported %d recordings into %s", len(store.manifest), path)
+    with user_errors_without_traceback(log, "import"):
+        if cfg.importer.family != cfg.dataset.family:
+            raise ValueError(f"importer '{cfg.importer.family}' does not match dataset '{cfg.dataset.family}': "
+                             f"use dataset={cfg.importer.family} or importer=<one of family {cfg.dataset.family}>")
+        path = family_function(cfg.dataset, "importer", "import_from_config")(cfg)
+        store = open_store(path)
+        log.info("imported %d recordings into %s", len(store.manifest), path)
 
 
 if __name__ == "__main__":

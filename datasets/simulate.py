@@ -18,9 +18,11 @@ log = logging.getLogger("simulate")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train")
 def main(cfg: DictConfig) -> None:
     from datasets.plugins import family_function
+    from datasets.store.errors import user_errors_without_traceback
     from datasets.store.reader import open_store
 
-    path = family_function(cfg.dataset, "generate", "simulate_from_config")(cfg)
+    with user_errors_without_traceback(log, "simulate"):
+        path = family_function(cfg.dataset, "generate", "simulate_from_config")(cfg)
     store = open_store(path)
     man = store.manifest
     group = next((c for c in store.schema.manifest_columns if c in man.columns and man[c].nunique() < len(man)), None)

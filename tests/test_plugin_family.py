@@ -129,5 +129,10 @@ def test_sweep_objective_is_the_validation_value(trained):
     assert value == pytest.approx(metrics["val/rmse_ridge.mean"], abs=1e-6)
     assert abs(value - metrics["rmse_ridge.mean"]) > 1e-3  # the two splits differ, and the sweeper got validation's
     assert metrics["rmse_ridge.mean"] == pytest.approx(sum(test_rmse) / len(test_rmse), abs=1e-6)
-    with pytest.raises(ValueError, match="test metric.*optimize_metric=val/rmse_ridge.mean"):
+    with pytest.raises(SystemExit) as exc:  # a config error: its message, no traceback, status 1
         train.main.__wrapped__(bad)
+    assert exc.value.code == 1
+    with pytest.MonkeyPatch.context() as mp:  # Hydra's switch shows the located error with its traceback
+        mp.setenv("HYDRA_FULL_ERROR", "1")
+        with pytest.raises(ValueError, match="test metric.*optimize_metric=val/rmse_ridge.mean"):
+            train.main.__wrapped__(bad)

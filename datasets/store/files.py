@@ -1,0 +1,64 @@
+"""Which raw files an importer reads and what their names say: a list of globs with excludes, named
+fields of the file name (operator, trial, tissue, speed, ...) for the manifest, and recording ids
+that must be unique, a clash naming both source files."""
+
+from __future__ import annotations
+
+import fnmatch
+import glob
+import re
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+from datasets.store.errors import DataValidationError
+
+
+def as_patterns(value: str | Iterable[str] | None) -> list[str]:
+    """A glob or a list of globs (a Hydra list, a comma-free string) as a list of strings."""
+    if value is None:
+        return []
+    if isinstance(value, (str, Path)):
+        return [str(value)]
+    return [str(v) for v in value]
+
+
+def select_files(patterns: str | Sequence[str], exclude: str | Sequence[str] | None = None) -> list[Path]:
+    """Sorted unique files matching any of ``patterns`` (globs, ``**`` recursive) and none of
+    ``exclude`` (globs matched against the whole path and against the file name). Raises
+    ``FileNotFoundError`` naming the patterns when nothing is left."""
+    pats, excl = as_patterns(patterns), as_patterns(exclude)
+    if not pats:
+        raise ValueError("no file patterns given (importer.files: a glob or a list of globs)")
+    found: set[Path] = set()
+    for pat in pats:
+        found.update(Path(f) for f in glob.glob(pat, recursive=True) if Path(f).is_file())
+    kept = sorted(f for f in found if not any(fnmatch.fnmatch(str(f), e) or fnmatch.fnmatch(f.name, e) for e in excl))
+    if not kept:
+        why = f" ({len(found)} matched, all excluded by {excl})" if found else ""
+        raise FileNotFoundError(f"no files match importer.files={pats}{why}")
+    return kept
+
+
+def filename_fields(path: str | Path, pattern: str, required: Sequence[str] = ()) -> dict[str, str]:
+    """The named groups of ``pattern`` (a regex searched in the file's stem), e.g.
+    ``(?P<operator>[^_]+)_(?P<tissue>T\\d+)_(?P<speed>\\w+)``; every group becomes a manifest column.
+    A name that does not match, or a pattern without a ``required`` group, is refused."""
+    regex = re.compile(pattern)
+    missing = [g for g in required if g not in regex.groupindex]
+    if missing:
+        raise ValueError(f"filename_pattern {pattern!r} has no group(s) {missing} (named groups: {list(regex.groupindex)})")
+    m = regex.search(Path(path).stem)
+    if m is None:
+        raise DataValidationError(str(path), f"file name does not match filename_pattern {pattern!r}", field="filename")
+    return {k: v for k, v in m.groupdict().items() if v is not None}
+
+
+def unique_ids(ids_and_files: Iterable[tuple[str, str | Path]]) -> dict[str, Path]:
+    """Recording id -> source file, refusing an id made from two files (naming both)."""
+    seen: dict[str, Path] = {}
+    for rid, f in ids_and_files:
+        if rid in seen:
+            raise DataValidationError(str(f), f"recording id '{rid}' is also made from '{seen[rid]}': make the ids unique "
+                                      "(a filename_pattern with more fields, or an id column in the index)", rid, "recording_id")
+        seen[rid] = Path(f)
+    return seen
