@@ -1,6 +1,6 @@
 """`make bench`: speed goals as ratios against a baseline measured in the same process.
 
-Every module ``benchmarks/<family>.py`` defines ``rows(tmp, quick) -> [(name, ratio, goal, detail)]``
+Every module ``benchmarks/<family or topic>.py`` (e.g. ``frames``: store encodings) defines ``rows(tmp, quick) -> [(name, ratio, goal, detail)]``
 (its docstring lists what it measures); this runner finds them by name, so a family adds its file
 and edits nothing here.
 

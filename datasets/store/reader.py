@@ -16,6 +16,7 @@ import pandas as pd
 
 from datasets.plugins import load_schema
 from datasets.store.errors import DataValidationError
+from datasets.store.frames import frame_shape, read_frames
 from datasets.store.schema import SCHEMA_VERSION, FamilySchema, get_schema
 from datasets.store.validation import validate_recording
 
@@ -91,8 +92,19 @@ class RecordingStore:
         return list(self.manifest["recording_id"])
 
     def read(self, rec_id: str, channel: str, sl: slice | int | None = None) -> np.ndarray:
+        """Samples ``sl`` of a channel (all when None); frames decoded whatever the store's encoding."""
         ds = self.h5["recordings"][rec_id][channel]
-        return ds[()] if sl is None else ds[sl]
+        return read_frames(ds, sl)
+
+    def shape(self, rec_id: str, channel: str) -> tuple[int, ...]:
+        """(T, *sample shape) of a channel without reading it (an encoded frame channel too)."""
+        return frame_shape(self.h5["recordings"][rec_id][channel])
+
+    @property
+    def frame_encoding(self) -> str:
+        """How the store keeps its frames: raw, png, or jpeg<quality> (stores before the option: raw)."""
+        value = self.h5.attrs.get("frame_encoding", "raw")
+        return value.decode() if isinstance(value, bytes) else str(value)
 
     def has_channel(self, rec_id: str, channel: str) -> bool:
         return channel in self.h5["recordings"][rec_id]
@@ -116,9 +128,9 @@ class _ShapeOnly:
     """Stands in for a frame dataset during validation: shape and dtype, no pixels read."""
 
     def __init__(self, ds: h5py.Dataset) -> None:
-        self.shape = ds.shape
-        self.dtype = ds.dtype
-        self.ndim = len(ds.shape)
+        self.shape = frame_shape(ds)
+        self.dtype = np.dtype(ds.attrs["frame_dtype"]) if "frame_dtype" in ds.attrs else ds.dtype
+        self.ndim = len(self.shape)
 
 
 def _attr(h5: h5py.File, name: str, path: Path):

@@ -2,9 +2,10 @@
 
 Layout of the HDF5 file::
 
-    /                      attrs: family, schema_version
+    /                      attrs: family, schema_version, frame_encoding
     /manifest              JSON (one object per recording), the source of truth
-    /recordings/<id>/<ch>  one dataset per channel, shape (T, *spec.shape), attrs unit, rate_hz
+    /recordings/<id>/<ch>  one dataset per channel, shape (T, *spec.shape), attrs unit, rate_hz;
+                           a frame channel raw or one encoded image per sample (``frames``)
 
 Everything is written to a temporary file beside the target and renamed at the end, so a crash
 never leaves a half-written store behind.
@@ -22,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from datasets.store.errors import DataValidationError
+from datasets.store.frames import FrameEncoding, write_frames
 from datasets.store.schema import FamilySchema
 from datasets.store.validation import validate_recording
 
@@ -48,14 +50,16 @@ class StoreWriter:
     ...     w.add("rec-0", {"time": t, "force": f}, {"user": "U0"}, rates={"force": 200.0})
     """
 
-    def __init__(self, path: str | Path, schema: FamilySchema) -> None:
+    def __init__(self, path: str | Path, schema: FamilySchema, frame_encoding: FrameEncoding | str | None = None) -> None:
         self.path = Path(path)
         self.schema = schema
+        self.frame_encoding = frame_encoding if isinstance(frame_encoding, FrameEncoding) else FrameEncoding.from_config(frame_encoding)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._tmp = self.path.with_name(f".{self.path.name}.tmp-{os.getpid()}")
         self._h5 = h5py.File(self._tmp, "w")
         self._h5.attrs["family"] = schema.family
         self._h5.attrs["schema_version"] = schema.version
+        self._h5.attrs["frame_encoding"] = self.frame_encoding.label
         self._rows: list[dict[str, Any]] = []
         self._closed = False
 
@@ -79,8 +83,8 @@ class StoreWriter:
             if spec.name not in arrays:
                 continue
             arr = arrays[spec.name].astype(spec.dtype, copy=False)
-            if spec.frame:  # one frame per chunk: random access by (recording, index) from workers
-                ds = grp.create_dataset(spec.name, data=arr, chunks=(1, *arr.shape[1:]))
+            if spec.frame:  # one frame per chunk (raw) or per encoded image: random access by (recording, index)
+                ds = write_frames(grp, spec.name, arr, self.frame_encoding)
             else:
                 ds = grp.create_dataset(spec.name, data=arr)
             ds.attrs["unit"] = spec.unit
