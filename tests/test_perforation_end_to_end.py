@@ -1,4 +1,4 @@
-"""The perforation family end to end on the smoke size: train.py (SVM, forward-filter SVM, GRU),
+"""The perforation family end to end on the smoke size: train.py (SVM, forward-filter SVM, GRU, force-ratio rule),
 evaluate.py (Table I from mlflow, exploration study), mlflow contents, resuming a crashed run."""
 
 from __future__ import annotations
@@ -20,10 +20,11 @@ def test_perforation_train_and_evaluate_cli(tmp_path):
     run_cli("train.py", ["experiment=perforation_table1", "size=smoke"], tmp_path)
     run_cli("train.py", ["experiment=perforation_online", "size=smoke"], tmp_path)
     run_cli("train.py", ["experiment=perforation_gru", "size=smoke", "trainer.max_epochs=1", "trainer.enable_progress_bar=false"], tmp_path)
+    run_cli("train.py", ["experiment=perforation_force_ratio", "size=smoke"], tmp_path)
     client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
     exp = client.get_experiment_by_name("surgforce-perforation")
     parents = {r.data.tags["surgforce.experiment"]: r for r in client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")}
-    assert set(parents) == {"perforation_table1", "perforation_online", "perforation_gru"}
+    assert set(parents) == {"perforation_table1", "perforation_online", "perforation_gru", "perforation_force_ratio"}
     parent = parents["perforation_table1"]
     for key in ("acc_level0.mean", "acc_level2.mean", "balanced_accuracy.mean", "online.acc_level0.mean", "cm_2_2.mean"):
         assert key in parent.data.metrics, key
@@ -45,15 +46,20 @@ def test_perforation_train_and_evaluate_cli(tmp_path):
     table1 = (rep / "perforation_table1/table1_cross_validation.md").read_text()
     assert "Ave." in table1 and "Risk level 2" in table1
     comparison = (rep / "model_comparison.md").read_text()
-    assert all(n in comparison for n in ("perforation_table1", "perforation_online", "perforation_gru"))
+    assert all(n in comparison for n in ("perforation_table1", "perforation_online", "perforation_gru", "perforation_force_ratio"))
+    assert "margin bal. acc. vs perforation_force_ratio (pp)" in comparison and "**best**" in comparison and "paired t" in comparison
+    assert "Level-1 samples are" in comparison and "0.45 %" in comparison
+    rule_child = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parents['perforation_force_ratio'].info.run_id}'")[0]
+    assert "best.json" in {a.path for a in client.list_artifacts(rule_child.info.run_id)}
 
     ckpt = tmp_path / "checkpoints/perforation_online/fold0/best.joblib"
     run_cli("evaluate.py", ["dataset=perforation", "mode=exploration", "exploration.subjects=[S1,S2]", "exploration.presses=4",
                             f"exploration.checkpoint={ckpt}"], tmp_path)
     out = tmp_path / "reports/perforation_exploration"
-    assert "Conventional force feedback system" in (out / "table2_user_experiment.md").read_text()
+    table2 = (out / "table2_user_experiment.md").read_text()
+    assert "Conventional force feedback system" in table2 and "Force-ratio rule in the loop (baseline)" in table2
     summary = json.loads((tmp_path / "reports/metrics/perforation_exploration.json").read_text())
-    assert summary["n_subjects"] == 2 and "perforated_subjects.detector" in summary
+    assert summary["n_subjects"] == 2 and "perforated_subjects.detector" in summary and "perforated_subjects.rule" in summary
     assert list(out.glob("session_detector_*.png"))
 
 

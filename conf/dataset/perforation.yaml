@@ -7,15 +7,22 @@ store: ${paths.data_dir}/perforation_${size}.h5
 simulate_if_missing: true
 sample_rate_hz: 1000
 # experiments evaluate.py mode=tables puts in its tables, in order
-report_experiments: [perforation_table1, perforation_online, perforation_gru]
+report_experiments: [perforation_table1, perforation_online, perforation_gru, perforation_svm_force_only, perforation_force_ratio]
+# the trivial baseline every model's margin is measured against (paired over folds) in the comparison table
+baseline_experiment: perforation_force_ratio
+paper_level1_share: 0.0045   # level-1 share of all samples implied by the paper's Table I
 
 simulate:
   seed: 0
   operator: O1
-  film:                       # variation between demonstrations (datasets/perforation/physics.py)
-    stiffness_log_sd: 0.05    # log-normal stiffness scale
+  film:                       # variation between films (datasets/perforation/physics.py FilmPopulation, rationale there)
+    stiffness_log_sd: 0.25    # log-normal stiffness per unit thickness: roll-to-roll modulus and clamping pretension
+    stiffness_log_mean: 0.0
+    thickness_um_mean: 8.0    # the paper's 8 um PVC film
+    thickness_sd_um: 1.0      # cling-film thickness tolerance about +-12 %; stiffness scales with thickness
     x_perforation_mean_mm: 6.0
-    x_perforation_sd_mm: 0.15 # critical deflection at the tear
+    x_perforation_sd_mm: 0.6  # critical deflection at the tear (defects, tip position): 10 %
+    # together: f_p varies by about 39 % (CV; 90 % of films 1.8-6.2 N) between films; the old 5 % / 0.15 mm gave 8 %
 
 # Demonstrations (each: exploratory pushes, then the perforating push); paper: 8 demonstrations.
 sizes:
@@ -49,7 +56,8 @@ features:
 
 sampling:
   train_step: 4    # every 4th 1 kHz sample (or window end) for training
-  eval_step: 1     # every sample is evaluated, as in the paper's Table I
+  eval_step: 1     # every sample is evaluated, as in the paper's Table I (also on the fold loop's validation pass)
+  val_step: 4      # validation samples seen while fitting (early stopping, the SVM grid): 1 kHz neighbours are nearly identical
 
 loader:
   batch_size: 512

@@ -5,8 +5,6 @@ defaults:
   - override /model: perforation/gru
 
 name: perforation_gru
-protocol:
-  val_fraction: 0.15    # one training demonstration per fold for early stopping
 trainer:
   max_epochs: 6
 callbacks:

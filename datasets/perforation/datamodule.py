@@ -28,6 +28,11 @@ class RiskTaskSpec:
     history_stride: int = 1   # samples between history steps
     train_step: int = 1       # one training sample / window every train_step samples
     eval_step: int = 1        # evaluate every eval_step samples (1 = every sample, as the paper)
+    val_step: int = 1         # validation samples (early stopping, the SVM grid) every val_step samples
+
+    def step(self, split: str) -> int:
+        """Samples between the samples of ``split`` (train / val / test)."""
+        return {"train": self.train_step, "val": self.val_step}.get(split, self.eval_step)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -113,8 +118,7 @@ class PerforationDataModule(L.LightningDataModule):
             self.recordings[rid] = RecordingFeatures(feats.astype(np.float32), online.astype(np.float32), levels, f_p)
         for split in ("train", "val", "test"):
             if self.ids[split]:
-                step = self.spec.train_step if split == "train" else self.spec.eval_step
-                self.sets[split] = WindowSet(self.ids[split], self._loader(step, online=self.train_features == "filter"), self.spec.window)
+                self.sets[split] = WindowSet(self.ids[split], self._loader(self.spec.step(split), online=self.train_features == "filter"), self.spec.window)
         if "train" in self.sets:
             self.mean, self.std = fit_standardizer(self.sets["train"].features)
 
@@ -135,7 +139,7 @@ class PerforationDataModule(L.LightningDataModule):
     def arrays(self, split: str, online: bool = False, step: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(X (N, 6), y (N,), recording index (N,), sample index (N,)) of every ``step``-th sample."""
         if step is None:
-            step = self.spec.train_step if split == "train" else self.spec.eval_step
+            step = self.spec.step(split)
         X, y, rec, t = [], [], [], []
         for i, rid in enumerate(self.ids[split]):
             r = self.recordings[rid]

@@ -24,7 +24,7 @@ def simulate_demonstration(seed: int, n_pushes: int, population: FilmPopulation 
     """One demonstration: (channels, meta) with the true perforation instant and force."""
     rng = np.random.default_rng(seed)
     film = (population or FilmPopulation()).draw(rng)
-    result = run_session(DemonstrationOperator(rng, n_pushes), film, rng, bench)
+    result = run_session(DemonstrationOperator(rng, n_pushes, film), film, rng, bench)
     if result.perforation_index is None:
         raise RuntimeError(f"demonstration with seed {seed} did not perforate the film")
     meta = {
@@ -33,6 +33,7 @@ def simulate_demonstration(seed: int, n_pushes: int, population: FilmPopulation 
         "perforation_source": "simulator",
         "stiffness_scale": film.stiffness_scale,
         "x_perforation_mm": film.x_perforation_mm,
+        "thickness_um": film.thickness_um,
         "n_pushes": n_pushes,
         "seed": seed,
         "duration_s": float(result.arrays["time"][-1]),

@@ -8,10 +8,11 @@ stiffens with depth, plus a viscous term:
     f = s * (k1 * x + k3 * x**3) + c * s * x_dot          for x > 0 (x: depth beyond the rest plane)
 
 The film tears when its deflection reaches a critical value x_p (a critical strain), so the force
-at perforation f_p = f(x_p) varies between demonstrations with the film's stiffness scale ``s``
-and the pushing speed. At the tear the force collapses within a few ms (the sudden drop of the
-paper's Fig. 7), the instrument rings briefly, and a small friction force remains while the tip
-slides through the hole.
+at perforation f_p = f(x_p) varies between films with the stiffness scale ``s`` (material, clamping
+pretension and thickness), with x_p, and slightly with the pushing speed (``FilmPopulation``: about
+39 % between films, so the force alone does not say how close a film is to tearing). At the tear
+the force collapses within a few ms (the sudden drop of the paper's Fig. 7), the instrument rings
+briefly, and a small friction force remains while the tip slides through the hole.
 """
 
 from __future__ import annotations
@@ -36,6 +37,19 @@ class FilmParams:
     ring_decay_ms: float = 12.0
     ring_fraction: float = 0.12
     friction_N: float = 0.15
+    thickness_um: float = 8.0   # recorded only; its effect on stiffness is in ``stiffness_scale``
+
+    def depth_at_force(self, f_N: float) -> float:
+        """Depth (mm) at which the elastic force reaches ``f_N`` (the inverse of ``static_force``, by bisection)."""
+        if f_N <= 0.0:
+            return 0.0
+        lo, hi = 0.0, 1.0
+        while self.static_force(hi) < f_N:
+            hi *= 2.0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if self.static_force(mid) < f_N else (lo, mid)
+        return 0.5 * (lo + hi)
 
     def static_force(self, x_mm: float) -> float:
         """Elastic force at depth ``x_mm`` (N); zero out of contact."""
@@ -46,22 +60,42 @@ class FilmParams:
 
 @dataclass(frozen=True)
 class FilmPopulation:
-    """How films vary between demonstrations: log-normal stiffness, normal critical deflection.
-    The defaults (5 % stiffness, 2.5 % tear deflection: f_p varies by about 8 %) describe one film
-    material clamped the same way, as in the paper; larger values model less uniform samples."""
+    """How films vary between samples: stiffness (clamping tension, material batch), thickness and
+    critical deflection at the tear.
 
-    stiffness_log_sd: float = 0.05
+    - ``stiffness_log_sd``: log-normal scale of the membrane stiffness per unit thickness. PVC cling
+      film's modulus and the pretension a hand-clamped ring gives differ by tens of percent between
+      rolls and mountings; 0.25 (about +-25 %) is the default.
+    - ``thickness_um_mean`` / ``thickness_sd_um``: the paper's 8 um film; commercial cling film is
+      specified to about +-10-15 %, so 1.0 um SD. Membrane stiffness scales with thickness
+      (``stiffness_scale = exp(N(0, log_sd)) * thickness / mean``).
+    - ``x_perforation_mean_mm`` / ``x_perforation_sd_mm``: deflection at the tear (a critical strain,
+      which varies with defects and the tip's position on the film); 0.6 mm SD (10 %).
+
+    With the defaults f_p varies by about 39 % (CV; 90 % range 1.8-6.2 N, median 3.4 N) between films
+    (the old 5 % / 0.15 mm, one uniform material, gave about 8 %): a fixed fraction of the mean f_p then no longer names the risk level,
+    which is the question the paper's impedance features are meant to answer. ``stiffness_log_mean``
+    shifts a whole batch (a held-out batch of the exploration study)."""
+
+    stiffness_log_sd: float = 0.25
+    stiffness_log_mean: float = 0.0
+    thickness_um_mean: float = 8.0
+    thickness_sd_um: float = 1.0
     x_perforation_mean_mm: float = 6.0
-    x_perforation_sd_mm: float = 0.15
+    x_perforation_sd_mm: float = 0.6
 
     def draw(self, rng: np.random.Generator, base: FilmParams | None = None) -> FilmParams:
+        """One film; draws from ``rng`` in a fixed order (stiffness, tear deflection, thickness)."""
         base = base or FilmParams()
+        stiffness = float(np.exp(rng.normal(self.stiffness_log_mean, self.stiffness_log_sd)))
+        x_p = float(max(3.0, rng.normal(self.x_perforation_mean_mm, self.x_perforation_sd_mm)))
+        thickness = float(max(0.5 * self.thickness_um_mean, rng.normal(self.thickness_um_mean, self.thickness_sd_um))) if self.thickness_sd_um > 0 \
+            else self.thickness_um_mean
         return FilmParams(
             k1_N_per_mm=base.k1_N_per_mm, k3_N_per_mm3=base.k3_N_per_mm3, c_Ns_per_mm=base.c_Ns_per_mm,
-            stiffness_scale=float(np.exp(rng.normal(0.0, self.stiffness_log_sd))),
-            x_perforation_mm=float(max(3.0, rng.normal(self.x_perforation_mean_mm, self.x_perforation_sd_mm))),
+            stiffness_scale=stiffness * thickness / self.thickness_um_mean, x_perforation_mm=x_p,
             tear_ms=base.tear_ms, ring_hz=base.ring_hz, ring_decay_ms=base.ring_decay_ms,
-            ring_fraction=base.ring_fraction, friction_N=base.friction_N,
+            ring_fraction=base.ring_fraction, friction_N=base.friction_N, thickness_um=thickness,
         )
 
 

@@ -8,11 +8,13 @@ scene through the endoscope image (delayed), and reacts after a reaction time.
 
 Two operators share this loop:
 
-- ``DemonstrationOperator``: the paper's demonstrations. Several exploratory pushes of increasing
-  depth, then a push that perforates; after feeling the drop the operator withdraws.
+- ``DemonstrationOperator``: the paper's demonstrations. Several light exploratory pushes (each
+  below 0.2 f_p of its film, so only the perforating push crosses level 1), then a push that
+  perforates; after feeling the drop the operator withdraws.
 - ``ExplorationSubject``: the paper's section III-D. A subject compares two films by pressing them
-  alternately, escalating the press force because the films feel alike; the subject stops a press
-  when the felt force reaches the intended force, when the delayed image shows the intended
+  alternately, escalating the press force because the films feel alike, up to the subject's own
+  ceiling (``SubjectPopulation``: drawn so that not every subject reaches f_p); the subject stops a
+  press when the felt force reaches the intended force, when the delayed image shows the intended
   deformation, or when the image shows that the instrument stopped moving.
 """
 
@@ -86,19 +88,29 @@ class Tremor:
 
 
 class DemonstrationOperator:
-    """Scripted light exploratory pushes, then a perforating push; withdraws ``reaction_s`` after the tear."""
+    """Light exploratory pushes, then a perforating push; withdraws ``reaction_s`` after the tear.
 
-    def __init__(self, rng: np.random.Generator, n_pushes: int, nominal_perforation_mm: float = 6.0, gap_mm: float = 2.0) -> None:
+    Only the perforating push crosses level 1 (0.2 f_p): each exploratory push presses until the
+    elastic force reaches ``light_fraction`` (uniform, default 5-15 %) of this film's force at the
+    tear, i.e. the operator presses each film lightly *for that film* (on a stiff film a light touch
+    is a larger force than on a soft one), as the paper's demonstrations did (its Table I has only
+    about 0.45 % of the samples at level 1, which leaves no room for exploratory pushes there). The
+    viscous term adds at most about 0.02 f_p at the fastest pushes, so an exploratory push stays
+    below 0.2 f_p (tested)."""
+
+    def __init__(self, rng: np.random.Generator, n_pushes: int, film: FilmParams | None = None, gap_mm: float = 2.0,
+                 light_fraction: tuple[float, float] = (0.05, 0.15)) -> None:
+        film = film or FilmParams()
         self.rng = rng
         self.gap = gap_mm
         self.reaction_s = float(rng.uniform(0.18, 0.3))
         self.tremor = Tremor(float(rng.uniform(0.005, 0.02)), float(rng.uniform(8, 12)), float(rng.uniform(0, 2 * np.pi)))
         self.segments: list[Segment] = []
         t, x = float(rng.uniform(0.2, 0.5)), -gap_mm
-        # Exploratory pushes stay light (mostly below 0.2 f_p): in the paper's Table I only ~0.5 % of
-        # the samples are at level 1 and ~1-2 % at level 2, i.e. only the perforating push crosses them.
-        depths = sorted(rng.uniform(0.25, 0.55, size=max(0, n_pushes - 1)) * nominal_perforation_mm)
-        for d in depths:
+        f_tear = film.static_force(film.x_perforation_mm)
+        fractions = sorted(rng.uniform(*light_fraction, size=max(0, n_pushes - 1)))
+        for u in fractions:
+            d = film.depth_at_force(float(u) * f_tear)
             speed = float(rng.uniform(4.0, 11.0))
             dur = (d + gap_mm) / speed
             self.segments.append(Segment(t, x, d, dur))
@@ -108,7 +120,7 @@ class DemonstrationOperator:
             t += back + float(rng.uniform(0.2, 0.6))
             x = -gap_mm
         speed = float(rng.uniform(4.0, 11.0))
-        target = 1.5 * nominal_perforation_mm
+        target = 1.5 * film.x_perforation_mm  # planned well through the film: it tears on the way
         self.segments.append(Segment(t, x, target, (target + gap_mm) / speed))
         self.withdraw: Segment | None = None
         self.done = False
@@ -143,20 +155,45 @@ class SubjectProfile:
     reaction_s: float
     first_press_N: float
     escalation: float        # relative increase of the intended force per press (the films feel alike)
-    max_press_N: float
-    visual_depth_mm: float   # deformation the subject wants to see
+    max_press_N: float       # the subject never means to press harder than this
+    visual_depth_mm: float   # deformation the subject wants to see (a stop cue in the delayed image)
     hold_s: float = 0.3
     tremor_mm: float = 0.012
 
 
-# Five engineering students, as in the paper's study; differences in speed, reaction and caution.
-SUBJECTS: dict[str, SubjectProfile] = {
-    "S1": SubjectProfile("S1", 6.0, 0.22, 1.2, 0.12, 6.0, 5.0),
-    "S2": SubjectProfile("S2", 8.0, 0.25, 1.4, 0.15, 7.0, 5.5),
-    "S3": SubjectProfile("S3", 5.0, 0.20, 1.0, 0.08, 5.0, 4.5),
-    "S4": SubjectProfile("S4", 9.0, 0.28, 1.5, 0.12, 8.0, 6.0),
-    "S5": SubjectProfile("S5", 7.0, 0.24, 1.1, 0.10, 6.0, 5.0),
-}
+@dataclass(frozen=True)
+class SubjectPopulation:
+    """How exploration subjects differ (the paper: five engineering students, no numbers given).
+
+    The intended force ceiling is log-normal around ``max_press_median_N`` (default 1.5 N, log SD
+    0.35: a 90 % range of about 0.8-2.7 N, i.e. about 0.25-0.8 of the median film's f_p of 3.4 N).
+    A subject keeps advancing for a reaction time after the felt force reaches the intended one
+    (speed x reaction: 1-2.5 mm of extra deflection on the stiffening film), so a press aimed at
+    about 0.3 f_p or more can tear it: with this ceiling about two thirds of drawn subjects perforate
+    with conventional feedback (20 of 30 subjects of another seed; the paper: 4 of 5), the rest stay
+    below their film's f_p. The old fixed profiles escalated to 5-8 N, above every film's f_p, and so
+    perforated by construction. The wanted visual deformation is uniform in ``visual_depth_mm``
+    (3.5-7 mm around the median tear deflection of 6 mm). Speeds, reactions and the first press
+    follow the old profiles' ranges.
+    """
+
+    speed_mm_s: tuple[float, float] = (5.0, 9.0)
+    reaction_s: tuple[float, float] = (0.20, 0.28)
+    first_press_N: tuple[float, float] = (0.8, 1.5)
+    escalation: tuple[float, float] = (0.06, 0.15)
+    max_press_median_N: float = 1.5
+    max_press_log_sd: float = 0.35
+    visual_depth_mm: tuple[float, float] = (3.5, 7.0)
+
+    def draw(self, name: str, rng: np.random.Generator) -> SubjectProfile:
+        """One subject; the draws come from ``rng`` in a fixed order."""
+        speed = float(rng.uniform(*self.speed_mm_s))
+        reaction = float(rng.uniform(*self.reaction_s))
+        first = float(rng.uniform(*self.first_press_N))
+        escalation = float(rng.uniform(*self.escalation))
+        ceiling = float(self.max_press_median_N * np.exp(rng.normal(0.0, self.max_press_log_sd)))
+        visual = float(rng.uniform(*self.visual_depth_mm))
+        return SubjectProfile(name, speed, reaction, min(first, ceiling), escalation, ceiling, visual)
 
 
 class ExplorationSubject:

@@ -21,12 +21,14 @@ log = logging.getLogger(__name__)
 
 
 class RiskSVM:
-    """Standardiser + ``sklearn.svm.SVC`` on (N, 6) features, with the compiled single-sample path.
+    """Standardiser + ``sklearn.svm.SVC`` on (N, 6) features (or the ``columns`` of them), with the
+    compiled single-sample path.
     ``meta`` carries what the online detector needs besides the SVM (front-end parameters, task)."""
 
     def __init__(self, C: float = 10.0, gamma: float | str = "scale", class_weight: list[float] | None = None,
-                 cache_size_mb: float = 500, max_iter: int = -1) -> None:
+                 cache_size_mb: float = 500, max_iter: int = -1, columns: list[int] | None = None) -> None:
         self.C, self.gamma = float(C), gamma
+        self.columns = None if columns is None else [int(c) for c in columns]  # feature columns used (None: all)
         self.class_weight = list(class_weight or [1.0, 1.2, 2.0])
         self.cache_size_mb, self.max_iter = float(cache_size_mb), int(max_iter)
         self.scaler: StandardScaler | None = None
@@ -35,7 +37,13 @@ class RiskSVM:
         self.meta: dict[str, Any] = {}
         self.fit_seconds = 0.0
 
+    def _select(self, X: np.ndarray) -> np.ndarray:
+        """(N, F) -> (N, len(columns)) (all columns when ``columns`` is None); (F,) -> (len(columns),)."""
+        cols = getattr(self, "columns", None)  # models saved before ``columns`` existed use all features
+        return X if cols is None else np.asarray(X)[..., cols]
+
     def fit(self, X: np.ndarray, y: np.ndarray) -> "RiskSVM":
+        X = self._select(X)
         self.scaler = StandardScaler().fit(X)
         weights = {c: self.class_weight[int(c)] for c in np.unique(y)}
         self.svc = SVC(C=self.C, kernel="rbf", gamma=self.gamma, class_weight=weights, cache_size=self.cache_size_mb, max_iter=self.max_iter)
@@ -50,10 +58,11 @@ class RiskSVM:
         """scikit-learn's prediction (the reference the compiled path is tested against)."""
         if self.svc is None:
             raise RuntimeError("RiskSVM is not fitted")
-        return self.svc.predict(self.scaler.transform(X))
+        return self.svc.predict(self.scaler.transform(self._select(X)))
 
     def predict_one(self, x: np.ndarray) -> int:
-        return self.compiled.predict_one(x)
+        """Level of one (F,) feature vector (the compiled decision, no scikit-learn call)."""
+        return self.compiled.predict_one(self._select(x))
 
     @property
     def n_support(self) -> int:

@@ -7,6 +7,11 @@ class_weight: [1.0, 1.2, 2.0]
 cache_size_mb: 500
 max_iter: -1
 window: {history: 1, stride: 1}   # one feature vector per sample
+# null: the paper's C / gamma above. A grid, e.g. {C: [1, 10, 100], gamma: [scale, 0.5]}, is searched on the fold's
+# validation demonstrations (balanced accuracy), never on its test demonstrations.
+grid: null
+# null: all front-end features (f_hat, df_hat, v, a, k_hat, c_hat); a subset of them for an ablation
+features: null
 estimator:
   _target_: models.perforation.risk_svm.RiskSVM
   _convert_: all

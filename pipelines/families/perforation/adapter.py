@@ -1,5 +1,5 @@
-"""The perforation family's entry: store (simulate / open), fold data, SVM or Lightning classifier,
-per-level evaluation, Table I."""
+"""The perforation family's entry: store (simulate / open), fold data, SVM, force-ratio rule or
+Lightning classifier, per-level evaluation, Table I and the comparison with the rule."""
 
 from __future__ import annotations
 
@@ -12,11 +12,13 @@ import pandas as pd
 import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
+from sklearn.metrics import balanced_accuracy_score
 
 from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
 from datasets.perforation.frontend import FEATURES, FrontEndParams
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
+from models.perforation.force_ratio import ForceRatioRule
 from models.perforation.risk_svm import RiskSVM
 from pipelines.families.base import Family
 from pipelines.families.perforation.exploration import exploration_study
@@ -33,6 +35,7 @@ def task_spec(cfg: DictConfig) -> RiskTaskSpec:
         alpha_1=float(cfg.dataset.label.alpha_1), alpha_2=float(cfg.dataset.label.alpha_2),
         history=int(w.get("history", 1)), history_stride=int(w.get("stride", 1)),
         train_step=int(cfg.dataset.sampling.train_step), eval_step=int(cfg.dataset.sampling.eval_step),
+        val_step=int(cfg.dataset.sampling.get("val_step", cfg.dataset.sampling.eval_step)),
     )
 
 
@@ -55,28 +58,60 @@ def prediction_frame(preds: list[dict[str, Any]], rec_ids: list[str], t_offset: 
                          "y": cat["y"].astype(int), "pred": cat["pred"].astype(int)})
 
 
+def _test_predictions(dm: PerforationDataModule, predict: Callable[[np.ndarray], np.ndarray]) -> list[dict[str, Any]]:
+    """Predictions of every test sample: offline features, and (when training used smoothed features)
+    forward-filter ("online") features too."""
+    out = []
+    for online in (False, True) if dm.train_features == "smoother" else (False,):
+        X, y, rec, t = dm.arrays("test", online=online)
+        out.append({"pred": predict(X), "y": y, "rec": rec, "t": t, "online": online})
+    return out
+
+
+def _fold_meta(dm: PerforationDataModule) -> dict[str, Any]:
+    return {"front_end": dm.front_end.as_dict(), "task": dm.spec.as_dict(), "train_features": dm.train_features}
+
+
 class SVMFoldEstimator:
     """The SVM as a ``FoldEstimator``: fits on the fold's training samples (every
     ``dataset.sampling.train_step``-th: libsvm's cost grows with the square of the sample count and
-    1 kHz neighbours are nearly identical), predicts every test sample, saves with its front end."""
+    1 kHz neighbours are nearly identical), predicts every test sample, saves with its front end.
+
+    With a ``grid`` ({"C": [...], "gamma": [...]}) every combination is fitted on the training
+    demonstrations and the one with the best balanced accuracy on the fold's *validation*
+    demonstrations is kept (never the test ones); the scores are in ``svm.meta["grid"]``."""
 
     checkpoint_name = "best.joblib"
 
-    def __init__(self, svm: RiskSVM) -> None:
+    def __init__(self, svm: RiskSVM, grid: dict[str, list] | None = None) -> None:
         self.svm = svm
+        self.grid = {k: list(v) for k, v in (grid or {}).items()}
+        unknown = set(self.grid) - {"C", "gamma"}
+        if unknown:
+            raise KeyError(f"the SVM grid takes C and gamma, got {sorted(unknown)}")
 
     def fit_fold(self, dm: PerforationDataModule) -> None:
         X, y, _, _ = dm.arrays("train")
-        self.svm.fit(X, y)
-        self.svm.meta = {"front_end": dm.front_end.as_dict(), "task": dm.spec.as_dict(), "train_features": dm.train_features}
+        scores = []
+        if self.grid:
+            if not dm.ids["val"]:
+                raise ValueError("an SVM grid needs validation demonstrations (protocol.val_fraction > 0)")
+            Xv, yv, _, _ = dm.arrays("val")
+            best = None
+            for C in self.grid.get("C", [self.svm.C]):
+                for gamma in self.grid.get("gamma", [self.svm.gamma]):
+                    cand = RiskSVM(C, gamma, self.svm.class_weight, self.svm.cache_size_mb, self.svm.max_iter, self.svm.columns).fit(X, y)
+                    score = float(balanced_accuracy_score(yv, cand.predict(Xv)))
+                    scores.append({"C": float(C), "gamma": gamma, "val_balanced_accuracy": score})
+                    if best is None or score > best[0]:
+                        best = (score, cand)
+            self.svm = best[1]
+        else:
+            self.svm.fit(X, y)
+        self.svm.meta = {**_fold_meta(dm), "grid": scores}
 
     def predict_fold(self, dm: PerforationDataModule) -> list[dict[str, Any]]:
-        out = []
-        # the forward-filter ("online") evaluation is separate only when training used smoothed features
-        for online in (False, True) if dm.train_features == "smoother" else (False,):
-            X, y, rec, t = dm.arrays("test", online=online)
-            out.append({"pred": self.svm.predict(X), "y": y, "rec": rec, "t": t, "online": online})
-        return out
+        return _test_predictions(dm, self.svm.predict)
 
     def save(self, path: str | Path) -> Path:
         return self.svm.save(path)
@@ -84,6 +119,32 @@ class SVMFoldEstimator:
     @classmethod
     def load(cls, path: str | Path) -> "SVMFoldEstimator":
         return cls(RiskSVM.load(path))
+
+
+class ForceRatioFoldEstimator:
+    """The force-ratio rule as a ``FoldEstimator``: f_p_ref is the mean f_p of the fold's training
+    demonstrations (validation and test f_p are never read); it predicts from the f_hat column of the
+    same features the classifiers see (smoothed offline, forward-filtered online)."""
+
+    checkpoint_name = "best.json"
+
+    def __init__(self, rule: ForceRatioRule) -> None:
+        self.rule = rule
+
+    def fit_fold(self, dm: PerforationDataModule) -> None:
+        self.rule.fit([dm.recordings[rid].f_p for rid in dm.ids["train"]])
+        self.rule.meta = _fold_meta(dm)
+
+    def predict_fold(self, dm: PerforationDataModule) -> list[dict[str, Any]]:
+        col = FEATURES.index("f_hat")
+        return _test_predictions(dm, lambda X: self.rule.predict_force(X[:, col]))
+
+    def save(self, path: str | Path) -> Path:
+        return self.rule.save(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ForceRatioFoldEstimator":
+        return cls(ForceRatioRule.load(path))
 
 
 class PerforationFamily(Family):
@@ -97,16 +158,27 @@ class PerforationFamily(Family):
         return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test), task_spec(cfg), front_end_params(cfg))
 
     def build_module(self, cfg: DictConfig, dm: PerforationDataModule):
-        """The SVM (``model.estimator``) as a FoldEstimator, or a Lightning classifier (``model.module``)."""
+        """The SVM (``model.estimator``, optionally with ``model.grid``) or the force-ratio rule
+        (``model.rule``) as a FoldEstimator, or a Lightning classifier (``model.module``)."""
         m = cfg.model
         if m.get("estimator") is not None:
-            return SVMFoldEstimator(instantiate(m.estimator))
+            grid = OmegaConf.to_container(m.grid, resolve=True) if m.get("grid") else None
+            svm = instantiate(m.estimator)
+            if m.get("features"):
+                unknown = [f for f in m.features if f not in FEATURES]
+                if unknown:
+                    raise KeyError(f"unknown feature '{unknown[0]}' in model.features; valid: {', '.join(FEATURES)}")
+                svm.columns = [FEATURES.index(f) for f in m.features]
+            return SVMFoldEstimator(svm, grid)
+        if m.get("rule") is not None:
+            return ForceRatioFoldEstimator(instantiate(m.rule))
         if m.get("module") is not None:
             module = instantiate(m.module, n_features=len(FEATURES), n_classes=3, task=dm.spec.as_dict(), front_end=dm.front_end.as_dict())
             if dm.mean is not None:
                 module.set_normalizer(dm.mean, dm.std)
             return module
-        raise KeyError(f"model '{m.name}' of the perforation family has neither 'estimator' (scikit-learn) nor 'module' (Lightning)")
+        raise KeyError(f"model '{m.name}' of the perforation family has none of 'estimator' (scikit-learn), 'rule' (force ratio) "
+                       "or 'module' (Lightning)")
 
     def evaluate(self, cfg: DictConfig, dm: PerforationDataModule, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
         rec_ids = dm.ids["test"]

@@ -3,10 +3,14 @@ stiffness of two films of the same stiffness with a 200 ms image delay, once wit
 constant force feedback and once with the risk detector in the loop; Table II counts the subjects
 who perforated a film.
 
-Each subject sees the same film (both films of the pair have identical properties) and the same
-random stream under both systems (common random numbers), so the systems differ only in the
-controller. Seeds are written with the results. The study runs on the closed-loop harness
-(``pipelines.closed_loop``): one episode = one session of (system, subject).
+Each subject is drawn from ``SubjectPopulation`` (intended-force ceilings around the median f_p, so
+conventional feedback does not guarantee a perforation) and sees the same film (both films of the
+pair have identical properties) and the same random stream under both systems (common random
+numbers), so the systems differ only in the controller. The films come from a batch the detector
+never saw: drawn from the study's own seed stream (never a demonstration's), optionally with the
+batch's own population (``exploration.film_batch`` overrides ``dataset.simulate.film``). Seeds are
+written with the results. The study runs on the closed-loop harness (``pipelines.closed_loop``):
+one episode = one session of (system, subject).
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from datasets.perforation.physics import FilmPopulation
-from datasets.perforation.simulator import SUBJECTS, BenchParams, ExplorationSubject, run_session
+from datasets.perforation.simulator import BenchParams, ExplorationSubject, SubjectPopulation, run_session
 from datasets.seeding import indexed_seed
 from datasets.store.writer import atomic_write_text
 from pipelines.closed_loop import ClosedLoopStudy, Episode, EpisodeKey, Traces, file_digest, require_checkpoint, run_episodes, run_study
@@ -32,8 +36,9 @@ from pipelines.tables import write_table
 
 log = logging.getLogger(__name__)
 
-SYSTEMS = ("conventional", "detector")
-SYSTEM_NAMES = {"conventional": "Conventional force feedback system", "detector": "The proposed system"}
+SYSTEMS = ("conventional", "detector", "rule")
+SYSTEM_NAMES = {"conventional": "Conventional force feedback system", "detector": "The proposed system",
+                "rule": "Force-ratio rule in the loop (baseline)"}
 
 
 def subject_seed(base_seed: int, index: int) -> int:
@@ -42,18 +47,22 @@ def subject_seed(base_seed: int, index: int) -> int:
 
 
 class ExplorationStudy(ClosedLoopStudy):
-    """Subjects x systems (conventional, detector), one session each; the record of a session is its
+    """Subjects x systems (conventional, detector, and with a ``baseline`` detector the force-ratio
+    rule driving the same safety controller), one session each; the record of a session is its
     outcome (perforated, at which press), forces (N, and over f_p), duration and stops."""
 
     kind = "exploration"
-    conditions = SYSTEMS
+    conditions = SYSTEMS[:2]
 
     def __init__(self, detector: OnlineRiskDetector, subjects: list[str], n_presses: int, seed: int, bench: BenchParams | None = None,
                  population: FilmPopulation | None = None, latch_withdraw_mm: float | None = 1.0, checkpoint: str | Path | None = None,
-                 footnote: str = "", params: dict[str, Any] | None = None) -> None:
-        unknown = [s for s in subjects if s not in SUBJECTS]
-        if unknown:
-            raise KeyError(f"unknown subject '{unknown[0]}'; valid: {sorted(SUBJECTS)}")
+                 footnote: str = "", params: dict[str, Any] | None = None, subject_population: SubjectPopulation | None = None,
+                 baseline: OnlineRiskDetector | None = None, baseline_checkpoint: str | Path | None = None) -> None:
+        if len(set(subjects)) != len(subjects) or not subjects:
+            raise ValueError(f"subjects must be distinct names, got {list(subjects)}")
+        self.subject_population = subject_population or SubjectPopulation()
+        self.baseline, self.baseline_checkpoint = baseline, baseline_checkpoint
+        self.conditions = SYSTEMS if baseline is not None else SYSTEMS[:2]
         self.detector, self.subjects, self.n_presses, self.base_seed = detector, list(subjects), int(n_presses), int(seed)
         self.bench, self.population = bench or BenchParams(), population or FilmPopulation()
         self.latch_withdraw_mm, self.checkpoint, self.footnote, self._params = latch_withdraw_mm, checkpoint, footnote, params or {}
@@ -63,25 +72,31 @@ class ExplorationStudy(ClosedLoopStudy):
         return subject_seed(self.base_seed, self.subjects.index(subject))
 
     def policy(self, condition: str) -> OnlineRiskDetector | None:
-        return self.detector if condition == "detector" else None
+        return {"detector": self.detector, "rule": self.baseline}.get(condition)
 
     def episode(self, key: EpisodeKey, policy: OnlineRiskDetector | None) -> Episode:
         film = self.population.draw(np.random.default_rng(key.seed))
         rng = np.random.default_rng(key.seed + 1)
-        subject = ExplorationSubject(SUBJECTS[key.subject], rng, self.n_presses, image_delay_s=self.bench.image_delay_s)
+        profile = self.subject_population.draw(key.subject, np.random.default_rng(key.seed + 2))
+        subject = ExplorationSubject(profile, rng, self.n_presses, image_delay_s=self.bench.image_delay_s)
         controller = None
         if policy is not None:
             controller = SafetyController(policy, self.latch_withdraw_mm)
             controller.reset()
         res = run_session(subject, film, rng, self.bench, controller)
         f_p = film.static_force(film.x_perforation_mm)
-        return Episode(session_record(key, subject, res, f_p, self.bench.sample_rate_hz), (res, f_p))
+        record = session_record(key, subject, res, f_p, self.bench.sample_rate_hz)
+        record.update({"max_press_N": profile.max_press_N, "max_press_over_f_p": profile.max_press_N / f_p, "visual_depth_mm": profile.visual_depth_mm,
+                       "x_perforation_mm": film.x_perforation_mm})
+        return Episode(record, (res, f_p))
 
     def keep_trace(self, key: EpisodeKey) -> bool:
         return True  # a session's arrays are small; the plotted subject is known only at the end
 
     def fingerprint(self) -> str | None:
-        return None if self.checkpoint is None else file_digest(self.checkpoint)
+        if self.checkpoint is None:
+            return None
+        return file_digest(self.checkpoint) + ("" if self.baseline_checkpoint is None else "+" + file_digest(self.baseline_checkpoint))
 
     # -- reports -------------------------------------------------------------------------------
     def tables(self, frame: pd.DataFrame, out_dir: Path) -> dict[str, pd.DataFrame]:
@@ -94,7 +109,7 @@ class ExplorationStudy(ClosedLoopStudy):
         """Fig. 10 style sessions of the first subject who perforated with conventional feedback (else the first)."""
         show = next((s for s in self.subjects if frame[(frame.system == "conventional") & (frame.subject == s)]["perforated"].any()), self.subjects[0])
         paths = []
-        for system in SYSTEMS:
+        for system in self.conditions:
             res, f_p = traces(system, show)
             a = res.arrays
             paths.append(plot_exploration_session(a["time"], a["force"], f_p, res.levels, a["depth"], out_dir / f"session_{system}_{show}.png",
@@ -102,8 +117,8 @@ class ExplorationStudy(ClosedLoopStudy):
         return paths
 
     def summary(self, frame: pd.DataFrame, tables: dict[str, pd.DataFrame]) -> dict[str, float]:
-        summary = {f"perforated_subjects.{s}": float(frame[frame.system == s]["perforated"].sum()) for s in SYSTEMS}
-        summary.update({f"peak_over_f_p.{s}": float(frame[frame.system == s]["peak_over_f_p"].mean()) for s in SYSTEMS})
+        summary = {f"perforated_subjects.{s}": float(frame[frame.system == s]["perforated"].sum()) for s in self.conditions}
+        summary.update({f"peak_over_f_p.{s}": float(frame[frame.system == s]["peak_over_f_p"].mean()) for s in self.conditions})
         summary["n_subjects"] = float(len(self.subjects))
         return summary
 
@@ -134,23 +149,35 @@ def session_record(key: EpisodeKey, subject: ExplorationSubject, res: Any, f_p: 
 
 def run_exploration(detector: OnlineRiskDetector, subjects: list[str], n_presses: int, seed: int,
                     bench: BenchParams | None = None, population: FilmPopulation | None = None,
-                    latch_withdraw_mm: float | None = 1.0) -> tuple[pd.DataFrame, dict]:
+                    latch_withdraw_mm: float | None = 1.0, subject_population: SubjectPopulation | None = None) -> tuple[pd.DataFrame, dict]:
     """One session per subject and system, in memory (no files, no mlflow); returns per-session rows
     and the recorded sessions {(system, subject): (session result, f_p N)}."""
-    study = ExplorationStudy(detector, subjects, n_presses, seed, bench, population, latch_withdraw_mm)
+    study = ExplorationStudy(detector, subjects, n_presses, seed, bench, population, latch_withdraw_mm, subject_population=subject_population)
     episodes = run_episodes(study, progress=False)
     sessions = {(k.condition, k.subject): episodes.traces(k.condition, k.subject, k.rep) for k in episodes.keys}
     return episodes.frame(), sessions
 
 
 def table2(frame: pd.DataFrame) -> pd.DataFrame:
-    """The paper's Table II: subjects who perforated a film, per system."""
+    """The paper's Table II: subjects who perforated a film, per system present in ``frame``."""
     out = []
-    for system in SYSTEMS:
+    for system in [s for s in SYSTEMS if (frame["system"] == s).any()]:
         f = frame[frame["system"] == system]
         out.append({"System": SYSTEM_NAMES[system], "Number of perforation": f"{int(f['perforated'].sum())}/{len(f)}",
                     "presses before the end": int(f["presses"].sum()), "mean peak force / f_p": round(float(f["peak_over_f_p"].mean()), 3)})
     return pd.DataFrame(out)
+
+
+def study_populations(cfg: DictConfig) -> tuple[FilmPopulation, SubjectPopulation]:
+    """The study's film batch (``dataset.simulate.film`` with ``exploration.film_batch`` on top) and
+    subject population (``exploration.subject_population``)."""
+    ec = cfg.exploration
+    def plain(node: Any) -> dict[str, Any]:
+        return OmegaConf.to_container(node, resolve=True) if node is not None else {}
+
+    film = {**plain(cfg.dataset.simulate.film), **plain(ec.get("film_batch"))}
+    subjects = {k: tuple(v) if isinstance(v, list) else v for k, v in plain(ec.get("subject_population")).items()}
+    return FilmPopulation(**film), SubjectPopulation(**subjects)
 
 
 def exploration_study(cfg: DictConfig) -> dict[str, float]:
@@ -158,14 +185,19 @@ def exploration_study(cfg: DictConfig) -> dict[str, float]:
     ec = cfg.exploration
     ckpt = require_checkpoint(ec.checkpoint, "detector checkpoint")
     detector = OnlineRiskDetector.from_checkpoint(ckpt)
+    base_ckpt = require_checkpoint(ec.baseline_checkpoint, "force-ratio rule checkpoint") if ec.get("baseline_checkpoint") else None
+    baseline = OnlineRiskDetector.from_checkpoint(base_ckpt) if base_ckpt is not None else None
     bench = replace(BenchParams(), image_delay_s=float(ec.image_delay_ms) / 1000.0, sample_rate_hz=float(detector.front_end.params.sample_rate_hz))
-    population = FilmPopulation(**OmegaConf.to_container(cfg.dataset.simulate.film, resolve=True))
+    population, subject_population = study_populations(cfg)
     latch = None if ec.latch_withdraw_mm is None else float(ec.latch_withdraw_mm)
-    footnote = (f"{len(ec.subjects)} simulated subjects, {ec.presses} presses each at most, image delay {ec.image_delay_ms} ms; "
-                f"detector {ckpt}; seeds in exploration_sessions.csv.")
+    footnote = (f"{len(ec.subjects)} simulated subjects (intended-force ceiling log-normal, median {subject_population.max_press_median_N} N, "
+                f"log SD {subject_population.max_press_log_sd}; films of a batch the detector never saw), {ec.presses} presses each at most, "
+                f"image delay {ec.image_delay_ms} ms; detector {ckpt}"
+                + (f"; baseline: the force-ratio rule {base_ckpt} (same fold, same safety controller)" if base_ckpt else "")
+                + "; subjects' ceilings over their film's f_p and seeds in exploration_sessions.csv.")
     study = ExplorationStudy(detector, list(ec.subjects), int(ec.presses), int(ec.seed), bench, population, latch, checkpoint=ckpt, footnote=footnote,
-                             params={"exploration": OmegaConf.to_container(cfg, resolve=True)["exploration"]})
+                             params={"exploration": OmegaConf.to_container(cfg, resolve=True)["exploration"]}, subject_population=subject_population,
+                             baseline=baseline, baseline_checkpoint=base_ckpt)
     summary = run_study(study, cfg).summary
-    log.info("exploration: perforated subjects conventional %d/%d, detector %d/%d", summary["perforated_subjects.conventional"],
-             len(ec.subjects), summary["perforated_subjects.detector"], len(ec.subjects))
+    log.info("exploration: perforated subjects %s (of %d)", {s: summary[f"perforated_subjects.{s}"] for s in study.conditions}, len(ec.subjects))
     return summary

@@ -1,5 +1,6 @@
 """Tables of the perforation family: the paper's Table I (per-fold accuracy per risk level with
-counts) and the comparison of classifiers (mean +- SD over folds)."""
+counts) and the comparison of classifiers with the force-ratio rule (mean +- SD over folds, each
+model's paired margin over the rule, the best row marked)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pandas as pd
 
 from pipelines.metrics.classification import confusion_from_metrics
 from pipelines.plots import plot_confusion
+from pipelines.statistics import best_row, paired_margin
 from pipelines.tables import aggregate, mean_sd, write_table
 from pipelines.tracking import completed_experiment_runs
 
@@ -47,14 +49,18 @@ def write_table1(folds: list[tuple[str, dict[str, float]]], out_dir: Path, name:
 
 
 COMPARISON = (("acc_level0", 1), ("acc_level1", 1), ("acc_level2", 1), ("balanced_accuracy", 1), ("macro_f1", 3))
+MARGIN_METRICS = (("balanced_accuracy", "bal. acc."), ("acc_level1", "level-1 acc."))
 
 
 def comparison_row(name: str, model: str, features: str, folds: list[dict[str, float]]) -> dict[str, str]:
-    """Mean +- SD over folds of the per-level accuracies (%), balanced accuracy (%) and macro F1."""
+    """Mean +- SD over folds of the per-level accuracies (%), balanced accuracy (%) and macro F1,
+    and the validation balanced accuracy (%) when the fold loop's validation pass logged it."""
     agg = aggregate(folds)
     row = {"experiment": name, "model": model, "trained on": features, "folds": str(len(folds))}
-    for prefix, label in (("", ""), ("online.", "online ")):
+    for prefix, label in (("", ""), ("online.", "online "), ("val/", "val ")):
         for key, digits in COMPARISON:
+            if prefix == "val/" and key != "balanced_accuracy":
+                continue
             scale = 100.0 if key != "macro_f1" else 1.0
             mean, sd = agg.get(f"{prefix}{key}.mean"), agg.get(f"{prefix}{key}.sd")
             if mean is None:
@@ -63,25 +69,88 @@ def comparison_row(name: str, model: str, features: str, folds: list[dict[str, f
     return row
 
 
+def level1_share(folds: list[dict[str, float]]) -> float:
+    """Share of level-1 samples among all evaluated samples over the folds' test demonstrations (each
+    demonstration is tested once, so this is the share in the whole store)."""
+    n1 = sum(m.get("n_level1", 0.0) for m in folds)
+    n = sum(m.get("n_level0", 0.0) + m.get("n_level1", 0.0) + m.get("n_level2", 0.0) for m in folds)
+    return n1 / n if n else float("nan")
+
+
+def _by_fold(folds: list[tuple[str, dict[str, float]]], key: str) -> dict[str, float]:
+    return {name: m[key] for name, m in folds if key in m}
+
+
+def comparison_frame(experiments: list[tuple[str, str, str, list[tuple[str, dict[str, float]]]]], baseline: str | None,
+                     paper_level1_share: float | None = None) -> tuple[pd.DataFrame, str]:
+    """The classifier comparison with the baseline's margin columns, the best row marked, and its footnote.
+
+    ``experiments``: (experiment, model, trained-on features, [(fold, metrics)]). Each model's margin
+    over ``baseline`` (the force-ratio rule) is ``paired_margin`` over common folds of the same
+    feature kind: a model trained on smoothed features against the rule on smoothed features, one
+    trained on forward-filter features against the rule's forward-filter ("online.") metrics. The
+    best row (``best_row`` over the mean balanced accuracy of each row's own features) is marked in
+    the 'best' column."""
+    base = next((folds for name, _, _, folds in experiments if name == baseline), None)
+    rows, primary = [], {}
+    for name, model, features, folds in experiments:
+        row = comparison_row(name, model, features, [m for _, m in folds])
+        primary[name] = float(np.mean([m["balanced_accuracy"] for _, m in folds if "balanced_accuracy" in m])) if folds else float("nan")
+        for key, label in MARGIN_METRICS:
+            col = f"margin {label} vs {baseline} (pp)"
+            if base is None or name == baseline:
+                row[col] = "-"
+                continue
+            base_key = f"online.{key}" if features == "filter" else key
+            mg = paired_margin({f: 100 * v for f, v in _by_fold(folds, key).items()}, {f: 100 * v for f, v in _by_fold(base, base_key).items()})
+            row[col] = mg.describe(1)
+        rows.append(row)
+    best = best_row(primary)
+    for row in rows:
+        row["best"] = "**best**" if row["experiment"] == best else ""
+    df = pd.DataFrame(rows).fillna("-")
+    notes = ["accuracy per risk level and balanced accuracy in %, mean ± SD over folds; 'online' columns: a model trained on smoothed "
+             "features run on forward-filter features, as the online detector computes them (a model trained on forward-filter features "
+             "is its own online evaluation); 'val' columns: the fold's validation demonstrations (model selection only)."]
+    if base is not None:
+        notes.append(f"Margins: model minus the force-ratio rule ({baseline}: f_hat against alpha_1 / alpha_2 x the mean f_p of the fold's "
+                     "training demonstrations) in percentage points, mean ± SD of the per-fold differences, paired t-test over folds; "
+                     "a filter-trained model is compared with the rule on forward-filter features.")
+        if best == baseline:
+            notes.append(f"The baseline {baseline} has the best balanced accuracy: no classifier beats the force-ratio rule.")
+        elif best is not None:
+            notes.append(f"Best balanced accuracy: {best}.")
+    all_folds = [m for _, _, _, folds in experiments[:1] for _, m in folds]
+    share = level1_share(all_folds)
+    if share == share:
+        paper = f" (the paper's Table I implies about {100 * paper_level1_share:.2f} %)" if paper_level1_share else ""
+        notes.append(f"Level-1 samples are {100 * share:.2f} % of all evaluated samples{paper}.")
+    return df, " ".join(notes)
+
+
 def perforation_tables_from_runs(cfg) -> pd.DataFrame:
-    """Table I of each listed experiment and the classifier comparison, from completed mlflow runs
-    (no retraining)."""
+    """Table I of each listed experiment and the classifier comparison with the force-ratio rule's
+    margins, from completed mlflow runs (no retraining)."""
     _, experiments = completed_experiment_runs(cfg)
     out = Path(cfg.paths.report_dir)
-    rows = []
+    collected = []
+    paper_share = cfg.dataset.get("paper_level1_share")
     for exp in experiments:
         name, run = exp.name, exp.parent
         folds = [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics)) for c in exp.folds]
         if not folds:
             continue
-        write_table1(folds, out / name, name, note=f"from mlflow run {run.info.run_id}")
+        share = level1_share([m for _, m in folds])
+        note = f"Level-1 samples: {100 * share:.2f} % of all (paper's Table I: about {100 * float(paper_share or 0):.2f} %). from mlflow run {run.info.run_id}"
+        write_table1(folds, out / name, name, note=note)
         if any("online.n_level0" in m for _, m in folds):
-            write_table1(folds, out / name, name, prefix="online.", note=f"from mlflow run {run.info.run_id}")
-        features = run.data.params.get("dataset.features.train", "?")
-        rows.append(comparison_row(name, run.data.tags.get("surgforce.model", "?"), features, [m for _, m in folds]))
-    df = pd.DataFrame(rows).fillna("-")
-    write_table(df, out / "model_comparison", title="Perforation-risk classifiers, 4-fold cross-validation over demonstrations (mean ± SD over folds)",
-                footnote="accuracy per risk level and balanced accuracy in %; "
-                         "'online' columns: a model trained on smoothed features run on forward-filter features, as the online detector computes them "
-                         "(a model trained on forward-filter features is its own online evaluation).")
+            write_table1(folds, out / name, name, prefix="online.", note=note)
+        model = run.data.tags.get("surgforce.model", "?")
+        subset = run.data.params.get("model.features")
+        if subset not in (None, "None", "null", ""):
+            model = f"{model} on {subset}"
+        collected.append((name, model, run.data.params.get("dataset.features.train", "?"), folds))
+    df, footnote = comparison_frame(collected, cfg.dataset.get("baseline_experiment"), None if paper_share is None else float(paper_share))
+    write_table(df, out / "model_comparison", title="Perforation-risk classifiers and the force-ratio rule, 4-fold cross-validation over demonstrations",
+                footnote=footnote)
     return df
