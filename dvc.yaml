@@ -118,6 +118,8 @@ stages:
       - perforation_table1
       - perforation_online
       - perforation_gru
+      - perforation_svm_force_only
+      - perforation_force_ratio
     do:
       cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
       deps:
@@ -148,6 +150,7 @@ stages:
     cmd: python evaluate.py dataset=perforation mode=exploration size=${size}
     deps:
       - checkpoints/perforation_online
+      - checkpoints/perforation_force_ratio
       - evaluate.py
       - datasets
       - models
@@ -167,6 +170,8 @@ stages:
       - reports/metrics/perforation_table1.json
       - reports/metrics/perforation_online.json
       - reports/metrics/perforation_gru.json
+      - reports/metrics/perforation_svm_force_only.json
+      - reports/metrics/perforation_force_ratio.json
       - reports/metrics/perforation_exploration.json
       - evaluate.py
       - pipelines/families/perforation
