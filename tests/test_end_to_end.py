@@ -30,10 +30,13 @@ def test_train_and_evaluate_cli(tmp_path):
     common = ["size=smoke", "trainer.max_epochs=2", "trainer.enable_progress_bar=false"]
     run_cli("train.py", ["experiment=scleral_lstm_h500", *common], tmp_path)
     run_cli("train.py", ["experiment=scleral_lstm_h250", *common], tmp_path)
+    run_cli("train.py", ["experiment=scleral_threshold_tuned_h500", *common], tmp_path)
     client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
     exp = client.get_experiment_by_name("surgforce-scleral")
     parents = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")
-    assert {r.data.tags["surgforce.experiment"] for r in parents} == {"scleral_lstm_h500", "scleral_lstm_h250"}
+    assert {r.data.tags["surgforce.experiment"] for r in parents} == {"scleral_lstm_h500", "scleral_lstm_h250", "scleral_threshold_tuned_h500"}
+    tuned = next(r for r in parents if r.data.tags["surgforce.experiment"] == "scleral_threshold_tuned_h500")
+    assert 0.0 < tuned.data.metrics["tuned.level_mN.mean"] < 400.0  # the level chosen on the validation recordings
     parent = next(r for r in parents if r.data.tags["surgforce.experiment"] == "scleral_lstm_h500")
     assert parent.info.status == "FINISHED"
     for key in ("alpha.mean", "beta.mean", "false_alarms_per_min.mean", "auroc.mean", "n_predicted.mean"):
@@ -58,15 +61,20 @@ def test_train_and_evaluate_cli(tmp_path):
                             f"replay.checkpoints.C2={ck}/scleral_lstm_h250/holdout/best.ckpt",
                             f"replay.checkpoints.C3={ck}/scleral_lstm_h500/holdout/best.ckpt"], tmp_path)
     rep = tmp_path / "reports/scleral_replay"
-    for name in ("table1_alpha", "table2_beta", "table3_warning_time", "operating_time"):
+    for name in ("table1_alpha", "table2_beta", "table3_warning_time", "operating_time", "alarm_costs"):
         assert (rep / f"{name}.md").exists() and (rep / f"{name}.csv").exists()
     summary = json.loads((tmp_path / "reports/metrics/scleral_replay.json").read_text())
     assert 1.0 < summary["calibration_rmse_mN"] < 3.5 and "alpha.C3" in summary
+    assert "alpha.C1m" in summary and 100.0 <= summary["matched_level_mN.C1m"] <= 160.0  # the alarm-rate-matched condition
 
-    run_cli("evaluate.py", ["mode=tables", "tables.experiments=[scleral_lstm_h500,scleral_lstm_h250]"], tmp_path)
-    table = (tmp_path / "reports/scleral_tables/model_comparison.md").read_text()
-    assert "scleral_lstm_h500" in table and "scleral_lstm_h250" in table and "beta" in table
-    assert (tmp_path / "reports/scleral_tables/table1_alpha_from_runs.csv").exists()
+    run_cli("evaluate.py", ["mode=tables", "size=smoke", "tables.experiments=[scleral_lstm_h500,scleral_lstm_h250,scleral_threshold_tuned_h500]"], tmp_path)
+    tables = tmp_path / "reports/scleral_tables"
+    table = (tables / "model_comparison.md").read_text()
+    assert "scleral_lstm_h500" in table and "scleral_lstm_h250" in table and "beta_react" in table and "**" in table
+    assert "vs scleral_threshold_tuned_h500" in table  # the model's margin over the strongest baseline of its horizon
+    assert (tables / "table1_alpha_from_runs.csv").exists() and (tables / "operating_curves.png").exists()
+    matched = (tables / "matched_false_alarm_rate.md").read_text()
+    assert "VALIDATION" in matched and "scleral_threshold_tuned_h500" in matched
 
     run_cli("evaluate.py", ["mode=checkpoint", f"checkpoint.path={ck}/scleral_lstm_h500/holdout/best.ckpt",
                             f"checkpoint.store={tmp_path}/data/scleral_smoke.h5"], tmp_path)

@@ -32,29 +32,38 @@ def test_hand_computed_events():
     # event starts 6 samples after the warning's end, beyond the horizon -> false alarm.
     # warning 50..52 has no unsafe sample within 5 samples after -> false alarm.
     mag, w = stream(60, unsafe=[(10, 14), (30, 33)], warn=[(7, 11), (22, 24), (50, 52)])
-    c = event_counts(mag, w, FS, 160, horizon=5, merge_gap=2)
+    c = event_counts(mag, w, FS, 160, lookback=5, merge_gap=2, reaction=3)
     s = c.summary()
     assert (c.n_events, c.n_predicted, c.n_warnings, c.n_false_alarms) == (2, 1, 3, 2)
     assert c.warning_times_s == pytest.approx([0.3])
     assert s["beta"] == 0.5
+    assert s["beta_react"] == 0.5  # lead 3 samples >= reaction 3
+    assert event_counts(mag, w, FS, 160, lookback=5, merge_gap=2, reaction=4).summary()["beta_react"] == 0.0
+    assert s["warnings_per_min"] == pytest.approx(3 / (60 / FS / 60)) and s["warning_share"] == pytest.approx(8 / 60)
     assert s["alpha"] == pytest.approx(7 / 60)
     assert s["false_alarms_per_min"] == pytest.approx(2 / (60 / FS / 60))
 
 
-def test_warning_time_is_clipped_to_the_horizon_and_zero_at_onset():
+def test_warning_time_is_clipped_to_the_lookback_and_a_warning_at_onset_is_no_prediction():
     mag, w = stream(40, unsafe=[(20, 25)], warn=[(2, 21)])
-    c = event_counts(mag, w, FS, 160, horizon=5, merge_gap=2)
+    c = event_counts(mag, w, FS, 160, lookback=5, merge_gap=2)
     assert c.warning_times_s == pytest.approx([0.5]) and c.n_false_alarms == 0
+    # an instantaneous alarm rising at the onset sample itself: a reaction, not a prediction (and not false)
     mag, w = stream(40, unsafe=[(20, 25)], warn=[(20, 25)])
-    assert event_counts(mag, w, FS, 160, horizon=5, merge_gap=2).warning_times_s == [0.0]
+    c = event_counts(mag, w, FS, 160, lookback=5, merge_gap=2)
+    assert c.n_predicted == 0 and c.warning_times_s == [] and c.n_false_alarms == 0
+    # one sample before the onset: predicted with a lead of 1 / fs, too short to react to in 2 samples
+    mag, w = stream(40, unsafe=[(20, 25)], warn=[(19, 25)])
+    c = event_counts(mag, w, FS, 160, lookback=5, merge_gap=2, reaction=2)
+    assert c.warning_times_s == pytest.approx([0.1]) and c.n_react == 0 and c.summary()["beta"] == 1.0
     mag, w = stream(40, unsafe=[(20, 25)], warn=[(21, 25)])
-    c = event_counts(mag, w, FS, 160, horizon=5, merge_gap=2)
+    c = event_counts(mag, w, FS, 160, lookback=5, merge_gap=2)
     assert c.n_predicted == 0 and c.n_false_alarms == 0  # late warning: not a prediction, not false
 
 
 def test_always_on_warning_has_beta_one_but_is_caught_by_precision():
     mag, w = stream(100, unsafe=[(40, 45)], warn=[(0, 100)])
-    c = event_counts(mag, w, FS, 160, horizon=5, merge_gap=2)
+    c = event_counts(mag, w, FS, 160, lookback=5, merge_gap=2)
     assert c.summary()["beta"] == 1.0
     y = np.zeros(100)
     y[35:45] = 1

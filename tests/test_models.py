@@ -16,7 +16,7 @@ from models.scleral.warning_module import WarningModule
 def test_registry_lists_valid_names_on_error():
     import models.perforation.risk_classifier  # noqa: F401  (each family registers its networks on import)
 
-    with pytest.raises(KeyError, match="valid: instant_threshold, kalman_forecast, lstm, risk_gru, rnn"):
+    with pytest.raises(KeyError, match="valid: instant_threshold, kalman_forecast, linear_extrapolation, lstm, risk_gru, rnn"):
         NETS.build("transformer", input_size=3)
 
 
@@ -55,10 +55,10 @@ def test_kalman_forecaster_matches_numpy_reference():
     net = KalmanForecastNet(160.0, 0.1, horizon_samples=100, sample_rate_hz=200.0, step_s=0.025, accel_psd=1e4, meas_var=9.0)
     x = torch.zeros(6, 20, 3, dtype=torch.float64)
     x[:, :, 2] = torch.from_numpy(z)
-    got = net.filter(x[:, :, 2].float()).double().numpy()
+    got = net.state(x[:, :, 2].float()).double().numpy()
     ref = np.stack([numpy_cv_kalman(zz, 0.025, 1e4, 9.0) for zz in z])
     np.testing.assert_allclose(got, ref, rtol=1e-4, atol=1e-3)
-    # decision: fraction of the linear forecast above the threshold > 10 %
+    # decision: fraction of the linear forecast above the threshold > 10 % (on the 200 Hz grid of the horizon)
     tau = np.arange(1, 101) / 200.0
     frac = ((ref[:, :1] + ref[:, 1:] * tau) > 160).mean(axis=1)
     assert ((net(x.float()) > 0).numpy() == (frac > 0.1)).all()

@@ -1,10 +1,11 @@
 """The scleral simulator: seeded, physically consistent, unsafe force from motion, responsive to warnings."""
 
 import numpy as np
+import pytest
 
 from datasets.scleral.fbg import FBGCalibration, force_from_shifts
 from datasets.scleral.labels import force_magnitude
-from datasets.scleral.simulator import USERS, VesselFollowingTrial, run_trial
+from datasets.scleral.simulator import USERS, AlarmResponse, VesselFollowingTrial, run_trial
 from pipelines.metrics.warning import unsafe_events
 
 
@@ -68,3 +69,28 @@ def test_step_api_and_end_of_trial():
         assert "finished" in str(exc)
     else:
         raise AssertionError("stepping a finished trial must fail")
+
+
+def _run(user, seed, warning_fn, response):
+    trial = VesselFollowingTrial(user, seed, response=response)
+    warning = False
+    while not trial.done:
+        warning = bool(warning_fn(trial.step(warning), trial.k))
+    return trial
+
+
+def test_false_alarms_cost_time_and_erode_compliance():
+    """A 0.1 s alarm every 2 s whatever the force: with a pause per heeded alarm the trial takes longer,
+    and with probability-matched compliance the user heeds fewer alarms as they are judged false."""
+    def nuisance(force, k):
+        return k % 400 < 20
+
+    free = _run(USERS["U1"], 5, nuisance, AlarmResponse())
+    paused = _run(USERS["U1"], 5, nuisance, AlarmResponse(pause_s=1.0))
+    assert free.alarms_heeded == free.alarms_heard > 5  # the default user heeds every alarm
+    assert paused.k > free.k + 0.5 * 200 * paused.alarms_heeded  # each heeded alarm adds ~1 s (200 samples)
+    wary = _run(USERS["U1"], 5, nuisance, AlarmResponse(trust_prior=1.0, genuine_mN=1e9))  # every alarm judged false
+    assert wary.alarms_judged_false >= wary.alarms_heard - 1
+    assert wary.alarms_heeded < 0.7 * wary.alarms_heard
+    # compliance by hand: 1 prior genuine, judged alarms all false -> 1 / (1 + n) over the memory
+    assert wary.compliance(wary.k / 200.0) == pytest.approx(1.0 / (1.0 + len([t for t, _ in wary._judged if wary.k / 200.0 - t <= 30.0])))

@@ -12,7 +12,9 @@ Causal chain (no label is painted into the input):
    damping). Forces above ~160 mN arise where a lapse or a fast move meets a peripheral target.
 4. The user notices large port deformation under the microscope after a latency and corrects;
    a warning (auditory feedback) is heard after the reaction time (~250 ms) and makes the user slow
-   down, back off along the vessel and re-centre the pivot.
+   down, back off along the vessel and re-centre the pivot. Alarms cost something
+   (``AlarmResponse``): after backing off the user pauses before resuming, and an alarm the user
+   judged false (no visible deformation followed) lowers the probability of heeding the next one.
 5. The FBG tool: Eq. 6 wavelength shifts at both segments (port-to-segment distance changes with
    insertion depth) + temperature common mode with per-fibre mismatch + white noise; the measured
    force is Eq. 5-7 of those shifts.
@@ -84,6 +86,29 @@ class EyePhysics:
 
 
 @dataclass(frozen=True)
+class AlarmResponse:
+    """How the user responds to the auditory warning; times in s, forces in mN. The defaults are the
+    cost-free, always-heeding user of the open-loop data; the replay study sets the costs.
+
+    - ``pause_s``: after backing off for a heeded alarm the user stops this long before resuming
+      (re-orienting in the view), so every heeded alarm, true or false, costs task time.
+    - compliance by probability matching (users heed an alarm about as often as recent alarms were
+      genuine; Bliss et al. 1995, the "cry-wolf" effect): an alarm onset is heeded with probability
+      (``trust_prior`` + genuine) / (``trust_prior`` + genuine + false) over the alarms judged in the
+      last ``memory_s``.
+    - an alarm is judged genuine when the force the user perceives (the port deformation, seen after
+      the perception latency) exceeds ``genuine_mN`` from its onset until ``judge_window_s`` after it
+      stops, else false.
+    """
+
+    pause_s: float = 0.0
+    trust_prior: float = float("inf")  # inf: always heed
+    memory_s: float = 30.0
+    genuine_mN: float = 128.0
+    judge_window_s: float = 1.0
+
+
+@dataclass(frozen=True)
 class TrialPlan:
     """Random but fixed features of one trial (drawn from its seed)."""
 
@@ -140,8 +165,20 @@ class VesselFollowingTrial:
         physics: EyePhysics | None = None,
         calibration: FBGCalibration | None = None,
         max_duration_s: float = 120.0,
+        response: AlarmResponse | None = None,
     ) -> None:
         self.user = user
+        self.response = response or AlarmResponse()
+        self._alarm_rng = np.random.default_rng([seed, 0xA1A])  # own stream: the trial's draws do not depend on the alarms
+        self._heard_prev = False
+        self._heeding = False
+        self._alarm_peak = 0.0
+        self._judge_until = -1.0  # time the running judgement ends (-1: none running)
+        self._judged: list[tuple[float, bool]] = []  # (time judged, genuine)
+        self._pause_left = 0.0
+        self.alarms_heard = 0
+        self.alarms_heeded = 0
+        self.alarms_judged_false = 0
         self.phys = physics or EyePhysics()
         self.cal = calibration or FBGCalibration()
         rng = np.random.default_rng(seed)
@@ -185,7 +222,7 @@ class VesselFollowingTrial:
         n = self._noise[k]
         self._warn.append(bool(warning))
         self._seen.append(self._last_fmag)
-        if self._warn[0]:
+        if self._respond(self._warn[0], self._seen[0], k * dt):
             self.caution_left = p.caution_hold_s
         if self._seen[0] > u.perceive_mN:
             self.correct_left = p.correct_hold_s
@@ -193,6 +230,10 @@ class VesselFollowingTrial:
         correcting = self.correct_left > 0
         self.caution_left = max(0.0, self.caution_left - dt)
         self.correct_left = max(0.0, self.correct_left - dt)
+        if cautious and self.caution_left == 0.0:  # the back-off ends: pause before resuming
+            self._pause_left = self.response.pause_s
+        paused = self._pause_left > 0 and not cautious
+        self._pause_left = max(0.0, self._pause_left - dt) if paused else self._pause_left
 
         # progress speed (OU around the user's speed)
         tau_v = 1.5
@@ -202,6 +243,8 @@ class VesselFollowingTrial:
             v_eff = -0.25 * u.speed_mm_s
         elif correcting:
             v_eff *= 0.4
+        if paused and not correcting:
+            v_eff = 0.0
 
         # lapses: the pivot drifts, mostly in the direction the eye is being rotated
         active = self.phase in ("adjust", "follow")
@@ -281,6 +324,44 @@ class VesselFollowingTrial:
         if (self.phase == "retract" and self.phase_t >= self.plan.retract_s) or self.k >= self.n_max:
             self.done = True
         return meas
+
+    def compliance(self, now_s: float) -> float:
+        """Probability of heeding an alarm starting at ``now_s`` (``AlarmResponse``)."""
+        r = self.response
+        if math.isinf(r.trust_prior):
+            return 1.0
+        recent = [g for t, g in self._judged if now_s - t <= r.memory_s]
+        genuine = sum(recent)
+        return (r.trust_prior + genuine) / (r.trust_prior + len(recent))
+
+    def _respond(self, heard: bool, seen_mN: float, now_s: float) -> bool:
+        """Update the alarm bookkeeping with the warning heard now; True while a heeded alarm sounds."""
+        r = self.response
+        if heard and not self._heard_prev:  # a new alarm onset: decide whether to heed it
+            if 0 <= self._judge_until < float("inf"):  # the previous alarm's judgement ends here
+                self._judge(now_s)
+            self.alarms_heard += 1
+            u = self._alarm_rng.random()
+            self._heeding = bool(u < self.compliance(now_s))
+            self.alarms_heeded += int(self._heeding)
+            self._alarm_peak = 0.0
+            self._judge_until = float("inf")
+        self._heard_prev = heard
+        if self._judge_until >= 0:
+            self._alarm_peak = max(self._alarm_peak, seen_mN)
+            if heard:
+                self._judge_until = float("inf")
+            elif math.isinf(self._judge_until):
+                self._judge_until = now_s + r.judge_window_s
+            elif now_s >= self._judge_until:
+                self._judge(now_s)
+        return heard and self._heeding
+
+    def _judge(self, now_s: float) -> None:
+        genuine = self._alarm_peak > self.response.genuine_mN
+        self._judged.append((now_s, genuine))
+        self.alarms_judged_false += int(not genuine)
+        self._judge_until = -1.0
 
     def _target(self) -> tuple[float, float]:
         pl = self.plan

@@ -69,6 +69,15 @@ class WarningModule(TaskModule):
         self.val_auroc.update(torch.sigmoid(logits), batch["y"].long())
         return {"val_auroc": self.val_auroc}
 
+    def score(self, x: torch.Tensor) -> torch.Tensor:
+        """(B,) decision statistic: the net's own (mN for the force baselines) or the probability."""
+        if hasattr(self.net, "score"):
+            return self.net.score(x)
+        return torch.sigmoid(self(x))
+
     def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
-        return {"prob": torch.sigmoid(self(batch["x"])), "y": batch["y"], "rec": batch["rec"], "t": batch["t"]}
+        x = batch["x"]
+        prob = torch.sigmoid(self(x))
+        score = self.net.score(x) if hasattr(self.net, "score") else prob
+        return {"prob": prob, "score": score, "y": batch["y"], "rec": batch["rec"], "t": batch["t"]}
 

@@ -9,16 +9,24 @@ Definitions (all on one recording's evaluated span, samples at ``fs`` Hz):
   the first unsafe sample.
 - alpha (Metric I): unsafe samples / all samples (the unsafe time fraction).
 - warning: the predictor's status at each sample (held between the 40 Hz emissions).
-- predicted event: some warning sample lies in the look-back interval [onset - H, onset] (H the
-  prediction horizon; the interval starts no earlier than the end of the previous event).
+- look-back H: ONE interval for every predictor (``events.lookback_ms`` of the dataset config),
+  independent of a model's label horizon, so that the beta of a 250 ms and a 500 ms model compare.
+- predicted event: some warning sample lies in [onset - H, onset), strictly before the onset (the
+  interval starts no earlier than the end of the previous event). A warning run that begins at
+  the onset sample is a reaction, not a prediction: an instantaneous alarm at the unsafe
+  threshold predicts nothing.
 - beta (Metric II): predicted events / events.
-- early warning time (Metric III) of a predicted event: onset minus the start of the warning run
-  holding the last warning sample of the look-back interval, the start clipped to the interval, so
-  it lies in [0, H]; 0 when the warning rises at the onset itself (an instantaneous alarm).
+- early warning time (lead, Metric III) of a predicted event: onset minus the start of the warning
+  run holding the last warning sample before the onset in the look-back interval, the start
+  clipped to the interval, so it lies in [1 / fs, H].
+- beta_react: events predicted with a lead >= the user's reaction time ``reaction`` (samples;
+  ``events.reaction_ms``), over all events: the share of warnings a user could act on in time.
 - false alarm: a warning run with no unsafe sample from its start to H after its end; the
-  false-alarm rate is false alarms per minute of evaluated time.
+  false-alarm rate is false alarms per minute of evaluated time. A per-run count does not penalise
+  long warnings (an always-on warning has none): ``warning_share``, the share of samples warned,
+  and precision keep that visible.
 - precision / recall / F1 / AUROC: per evaluated window against the label (dangerous when more
-  than the fraction of (t, t + H] is unsafe), by scikit-learn at probability 0.5.
+  than the fraction of (t, t + horizon] is unsafe), by scikit-learn at probability 0.5.
 """
 
 from __future__ import annotations
@@ -58,6 +66,8 @@ class EventCounts:
     n_unsafe: int = 0
     n_events: int = 0
     n_predicted: int = 0
+    n_react: int = 0
+    n_warned: int = 0
     n_warnings: int = 0
     n_false_alarms: int = 0
     warning_times_s: list[float] = field(default_factory=list)
@@ -66,7 +76,8 @@ class EventCounts:
     def __add__(self, other: "EventCounts") -> "EventCounts":
         return EventCounts(
             self.n_samples + other.n_samples, self.n_unsafe + other.n_unsafe, self.n_events + other.n_events,
-            self.n_predicted + other.n_predicted, self.n_warnings + other.n_warnings,
+            self.n_predicted + other.n_predicted, self.n_react + other.n_react, self.n_warned + other.n_warned,
+            self.n_warnings + other.n_warnings,
             self.n_false_alarms + other.n_false_alarms, self.warning_times_s + other.warning_times_s,
             self.duration_s + other.duration_s,
         )
@@ -77,6 +88,7 @@ class EventCounts:
         return {
             "alpha": self.n_unsafe / self.n_samples if self.n_samples else float("nan"),
             "beta": self.n_predicted / self.n_events if self.n_events else float("nan"),
+            "beta_react": self.n_react / self.n_events if self.n_events else float("nan"),
             "n_events": float(self.n_events),
             "n_predicted": float(self.n_predicted),
             "warning_time_median_s": float(np.median(wt)) if len(wt) else float("nan"),
@@ -85,13 +97,16 @@ class EventCounts:
             "false_alarms_per_min": self.n_false_alarms / minutes if minutes else float("nan"),
             "n_false_alarms": float(self.n_false_alarms),
             "n_warnings": float(self.n_warnings),
+            "warnings_per_min": self.n_warnings / minutes if minutes else float("nan"),
+            "warning_share": self.n_warned / self.n_samples if self.n_samples else float("nan"),
         }
 
 
 def event_counts(
-    magnitude: np.ndarray, warning: np.ndarray, fs: float, threshold: float, horizon: int, merge_gap: int
+    magnitude: np.ndarray, warning: np.ndarray, fs: float, threshold: float, lookback: int, merge_gap: int, reaction: int = 0
 ) -> EventCounts:
-    """Event-level counts of one recording's span. ``magnitude``, ``warning``: (T,) aligned."""
+    """Event-level counts of one recording's span. ``magnitude``, ``warning``: (T,) aligned;
+    ``lookback``, ``merge_gap``, ``reaction``: samples at ``fs`` (see the module docstring)."""
     magnitude = np.asarray(magnitude, float)
     warning = np.asarray(warning, bool)
     if magnitude.shape != warning.shape:
@@ -101,26 +116,27 @@ def event_counts(
     run_of = np.full(len(warning), -1)
     for i, (s, e) in enumerate(wruns):
         run_of[s:e] = i
-    times: list[float] = []
+    leads: list[int] = []
     prev_end = 0
     for onset, end in events:
-        lo = max(prev_end, onset - horizon, 0)
-        hits = np.flatnonzero(warning[lo : onset + 1])
+        lo = max(prev_end, onset - lookback, 0)
+        hits = np.flatnonzero(warning[lo:onset])  # strictly before the onset
         if len(hits):
             j = lo + hits[-1]
             start = max(lo, wruns[run_of[j]][0])
-            times.append((onset - start) / fs)
+            leads.append(int(onset - start))
         prev_end = end
     unsafe = magnitude > threshold
     csum = np.concatenate([[0], np.cumsum(unsafe)])
     false = 0
     for s, e in wruns:
-        hi = min(len(unsafe), e + horizon)
+        hi = min(len(unsafe), e + lookback)
         if csum[hi] - csum[s] == 0:
             false += 1
     return EventCounts(
-        n_samples=len(magnitude), n_unsafe=int(unsafe.sum()), n_events=len(events), n_predicted=len(times),
-        n_warnings=len(wruns), n_false_alarms=false, warning_times_s=times, duration_s=len(magnitude) / fs,
+        n_samples=len(magnitude), n_unsafe=int(unsafe.sum()), n_events=len(events), n_predicted=len(leads),
+        n_react=sum(lead >= reaction for lead in leads), n_warned=int(warning.sum()), n_warnings=len(wruns), n_false_alarms=false,
+        warning_times_s=[lead / fs for lead in leads], duration_s=len(magnitude) / fs,
     )
 
 

@@ -3,8 +3,11 @@ name: kalman
 family: scleral
 net: kalman_forecast
 net_kwargs:
-  accel_psd: 1.0e4   # white-acceleration PSD, mN^2 / s^3 (picked from 1e3, 1e4, 5e4, 2e5 on the default size)
+  accel_psd: 1.0e4   # white-acceleration PSD, mN^2 / s^3: replaced by the value tune.grid picks on validation
   meas_var: 9.0      # measurement variance, mN^2 (FBG noise ~ 2.3 mN RMS)
+tune:                # the process noise with the best window F1 on the fold's validation recordings; the alarm
+  grid:              # level stays the labelling rule (the forecast above 160 mN for > 10 % of the horizon)
+    accel_psd: [1.0e3, 1.0e4, 5.0e4, 2.0e5]
 lr: 0.0
 weight_decay: 0.0
 pos_weight: null

@@ -1,4 +1,5 @@
-# Instantaneous threshold (the paper's condition C1): warn when the current |F| is above it.
+# Instantaneous threshold (the paper's condition C1): warn when the current |F| is above the unsafe
+# threshold itself (zero lead by construction: it is kept as the paper's C1, not as a baseline).
 name: threshold
 family: scleral
 net: instant_threshold

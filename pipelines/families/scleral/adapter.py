@@ -10,33 +10,41 @@ import numpy as np
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from datasets.scleral.datamodule import FEATURES, ScleralWarningDataModule, WarningTaskSpec, ms_to_samples
+from datasets.scleral.datamodule import FEATURES, ScleralWarningDataModule, WarningTaskSpec
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.scleral.warning_module import WarningModule
 from pipelines.families.base import Family
-from pipelines.families.scleral.evaluation import collect_predictions, evaluate_predictions
+from pipelines.families.scleral.evaluation import EventScoring, collect_predictions, evaluate_predictions
 from pipelines.families.scleral.plots import plot_warning_timeline
 from pipelines.families.scleral.reports import evaluate_checkpoint, replay_study, tables_from_runs
+from pipelines.families.scleral.tuning import tune_on_validation
 from pipelines.metrics.warning import unsafe_events
 from pipelines.protocols import Fold
+from pipelines.stages import StageOutputs
 
 
-def build_module(cfg: DictConfig, spec: WarningTaskSpec) -> WarningModule:
-    """The configured network inside a ``WarningModule``; task-derived sizes are injected."""
+def net_kwargs_of(cfg: DictConfig, spec: WarningTaskSpec) -> dict[str, Any]:
+    """The configured net arguments with the task-derived sizes injected."""
     net_kwargs = OmegaConf.to_container(cfg.model.net_kwargs, resolve=True) if cfg.model.get("net_kwargs") else {}
     net_kwargs.update(
         horizon_samples=spec.horizon, sample_rate_hz=spec.sample_rate_hz, step_s=spec.history.stride / spec.sample_rate_hz,
         threshold_mN=net_kwargs.get("threshold_mN", spec.threshold_mN), fraction=net_kwargs.get("fraction", spec.fraction),
     )
-    return instantiate(cfg.model.module, net_kwargs=net_kwargs, n_features=len(FEATURES), task=spec.as_dict())
+    return net_kwargs
+
+
+def build_module(cfg: DictConfig, spec: WarningTaskSpec, net_kwargs: dict[str, Any] | None = None) -> WarningModule:
+    """The configured network inside a ``WarningModule`` (``net_kwargs``: default the configured ones)."""
+    kwargs = net_kwargs_of(cfg, spec) if net_kwargs is None else net_kwargs
+    return instantiate(cfg.model.module, net_kwargs=kwargs, n_features=len(FEATURES), task=spec.as_dict())
 
 
 class ScleralFamily(Family):
     """What the fold loop and evaluate.py need of the scleral family."""
 
     name = "scleral"
-    main_metrics = ("beta", "warning_time_median_s", "false_alarms_per_min", "precision", "recall", "f1", "auroc", "alpha", "n_events")
+    main_metrics = ("beta", "beta_react", "warning_time_median_s", "false_alarms_per_min", "precision", "recall", "f1", "auroc", "alpha", "n_events")
 
     def task_spec(self, cfg: DictConfig) -> WarningTaskSpec:
         return WarningTaskSpec.from_config(cfg.dataset)
@@ -45,7 +53,13 @@ class ScleralFamily(Family):
         return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test), self.task_spec(cfg))
 
     def build_module(self, cfg: DictConfig, dm: ScleralWarningDataModule) -> WarningModule:
-        module = build_module(cfg, dm.spec)
+        """The fold's module; a baseline with ``model.tune`` gets its level / noise chosen on the
+        fold's validation recordings (``tuning.tune_on_validation``)."""
+        kwargs = net_kwargs_of(cfg, dm.spec)
+        if cfg.model.get("tune"):
+            tune_cfg = OmegaConf.to_container(cfg.model.tune, resolve=True)
+            kwargs = tune_on_validation(tune_cfg, kwargs, lambda kw: build_module(cfg, dm.spec, kw), dm)
+        module = build_module(cfg, dm.spec, kwargs)
         if dm.mean is not None:
             module.set_normalizer(dm.mean, dm.std)
         return module
@@ -55,8 +69,8 @@ class ScleralFamily(Family):
         rec_ids = dm.ids["test"]
         table = collect_predictions(preds, rec_ids)
         mags = {rid: dm.magnitude(rid) for rid in rec_ids}
-        merge_gap = ms_to_samples(cfg.dataset.events.merge_gap_ms, spec.sample_rate_hz)
-        metrics, streams = evaluate_predictions(table, mags, spec, merge_gap, dm.store.manifest)
+        scoring = EventScoring.from_config(cfg.dataset.events, spec.sample_rate_hz)
+        metrics, streams = evaluate_predictions(table, mags, spec, scoring, dm.store.manifest)
         out_dir.mkdir(parents=True, exist_ok=True)
         pred_path = out_dir / "predictions.csv"
         atomic_write_text(pred_path, table.to_csv(index=False))
@@ -64,13 +78,23 @@ class ScleralFamily(Family):
         for rid in rec_ids[: int(cfg.evaluation.n_plots)]:
             s = streams[rid]
             t = np.arange(s["lo"], s["hi"]) / spec.sample_rate_hz
-            events = unsafe_events(s["magnitude"], spec.threshold_mN, merge_gap)
+            events = unsafe_events(s["magnitude"], spec.threshold_mN, scoring.merge_gap)
             artifacts.append(
                 plot_warning_timeline(
                     t, s["magnitude"], s["warning"], spec.threshold_mN, events, out_dir / f"timeline_{rid}.png",
                     title=f"{cfg.name}: {rid}", prob=s["prob"],
                 )
             )
+        return metrics, artifacts
+
+    def evaluate_fold(self, cfg: DictConfig, dm: ScleralWarningDataModule, outputs: StageOutputs, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+        """``evaluate`` plus the values a baseline's tuning chose (``tuned.<arg>``, e.g. the level in mN)."""
+        metrics, artifacts = super().evaluate_fold(cfg, dm, outputs, out_dir)
+        if cfg.model.get("tune"):
+            chosen = dict(outputs.models[outputs.last].hparams.net_kwargs)
+            for key in ["level_mN", *(cfg.model.tune.get("grid") or {})]:
+                if key in chosen:
+                    metrics[f"tuned.{key}"] = float(chosen[key])
         return metrics, artifacts
 
     @property

@@ -49,3 +49,22 @@ def plot_calibration(applied: np.ndarray, computed: np.ndarray, rmse: float, pat
     ax.set_ylabel("calculated force (mN)")
     ax.set_title(f"FBG tool validation, RMSE {rmse:.2f} mN")
     return save_figure(fig, path)
+
+
+def plot_operating_curves(curves: dict[str, "object"], path: str | Path, target_fa_per_min: float, max_fa_per_min: float = 30.0) -> Path:
+    """beta, beta_react and median lead (s) against false alarms per minute, one line per predictor;
+    ``curves``: name -> DataFrame of ``evaluation.operating_curve`` (one row per decision threshold)."""
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharex=True)
+    for name, df in curves.items():
+        d = df.sort_values("false_alarms_per_min")
+        for ax, key in zip(axes, ("beta", "beta_react", "warning_time_median_s"), strict=True):
+            ax.plot(d["false_alarms_per_min"], d[key], marker=".", ms=3, lw=1, label=name)
+    for ax, label in zip(axes, ("beta (warned strictly before onset)", "beta_react (lead >= reaction time)", "median lead (s)"), strict=True):
+        ax.axvline(target_fa_per_min, color="k", ls=":", lw=0.8)
+        ax.set_xlim(0, max_fa_per_min)
+        ax.set_xlabel("false alarms per minute")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Operating curves over the decision threshold (test recordings pooled over folds; cuts on the rising branch)")
+    return save_figure(fig, path)

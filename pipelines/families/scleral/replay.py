@@ -1,9 +1,14 @@
 """Closed-loop replay of the scleral validation study (the paper's Section III-B, Tables I-III).
 
 Simulated users perform vessel-following trials while a warning sounds from: nothing (C0), the
-instantaneous threshold (C1), the LSTM predictor 250 ms ahead (C2), 500 ms ahead (C3). The user
-hears a warning after the reaction time and slows down, backs off and re-centres the pivot (see
-``datasets.scleral.simulator``). The conditions of one repetition share the trial seed (the same
+instantaneous threshold (C1), an instantaneous threshold at the lower level whose alarm rate on the
+training user's recordings matches a predictor's (C1m, matched to ``replay.matched``), the LSTM
+predictor 250 ms ahead (C2), 500 ms ahead (C3). The user hears a warning after the reaction time and
+slows down, backs off and re-centres the pivot; every heeded alarm costs task time and alarms the
+user judged false lower the probability of heeding the next (``AlarmResponse`` of
+``datasets.scleral.simulator``, parameters in ``replay.response``). So C1m against its predictor
+separates prediction from alarm frequency. Every condition's events are scored on the one common
+look-back (``dataset.events.lookback_ms``). The conditions of one repetition share the trial seed (the same
 vessel, noise and behaviour draws), so they differ only by the feedback. The study runs on the
 closed-loop harness (``pipelines.closed_loop``): one episode = one trial of (condition, user, rep).
 """
@@ -25,11 +30,13 @@ from datasets.scleral.datamodule import WarningTaskSpec, ms_to_samples
 from datasets.scleral.fbg import FBGCalibration, calibration_validation
 from datasets.scleral.generate import trial_seed
 from datasets.scleral.labels import force_magnitude
-from datasets.scleral.simulator import USERS, run_trial
+from datasets.scleral.simulator import USERS, AlarmResponse, VesselFollowingTrial
+from datasets.store.reader import open_store
 from datasets.store.writer import atomic_write_text
 from models.scleral.streaming import StreamingWarningPredictor
 from models.scleral.warning_module import WarningModule
 from pipelines.closed_loop import ClosedLoopStudy, Episode, EpisodeKey, Traces, file_digest, require_checkpoint, run_study
+from pipelines.families.scleral.matching import match_alarm_rate
 from pipelines.families.scleral.plots import plot_calibration, plot_warning_timeline
 from pipelines.metrics.warning import event_counts, unsafe_events
 from pipelines.plots import plot_grouped_bars
@@ -37,7 +44,7 @@ from pipelines.tables import mean_sd, write_table
 
 log = logging.getLogger(__name__)
 
-CONDITIONS = ("C0", "C1", "C2", "C3")
+CONDITIONS = ("C0", "C1", "C1m", "C2", "C3")
 PREDICTOR_CONDITIONS = ("C2", "C3")
 
 
@@ -64,11 +71,10 @@ def load_predictor(ckpt: str | Path, emit_rate_hz: float | None = None) -> tuple
 
 @dataclass
 class WarningPolicy:
-    """A condition's warning source and the look-back interval (ms) its events are scored with."""
+    """A condition's warning source: none (C0), a threshold on |F| (C1, C1m) or a predictor (C2, C3)."""
 
-    horizon_ms: float
-    threshold_mN: float | None = None  # C1: warn while |F| > threshold
-    predictor: StreamingWarningPredictor | None = None  # C2, C3
+    threshold_mN: float | None = None
+    predictor: StreamingWarningPredictor | None = None
 
     def source(self) -> Callable[[np.ndarray], bool] | None:
         """The warning function of a new trial (the predictor is reset); None: no warning (C0)."""
@@ -97,8 +103,10 @@ class ReplayStudy(ClosedLoopStudy):
     kind = "replay"
     conditions = CONDITIONS
 
-    def __init__(self, users: list[str], reps: int, checkpoints: dict[str, str], threshold_mN: float, horizons_ms: dict[str, float],
-                 merge_gap_ms: float, seed: int = 100, calibration: FBGCalibration | None = None, params: dict[str, Any] | None = None) -> None:
+    def __init__(self, users: list[str], reps: int, checkpoints: dict[str, str], threshold_mN: float, lookback_ms: float,
+                 merge_gap_ms: float, reaction_ms: float, seed: int = 100, calibration: FBGCalibration | None = None,
+                 params: dict[str, Any] | None = None, response: AlarmResponse | None = None,
+                 matched_levels_mN: dict[str, float] | None = None) -> None:
         unknown = [u for u in users if u not in USERS]
         if unknown:
             raise KeyError(f"unknown users {unknown}; valid: {sorted(USERS)}")
@@ -109,9 +117,13 @@ class ReplayStudy(ClosedLoopStudy):
             require_checkpoint(path, f"checkpoint of {cond}")
         self.subjects, self.reps = list(users), int(reps)
         self.checkpoints = dict(checkpoints)
-        self.threshold_mN, self.horizons_ms, self.merge_gap_ms = float(threshold_mN), dict(horizons_ms), float(merge_gap_ms)
+        self.threshold_mN, self.lookback_ms, self.merge_gap_ms = float(threshold_mN), float(lookback_ms), float(merge_gap_ms)
+        self.reaction_ms = float(reaction_ms)
         self.base_seed = int(seed)
         self.calibration_model = calibration
+        self.response = response or AlarmResponse()
+        self.matched_levels_mN = dict(matched_levels_mN or {})
+        self.conditions = tuple(c for c in CONDITIONS if c != "C1m" or "C1m" in self.matched_levels_mN)
         self._params = params or {}
 
     # -- episodes ------------------------------------------------------------------------------
@@ -119,29 +131,33 @@ class ReplayStudy(ClosedLoopStudy):
         return trial_seed(self.base_seed, subject, rep, "R")
 
     def policy(self, condition: str) -> WarningPolicy:
-        horizon_ms = float(self.horizons_ms.get(condition, 0.0))
-        predictor = None
-        if condition in self.checkpoints:  # a predictor's look-back interval is its own horizon
-            predictor, spec = load_predictor(self.checkpoints[condition])
-            horizon_ms = 1000.0 * spec.horizon / spec.sample_rate_hz
         if condition == "C0":
-            return WarningPolicy(horizon_ms)
+            return WarningPolicy()
         if condition == "C1":
-            return WarningPolicy(horizon_ms, threshold_mN=self.threshold_mN)
-        return WarningPolicy(horizon_ms, predictor=predictor)
+            return WarningPolicy(threshold_mN=self.threshold_mN)
+        if condition in self.matched_levels_mN:
+            return WarningPolicy(threshold_mN=self.matched_levels_mN[condition])
+        return WarningPolicy(predictor=load_predictor(self.checkpoints[condition])[0])
 
     def episode(self, key: EpisodeKey, policy: WarningPolicy) -> Episode:
         rec_warn = RecordingWarning(policy.source())
-        rec = run_trial(USERS[key.subject], key.seed, warning_fn=rec_warn)
+        trial = VesselFollowingTrial(USERS[key.subject], key.seed, response=self.response)
+        warning = False
+        while not trial.done:
+            warning = rec_warn(trial.step(warning))
+        rec = trial.record()
         mag = force_magnitude(rec["force"])
         warn = np.array(rec_warn.trace, dtype=bool)
         fs = 1.0 / float(np.median(np.diff(rec["time"])))
-        counts = event_counts(mag, warn, fs, self.threshold_mN, ms_to_samples(policy.horizon_ms, fs), ms_to_samples(self.merge_gap_ms, fs))
+        counts = event_counts(mag, warn, fs, self.threshold_mN, ms_to_samples(self.lookback_ms, fs), ms_to_samples(self.merge_gap_ms, fs),
+                              ms_to_samples(self.reaction_ms, fs))
         s = counts.summary()
         record = {
             "user": key.subject, "rep": key.rep, "condition": key.condition, "alpha": s["alpha"], "n_events": counts.n_events,
-            "n_predicted": counts.n_predicted, "warning_times_s": list(counts.warning_times_s),
-            "false_alarms_per_min": s["false_alarms_per_min"], "duration_s": len(mag) / fs,
+            "n_predicted": counts.n_predicted, "n_react": counts.n_react, "warning_times_s": list(counts.warning_times_s),
+            "false_alarms_per_min": s["false_alarms_per_min"], "n_false_alarms": counts.n_false_alarms,
+            "n_alarms": len(unsafe_events(warn.astype(float), 0.5, ms_to_samples(self.merge_gap_ms, fs))), "n_onsets": trial.alarms_heard,
+            "n_heeded": trial.alarms_heeded, "n_judged_false": trial.alarms_judged_false, "duration_s": len(mag) / fs,
         }
         return Episode(record, ReplayTrace(mag, warn, fs))
 
@@ -158,12 +174,12 @@ class ReplayStudy(ClosedLoopStudy):
         return None if self.calibration_model is None else calibration_validation(self.calibration_model, seed=self.base_seed)
 
     def tables(self, frame: pd.DataFrame, out_dir: Path) -> dict[str, pd.DataFrame]:
-        tables = replay_tables(frame, out_dir)
+        tables = replay_tables(frame, out_dir, self.matched_levels_mN)
         atomic_write_text(out_dir / "replay_trials.csv", frame.drop(columns=["warning_times_s"]).to_csv(index=False))
         return tables
 
     def plots(self, frame: pd.DataFrame, tables: dict[str, pd.DataFrame], traces: Traces, out_dir: Path) -> list[Path]:
-        paths = replay_plots(traces, self.subjects[:1] if self.reps else [], tables, out_dir, self.threshold_mN, self.merge_gap_ms)
+        paths = replay_plots(traces, self.subjects[:1] if self.reps else [], tables, out_dir, self.threshold_mN, self.merge_gap_ms, self.conditions)
         if self.calibration is not None:
             c = self.calibration
             paths.append(plot_calibration(c["applied_mN"], c["computed_mN"], c["rmse_mN"], out_dir / "fbg_calibration.png"))
@@ -173,12 +189,17 @@ class ReplayStudy(ClosedLoopStudy):
         ordering = alpha_ordering(frame)
         summary = {} if self.calibration is None else {"calibration_rmse_mN": self.calibration["rmse_mN"]}
         summary.update({"alpha_order_users_ok": float(sum(ordering.values())), "n_users": float(len(ordering))})
-        for cond in CONDITIONS:
+        summary.update({f"matched_level_mN.{c}": v for c, v in self.matched_levels_mN.items()})
+        for cond in self.conditions:
             c = frame[frame["condition"] == cond]
             summary[f"alpha.{cond}"] = float(c["alpha"].mean())
             summary[f"duration_s.{cond}"] = float(c["duration_s"].mean())
+            minutes = float(c["duration_s"].sum()) / 60.0
+            summary[f"alarms_per_min.{cond}"] = float(c["n_alarms"].sum()) / minutes if minutes else float("nan")
+            summary[f"false_alarms_per_min.{cond}"] = float(c["n_false_alarms"].sum()) / minutes if minutes else float("nan")
             if cond != "C0" and c["n_events"].sum():
                 summary[f"beta.{cond}"] = float(c["n_predicted"].sum() / c["n_events"].sum())
+                summary[f"beta_react.{cond}"] = float(c["n_react"].sum() / c["n_events"].sum())
                 wt = np.concatenate([np.asarray(w, float) for w in c["warning_times_s"]])
                 if len(wt):
                     summary[f"warning_time_mean_s.{cond}"] = float(wt.mean())
@@ -189,43 +210,72 @@ class ReplayStudy(ClosedLoopStudy):
         m = {f"alpha.{u}": float(g["alpha"].mean()) for u, g in by_user}
         m.update({f"n_events.{u}": float(g["n_events"].sum()) for u, g in by_user})
         m.update({f"n_predicted.{u}": float(g["n_predicted"].sum()) for u, g in by_user})
+        m.update({f"n_react.{u}": float(g["n_react"].sum()) for u, g in by_user})
         m.update({f"duration_s.{u}": float(g["duration_s"].mean()) for u, g in by_user})
+        m.update({f"n_alarms.{u}": float(g["n_alarms"].sum()) for u, g in by_user})
+        m.update({f"n_false_alarms.{u}": float(g["n_false_alarms"].sum()) for u, g in by_user})
         return m
 
     def params(self) -> dict[str, Any]:
         return self._params
 
 
-def replay_tables(frame: pd.DataFrame, out_dir: Path) -> dict[str, pd.DataFrame]:
-    """Tables I (alpha %), II (beta), III (early warning time) and operating time, per user and condition."""
+def replay_tables(frame: pd.DataFrame, out_dir: Path, matched_levels_mN: dict[str, float] | None = None) -> dict[str, pd.DataFrame]:
+    """Tables I (alpha %), II (beta, beta_react), III (early warning time), operating time and alarm
+    costs, per user and condition."""
     users = sorted(frame["user"].unique())
+    conds = [c for c in CONDITIONS if c in set(frame["condition"])]
     t1, t2, t3, t4 = [], [], [], []
     for user in users + ["all"]:
         sub = frame if user == "all" else frame[frame["user"] == user]
         row1, row2, row3, row4 = {"user": user}, {"user": user}, {"user": user}, {"user": user}
-        for cond in CONDITIONS:
+        for cond in conds:
             c = sub[sub["condition"] == cond]
             if c.empty:
                 continue
             row1[cond] = round(100 * float(c["alpha"].mean()), 2)
             row4[cond] = mean_sd(float(c["duration_s"].mean()), float(c["duration_s"].std(ddof=1)) if len(c) > 1 else None, 1)
             if cond != "C0":
-                n_ev, n_pr = int(c["n_events"].sum()), int(c["n_predicted"].sum())
-                row2[cond] = f"{n_pr / n_ev:.3f} ({n_pr}/{n_ev})" if n_ev else "-"
+                n_ev, n_pr, n_re = int(c["n_events"].sum()), int(c["n_predicted"].sum()), int(c["n_react"].sum())
+                row2[cond] = f"{n_pr / n_ev:.3f} ({n_pr}/{n_ev}); react {n_re / n_ev:.3f}" if n_ev else "-"
                 wt = np.concatenate([np.asarray(w, float) for w in c["warning_times_s"]]) if len(c) else np.zeros(0)
                 row3[cond] = mean_sd(float(wt.mean()), float(wt.std(ddof=1)) if len(wt) > 1 else None, 3) if len(wt) else "-"
         t1.append(row1), t2.append(row2), t3.append(row3), t4.append(row4)
+    costs = []
+    for cond in conds:
+        c = frame[frame["condition"] == cond]
+        minutes = float(c["duration_s"].sum()) / 60.0
+        n_al = int(c["n_alarms"].sum())
+        costs.append({
+            "condition": cond, "alpha_%": round(100 * float(c["alpha"].mean()), 2), "alarms": n_al,
+            "alarms_per_min": round(n_al / minutes, 2), "false_alarms": int(c["n_false_alarms"].sum()),
+            "false_alarms_per_min": round(float(c["n_false_alarms"].sum()) / minutes, 2),
+            "onsets": int(c["n_onsets"].sum()),
+            "heeded_%": round(100 * float(c["n_heeded"].sum()) / float(c["n_onsets"].sum()), 1) if n_al else float("nan"),
+            "judged_false": int(c["n_judged_false"].sum()),
+            "duration_s": mean_sd(float(c["duration_s"].mean()), float(c["duration_s"].std(ddof=1)) if len(c) > 1 else None, 1),
+        })
     tables = {
         "table1_alpha": pd.DataFrame(t1),
         "table2_beta": pd.DataFrame(t2),
         "table3_warning_time": pd.DataFrame(t3),
         "operating_time": pd.DataFrame(t4),
+        "alarm_costs": pd.DataFrame(costs),
     }
+    matched = "; ".join(f"{c}: instantaneous at {v:.1f} mN, the level whose alarm rate on the training user's recordings matches "
+                        f"the predictor's" for c, v in (matched_levels_mN or {}).items())
+    conditions_note = "C0 none, C1 instantaneous at the unsafe threshold, " + (f"{matched}, " if matched else "") + "C2 LSTM 250 ms, C3 LSTM 500 ms ahead."
     notes = {
-        "table1_alpha": "Unsafe force time percentage alpha (%), mean over repetitions; C0 none, C1 instantaneous, C2 250 ms, C3 500 ms ahead.",
-        "table2_beta": "Successful prediction rate beta = predicted / unsafe events (a warning within the horizon before onset; C1: at onset).",
-        "table3_warning_time": "Early warning time (s), mean +- SD over predicted events.",
-        "operating_time": "Trial duration (s), mean +- SD.",
+        "table1_alpha": f"Unsafe force time percentage alpha (%), mean over repetitions; {conditions_note}",
+        "table2_beta": "Successful prediction rate beta = predicted / unsafe events: a warning strictly before the onset within the common "
+                       "look-back (dataset.events.lookback_ms, every condition alike); react: share warned at lead >= the reaction time.",
+        "table3_warning_time": "Early warning time (s), mean +- SD over predicted events (common look-back).",
+        "operating_time": "Trial duration (s), mean +- SD: each heeded alarm costs the back-off and a pause (replay.response).",
+        "alarm_costs": "Per condition over all trials: alarms (warning runs closer than the merge gap counted as one, as in the rate "
+                       "matching), false alarms (warning runs with no unsafe sample within the look-back after them; in the closed loop an "
+                       "alarm that made the user avert the event counts as false too), onsets (every rise of the warning: each is one "
+                       "heed-or-ignore decision of the simulated user), share of onsets heeded (compliance falls with the alarms the user "
+                       "judged false), alarms judged false, trial duration. " + conditions_note,
     }
     for name, df in tables.items():
         write_table(df, out_dir / name, title=name.replace("_", " "), footnote=notes[name])
@@ -241,13 +291,14 @@ def alpha_ordering(frame: pd.DataFrame) -> dict[str, bool]:
     return out
 
 
-def replay_plots(traces: Traces, users: list[str], tables: dict[str, pd.DataFrame], out_dir: Path, threshold_mN: float, merge_gap_ms: float) -> list[Path]:
+def replay_plots(traces: Traces, users: list[str], tables: dict[str, pd.DataFrame], out_dir: Path, threshold_mN: float, merge_gap_ms: float,
+                 conditions: tuple[str, ...] = CONDITIONS) -> list[Path]:
     """Alpha per user and condition (bars) and, for ``users``' repetition 0, each condition's warning
     timeline (Fig. 7 style) on the trial's own time axis (its sampling rate)."""
     t1 = tables["table1_alpha"]
-    paths = [plot_grouped_bars(t1, "user", [c for c in CONDITIONS if c in t1], "alpha (%)", out_dir / "alpha_by_condition.png", "Unsafe time by condition")]
+    paths = [plot_grouped_bars(t1, "user", [c for c in conditions if c in t1], "alpha (%)", out_dir / "alpha_by_condition.png", "Unsafe time by condition")]
     for user in users:
-        for cond in CONDITIONS:
+        for cond in conditions:
             tr: ReplayTrace = traces(cond, user, 0)
             t = np.arange(len(tr.magnitude)) / tr.fs
             ev = unsafe_events(tr.magnitude, threshold_mN, ms_to_samples(merge_gap_ms, tr.fs))
@@ -256,15 +307,32 @@ def replay_plots(traces: Traces, users: list[str], tables: dict[str, pd.DataFram
 
 
 def replay_study(cfg: DictConfig) -> dict[str, float]:
-    """Run the replay (``cfg.replay``), write Tables I-III (+ operating time, calibration report), log to mlflow."""
+    """Run the replay (``cfg.replay``), write Tables I-III (+ operating time, alarm costs, calibration
+    report), log to mlflow. The matched conditions' levels are set from the training user's recordings."""
     rc = cfg.replay
     container = OmegaConf.to_container(cfg, resolve=True)
+    ev = cfg.dataset.events
+    matched: dict[str, float] = {}
+    rates: dict[str, dict[str, float]] = {}
+    if rc.get("matched"):
+        store = open_store(cfg.dataset.store)
+        ids = list(store.manifest[store.manifest["user"].astype(str).isin([str(u) for u in rc.match_users])]["recording_id"])
+        grid = rc.match_levels_mN
+        levels = list(np.arange(float(grid.start), float(grid.stop) + float(grid.step) / 2, float(grid.step)))
+        for cond, source in rc.matched.items():
+            m = match_alarm_rate(store, ids, str(rc.checkpoints[source]), levels, float(ev.merge_gap_ms))
+            matched[str(cond)] = m["level_mN"]
+            rates[str(cond)] = m
+            log.info("%s: level %.1f mN gives %.2f alarms/min on %d training-user recordings, %s %.2f /min",
+                     cond, m["level_mN"], m["threshold_alarms_per_min"], len(ids), source, m["predictor_alarms_per_min"])
     study = ReplayStudy(
-        list(rc.users), int(rc.reps), dict(rc.checkpoints), float(cfg.dataset.label.threshold_mN), dict(rc.horizons_ms),
-        float(cfg.dataset.events.merge_gap_ms), seed=int(rc.seed), calibration=FBGCalibration.from_config(cfg.dataset.calibration),
-        params={"replay": container["replay"], "dataset.label": container["dataset"]["label"]},
+        list(rc.users), int(rc.reps), dict(rc.checkpoints), float(cfg.dataset.label.threshold_mN), float(ev.lookback_ms),
+        float(ev.merge_gap_ms), float(ev.reaction_ms), seed=int(rc.seed), calibration=FBGCalibration.from_config(cfg.dataset.calibration),
+        params={"replay": container["replay"], "dataset.label": container["dataset"]["label"], "dataset.events": container["dataset"]["events"],
+                "matched": rates},
+        response=AlarmResponse(**container["replay"].get("response", {})), matched_levels_mN=matched,
     )
     summary = run_study(study, cfg).summary
-    log.info("replay: alpha C0..C3 = %s, ordering ok for %d/%d users",
-             [round(summary[f"alpha.{c}"], 4) for c in CONDITIONS], int(summary["alpha_order_users_ok"]), int(summary["n_users"]))
+    log.info("replay: alpha %s, ordering ok for %d/%d users",
+             {c: round(summary[f"alpha.{c}"], 4) for c in study.conditions}, int(summary["alpha_order_users_ok"]), int(summary["n_users"]))
     return summary

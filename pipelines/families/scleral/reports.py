@@ -11,12 +11,15 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig
 
-from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec, ms_to_samples
+from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec
 from datasets.store.reader import open_store
 from datasets.store.writer import atomic_write_text
 from models.scleral.warning_module import WarningModule
-from pipelines.families.scleral.evaluation import collect_predictions, evaluate_predictions
+from pipelines.families.scleral.evaluation import EventScoring, collect_predictions, evaluate_predictions, rising_branch
+from pipelines.families.scleral.operating import MagnitudeCache, load_fold_predictions, operating_point
+from pipelines.families.scleral.plots import plot_operating_curves
 from pipelines.families.scleral.replay import CONDITIONS, replay_study
+from pipelines.statistics import best_row, paired_margin
 from pipelines.tables import mean_sd, write_table
 from pipelines.tracking import completed_experiment_runs, latest_parent_runs
 
@@ -25,29 +28,57 @@ log = logging.getLogger(__name__)
 __all__ = ["evaluate_checkpoint", "replay_study", "tables_from_runs"]
 
 COMPARISON_METRICS = (
-    ("beta", 3), ("warning_time_median_s", 3), ("false_alarms_per_min", 2), ("precision", 3), ("recall", 3),
+    ("beta", 3), ("beta_react", 3), ("warning_time_median_s", 3), ("false_alarms_per_min", 2), ("precision", 3), ("recall", 3),
     ("f1", 3), ("auroc", 3),
 )
 
 
 def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
-    """Model comparison (mean +- SD over folds) and replay tables from completed mlflow runs."""
+    """Model comparison (mean +- SD over folds, baseline rows, best row, margins over the strongest
+    baseline), the operating curves and the matched false-alarm-rate table, and the replay tables,
+    from completed mlflow runs and the prediction tables their folds saved (no retraining)."""
     tracker, experiments = completed_experiment_runs(cfg)
-    rows = []
+    baselines = set(cfg.dataset.get("report_baselines") or [])
+    store = open_store(cfg.dataset.store)
+    spec = WarningTaskSpec.from_config(cfg.dataset)
+    scoring = EventScoring.from_config(cfg.dataset.events, spec.sample_rate_hz)
+    op_cfg = cfg.dataset.operating_point
+    target = float(op_cfg.false_alarms_per_min)
+    mags = MagnitudeCache(store)
+    rows, ops = [], {}
     for exp in experiments:
         run = exp.parent
         m = run.data.metrics
         params = run.data.params
-        row = {"experiment": exp.name, "model": run.data.tags.get("surgforce.model", "?"),
+        model = run.data.tags.get("surgforce.model", "?")
+        row = {"experiment": exp.name, "model": model, "baseline": model in baselines,
                "horizon_ms": params.get("dataset.label.horizon_ms", "?"), "protocol": run.data.tags.get("surgforce.protocol", "?"),
-               "folds": len(exp.folds)}
+               "folds": len(exp.folds), "_f1": m.get("f1.mean", float("nan"))}
         for key, digits in COMPARISON_METRICS:
             row[key] = mean_sd(m.get(f"{key}.mean", float("nan")), m.get(f"{key}.sd"), digits)
+        tuned = {k[len("tuned."):-len(".mean")]: v for k, v in m.items() if k.startswith("tuned.") and k.endswith(".mean")}
+        row["tuned"] = ", ".join(f"{k}={v:.4g}" for k, v in sorted(tuned.items())) or "-"
         rows.append(row)
+        folds = load_fold_predictions(Path(cfg.paths.root) / "reports" / exp.name)
+        if folds:
+            ops[exp.name] = operating_point(folds, spec, scoring, mags, store.manifest, target, int(op_cfg.n_cuts))
+        else:
+            log.warning("experiment %s saved no predictions under %s/reports: left out of the operating-point tables", exp.name, cfg.paths.root)
     df = pd.DataFrame(rows)
     out = Path(cfg.paths.report_dir)
-    write_table(df, out / "model_comparison", title="Early-warning models on held-out users (mean ± SD over folds)",
-                footnote="beta: predicted / unsafe events; warning time: median over predicted events (s); false alarms per minute of test time.")
+    if df.empty:
+        log.warning("no completed experiments: no tables written")
+        return df
+    comparison, notes = mark_and_margin(df, {e: {u: v for u, v in o.f1_per_user.items()} for e, o in ops.items()}, "_f1", "f1")
+    write_table(comparison, out / "model_comparison", title="Early-warning models and trivial baselines (mean ± SD over folds, test recordings)",
+                footnote="beta: events warned strictly before the onset within the common look-back "
+                         f"({cfg.dataset.events.lookback_ms:g} ms, every row alike); beta_react: warned at lead >= "
+                         f"{cfg.dataset.events.reaction_ms:g} ms; warning time: median lead over predicted events (s); false alarms per minute "
+                         "of test time; precision / recall / F1 per window at each predictor's own decision rule; baselines' tuned values "
+                         "(level, noise, fit span) chosen on each fold's validation recordings. ** best F1 of its horizon / protocol group. "
+                         "Margin: F1 of the model minus the strongest baseline of its group, paired over test users. " + " ".join(notes))
+    if ops:
+        write_operating_tables(df, ops, target, out, cfg)
     replays = latest_parent_runs(tracker, None, kind="replay")
     if replays:
         run = sorted(replays.values(), key=lambda r: r.info.start_time)[-1]
@@ -58,7 +89,63 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
         t2 = pd.DataFrame([{"user": u, **{c: _ratio(by_cond[c], u) for c in CONDITIONS[1:] if c in by_cond}} for u in users])
         write_table(t2, out / "table2_beta_from_runs", title="Table II: successful prediction rate beta", footnote=f"from mlflow run {run.info.run_id}")
     log.info("tables written to %s", out)
-    return df
+    return comparison
+
+
+def _group(row) -> tuple[str, str]:
+    return str(row["horizon_ms"]), str(row["protocol"])
+
+
+def mark_and_margin(df: pd.DataFrame, per_user: dict[str, dict[str, float]], value_col: str, label: str) -> tuple[pd.DataFrame, list[str]]:
+    """Mark the best row (``value_col``, higher better) of each (horizon, protocol) group with **, and
+    give each non-baseline row its margin over the group's strongest baseline, paired over the
+    ``per_user`` units (experiment -> user -> value). Returns the table and footnote sentences."""
+    out = df.copy()
+    out["margin_vs_best_baseline"] = "-"
+    notes = []
+    for key, grp in out.groupby(out.apply(_group, axis=1)):
+        best = best_row(dict(zip(grp["experiment"], grp[value_col], strict=True)))
+        base = grp[grp["baseline"]]
+        strongest = best_row(dict(zip(base["experiment"], base[value_col], strict=True))) if len(base) else None
+        for i in grp.index:
+            exp = out.at[i, "experiment"]
+            if exp == best:
+                out.at[i, "experiment"] = f"**{exp}**"
+            if strongest is not None and not out.at[i, "baseline"]:
+                mg = paired_margin(per_user.get(exp, {}), per_user.get(strongest, {}))
+                out.at[i, "margin_vs_best_baseline"] = f"{mg.describe(3)} vs {strongest}"
+        if best is not None and strongest is not None and best == strongest:
+            notes.append(f"Horizon {key[0]} ms / {key[1]}: the baseline {strongest} has the best {label}; no model beats it.")
+    return out.drop(columns=[value_col]), notes
+
+
+def write_operating_tables(df: pd.DataFrame, ops: dict, target: float, out: Path, cfg: DictConfig) -> list[Path]:
+    """The operating-curve plot (all predictors), the curves as CSV and the matched false-alarm-rate table."""
+    paths = [plot_operating_curves({e: rising_branch(o.curve) for e, o in ops.items()}, out / "operating_curves.png", target)]
+    curves = pd.concat([o.curve.assign(experiment=e) for e, o in ops.items()], ignore_index=True)
+    atomic_write_text(out / "operating_curves.csv", curves.to_csv(index=False))
+    rows = []
+    for _, r in df.iterrows():
+        o = ops.get(r["experiment"])
+        if o is None or not o.matched:
+            continue
+        mt = o.matched
+        rows.append({"experiment": r["experiment"], "model": r["model"], "baseline": r["baseline"], "horizon_ms": r["horizon_ms"],
+                     "protocol": r["protocol"], "cut": ", ".join(f"{c:.4g}" for c in o.cuts.values()),
+                     "beta": round(mt["beta"], 3), "beta_react": round(mt["beta_react"], 3),
+                     "warning_time_median_s": round(mt["warning_time_median_s"], 3),
+                     "false_alarms_per_min": round(mt["false_alarms_per_min"], 2), "warning_share": round(mt["warning_share"], 3),
+                     "precision": round(mt["precision"], 3), "_v": mt["beta_react"]})
+    if rows:
+        table, notes = mark_and_margin(pd.DataFrame(rows), {e: o.matched_per_user for e, o in ops.items()}, "_v", "beta_react")
+        paths += write_table(table, out / "matched_false_alarm_rate", title=f"Predictors at a common false-alarm rate ({target:g} /min)",
+                             footnote=f"Per fold the decision threshold (cut: probability for a network, |F| level in mN for a baseline) is the "
+                                      f"most sensitive one whose false-alarm rate on the fold's VALIDATION recordings is at most {target:g} /min "
+                                      "(on the curve's rising branch, see evaluation.cut_for_rate); "
+                                      "the row reports TEST figures at that cut (the test false-alarm rate may differ); warning_share: share of test "
+                                      "time warned; precision: per window. ** best beta_react of "
+                                      "its group; margin: beta_react minus the strongest baseline's, paired over test users. " + " ".join(notes))
+    return paths
 
 
 def _ratio(m: dict, user: str) -> str:
@@ -83,8 +170,8 @@ def evaluate_checkpoint(cfg: DictConfig) -> dict[str, float]:
     with torch.inference_mode():
         preds = [module.predict_step(b, i) for i, b in enumerate(dm.predict_dataloader())]
     table = collect_predictions(preds, ids)
-    merge_gap = ms_to_samples(cfg.dataset.events.merge_gap_ms, spec.sample_rate_hz)
-    metrics, _ = evaluate_predictions(table, {r: dm.magnitude(r) for r in ids}, spec, merge_gap, store.manifest)
+    scoring = EventScoring.from_config(cfg.dataset.events, spec.sample_rate_hz)
+    metrics, _ = evaluate_predictions(table, {r: dm.magnitude(r) for r in ids}, spec, scoring, store.manifest)
     out = Path(cfg.paths.report_dir)
     atomic_write_text(out / "checkpoint_metrics.json", json.dumps(metrics, indent=1, sort_keys=True))
     log.info("checkpoint %s on %d recordings: %s", cc.path, len(ids), {k: round(v, 4) for k, v in metrics.items() if "." not in k})
