@@ -28,6 +28,10 @@ stages:
       - scleral_kalman_h500
       - scleral_threshold_h500
       - scleral_kfold_lstm_h500
+      - scleral_threshold_tuned_h500
+      - scleral_extrapolation_h500
+      - scleral_threshold_tuned_h250
+      - scleral_extrapolation_h250
     do:
       cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
       deps:
@@ -59,6 +63,7 @@ stages:
     deps:
       - checkpoints/scleral_lstm_h250
       - checkpoints/scleral_lstm_h500
+      - data/scleral_${size}.h5
       - evaluate.py
       - datasets
       - models
@@ -84,9 +89,27 @@ stages:
       - reports/metrics/scleral_kalman_h500.json
       - reports/metrics/scleral_threshold_h500.json
       - reports/metrics/scleral_kfold_lstm_h500.json
+      - reports/metrics/scleral_threshold_tuned_h500.json
+      - reports/metrics/scleral_threshold_tuned_h250.json
+      - reports/metrics/scleral_extrapolation_h500.json
+      - reports/metrics/scleral_extrapolation_h250.json
       - reports/metrics/scleral_replay.json
+      - reports/scleral_lstm_h500
+      - reports/scleral_lstm_h250
+      - reports/scleral_rnn_h500
+      - reports/scleral_kalman_h500
+      - reports/scleral_threshold_h500
+      - reports/scleral_kfold_lstm_h500
+      - reports/scleral_threshold_tuned_h500
+      - reports/scleral_threshold_tuned_h250
+      - reports/scleral_extrapolation_h500
+      - reports/scleral_extrapolation_h250
+      - data/scleral_${size}.h5
       - evaluate.py
       - pipelines/families/scleral
+      - pipelines/metrics
+      - pipelines/statistics.py
+      - datasets/scleral
       - pipelines/tables.py
       - pipelines/tracking.py
       - pipelines/plots.py
