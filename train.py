@@ -14,7 +14,7 @@ import hydra
 from omegaconf import DictConfig
 
 from datasets.store.errors import user_errors_without_traceback
-from pipelines.fold_loop import objective, run_experiment
+from pipelines.fold_loop import check_objective, objective, run_experiment
 
 log = logging.getLogger("train")
 
@@ -23,6 +23,7 @@ log = logging.getLogger("train")
 def main(cfg: DictConfig) -> float:
     """Returns the metric a sweeper optimises (``cfg.optimize_metric``, set per dataset)."""
     with user_errors_without_traceback(log, f"experiment {cfg.get('name')}"):
+        check_objective(str(cfg.optimize_metric))
         metrics = run_experiment(cfg)
         log.info("%s: %s", cfg.name, {k: round(v, 4) for k, v in metrics.items() if k.endswith(".mean") and "." not in k[:-5]})
         return objective(metrics, cfg.optimize_metric)

@@ -23,7 +23,6 @@ resume: true
 
 evaluation:
   n_plots: 3
-  split: test     # the fold loop sets val on its validation pass (val/<metric>)
 
 hydra:
   job:

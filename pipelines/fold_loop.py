@@ -97,7 +97,7 @@ def validation_metrics(cfg: DictConfig, family: Family, store, fold: Fold, seed:
     the datamodule is built again with the validation recordings as its test split (training and
     validation unchanged, so normalisation and anything tuned on validation are the same), the stages
     are loaded from their checkpoints (nothing is refitted), no plots. Keys ``val/<metric>``."""
-    vcfg = with_overrides(cfg, ("evaluation.n_plots=0", "evaluation.split=val"))
+    vcfg = with_overrides(cfg, ("evaluation.n_plots=0",))
     L.seed_everything(seed, workers=True, verbose=False)
     dm = family.datamodule(vcfg, store, replace(fold, test=fold.val))
     dm.setup("fit")
@@ -162,14 +162,19 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     return agg
 
 
+def check_objective(key: str) -> None:
+    """Refuse a test metric as the sweep objective (before anything is trained)."""
+    if not (key.startswith(VAL_PREFIX) or f"/{VAL_PREFIX}" in key):
+        raise ValueError(f"optimize_metric '{key}' is a test metric; a sweeper must get a validation value: "
+                         f"optimize_metric={VAL_PREFIX}{key.rpartition('/')[2]} (with protocol.val_fraction > 0)")
+
+
 def objective(metrics: dict[str, float], key: str) -> float:
     """The value a sweeper optimises: a validation metric (``val/<metric>.mean``; a test metric is
     refused, selecting on test recordings would make every test figure optimistic). A variants
     experiment has one value per variant ('<variant>/val/<metric>.mean'): name one; a key that is
     absent gives NaN with a warning that lists the candidates."""
-    if not (key.startswith(VAL_PREFIX) or f"/{VAL_PREFIX}" in key):
-        raise ValueError(f"optimize_metric '{key}' is a test metric; a sweeper must get a validation value: "
-                         f"optimize_metric={VAL_PREFIX}{key.rpartition('/')[2]} (with protocol.val_fraction > 0)")
+    check_objective(key)
     if key in metrics:
         return float(metrics[key])
     candidates = sorted(k for k in metrics if k.endswith("/" + key))

@@ -84,7 +84,7 @@ def paired_margin(model: pd.Series | dict, baseline: pd.Series | dict, higher_is
     if len(d) < 2:
         return Margin(float(d.mean()), float("nan"), float("nan"), len(d))
     sd = float(d.std(ddof=1))
-    p = float(stats.ttest_rel(both["m"], both["b"]).pvalue) if sd > 0 else (0.0 if d.mean() != 0 else 1.0)
+    p = float(stats.ttest_rel(both["m"], both["b"]).pvalue) if sd > 0 else float("nan")  # no spread: no test
     return Margin(float(d.mean()), sd, p, len(d))
 
 
