@@ -24,7 +24,8 @@ def test_palpation_table4_through_mlflow(tmp_path):
         assert key in parent.data.metrics, key
     children = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parent.info.run_id}'", max_results=100)
     names = sorted(c.data.tags["surgforce.fold"] for c in children)
-    assert len(names) == 5 + 4 + 5 and "fz_unseen_tissue/out_T150" in names and "combined/fold4" in names
+    assert len(names) == 5 + 4 + 5 + 4 + 4 and "fz_unseen_tissue/out_T150" in names and "combined/fold4" in names
+    assert "ridge_imu_unseen_tissue/out_T120" in names and "mean_unseen_tissue/out_T250" in names  # baselines on the same folds
     unseen = next(c for c in children if c.data.tags["surgforce.fold"] == "fz_unseen_tissue/out_T150")
     assert unseen.data.tags["surgforce.variant"] == "fz_unseen_tissue"
     assert {"predictions.csv", "recording_metrics.csv", "force_crops.png"} <= {a.path for a in client.list_artifacts(unseen.info.run_id)}
@@ -35,8 +36,11 @@ def test_palpation_table4_through_mlflow(tmp_path):
 
     run_cli("evaluate.py", ["dataset=palpation", "mode=tables", "tables.experiments=[palpation_table4]"], tmp_path)
     table = (tmp_path / "reports/palpation_tables/palpation_table4/table4_unseen_tissue_three_axis.md").read_text()
-    for row in ("Fz baseline", "Fz unseen tissue", "Fz combined", "Fy combined", "Fx combined"):
+    for row in ("Fz baseline", "Fz unseen tissue", "Fz unseen tissue, ridge on IMU", "Fz combined", "Fy combined", "Fx combined"):
         assert row in table, row
+    assert "MixedLM" in table  # Table IV's test groups the recordings by operator
+    summary = (tmp_path / "reports/palpation_tables/palpation_table4/table4_unseen_tissue_three_axis_summary.md").read_text()
+    assert "ridge_imu_unseen_tissue (baseline)" in summary and "◀ best" in summary
     assert (tmp_path / "data/feature_cache").exists()  # features were cached, once
 
 

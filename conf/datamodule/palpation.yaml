@@ -14,6 +14,7 @@ inputs:
   video: ${model.inputs.video}
   imu: ${model.inputs.imu}
   modulus: ${model.inputs.modulus}
+  grey: ${oc.select:model.inputs.grey,0}
 backbone: ${model.backbone}
 weights: ${model.weights}
 input_size: ${model.input_size}

@@ -1,11 +1,16 @@
 # @package _global_
-# Table II: architectures (backbone x temporal model), 5-fold balanced CV. The CPU default runs a
-# documented subset of light backbones at 32 x 32; `size=paper` with the paper's nine (see README).
+# Table II: architectures (backbone x temporal model), 5-fold balanced CV, with the trivial
+# baselines run by the same folds and metrics. The CPU default runs a documented subset of light
+# backbones at 32 x 32; `size=paper` with the paper's nine (see README).
 defaults:
   - base/palpation
   - override /protocol: variants
 
 name: palpation_table2
+optimize_metric: Dense-BiLSTM/val/r2_fz.mean   # what a sweeper gets: the pre-registered model's validation R²
+tables:
+  reference: Dense-BiLSTM      # pre-registered reference of the significance marks (not chosen on test)
+  reference_rule: preregistered  # or best_on_test: the paper's choice (highest mean test R² of Fz), labelled so
 protocol:
   variants:
     Dense-BiLSTM: {overrides: [model.backbone=densenet201, model.temporal=bilstm]}
@@ -13,3 +18,7 @@ protocol:
     Mobile-BiLSTM: {overrides: [model.backbone=mobilenet_v3_small, model.temporal=bilstm]}
     DenseNet: {overrides: [model.backbone=densenet201, model.temporal=none]}
     Dense-LSTM: {overrides: [model.backbone=densenet201, model.temporal=lstm]}
+    # trivial baselines (models/palpation/baselines.py): same folds, same metric code
+    Mean: {overrides: [model.estimator.kind=mean, model.inputs.video=false, model.inputs.imu=false, model.inputs.modulus=false]}
+    Ridge-IMU: {overrides: [model.estimator.kind=ridge_imu, model.inputs.video=false]}
+    Ridge-Grey8: {overrides: [model.estimator.kind=ridge_grey, model.inputs.video=false, model.inputs.imu=false, model.inputs.modulus=false, model.inputs.grey=8]}

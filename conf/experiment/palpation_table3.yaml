@@ -1,7 +1,17 @@
 # @package _global_
-# Table III: ablation of the best model (Dense-BiLSTM): without Young's modulus, IMU, video.
+# Table III: ablation of the pre-registered model (Dense-BiLSTM): without Young's modulus, IMU, video;
+# the trivial baselines as rows of the same folds.
 defaults:
   - base/palpation
   - override /protocol: ablation
 
 name: palpation_table3
+optimize_metric: all/val/r2_fz.mean   # what a sweeper gets: the pre-registered model's validation R²
+tables:
+  reference: all               # the full model: each ablation is marked against it
+  reference_rule: preregistered
+protocol:
+  variants:                    # added to the ablation's variants: the trivial baselines on the same folds
+    Mean: {overrides: [model.estimator.kind=mean, model.inputs.video=false, model.inputs.imu=false, model.inputs.modulus=false]}
+    Ridge-IMU: {overrides: [model.estimator.kind=ridge_imu, model.inputs.video=false]}
+    Ridge-Grey8: {overrides: [model.estimator.kind=ridge_grey, model.inputs.video=false, model.inputs.imu=false, model.inputs.modulus=false, model.inputs.grey=8]}

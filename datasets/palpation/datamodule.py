@@ -19,11 +19,20 @@ from datasets.store.reader import RecordingStore
 
 @dataclass(frozen=True)
 class InputSpec:
-    """Which inputs the model uses (an ablation variant switches one off)."""
+    """Which inputs the model uses (an ablation variant switches one off); ``grey``: side of the
+    down-sampled grey frames a pixel baseline reads (0: none)."""
 
     video: bool = True
     imu: bool = True
     modulus: bool = True
+    grey: int = 0
+
+
+def grey_thumbnails(frames: np.ndarray, size: int) -> np.ndarray:
+    """(T, 3, H, W) uint8 -> (T, size * size) float32 in [0, 1]: the channel mean, area-averaged
+    to ``size`` x ``size`` pixels."""
+    x = torch.from_numpy(np.ascontiguousarray(frames)).float().mean(1, keepdim=True) / 255.0
+    return torch.nn.functional.adaptive_avg_pool2d(x, size).flatten(1).numpy()
 
 
 VIDEO_NORMS = ("train", "recording")
@@ -68,7 +77,8 @@ def collate(items: list[dict]) -> dict[str, torch.Tensor]:
 
 class PalpationDataModule(L.LightningDataModule):
     """Items per recording: ``video`` cached backbone features (T, D) (centred per recording with
-    ``video_norm='recording'``), ``imu`` (T, 18), ``modulus`` kPa, ``y`` (T, n_out) N and, with
+    ``video_norm='recording'``), ``imu`` (T, 18), ``modulus`` kPa, ``y`` (T, n_out) N, ``grey``
+    (T, g * g) down-sampled grey frames when ``inputs.grey`` = g > 0 (for a pixel baseline) and, with
     ``finetune``, the resampled ``frames`` (T, 3, H, W) uint8 for the trainable encoder. ``stats``:
     mean / SD of each input over the training recordings (the features of the initial weights)."""
 
@@ -96,7 +106,8 @@ class PalpationDataModule(L.LightningDataModule):
         man = self.store.manifest.set_index("recording_id")
         for rid in self.all_ids:
             row = man.loc[rid]
-            for flag, column, what in ((self.inputs.video, "has_video", "video"), (self.inputs.imu, "has_imu", "IMU")):
+            wants = ((self.inputs.video or self.inputs.grey > 0, "has_video", "video"), (self.inputs.imu, "has_imu", "IMU"))
+            for flag, column, what in wants:
                 if flag and not bool(row.get(column, False)):
                     raise DataValidationError(str(self.store.path), f"the model needs {what} but this recording has none "
                                                                     f"(run the variant without it)", rid, column)
@@ -113,7 +124,7 @@ class PalpationDataModule(L.LightningDataModule):
             self.cache = FeatureCache(self.cache_dir, self.backbone, self.weights, self.input_size, self.store, self.spec.rate_hz)
         seqs = {}
         for rid in self.all_ids:
-            need_frames = self.inputs.video and (self.finetune or not self.cache.path(rid).exists())
+            need_frames = (self.inputs.video and (self.finetune or not self.cache.path(rid).exists())) or self.inputs.grey > 0
             seqs[rid] = _cached_sequence(str(self.store.path), mtime, rid, self.spec, need_frames)
         feats = self.cache.fill(list(seqs.values()), self.progress) if self.cache else {}
         if self.video_norm == "recording":
@@ -128,7 +139,8 @@ class PalpationDataModule(L.LightningDataModule):
         for i, rid in enumerate(self.all_ids):
             s = seqs[rid]
             self.items[rid] = {"video": None if self.finetune else feats.get(rid), "frames": s.frames if self.finetune else None,
-                               "imu": s.imu if self.inputs.imu else None, "modulus": s.youngs_modulus, "y": s.targets, "rec": i}
+                               "imu": s.imu if self.inputs.imu else None, "modulus": s.youngs_modulus, "y": s.targets, "rec": i,
+                               "grey": grey_thumbnails(s.frames, self.inputs.grey) if self.inputs.grey > 0 else None}
         train = [self.items[r] for r in train_ids]
         if self.inputs.imu:
             m = np.concatenate([it["imu"] for it in train])

@@ -100,3 +100,43 @@ def shaft_directions(tip: np.ndarray, side: str) -> np.ndarray:
     """Unit vectors (T, 3) from the trocar to the tip along the instrument shaft."""
     d = tip - TROCARS_MM[side]
     return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+@dataclass(frozen=True)
+class Viewing:
+    """How one recording is filmed and lit (drawn per recording, so that neither the brightness of a
+    dimple nor the colour of the scene is fixed by the depth or the tissue): the light's direction
+    (zenith and azimuth angles, rad), the endoscope's distance above the surface (mm; the field of
+    view scales with it), the overall illumination gain, the camera's white balance (RGB gains), the
+    ambient share of the light, and where the disk's texture lies under the camera (offset mm,
+    rotation rad)."""
+
+    light_zenith_rad: float = math.radians(35.0)
+    light_azimuth_rad: float = math.radians(40.0)
+    camera_distance_mm: float = 100.0
+    gain: float = 1.0
+    white_balance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    ambient: float = 0.35
+    texture_offset_mm: tuple[float, float] = (0.0, 0.0)
+    texture_rotation_rad: float = 0.0
+
+    @property
+    def light(self) -> np.ndarray:
+        """Unit vector (3,) from the surface towards the light."""
+        z, a = self.light_zenith_rad, self.light_azimuth_rad
+        return np.array([math.sin(z) * math.cos(a), math.sin(z) * math.sin(a), math.cos(z)])
+
+    def view_half_width_mm(self, at_100_mm: float = 70.0) -> float:
+        """Half the width of the surface the frame shows (mm): ``at_100_mm`` at 100 mm, in proportion to the distance."""
+        return at_100_mm * self.camera_distance_mm / 100.0
+
+
+def draw_viewing(rng: np.random.Generator) -> Viewing:
+    """A recording's camera and lighting: light 15-60 deg from the vertical from any side, camera at
+    75-130 mm, illumination gain 0.7-1.3, white balance gains 0.85-1.15 per channel, ambient 0.2-0.5,
+    the texture anywhere within 20 mm and at any rotation."""
+    return Viewing(light_zenith_rad=math.radians(float(rng.uniform(15.0, 60.0))), light_azimuth_rad=float(rng.uniform(0.0, 2 * math.pi)),
+                   camera_distance_mm=float(rng.uniform(75.0, 130.0)), gain=float(rng.uniform(0.7, 1.3)),
+                   white_balance=tuple(float(x) for x in rng.uniform(0.85, 1.15, 3)), ambient=float(rng.uniform(0.2, 0.5)),
+                   texture_offset_mm=tuple(float(x) for x in rng.uniform(-20.0, 20.0, 2)),
+                   texture_rotation_rad=float(rng.uniform(0.0, 2 * math.pi)))

@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
-from datasets.palpation.scene import TROCARS_MM, shaft_directions
-from datasets.palpation.tissue import DISK_RADIUS_MM, TissueField, contact_force_N
+from datasets.palpation.scene import TROCARS_MM, Viewing, shaft_directions
+from datasets.palpation.tissue import DISK_RADIUS_MM, TissueField, contact_force_N, indentation_surface, tissue_texture
 
 GRAVITY = np.array([0.0, 0.0, -9.81])        # m/s^2
 MAGNETIC_FIELD_UT = np.array([21.0, 2.0, -43.0])
@@ -25,10 +25,11 @@ def _body_frames(s: np.ndarray) -> np.ndarray:
     return np.stack([x, y, s], axis=2)
 
 
-def imu_readings(tip_mm: np.ndarray, side: str, rate_hz: float, contact_rate: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """(T, 9) accelerometer (m/s^2, with gravity), gyroscope (rad/s), magnetometer (uT) in the body
-    frame of the IMU on the shaft outside the body; ``contact_rate`` (T,) force rate in N/s excites
-    the shaft's vibration."""
+def imu_readings(tip_mm: np.ndarray, side: str, rate_hz: float, rng: np.random.Generator) -> np.ndarray:
+    """(T, 9) accelerometer (m/s^2), gyroscope (rad/s), magnetometer (uT) in the body frame of the
+    IMU on the shaft outside the body. The accelerometer measures the specific force of its own
+    motion: the second derivative of its position (the shaft pivoting about the trocar) less gravity,
+    plus white noise; nothing of the contact force enters (the force sensor is under the tissue)."""
     s = shaft_directions(tip_mm, side)
     p = (TROCARS_MM[side] - IMU_OUTSIDE_MM * s) / 1000.0  # m
     dt = 1.0 / rate_hz
@@ -39,13 +40,6 @@ def imu_readings(tip_mm: np.ndarray, side: str, rate_hz: float, contact_rate: np
     acc = np.einsum("tij,tj->ti", Rt, acc_world - GRAVITY)
     gyro = np.einsum("tij,tj->ti", Rt, omega_world)
     mag = np.einsum("tij,tj->ti", Rt, np.broadcast_to(MAGNETIC_FIELD_UT, acc.shape))
-    # vibration of the shaft when the tip strikes / leaves the tissue: a damped 70 Hz ring
-    t = np.arange(len(s)) * dt
-    kernel_t = np.arange(int(0.08 * rate_hz)) * dt
-    kernel = np.exp(-kernel_t / 0.02) * np.sin(2 * math.pi * 70.0 * kernel_t)
-    ring = np.convolve(np.abs(contact_rate) * dt, kernel)[: len(t)]
-    acc[:, 0] += 0.6 * ring
-    acc[:, 1] += 0.4 * ring
     acc += rng.normal(0, 0.03, acc.shape)
     gyro += rng.normal(0, 0.004, gyro.shape) + rng.normal(0, 0.01, 3)
     mag += rng.normal(0, 0.6, mag.shape)
@@ -75,39 +69,47 @@ def contact_forces(tips: dict[str, np.ndarray], field: TissueField, rate_hz: flo
     return total.astype(np.float32)
 
 
-def render_frames(tips: dict[str, np.ndarray], field: TissueField, size: int, rng: np.random.Generator, view_mm: float = 70.0) -> np.ndarray:
-    """(T, size, size, 3) uint8 top views: torus and tissue (its colour and texture), the dimple the
-    indentation makes (wider and darker with depth), each instrument's shaft and tip, the tip's
-    shadow (its offset shows the height above the tissue), illumination flicker and sensor noise."""
+def render_frames(tips: dict[str, np.ndarray], field: TissueField, size: int, rng: np.random.Generator,
+                  viewing: Viewing | None = None) -> np.ndarray:
+    """(T, size, size, 3) uint8 top views rendered from the geometry: the tissue's albedo (its colour
+    and texture, placed as ``viewing`` says) shaded by the surface normal under the recording's light
+    (Lambert with an ambient share; the flat surface has shading 1), so a dimple shows as a bright
+    and a dark flank whose contrast grows non-linearly with its depth and depends on the light's
+    direction, its size in pixels on the camera distance; each instrument's shaft and tip, the tip's
+    shadow along the light (its offset shows the height above the tissue), the recording's
+    illumination gain and white balance, flicker and sensor noise."""
+    viewing = viewing or Viewing()
     spec = field.spec
+    view_mm = viewing.view_half_width_mm()
     g = np.linspace(-view_mm, view_mm, size)
     uu, vv = np.meshgrid(g, -g)
     r = np.hypot(uu, vv)
-    tex_rng = np.random.default_rng(spec.seed + 1)
-    texture = np.zeros_like(uu)
-    for _ in range(6):
-        k = tex_rng.normal(0, 1, 2) / spec.texture_scale_mm
-        texture += np.sin(uu * k[0] + vv * k[1] + tex_rng.uniform(0, 6.3))
-    texture = 1.0 + spec.texture_amplitude * texture / 3.0
-    base = np.where(r[..., None] <= DISK_RADIUS_MM, np.array(spec.colour) * texture[..., None], np.array([0.62, 0.45, 0.47]))
-    base = base * (1.0 - 0.25 * (r / (view_mm * 1.42))[..., None] ** 2)  # vignetting
+    texture = tissue_texture(spec, uu, vv, viewing.texture_offset_mm, viewing.texture_rotation_rad)
+    albedo = np.where(r[..., None] <= DISK_RADIUS_MM, np.array(spec.colour) * texture[..., None], np.array([0.62, 0.45, 0.47]))
+    vignette = (1.0 - 0.25 * (r / (view_mm * 1.42)) ** 2)[..., None]
+    camera = viewing.gain * np.array(viewing.white_balance)  # illumination and white balance, per channel
+    light = viewing.light
+    shadow_shift = light[:2] / max(light[2], 1e-3)  # mm of shadow offset per mm of tip height
     T = len(next(iter(tips.values())))
     frames = np.empty((T, size, size, 3), dtype=np.uint8)
-    light = np.array([0.45, 0.35])
     for i in range(T):
-        img = base.copy()
+        hu = np.zeros_like(uu)
+        hv = np.zeros_like(uu)
+        shade = np.ones_like(uu)
+        for tip in tips.values():
+            u, v, z = tip[i]
+            if z < 0:
+                _, su, sv = indentation_surface(uu - u, vv - v, -z)
+                hu += su
+                hv += sv
+            else:  # the tip's shadow on the surface, displaced along the light by its height
+                cu, cv = u - shadow_shift[0] * z, v - shadow_shift[1] * z
+                shade *= 1.0 - 0.35 * np.exp(-((uu - cu) ** 2 + (vv - cv) ** 2) / (2 * 3.5**2))
+        # Lambert: n = (-dh/du, -dh/dv, 1) / |.|, relative to the flat surface's n . l = l_z
+        lambert = np.clip((-hu * light[0] - hv * light[1] + light[2]) / np.sqrt(1.0 + hu**2 + hv**2), 0.0, None) / light[2]
+        img = albedo * vignette * ((viewing.ambient + (1.0 - viewing.ambient) * lambert) * shade)[..., None]
         for side, tip in tips.items():
             u, v, z = tip[i]
-            if z < 0:  # dimple: shading of the indented surface
-                depth = -z
-                sigma = 5.0 + 0.9 * depth
-                d2 = (uu - u) ** 2 + (vv - v) ** 2
-                img *= (1.0 - min(0.75, 0.06 * depth) * np.exp(-d2 / (2 * sigma**2)))[..., None]
-                rim = np.exp(-((np.sqrt(d2) - 1.6 * sigma) ** 2) / (2 * 2.0**2))
-                img += (0.05 * min(depth, 10.0) / 10.0 * rim)[..., None]
-            else:  # shadow of the tip on the surface, displaced by its height
-                su, sv = u + light[0] * z, v + light[1] * z
-                img *= (1.0 - 0.35 * np.exp(-((uu - su) ** 2 + (vv - sv) ** 2) / (2 * 3.5**2)))[..., None]
             # the shaft: from the trocar's projection to the tip
             tu, tv = TROCARS_MM[side][0], TROCARS_MM[side][1]
             du, dv = u - tu, v - tv
@@ -119,7 +121,7 @@ def render_frames(tips: dict[str, np.ndarray], field: TissueField, size: int, rn
             img[shaft] = np.array([0.35, 0.36, 0.38]) * (0.9 + 0.1 * along[shaft][:, None] / L)
             tipmask = (uu - u) ** 2 + (vv - v) ** 2 < (4.5 + 0.05 * max(z, 0.0)) ** 2
             img[tipmask] = np.array([0.72, 0.73, 0.75])
-        img *= 1.0 + 0.03 * rng.normal()
+        img = img * camera * (1.0 + 0.03 * rng.normal())
         img += rng.normal(0, 0.015, img.shape)
         frames[i] = np.clip(img * 255.0, 0, 255).astype(np.uint8)
     return frames

@@ -3,8 +3,9 @@ the local Young's modulus, the IMUs on the shafts and the endoscope frames, each
 
 Causal chain (nothing is painted from the label): operator style and task -> tip trajectories ->
 (a) indentation depth x local modulus -> force under the tissue; (b) shaft pivoting about the
-trocar -> IMU specific force, angular rate, magnetic field; (c) the scene -> frames showing the
-dimple, the instruments and their shadows.
+trocar -> IMU specific force (the IMU's own acceleration less gravity), angular rate, magnetic field;
+(c) the indented surface's geometry under the recording's own light and camera (drawn per recording)
+-> frames showing the shaded dimple, the instruments and their shadows.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datasets.palpation.scene import OPERATORS, tip_trajectories
+from datasets.palpation.scene import OPERATORS, draw_viewing, tip_trajectories
 from datasets.palpation.sensors import contact_forces, imu_readings, render_frames
 from datasets.palpation.tissue import tissue_field
 
@@ -36,17 +37,19 @@ def simulate_recording(tissue: str, task: str, operator: str, duration_s: float,
     n = len(force)
     t = np.arange(n) / rates.force_hz
     step_imu = int(round(rates.force_hz / rates.imu_hz))
-    fz_rate = np.gradient(force[:, 2].astype(float), 1.0 / rates.force_hz)
     channels: dict[str, np.ndarray] = {"time": t, "force": force}
     channels["imu_time"] = t[::step_imu]
     for side in ("left", "right"):
         tip = tips[side][::step_imu]
-        channels[f"imu_{side}"] = imu_readings(tip, side, rates.imu_hz, fz_rate[::step_imu], rng)
+        channels[f"imu_{side}"] = imu_readings(tip, side, rates.imu_hz, rng)
     # frames at exactly video_hz: the force-clock sample nearest to each frame instant
     idx = np.minimum(n - 1, np.round(np.arange(int(duration_s * rates.video_hz)) * rates.force_hz / rates.video_hz).astype(int))
     channels["frame_time"] = t[idx]
-    channels["frames"] = render_frames({s: tips[s][idx] for s in tips}, field, frame_size, rng)
+    # the camera and light of this recording, from their own stream (the motion and forces do not change with them)
+    viewing = draw_viewing(np.random.default_rng([seed, 0x7153]))
+    channels["frames"] = render_frames({s: tips[s][idx] for s in tips}, field, frame_size, rng, viewing)
     meta = {"operator": operator, "tissue": tissue, "task": task, "youngs_modulus_kpa": field.mean_kpa, "force_axes": 3,
+            "camera_distance_mm": viewing.camera_distance_mm, "light_zenith_deg": float(np.degrees(viewing.light_zenith_rad)),
             "has_video": True, "has_imu": True, "duration_s": float(duration_s), "seed": int(seed),
             "force_rate_hz": rates.force_hz, "imu_rate_hz": rates.imu_hz, "video_rate_hz": rates.video_hz, "frame_size": frame_size}
     return channels, meta

@@ -79,6 +79,35 @@ def tissue_field(name: str, grid: int = 56) -> TissueField:
     return TissueField(spec, g, modulus)
 
 
+def tissue_texture(spec: TissueSpec, uu: np.ndarray, vv: np.ndarray, offset_mm: tuple[float, float] = (0.0, 0.0),
+                   rotation_rad: float = 0.0) -> np.ndarray:
+    """Relative albedo (1 +- ``texture_amplitude``) of the foam's texture at (uu, vv) mm: a sum of
+    plane waves of the tissue's scale (fixed per tissue), seen shifted by ``offset_mm`` and rotated by
+    ``rotation_rad`` (where the disk lies and how it is turned differs between recordings)."""
+    c, s = math.cos(rotation_rad), math.sin(rotation_rad)
+    u = c * (uu - offset_mm[0]) + s * (vv - offset_mm[1])
+    v = -s * (uu - offset_mm[0]) + c * (vv - offset_mm[1])
+    tex_rng = np.random.default_rng(spec.seed + 1)
+    texture = np.zeros_like(uu, dtype=float)
+    for _ in range(6):
+        k = tex_rng.normal(0, 1, 2) / spec.texture_scale_mm
+        texture += np.sin(u * k[0] + v * k[1] + tex_rng.uniform(0, 6.3))
+    return 1.0 + spec.texture_amplitude * texture / 3.0
+
+
+def indentation_surface(du_mm: np.ndarray, dv_mm: np.ndarray, depth_mm: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The foam's surface around a tip pressed ``depth_mm`` deep, at offsets (du, dv) mm from the
+    tip's axis: height h (mm, negative below the rest surface) and its slopes dh/du, dh/dv. A smooth
+    bowl whose width grows with the depth (the foam around the 11 mm rod is drawn down with it):
+    h = -depth exp(-r^2 / (2 sigma^2)), sigma = 4.5 + 0.35 depth mm."""
+    if depth_mm <= 0.0:
+        zero = np.zeros_like(du_mm, dtype=float)
+        return zero, zero, zero
+    sigma = 4.5 + 0.35 * depth_mm
+    h = -depth_mm * np.exp(-(du_mm**2 + dv_mm**2) / (2.0 * sigma**2))
+    return h, -h * du_mm / sigma**2, -h * dv_mm / sigma**2
+
+
 def contact_force_N(modulus_kpa: float, depth_mm: float, depth_rate_mm_s: float = 0.0, damping: float = 0.004) -> float:
     """Normal force of the flat instrument tip indenting the foam (Eq. 1 solved for F, with a
     stiffening term at large strain and foam damping)."""

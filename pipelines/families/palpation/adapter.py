@@ -17,10 +17,11 @@ from sklearn.metrics import r2_score
 from datasets.palpation.datamodule import PalpationDataModule
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
+from models.palpation.baselines import PalpationBaseline
 from models.palpation.module import PalpationModule
 from pipelines.families.base import Family
 from pipelines.families.palpation.plots import plot_force_crops
-from pipelines.families.palpation.tables import local_runs, palpation_tables_from_runs, write_experiment_tables
+from pipelines.families.palpation.tables import TableSettings, local_runs, palpation_tables_from_runs, write_experiment_tables
 from pipelines.protocols import Fold
 
 
@@ -61,8 +62,12 @@ class PalpationFamily(Family):
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> PalpationDataModule:
         return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test))
 
-    def build_module(self, cfg: DictConfig, dm: PalpationDataModule) -> PalpationModule:
+    def build_module(self, cfg: DictConfig, dm: PalpationDataModule) -> PalpationModule | PalpationBaseline:
+        """The network, or the trivial baseline ``model.estimator.kind`` (a FoldEstimator)."""
         m = cfg.model
+        est = m.get("estimator")
+        if est is not None and est.get("kind"):
+            return PalpationBaseline(str(est.kind), tuple(est.get("alphas", PalpationBaseline.alphas)), int(est.get("window", 1)))
         finetune = None
         if dm.finetune:
             finetune = {"backbone": str(m.backbone), "input_size": int(m.input_size), "lr": float(m.finetune.lr),
@@ -101,11 +106,16 @@ class PalpationFamily(Family):
         atomic_write_text(paths[0], table.to_csv(index=False))
         atomic_write_text(paths[1], recording_metrics(table, axes).to_csv(index=False))
         shown = [g["recording_id"].iloc[0] for _, g in table.groupby("task")][: int(cfg.evaluation.n_plots)]
-        paths.append(plot_force_crops(table, shown, axes, float(cfg.dataset.plots.crop_s), out_dir / "force_crops.png", title=f"{cfg.name}: {out_dir}"))
+        if shown:
+            paths.append(plot_force_crops(table, shown, axes, float(cfg.dataset.plots.crop_s), out_dir / "force_crops.png",
+                                          title=f"{cfg.name}: {out_dir}"))
         return metrics, paths
 
     def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:
-        return write_experiment_tables(str(cfg.name), local_runs(folds, out_dir), out_dir)
+        from omegaconf import OmegaConf
+
+        settings = TableSettings.from_config(OmegaConf.to_container(cfg, resolve=True))
+        return write_experiment_tables(str(cfg.name), local_runs(folds, out_dir), out_dir, settings)
 
     @property
     def reports(self) -> dict[str, Callable[[DictConfig], Any]]:

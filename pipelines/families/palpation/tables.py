@@ -1,6 +1,9 @@
 """Tables of the palpation family in the shapes of the paper's Tables II (architectures), III
 (ablation) and IV (unseen tissue, three-axis forces), from fold results: mean ± SD over folds (or
-over recordings, Table IV) per task and tissue, with significance marks."""
+over recordings, Table IV) per task and tissue, with significance marks against a pre-registered
+reference (paired by fold; Table IV: a mixed model with the operator as random effect), and beside
+each an overall summary with the trivial baselines' rows, the best row marked and every model's
+margin over the strongest baseline (paired by fold)."""
 
 from __future__ import annotations
 
@@ -14,7 +17,7 @@ import pandas as pd
 
 from datasets.palpation.scene import TASKS
 from datasets.palpation.tissue import TISSUES
-from pipelines.statistics import mark, paired_vs_reference, rm_anova
+from pipelines.statistics import best_row, mark, paired_margin, paired_vs_reference, rm_anova
 from pipelines.tables import mean_sd, write_table
 from pipelines.tracking import completed_experiment_runs
 
@@ -69,14 +72,147 @@ def fold_table(runs: list[FoldRun], reference: str, axis: str = "fz", digits: in
     return pd.DataFrame(rows).rename(columns={c: c.replace("R2", "R²") for c in ["R2 " + t for t in TISSUES]})
 
 
+TABLE4_ROWS = [("Fz baseline", "fz_baseline", "fz"), ("Fz unseen tissue", "fz_unseen_tissue", "fz"),
+               ("Fz unseen tissue, training mean", "mean_unseen_tissue", "fz"),
+               ("Fz unseen tissue, ridge on IMU", "ridge_imu_unseen_tissue", "fz"), ("Fz combined", "combined", "fz"),
+               ("Fy combined", "combined", "fy"), ("Fx combined", "combined", "fx")]
+TABLE4_NOTE = ("Marks (*): p < 0.05 for the row's effect against 'Fz baseline' (5-fold, Fz only) in a linear mixed model of the "
+               "per-recording metric of the cell (fixed effect: the row; random intercept: the operator, statsmodels MixedLM), "
+               "Bonferroni-corrected over the compared rows: recordings of one operator are not independent samples, and the "
+               "two protocols have different folds, so a test paired by fold is not possible here.")
+
+
+@dataclass(frozen=True)
+class TableSettings:
+    """What an experiment's tables compare against (its ``tables`` config node and its variants).
+
+    ``reference``: the pre-registered model the significance marks test against; with
+    ``reference_rule='best_on_test'`` the paper's choice instead (the highest mean test R² of Fz),
+    labelled so in the footnote. ``baselines``: the variants that are trivial baselines."""
+
+    reference: str | None = None
+    reference_rule: str = "preregistered"
+    baselines: tuple[str, ...] = ()
+
+    RULES = ("preregistered", "best_on_test")
+
+    def __post_init__(self) -> None:
+        if self.reference_rule not in self.RULES:
+            raise KeyError(f"unknown tables.reference_rule '{self.reference_rule}'; valid: {', '.join(self.RULES)}")
+
+    @classmethod
+    def from_config(cls, cfg: dict) -> "TableSettings":
+        """From a resolved experiment config (a dict): ``tables.reference`` / ``reference_rule``; the
+        baselines are the variants whose overrides set ``model.estimator.kind``."""
+        tables = cfg.get("tables") or {}
+        variants = (cfg.get("protocol") or {}).get("variants") or {}
+        baselines = tuple(v for v, spec in variants.items() if any(
+            str(o).startswith("model.estimator.kind=") and str(o).split("=", 1)[1] not in ("null", "None", "")
+            for o in (spec or {}).get("overrides", [])))
+        return cls(tables.get("reference"), str(tables.get("reference_rule", "preregistered")), baselines)
+
+    def choose_reference(self, runs: list[FoldRun], default: str) -> tuple[str, str]:
+        """(reference variant, how it was chosen: the footnote's words)."""
+        variants = {r.variant for r in runs}
+        if self.reference_rule == "best_on_test":
+            models = [r for r in runs if r.variant not in self.baselines]
+            best = best_variant(models or runs)
+            return best, f"the best model on the test folds ({best}, highest mean test R² of Fz; the paper's choice, selected on test)"
+        ref = self.reference or default
+        if ref not in variants:
+            # a subset of the variants was run: say so in the footnote rather than lose the finished folds
+            log.warning("tables.reference '%s' is not a variant of this experiment (variants: %s); the best model on test is used, "
+                        "labelled so", ref, ", ".join(sorted(variants)))
+            best, how = TableSettings(None, "best_on_test", self.baselines).choose_reference(runs, default)
+            return best, f"{how}, as the pre-registered '{ref}' was not run"
+        return ref, f"the pre-registered reference model ({ref}, named in the experiment config before testing)"
+
+
+def by_fold(runs: list[FoldRun], variant: str, key: str) -> dict[str, float]:
+    """fold -> metric of one variant (the folds it has the metric for)."""
+    return {r.fold: float(r.metrics[key]) for r in runs if r.variant == variant and key in r.metrics}
+
+
+def summary_table(runs: list[FoldRun], baselines: tuple[str, ...], axis: str = "fz", digits: int = 3) -> tuple[pd.DataFrame, str]:
+    """One row per variant over all test recordings of a fold: R² and RMSE of ``axis`` (mean ± SD
+    over folds), the validation R², and each model's margin over the strongest baseline (the one
+    with the highest mean test R², among the baselines run on the same folds), paired by fold
+    (pipelines.statistics.paired_margin). The best row (highest mean test R²) is marked. Returns the
+    table and the footnote's sentence on who wins."""
+    variants = list(dict.fromkeys(r.variant for r in runs))
+    r2, rmse_key, val_key = f"r2_{axis}", f"rmse_{axis}", f"val/r2_{axis}"
+    ax = axis.capitalize()
+    means = {v: float(np.mean(list(by_fold(runs, v, r2).values()))) if by_fold(runs, v, r2) else float("nan") for v in variants}
+    best = best_row(means, higher_is_better=True)
+    present = [b for b in baselines if b in variants]
+
+    def strongest_for(v: str) -> str | None:
+        """The strongest baseline with folds in common with ``v`` (same protocol)."""
+        folds = set(by_fold(runs, v, r2))
+        cands = {b: means[b] for b in present if b != v and folds & set(by_fold(runs, b, r2))}
+        return best_row(cands, higher_is_better=True)
+
+    rows = []
+    for v in variants:
+        row = {"model": v + (" (baseline)" if v in present else "")}
+        for label, key in ((f"R² {ax}", r2), (f"RMSE {ax} [N]", rmse_key), (f"val R² {ax}", val_key)):
+            vals = list(by_fold(runs, v, key).values())
+            row[label] = mean_sd(float(np.mean(vals)), float(np.std(vals, ddof=1)) if len(vals) > 1 else None, digits) if vals else "-"
+        ref = strongest_for(v) if v not in present else None
+        if ref is not None:
+            row["strongest baseline"] = ref
+            row[f"margin R² {ax}"] = paired_margin(by_fold(runs, v, r2), by_fold(runs, ref, r2)).describe(digits)
+            row[f"margin RMSE {ax} [N]"] = paired_margin(by_fold(runs, v, rmse_key), by_fold(runs, ref, rmse_key),
+                                                                higher_is_better=False).describe(digits)
+        else:
+            row["strongest baseline"] = row[f"margin R² {ax}"] = row[f"margin RMSE {ax} [N]"] = "-"
+        row["best"] = "◀ best" if v == best else ""
+        rows.append(row)
+    if not present:
+        verdict = "No trivial baseline was run in this experiment."
+    elif best in present:
+        verdict = f"A trivial baseline wins: {best} has the highest mean test R² of {ax}."
+    else:
+        verdict = f"The best row is a model ({best}); the margins say by how much each model beats the strongest baseline."
+    return pd.DataFrame(rows), verdict
+
+
+SUMMARY_NOTE = ("All rows over every test recording of each fold, mean ± SD over folds; 'val R²' on the validation recordings "
+                "carved from each fold's training groups (what selection may use). Margin: model minus the strongest baseline "
+                "(highest mean test R² among the trivial baselines on the same folds; positive = the model is better), mean ± SD "
+                "of the per-fold differences with a paired t-test over folds.")
+
+
+def mixed_model_p(cell: pd.DataFrame, baseline: str, other: str, value: str, group: str = "operator") -> float:
+    """p of ``other``'s fixed effect against ``baseline`` in ``value ~ variant + (1 | group)`` over
+    the per-recording rows of both (statsmodels MixedLM, REML); NaN when it cannot be fitted."""
+    import warnings
+
+    import statsmodels.formula.api as smf
+
+    d = cell[cell["variant"].isin([baseline, other])][["variant", value, group]].dropna()
+    if d["variant"].nunique() < 2 or len(d) < 4 or d[group].nunique() < 2 or np.allclose(d[value], d[value].iloc[0]):
+        return float("nan")
+    d = d.assign(is_other=(d["variant"] == other).astype(float))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            fit = smf.mixedlm(f"{value} ~ is_other", d, groups=d[group]).fit(reml=True)
+        p = float(fit.pvalues["is_other"])
+    except (np.linalg.LinAlgError, ValueError):
+        return float("nan")
+    return p if np.isfinite(p) else float("nan")
+
+
 def recording_table(runs: list[FoldRun], baseline: str, rows_spec: list[tuple[str, str, str]], digits: int = 2) -> pd.DataFrame:
-    """Table IV: rows (label, variant, axis) per task; 'mean ± SD' over recordings; marks from paired
-    t-tests by recording of each Fz row against ``baseline`` (Bonferroni over the compared rows)."""
+    """Table IV: rows (label, variant, axis) per task; 'mean ± SD' over recordings; marks from a mixed
+    model (operator as random intercept) of each Fz row against ``baseline`` (Bonferroni over the
+    compared rows)."""
     per = {}
     for r in runs:
         if r.recordings is not None:
             per.setdefault(r.variant, []).append(r.recordings)
-    frames = {v: pd.concat(fs, ignore_index=True) for v, fs in per.items()}
+    frames = {v: pd.concat(fs, ignore_index=True).assign(variant=v) for v, fs in per.items()}
     base = frames.get(baseline)
     compared = [v for _, v, a in rows_spec if a == "fz" and v != baseline and v in frames]
     out = []
@@ -97,40 +233,44 @@ def recording_table(runs: list[FoldRun], baseline: str, rows_spec: list[tuple[st
                     cell = mean_sd(float(vals.mean()), float(vals.std(ddof=1)) if len(vals) > 1 else None, digits)
                     if axis == "fz" and variant != baseline and base is not None:
                         b = base[(base["axis"] == "fz") & (base["task"] == task) & (base["tissue"] == tissue)]
-                        pair = g.merge(b, on="recording_id", suffixes=("", "_base"))[[metric, f"{metric}_base"]].dropna()
-                        if len(pair) >= 2 and not np.allclose(pair[metric], pair[f"{metric}_base"]):
-                            from scipy import stats
-
-                            p = stats.ttest_rel(pair[metric], pair[f"{metric}_base"]).pvalue * max(1, len(compared))
-                            cell += mark(float(p))
+                        p = mixed_model_p(pd.concat([g, b], ignore_index=True), baseline, variant, metric)
+                        cell += mark(min(1.0, p * max(1, len(compared))) if p == p else p)
                     row[f"{metric.upper()} {tissue}"] = cell
             out.append(row)
     return pd.DataFrame(out).rename(columns={c: c.replace("R2", "R²") for c in ["R2 " + t for t in TISSUES]})
 
 
-TABLE4_ROWS = [("Fz baseline", "fz_baseline", "fz"), ("Fz unseen tissue", "fz_unseen_tissue", "fz"), ("Fz combined", "combined", "fz"),
-               ("Fy combined", "combined", "fy"), ("Fx combined", "combined", "fx")]
+def _write_with_summary(df: pd.DataFrame, runs: list[FoldRun], settings: TableSettings, stem: Path, title: str, footnote: str,
+                        axis: str = "fz") -> list[Path]:
+    summary, verdict = summary_table(runs, settings.baselines, axis)
+    paths = write_table(df, stem, title=title, footnote=f"{footnote} {verdict}")
+    paths += write_table(summary, stem.with_name(stem.name + "_summary"), title=f"{title}: overall, with the trivial baselines",
+                         footnote=f"{SUMMARY_NOTE} {verdict}")
+    return paths
 
 
-def write_experiment_tables(name: str, runs: list[FoldRun], out_dir: Path) -> list[Path]:
-    """The table this experiment reproduces, chosen by its variants."""
+def write_experiment_tables(name: str, runs: list[FoldRun], out_dir: Path, settings: TableSettings | None = None) -> list[Path]:
+    """The table this experiment reproduces, chosen by its variants, and its overall summary with the
+    baselines' rows and margins."""
+    settings = settings or TableSettings()
     variants = {r.variant for r in runs}
     if not variants or variants == {""}:
         return []
     if "fz_baseline" in variants:
         df = recording_table(runs, "fz_baseline", TABLE4_ROWS)
-        return write_table(df, out_dir / "table4_unseen_tissue_three_axis",
-                           title=f"Table IV ({name}): unseen tissue (leave one tissue out) and three-axis forces, mean ± SD over recordings",
-                           footnote="Marks (*): p < 0.05 in a paired t-test by recording against 'Fz baseline' (5-fold, Fz only), "
-                                    "Bonferroni-corrected over the compared rows.")
+        return _write_with_summary(df, runs, settings, out_dir / "table4_unseen_tissue_three_axis",
+                                   f"Table IV ({name}): unseen tissue (leave one tissue out) and three-axis forces, mean ± SD over recordings",
+                                   TABLE4_NOTE)
     if "all" in variants:
-        df = fold_table(runs, "all")
-        return write_table(df, out_dir / "table3_ablation", title=f"Table III ({name}): ablation, RMSE [N] and R² (mean ± SD over folds)",
-                           footnote=STATS_NOTE.replace("the reference model", "'all' (every input)"))
-    best = best_variant(runs)
-    df = fold_table(runs, best)
-    return write_table(df, out_dir / "table2_architectures", title=f"Table II ({name}): architectures, RMSE [N] and R² (mean ± SD over folds)",
-                       footnote=STATS_NOTE.replace("the reference model", f"the overall best model ({best}, highest mean R² of Fz)"))
+        ref, how = settings.choose_reference(runs, "all")
+        df = fold_table(runs, ref)
+        return _write_with_summary(df, runs, settings, out_dir / "table3_ablation",
+                                   f"Table III ({name}): ablation, RMSE [N] and R² (mean ± SD over folds)",
+                                   STATS_NOTE.replace("the reference model", how))
+    ref, how = settings.choose_reference(runs, best_variant(runs))
+    df = fold_table(runs, ref)
+    return _write_with_summary(df, runs, settings, out_dir / "table2_architectures",
+                               f"Table II ({name}): architectures, RMSE [N] and R² (mean ± SD over folds)", STATS_NOTE.replace("the reference model", how))
 
 
 def local_runs(results: list[tuple[str, dict[str, float]]], report_dir: Path) -> list[FoldRun]:
@@ -141,6 +281,17 @@ def local_runs(results: list[tuple[str, dict[str, float]]], report_dir: Path) ->
         rec = report_dir / name / "recording_metrics.csv"
         runs.append(FoldRun(variant, fold or name, metrics, pd.read_csv(rec) if rec.exists() else None))
     return runs
+
+
+def run_config(tracker, parent) -> dict:
+    """The resolved experiment config a parent run logged (config.json; empty when it has none)."""
+    import json
+
+    if not any(a.path == "config.json" for a in tracker.client.list_artifacts(parent.info.run_id)):
+        log.warning("run %s has no config.json: its tables use the default reference and no baseline rows", parent.info.run_id)
+        return {}
+    with tempfile.TemporaryDirectory() as tmp:
+        return json.loads(Path(tracker.client.download_artifacts(parent.info.run_id, "config.json", tmp)).read_text())
 
 
 def palpation_tables_from_runs(cfg) -> list[Path]:
@@ -161,7 +312,7 @@ def palpation_tables_from_runs(cfg) -> list[Path]:
             else:
                 log.warning("run %s (%s) has no recording_metrics.csv: Table IV rows by recording leave it out", c.info.run_id, fold_name)
             runs.append(FoldRun(variant, fold, dict(c.data.metrics), rec))
-        written = write_experiment_tables(name, runs, out / name)
+        written = write_experiment_tables(name, runs, out / name, TableSettings.from_config(run_config(tracker, exp.parent)))
         if not written:
             log.warning("experiment %s has no variants: no table shape to regenerate", name)
         paths += written
