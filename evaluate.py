@@ -23,8 +23,10 @@ log = logging.getLogger("evaluate")
 def main(cfg: DictConfig) -> None:
     from datasets.store.errors import user_errors_without_traceback
     from pipelines.families.base import load_family
+    from pipelines.trainer import set_torch_threads
 
     with user_errors_without_traceback(log, f"evaluate mode={cfg.mode}"):
+        set_torch_threads(cfg.get("torch_threads"))
         reports = load_family(cfg.dataset).reports
         if cfg.mode not in reports:
             raise ValueError(f"unknown mode '{cfg.mode}' for family '{cfg.dataset.family}'; valid: {', '.join(reports) or '(none)'}")

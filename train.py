@@ -15,6 +15,7 @@ from omegaconf import DictConfig
 
 from datasets.store.errors import user_errors_without_traceback
 from pipelines.fold_loop import check_objective, objective, run_experiment
+from pipelines.trainer import set_torch_threads
 
 log = logging.getLogger("train")
 
@@ -23,6 +24,7 @@ log = logging.getLogger("train")
 def main(cfg: DictConfig) -> float:
     """Returns the metric a sweeper optimises (``cfg.optimize_metric``, set per dataset)."""
     with user_errors_without_traceback(log, f"experiment {cfg.get('name')}"):
+        set_torch_threads(cfg.get("torch_threads"))
         check_objective(str(cfg.optimize_metric))
         metrics = run_experiment(cfg)
         log.info("%s: %s", cfg.name, {k: round(v, 4) for k, v in metrics.items() if k.endswith(".mean") and "." not in k[:-5]})

@@ -11,6 +11,9 @@ defaults:
 mode: tables       # one of the family's reports (its adapter's `reports`; the README lists them)
 size: default
 seed: 0
+# torch's intra-op threads: 1 gives the same numbers on every machine (pipelines.trainer.set_torch_threads);
+# null = one per core
+torch_threads: 1
 resume: true       # a study interrupted mid-way continues from its episode journal (false: start afresh)
 progress: true     # progress bar over a study's episodes
 name: ${dataset.name}_${mode}

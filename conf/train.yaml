@@ -14,6 +14,9 @@ defaults:
 # Data scale of the simulator: smoke | default | paper.
 size: default
 seed: 0
+# torch's intra-op threads: 1 gives the same numbers on every machine (pipelines.trainer.set_torch_threads);
+# null = one per core
+torch_threads: 1
 # Name of the experiment: the mlflow parent run, the checkpoint and report folders.
 name: ${dataset.run_name}
 # The value train.py returns to a sweeper (e.g. Optuna), per dataset.

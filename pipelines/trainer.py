@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import lightning as L
+import torch
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
 from omegaconf import DictConfig
@@ -31,3 +32,13 @@ def build_predict_trainer(trainer_cfg: DictConfig) -> L.Trainer:
         enable_progress_bar=bool(trainer_cfg.get("enable_progress_bar", True)), enable_model_summary=False,
         enable_checkpointing=False,
     )
+
+
+def set_torch_threads(n: int | None) -> None:
+    """Fix torch's intra-op threads (``torch_threads`` in the root configs). One thread by default:
+    the reductions then run in one order whatever the machine's core count, so a table regenerated
+    on another machine gives the same numbers (features computed with 1 and 2 threads differ by
+    ~1e-6, which moves a palpation fold's R² by up to 0.1), and parallel jobs do not oversubscribe
+    the cores. None or 0 keeps torch's default (one thread per core)."""
+    if n:
+        torch.set_num_threads(int(n))
