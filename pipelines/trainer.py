@@ -38,7 +38,7 @@ def set_torch_threads(n: int | None) -> None:
     """Fix torch's intra-op threads (``torch_threads`` in the root configs). One thread by default:
     the reductions then run in one order whatever the machine's core count, so a table regenerated
     on another machine gives the same numbers (features computed with 1 and 2 threads differ by
-    ~1e-6, which moves a palpation fold's R² by up to 0.1), and parallel jobs do not oversubscribe
+    ~1e-6, which can move a fold's R² by 0.1), and parallel jobs do not oversubscribe
     the cores. None or 0 keeps torch's default (one thread per core)."""
     if n:
         torch.set_num_threads(int(n))
