@@ -1,0 +1,96 @@
+"""Suture benchmarks (part of `make bench`), ratios measured in the same run:
+
+1. Inference latency per frame of the full proposed network at the paper's input size (320 x 240,
+   the light Inception-ResNet-v2 at width 1 and the temporal head over T = 32 steps, one new frame
+   per step: the encoder runs once per frame and the head over the last 32 features) on this CPU,
+   against comparison network 3 (the small CNN); the paper: 12.13 ms on a TITAN V.
+2. Frames per second through the video data path (store -> decoded JPEG batch -> [-1, 1] tensor)
+   against a naive per-frame decode (open the store, read and decode one frame, close).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import h5py
+import torch
+
+from datasets.store.frames import read_frames
+from datasets.store.reader import open_store
+from datasets.suture.augment import preprocess
+from datasets.suture.generate import sequence_plan, simulate_store
+from models.suture.inception_resnet import LightInceptionResNetV2
+from models.suture.networks import SmallCNN, TemporalHead
+
+
+def _per_call(fn, reps: int) -> float:
+    fn()  # warm-up
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        fn()
+    return (time.perf_counter() - t0) / reps
+
+
+def bench_latency(reps: int, hw: tuple[int, int] = (240, 320), threads: int = 1) -> dict[str, float]:
+    """Milliseconds per frame on ``threads`` intra-op threads (1: stable on a shared 2-core machine,
+    where 2 contended threads measured 25 x slower)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        return _latency(reps, hw)
+    finally:
+        torch.set_num_threads(before)
+
+
+def _latency(reps: int, hw: tuple[int, int]) -> dict[str, float]:
+    torch.manual_seed(0)
+    enc, head, cnn = LightInceptionResNetV2().eval(), TemporalHead(1536 + 3).eval(), SmallCNN().eval()
+    frame = torch.zeros(1, 3, *hw)
+    history = torch.zeros(1, 32, 1536 + 3)
+
+    def full() -> None:
+        with torch.inference_mode():
+            f = enc.features(frame)
+            history[0, :-1] = history[0, 1:].clone()
+            history[0, -1, :1536] = f[0]
+            head(history)
+
+    def small() -> None:
+        with torch.inference_mode():
+            cnn(frame)
+
+    return {"full_ms": 1e3 * _per_call(full, reps), "cnn_ms": 1e3 * _per_call(small, reps)}
+
+
+def bench_video_path(store_path: Path, n_frames: int, batch: int = 32) -> dict[str, float]:
+    store = open_store(store_path)
+    rid = store.recording_ids[0]
+    n = min(n_frames, store.shape(rid, "frames")[0])
+    hw = store.shape(rid, "frames")[1:3]
+    t0 = time.perf_counter()
+    for i in range(0, n, batch):
+        preprocess(torch.from_numpy(store.read(rid, "frames", slice(i, min(i + batch, n)))), hw)
+    fast = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for i in range(n):
+        with h5py.File(store_path, "r") as h5:
+            f = read_frames(h5["recordings"][rid]["frames"], i)
+        preprocess(torch.from_numpy(f[None]), hw)
+    naive = time.perf_counter() - t0
+    return {"fast_fps": n / fast, "naive_fps": n / naive, "ratio": naive / fast}
+
+
+def rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
+    reps, hw = (2, (120, 160)) if quick else (10, (240, 320))
+    r = bench_latency(reps, hw)
+    out = [("per-frame latency proposed / comparison network 3", r["full_ms"] / r["cnn_ms"], "the price of the encoder (lower is cheaper)",
+            f"{r['full_ms']:.1f} ms vs {r['cnn_ms']:.2f} ms per frame at {hw[1]} x {hw[0]} on CPU (1 thread; "
+            f"the paper: 12.13 ms on a TITAN V)")]
+    plan = sequence_plan(["Skin1"], [1], [60], [2.0], 1, [], [1.0], 0)
+    frame_hw = (60, 80) if quick else (240, 320)
+    store = simulate_store(tmp / "suture_bench.h5", plan, frame_hw, 10.0 if quick else 30.0, seed=3, progress=False)
+    v = bench_video_path(store, 40 if quick else 200)
+    out.append(("frames/s video data path / naive per-frame decode", v["ratio"], ">= 1 (higher is better)",
+                f"{v['fast_fps']:.0f} vs {v['naive_fps']:.0f} frames/s (JPEG store -> [-1, 1] tensor, {frame_hw[1]} x {frame_hw[0]})"))
+    return out

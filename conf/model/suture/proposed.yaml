@@ -1,0 +1,47 @@
+# The suture paper's networks, all fitted on one fold's data (models/suture/, pipelines/families/suture/adapter.py):
+#   encoder      stage 1: light Inception-ResNet-v2, image -> force (L2, Adam); its force output is comparison network 2
+#   proposed     stage 2: frozen pooled features + tool position -> FC 1056/512/128 -> LSTM 32 -> LSTM 16 over T steps -> force
+#   comparison1  the same FC stack on one frame's features + position, no LSTM
+#   comparison3  image only, small CNN
+#   mean, ridge_position   trivial baselines (FoldEstimators; ridge alpha chosen on validation)
+name: proposed
+family: suture
+stages: [encoder, proposed, comparison1, comparison3, mean, ridge_position]
+input_hw: null                 # network input (H, W); null: the stored frame size (default 48 x 64; the paper: 240 x 320)
+augment:                       # the paper's augmentations, training frames only (datasets/suture/augment.py)
+  crop_area: [0.5, 1.0]
+  crop_ratio: [0.5, 1.5]
+  brightness: 0.125
+  saturation: [0.5, 1.5]
+  contrast: [0.5, 1.5]
+  hue: 0.2
+  enabled: true
+encoder:
+  width: 0.25                  # every filter x width (the paper: 1.0; 0.25 for 2 CPU cores)
+  stem_scale: 0.5              # stem and reductions at half filters (the paper's text)
+  blocks: [3, 5, 3]            # Inception-ResNet-A / B / C blocks
+  padding: same                # same: small frames survive the stride-2 steps; valid: the original (>= 75 px)
+  lr: 1.0e-3                   # the paper: Adam 1e-4, batch 10 (dataset.loader.batch_size); 1e-3 for the CPU budget of 6 short epochs
+  frames_per_epoch: 1500       # training frames drawn per epoch (0: all)
+proposed:
+  window: 32                   # T
+  fc: [1056, 512, 128]
+  lstm: [32, 16]
+  dropout: 0.2                 # after each FC layer (not in the paper: 58 training sequences overfit the 1056-wide stack)
+  lr: 1.0e-3                   # not given by the paper for stage 2 (CPU budget: fewer epochs)
+  windows_per_epoch: 4000      # training windows drawn per epoch (0: all)
+  chunk: 16                    # a batch is random chunks of consecutive windows (they share frames: cheaper FC stack)
+comparison1:
+  fc: [1056, 512, 128]
+  lstm: []
+  dropout: 0.2
+  lr: 1.0e-3
+  windows_per_epoch: 4000
+  chunk: 1
+comparison3:
+  channels: [16, 32, 64, 64]
+  hidden: 64
+  lr: 1.0e-3
+ridge:
+  alphas: [1.0e-3, 1.0e-2, 1.0e-1, 1.0, 10.0, 100.0, 1000.0]
+  lags: [1, 3]                 # earlier frames whose positions join each frame's

@@ -1,0 +1,161 @@
+"""The suture family's entry: store (simulate / open), the fold's frames, the stages of a fold
+(stage 1 the light Inception-ResNet-v2 encoder, which is also comparison network 2; stage 2 the
+proposed temporal network on its frozen features and the tool position; comparison networks 1 and
+3; the trivial baselines), RMSE / Max-AE per view and per skin x condition, traces and the error
+against view angle, Tables 1 and 2."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from datasets.store.reader import RecordingStore
+from datasets.store.writer import atomic_write_text
+from datasets.suture.augment import AugmentSpec
+from datasets.suture.datamodule import FeatureWindows, Rig, SutureDataModule
+from models.suture.baselines import SutureBaseline
+from models.suture.module import FrameForceModule, WindowForceModule
+from pipelines.families.base import Family
+from pipelines.families.suture.metrics import METHODS, method_metrics
+from pipelines.families.suture.plots import plot_error_vs_view, plot_traces
+from pipelines.families.suture.tables import error_vs_view_points, suture_tables_from_runs, write_experiment_tables
+from pipelines.protocols import Fold
+from pipelines.stages import Stage, StageOutputs
+
+
+def _np(v: Any) -> np.ndarray:
+    return v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else np.asarray(v)
+
+
+def _cat(preds: list[dict], key: str) -> np.ndarray:
+    return np.concatenate([_np(p[key]).reshape(-1) for p in preds])
+
+
+def _container(node: Any) -> Any:
+    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+
+
+class SutureFamily(Family):
+    """What the fold loop and evaluate.py need of the suture family."""
+
+    name = "suture"
+    main_metrics = ("rmse_proposed", "maxae_proposed", "rmse_comparison1", "rmse_comparison2", "rmse_comparison3", "rmse_mean",
+                    "rmse_ridge_position")
+
+    def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> SutureDataModule:
+        if cfg.dataset.get("torch_threads"):
+            torch.set_num_threads(int(cfg.dataset.torch_threads))
+        m = cfg.model
+        hw = m.get("input_hw") or store.shape(fold.train[0] if fold.train else fold.test[0], "frames")[1:3]
+        aug = AugmentSpec(**_container(m.augment)) if m.get("augment") is not None else AugmentSpec()
+        rig = Rig(tuple(float(v) for v in cfg.dataset.rig.origin_mm), float(cfg.dataset.rig.travel_mm))
+        return SutureDataModule(store, list(fold.train), list(fold.val), list(fold.test), rig, tuple(int(v) for v in hw),
+                                int(cfg.dataset.loader.batch_size), int(m.encoder.frames_per_epoch), aug)
+
+    def stages(self, cfg: DictConfig, dm: SutureDataModule) -> list[Stage]:
+        m = cfg.model
+        shared_features: dict[str, np.ndarray] = {}
+        windows: dict[tuple, FeatureWindows] = {}
+
+        def feature_data(fitted: dict, window: int, use_position: bool, spec: DictConfig) -> FeatureWindows:
+            key = (id(fitted["encoder"]), window, use_position)
+            if key not in windows:
+                if shared_features.get("_encoder") is not fitted["encoder"]:
+                    shared_features.clear()
+                    shared_features["_encoder"] = fitted["encoder"]
+                windows[key] = FeatureWindows(dm, fitted["encoder"], window, use_position, int(cfg.dataset.loader.window_batch_size),
+                                              int(spec.windows_per_epoch), shared_features, int(spec.get("chunk", 16)))
+            return windows[key]
+
+        def encoder(fitted: dict) -> FrameForceModule:
+            e = m.encoder
+            kw = {"width": float(e.width), "stem_scale": float(e.stem_scale), "blocks": tuple(int(b) for b in e.blocks), "padding": str(e.padding),
+                  "dropout": float(e.get("dropout", 0.0))}
+            return FrameForceModule("inception_resnet", kw, float(e.lr), float(e.get("weight_decay", 0.0)))
+
+        def head(spec: DictConfig, use_position: bool) -> Callable[[dict], WindowForceModule]:
+            def build(fitted: dict) -> WindowForceModule:
+                return WindowForceModule(int(fitted["encoder"].feature_dim), use_position, tuple(int(v) for v in spec.fc),
+                                         tuple(int(v) for v in spec.lstm), float(spec.get("dropout", 0.0)), float(spec.lr),
+                                         float(spec.get("weight_decay", 0.0)))
+            return build
+
+        def small_cnn(fitted: dict) -> FrameForceModule:
+            s = m.comparison3
+            return FrameForceModule("small_cnn", {"channels": tuple(int(c) for c in s.channels), "hidden": int(s.hidden)}, float(s.lr),
+                                    float(s.get("weight_decay", 0.0)))
+
+        builders = {
+            "encoder": Stage("encoder", encoder),
+            "proposed": Stage("proposed", head(m.proposed, True),
+                              datamodule=lambda f: feature_data(f, int(m.proposed.window), True, m.proposed)),
+            "comparison1": Stage("comparison1", head(m.comparison1, True),
+                                 datamodule=lambda f: feature_data(f, 1, True, m.comparison1)),
+            "comparison3": Stage("comparison3", small_cnn),
+            "mean": Stage("mean", lambda f: SutureBaseline("mean")),
+            "ridge_position": Stage("ridge_position", lambda f: SutureBaseline("ridge_position", tuple(float(a) for a in m.ridge.alphas),
+                                                                               tuple(int(v) for v in m.ridge.lags))),
+        }
+        names = list(m.stages)
+        unknown = [n for n in names if n not in builders]
+        if unknown:
+            raise KeyError(f"unknown suture stage(s) {unknown}; valid: {', '.join(builders)}")
+        if any(n in ("proposed", "comparison1") for n in names) and "encoder" not in names:
+            raise ValueError("the proposed network and comparison network 1 need stage 'encoder' (their frozen features)")
+        return [builders[n] for n in names]
+
+    def prediction_table(self, dm: SutureDataModule, outputs: StageOutputs) -> tuple[pd.DataFrame, list[str]]:
+        """One row per test frame: recording_id, step, t_s, view_deg, skin, condition, force_true and
+        ``pred_<method>`` of every method whose stage ran."""
+        man = dm.store.manifest.set_index("recording_id")
+        methods = [meth for meth, stage in METHODS.items() if stage in outputs.predictions]
+        first = outputs.predictions[METHODS[methods[0]]]
+        rec, step = _cat(first, "rec").astype(int), _cat(first, "step").astype(int)
+        ids = np.asarray(dm.all_ids)[rec]
+        table = pd.DataFrame({"recording_id": ids, "step": step, "force_true": _cat(first, "y")})
+        table["t_s"] = [float(dm.sequences[r].time[s] - dm.sequences[r].time[0]) for r, s in zip(ids, step, strict=True)]
+        for col in ("view_deg", "skin", "condition", "target_n"):
+            table[col] = man.loc[ids, col].to_numpy()
+        for meth in methods:
+            p = outputs.predictions[METHODS[meth]]
+            if not (np.array_equal(_cat(p, "rec"), rec) and np.array_equal(_cat(p, "step"), step)):
+                raise RuntimeError(f"stage {METHODS[meth]} predicted the test frames in another order")
+            table[f"pred_{meth}"] = _cat(p, "pred")
+        return table, methods
+
+    def evaluate_fold(self, cfg: DictConfig, dm: SutureDataModule, outputs: StageOutputs, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+        table, methods = self.prediction_table(dm, outputs)
+        man = dm.store.manifest.set_index("recording_id")
+        train_views = sorted({int(v) for v in man.loc[dm.ids["train"], "view_deg"]}) if dm.ids["train"] else []
+        metrics = method_metrics(table, methods, train_views)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        paths = [out_dir / "predictions.csv"]
+        atomic_write_text(paths[0], table.to_csv(index=False))
+        n_plots = int(cfg.evaluation.n_plots)
+        if n_plots > 0:
+            shown = []
+            for k, view in enumerate(cfg.dataset.plots.trace_views):
+                cands = table[table["view_deg"] == int(view)]["recording_id"].unique()
+                if len(cands):
+                    shown.append(cands[k % len(cands)])
+            shown = shown or list(table["recording_id"].unique()[:n_plots])  # one sequence per trace view (Fig. 6), else the first ones
+            paths.append(plot_traces(table, shown, methods, out_dir / "traces.png", title=f"{cfg.name}: ground truth vs estimate"))
+            paths.append(plot_error_vs_view(error_vs_view_points([metrics], methods), out_dir / "error_vs_view.png",
+                                            title=f"{cfg.name}: RMSE against the distance from the training views"))
+        return metrics, paths
+
+    def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:
+        return write_experiment_tables(str(cfg.name), folds, out_dir, list(cfg.dataset.get("table_views", [90, 65, 55, 30])))
+
+    @property
+    def reports(self) -> dict[str, Callable[[DictConfig], Any]]:
+        return {"tables": suture_tables_from_runs}
+
+
+FAMILY = SutureFamily
