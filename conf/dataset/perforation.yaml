@@ -54,6 +54,11 @@ features:
   # filter: forward-filter features throughout, the ones the online detector computes
   train: smoother
 
+# Recordings without a perforation (imported: perforated false) have no f_p and so no risk level: they stay out
+# of training and of the per-level metrics, and measure false alarms (level 2 on a trace that never perforates).
+false_alarms:
+  merge_gap_s: 0.1   # level-2 runs closer than this (s) are one alarm (a prediction flickering at its threshold)
+
 sampling:
   train_step: 4    # every 4th 1 kHz sample (or window end) for training
   eval_step: 1     # every sample is evaluated, as in the paper's Table I (also on the fold loop's validation pass)

@@ -1,9 +1,17 @@
 """Data of one perforation fold: front end fitted on the training demonstrations, per-sample
 features and risk levels of the pre-perforation samples, as arrays (SVM) or history windows
-(Lightning classifiers)."""
+(Lightning classifiers).
+
+Recordings without a perforation (``labels.is_perforated`` false: the importer's event-free
+recordings) have no f_p and so no risk level: every sample of theirs is labelled ``EVENT_FREE``
+over the whole trace. They are left out of the training and validation samples (``arrays`` without
+``include_event_free``, the train / val window sets) and of the per-level metrics, and are kept in
+the test samples (``arrays(..., include_event_free=True)``, the test window set), where a level 2
+on them is a false alarm. Their contact samples still inform the impedance prior of the front end."""
 
 from __future__ import annotations
 
+import logging
 from dataclasses import asdict, dataclass, replace
 
 import lightning as L
@@ -12,10 +20,12 @@ from torch.utils.data import BatchSampler, DataLoader, RandomSampler, Sequential
 
 from datasets.normalization import fit_standardizer
 from datasets.perforation.frontend import FEATURES, FrontEnd, FrontEndParams, fit_front_end
-from datasets.perforation.labels import pre_perforation, risk_levels
+from datasets.perforation.labels import EVENT_FREE, is_perforated, pre_perforation, risk_levels
 from datasets.store.errors import DataValidationError
 from datasets.store.reader import RecordingStore
 from datasets.windows import WindowSet, WindowSpec, identity_collate
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -44,13 +54,15 @@ class RiskTaskSpec:
 
 @dataclass
 class RecordingFeatures:
-    """One recording's pre-perforation part: features (T, 6) offline (smoother) and online
-    (forward filter), levels (T,) from the smoothed force."""
+    """One recording's pre-perforation part (the whole trace when it never perforates): features
+    (T, 6) offline (smoother) and online (forward filter), levels (T,) from the smoothed force
+    (``EVENT_FREE`` everywhere, and f_p NaN, for an event-free recording)."""
 
     features: np.ndarray
     online: np.ndarray
     levels: np.ndarray
     f_p: float
+    perforated: bool = True
 
 
 class PerforationDataModule(L.LightningDataModule):
@@ -83,15 +95,26 @@ class PerforationDataModule(L.LightningDataModule):
     def _row(self, rid: str) -> dict:
         return self.store.manifest.set_index("recording_id").loc[rid].to_dict()
 
-    def _raw(self, rid: str) -> tuple[np.ndarray, np.ndarray, int, float]:
+    def _raw(self, rid: str) -> tuple[np.ndarray, np.ndarray, int, float, bool]:
+        """(force (T,), depth (T,), perforation index, f_p (N; NaN when event-free), perforated)."""
         row = self._row(rid)
         n = int(row["perforation_index"])
         force, depth = self.store.read(rid, "force"), self.store.read(rid, "depth")
         if not 0 < n <= len(force):
             raise DataValidationError(str(self.store.path), f"perforation_index {n} outside 1..{len(force)}", rid, "perforation_index")
+        if not is_perforated(row):
+            return force, depth, len(force), float("nan"), False
         if not float(row["f_p"]) > 0:
             raise DataValidationError(str(self.store.path), f"f_p is {row['f_p']} (must be > 0)", rid, "f_p")
-        return force, depth, n, float(row["f_p"])
+        return force, depth, n, float(row["f_p"]), True
+
+    def perforated_ids(self, split: str) -> list[str]:
+        """The recordings of ``split`` with a perforation (those with risk levels), in order."""
+        return [r for r in self.ids[split] if self.recordings[r].perforated]
+
+    def event_free_ids(self, split: str) -> list[str]:
+        """The recordings of ``split`` that never perforate, in order."""
+        return [r for r in self.ids[split] if not self.recordings[r].perforated]
 
     def setup(self, stage: str | None = None) -> None:
         if self.recordings:
@@ -100,25 +123,30 @@ class PerforationDataModule(L.LightningDataModule):
         if len(fs) > 1:
             raise DataValidationError(str(self.store.path), f"recordings of one fold have different sample rates {sorted(fs)}", field="sample_rate_hz")
         base = replace(self.base_front_end, sample_rate_hz=fs.pop()) if fs else self.base_front_end
-        fit_on = self.ids["train"] or self.ids["test"]
         raws = {rid: self._raw(rid) for split in self.ids.values() for rid in split}
+        fit_on = self.ids["train"] or self.ids["test"]
         pre = [(raws[r][0][: raws[r][2]], raws[r][1][: raws[r][2]]) for r in fit_on]
         if self.ids["train"]:
             self.front_end = fit_front_end(base, pre, self.contact_force_N, self.fit_impedance, self.fit_scale)
         else:
             self.front_end = base
         fe = FrontEnd(self.front_end)
-        for rid, (force, depth, n, f_p) in raws.items():
+        for rid, (force, depth, n, f_p, perforated) in raws.items():
             # Offline, the smoother runs over the samples before the tear only: its backward pass would
             # otherwise pull the last pre-perforation forces towards the drop. Online, the forward
             # filter runs over the whole stream (it is causal, so the cut changes nothing before it).
             feats = fe.features(force[:n], depth[:n], smooth=True)
             online = fe.features(force, depth, smooth=False)[pre_perforation(len(force), n)]
-            levels = risk_levels(feats[:, 0], f_p, self.spec.alpha_1, self.spec.alpha_2)
-            self.recordings[rid] = RecordingFeatures(feats.astype(np.float32), online.astype(np.float32), levels, f_p)
+            if perforated:
+                levels = risk_levels(feats[:, 0], f_p, self.spec.alpha_1, self.spec.alpha_2)
+            else:
+                levels = np.full(n, EVENT_FREE, dtype=np.int64)
+            self.recordings[rid] = RecordingFeatures(feats.astype(np.float32), online.astype(np.float32), levels, f_p, perforated)
         for split in ("train", "val", "test"):
-            if self.ids[split]:
-                self.sets[split] = WindowSet(self.ids[split], self._loader(self.spec.step(split), online=self.train_features == "filter"), self.spec.window)
+            # train / val: labelled recordings only; test: all of them (event-free ones measure false alarms)
+            ids = self.ids[split] if split == "test" else self.perforated_ids(split)
+            if ids:
+                self.sets[split] = WindowSet(ids, self._loader(self.spec.step(split), online=self.train_features == "filter"), self.spec.window)
         if "train" in self.sets:
             self.mean, self.std = fit_standardizer(self.sets["train"].features)
 
@@ -136,13 +164,18 @@ class PerforationDataModule(L.LightningDataModule):
 
         return load
 
-    def arrays(self, split: str, online: bool = False, step: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(X (N, 6), y (N,), recording index (N,), sample index (N,)) of every ``step``-th sample."""
+    def arrays(self, split: str, online: bool = False, step: int | None = None,
+               include_event_free: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(X (N, 6), y (N,), recording index into ``ids[split]`` (N,), sample index (N,)) of every
+        ``step``-th sample of the recordings with a perforation, and with ``include_event_free`` of
+        the event-free ones too (y = ``EVENT_FREE``)."""
         if step is None:
             step = self.spec.step(split)
-        X, y, rec, t = [], [], [], []
+        X, y, rec, t = [np.zeros((0, len(FEATURES)), np.float32)], [np.zeros(0, np.int64)], [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
         for i, rid in enumerate(self.ids[split]):
             r = self.recordings[rid]
+            if not (r.perforated or include_event_free):
+                continue
             idx = np.arange(0, len(r.levels), step)
             X.append((r.online if (online or self.train_features == "filter") else r.features)[idx])
             y.append(r.levels[idx])
@@ -159,6 +192,13 @@ class PerforationDataModule(L.LightningDataModule):
         return self._dl(self.sets["train"], True)
 
     def val_dataloader(self) -> DataLoader:
+        """The validation windows; when every validation recording of the fold is event-free (none has
+        a level) the training windows, as a fold without validation recordings monitors its training
+        loss (warned; never a test recording)."""
+        if "val" not in self.sets and self.ids["val"] and "train" in self.sets:
+            log.warning("every validation recording of this fold is event-free (%s): early stopping and the checkpoint monitor "
+                        "see the training recordings", ", ".join(self.ids["val"]))
+            return self._dl(self.sets["train"], False)
         return self._dl(self.sets["val"], False)
 
     def predict_dataloader(self) -> DataLoader:

@@ -1,5 +1,6 @@
 """The perforation family's entry: store (simulate / open), fold data, SVM, force-ratio rule or
-Lightning classifier, per-level evaluation, Table I and the comparison with the rule."""
+Lightning classifier, per-level evaluation, false alarms on event-free recordings, Table I and the
+comparison with the rule."""
 
 from __future__ import annotations
 
@@ -16,12 +17,14 @@ from sklearn.metrics import balanced_accuracy_score
 
 from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
 from datasets.perforation.frontend import FEATURES, FrontEndParams
+from datasets.perforation.labels import EVENT_FREE
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.perforation.force_ratio import ForceRatioRule
 from models.perforation.risk_svm import RiskSVM
 from pipelines.families.base import Family
 from pipelines.families.perforation.exploration import exploration_study
+from pipelines.families.perforation.false_alarms import false_alarm_metrics
 from pipelines.families.perforation.plots import plot_risk_timeline
 from pipelines.families.perforation.tables import LEVEL_NAMES, perforation_tables_from_runs, write_table1
 from pipelines.metrics.classification import per_class_metrics
@@ -59,11 +62,11 @@ def prediction_frame(preds: list[dict[str, Any]], rec_ids: list[str], t_offset: 
 
 
 def _test_predictions(dm: PerforationDataModule, predict: Callable[[np.ndarray], np.ndarray]) -> list[dict[str, Any]]:
-    """Predictions of every test sample: offline features, and (when training used smoothed features)
-    forward-filter ("online") features too."""
+    """Predictions of every test sample (event-free recordings included, y = ``EVENT_FREE``): offline
+    features, and (when training used smoothed features) forward-filter ("online") features too."""
     out = []
     for online in (False, True) if dm.train_features == "smoother" else (False,):
-        X, y, rec, t = dm.arrays("test", online=online)
+        X, y, rec, t = dm.arrays("test", online=online, include_event_free=True)
         out.append({"pred": predict(X), "y": y, "rec": rec, "t": t, "online": online})
     return out
 
@@ -123,8 +126,8 @@ class SVMFoldEstimator:
 
 class ForceRatioFoldEstimator:
     """The force-ratio rule as a ``FoldEstimator``: f_p_ref is the mean f_p of the fold's training
-    demonstrations (validation and test f_p are never read); it predicts from the f_hat column of the
-    same features the classifiers see (smoothed offline, forward-filtered online)."""
+    demonstrations with a perforation (validation and test f_p are never read); it predicts from the
+    f_hat column of the same features the classifiers see (smoothed offline, forward-filtered online)."""
 
     checkpoint_name = "best.json"
 
@@ -132,7 +135,7 @@ class ForceRatioFoldEstimator:
         self.rule = rule
 
     def fit_fold(self, dm: PerforationDataModule) -> None:
-        self.rule.fit([dm.recordings[rid].f_p for rid in dm.ids["train"]])
+        self.rule.fit([dm.recordings[rid].f_p for rid in dm.perforated_ids("train")])
         self.rule.meta = _fold_meta(dm)
 
     def predict_fold(self, dm: PerforationDataModule) -> list[dict[str, Any]]:
@@ -152,7 +155,8 @@ class PerforationFamily(Family):
 
     name = "perforation"
     main_metrics = ("acc_level0", "acc_level1", "acc_level2", "accuracy", "balanced_accuracy", "macro_f1",
-                    "online.acc_level0", "online.acc_level1", "online.acc_level2")
+                    "online.acc_level0", "online.acc_level1", "online.acc_level2",
+                    "false_alarm.share_recordings", "false_alarm.per_min", "online.false_alarm.share_recordings", "online.false_alarm.per_min")
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> PerforationDataModule:
         return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test), task_spec(cfg), front_end_params(cfg))
@@ -181,24 +185,39 @@ class PerforationFamily(Family):
                        "or 'module' (Lightning)")
 
     def evaluate(self, cfg: DictConfig, dm: PerforationDataModule, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+        """Per-level metrics on the test recordings with a perforation, false alarms (``false_alarm.*``,
+        level 2 on a recording that never perforates) on the event-free ones, each offline and with
+        the forward filter ("online."), predictions.csv, confusion matrix and timelines."""
         rec_ids = dm.ids["test"]
         offset = dm.spec.window.span - 1
         offline = [p for p in preds if not p.get("online", False)]
         online = [p for p in preds if p.get("online", False)]
         table = prediction_frame(offline, rec_ids, 0 if "online" in preds[0] else offset)
-        metrics = per_class_metrics(table["y"].to_numpy(), table["pred"].to_numpy(), 3)
         if online:
             on = prediction_frame(online, rec_ids)
-            metrics.update(per_class_metrics(on["y"].to_numpy(), on["pred"].to_numpy(), 3, prefix="online."))
             table = table.merge(on.rename(columns={"pred": "online_pred"})[["recording_id", "t", "online_pred"]], on=["recording_id", "t"], how="left")
-        metrics["n_samples"] = float(len(table))
+        labelled, free = table[table["y"] != EVENT_FREE], table[table["y"] == EVENT_FREE]
+        metrics: dict[str, float] = {}
+        if len(labelled):
+            metrics.update(per_class_metrics(labelled["y"].to_numpy(), labelled["pred"].to_numpy(), 3))
+            if online:
+                metrics.update(per_class_metrics(labelled["y"].to_numpy(), labelled["online_pred"].to_numpy(), 3, prefix="online."))
+        fs = float(dm.front_end.sample_rate_hz)
+        durations = {rid: len(dm.recordings[rid].levels) / fs for rid in dm.event_free_ids("test")}
+        gap = int(round(float(OmegaConf.select(cfg, "dataset.false_alarms.merge_gap_s", default=0.0)) * fs))  # samples
+        metrics.update(false_alarm_metrics(free, "pred", durations, merge_gap_samples=gap))
+        if online:
+            metrics.update(false_alarm_metrics(free, "online_pred", durations, prefix="online.", merge_gap_samples=gap))
+        metrics["n_samples"] = float(len(labelled))
+        metrics["n_event_free_samples"] = float(len(free))
         out_dir.mkdir(parents=True, exist_ok=True)
         pred_path = out_dir / "predictions.csv"
         atomic_write_text(pred_path, table.to_csv(index=False))
-        cm = np.array([[metrics[f"cm_{i}_{j}"] for j in range(3)] for i in range(3)])
-        artifacts = [pred_path, plot_confusion(cm, LEVEL_NAMES, out_dir / "confusion.png", title=f"{cfg.name}: {out_dir.name}")]
-        fs = float(dm.front_end.sample_rate_hz)
-        for rid in rec_ids[: int(cfg.evaluation.n_plots)]:
+        artifacts = [pred_path]
+        if len(labelled):
+            cm = np.array([[metrics[f"cm_{i}_{j}"] for j in range(3)] for i in range(3)])
+            artifacts.append(plot_confusion(cm, LEVEL_NAMES, out_dir / "confusion.png", title=f"{cfg.name}: {out_dir.name}"))
+        for rid in dm.perforated_ids("test")[: int(cfg.evaluation.n_plots)]:
             rows = table[table["recording_id"] == rid].sort_values("t")
             rec = dm.recordings[rid]
             t = rows["t"].to_numpy()

@@ -1,6 +1,7 @@
 """Tables of the perforation family: the paper's Table I (per-fold accuracy per risk level with
 counts) and the comparison of classifiers with the force-ratio rule (mean +- SD over folds, each
-model's paired margin over the rule, the best row marked)."""
+model's paired margin over the rule, the best row marked); false alarms on event-free recordings
+(pooled over folds) in Table I's footnote and a column of the comparison."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipelines.families.perforation.false_alarms import false_alarm_note, pooled_false_alarms
 from pipelines.metrics.classification import confusion_from_metrics
 from pipelines.plots import plot_confusion
 from pipelines.statistics import best_row, paired_margin
@@ -26,12 +28,21 @@ def _cell(m: dict[str, float], c: int, prefix: str = "") -> str:
 
 def table1_frame(folds: list[tuple[str, dict[str, float]]], prefix: str = "") -> pd.DataFrame:
     """One row per fold ('No.' 1..k) and the 'Ave.' row: the mean of the folds' percentages, as in
-    the paper (levels missing from a fold's test set are left out of its average)."""
+    the paper (levels missing from a fold's test set are left out of its average); with event-free
+    test recordings a column of them with a level-2 alarm (per fold, pooled in the 'Ave.' row)."""
     rows = [{"No.": str(i + 1), **{f"Risk level {c}": _cell(m, c, prefix) for c in LEVELS}} for i, (_, m) in enumerate(folds)]
     ave = {"No.": "Ave."}
     for c in LEVELS:
         vals = [m[f"{prefix}acc_level{c}"] for _, m in folds if m.get(f"{prefix}n_level{c}", 0) > 0]
         ave[f"Risk level {c}"] = f"{100 * np.mean(vals):.1f}%" if vals else "-"
+    key = f"{prefix}false_alarm."
+    if any(m.get(key + "n_recordings", 0) > 0 for _, m in folds):
+        col = "False alarms (event-free)"
+        for row, (_, m) in zip(rows, folds, strict=True):
+            n = m.get(key + "n_recordings", 0)
+            row[col] = f"{int(m[key + 'n_alarmed'])}/{int(n)}" if n else "-"
+        pooled = pooled_false_alarms([m for _, m in folds], prefix)
+        ave[col] = f"{int(pooled['n_alarmed'])}/{int(pooled['n_recordings'])} (pooled)"
     rows.append(ave)
     return pd.DataFrame(rows)
 
@@ -40,8 +51,9 @@ def write_table1(folds: list[tuple[str, dict[str, float]]], out_dir: Path, name:
     """Table I (md / csv / tex) and the confusion matrix summed over folds."""
     kind = "online detector (forward filter)" if prefix else "offline features (Kalman smoother), as the paper"
     stem = out_dir / (f"table1_{'online_' if prefix else ''}cross_validation")
-    paths = write_table(table1_frame(folds, prefix), stem, title=f"Table I ({name}): results of cross validation, {kind}",
-                        footnote="accuracy per risk level: correct / samples of that level in the test demonstrations of the fold. " + note)
+    footnote = ("accuracy per risk level: correct / samples of that level in the test demonstrations of the fold. "
+                + false_alarm_note([m for _, m in folds], prefix) + (" " + note if note else ""))
+    paths = write_table(table1_frame(folds, prefix), stem, title=f"Table I ({name}): results of cross validation, {kind}", footnote=footnote)
     cm = sum(confusion_from_metrics(m, 3, prefix) for _, m in folds)
     paths.append(plot_confusion(cm, LEVEL_NAMES, out_dir / f"confusion_{'online_' if prefix else ''}all_folds.png",
                                 title=f"{name}: all folds, {kind}"))
@@ -66,6 +78,10 @@ def comparison_row(name: str, model: str, features: str, folds: list[dict[str, f
             if mean is None:
                 continue
             row[f"{label}{key}"] = mean_sd(scale * mean, None if sd is None else scale * sd, digits)
+    for prefix, label in (("", ""), ("online.", "online ")):
+        fa = pooled_false_alarms(folds, prefix)
+        if fa is not None:
+            row[f"{label}false alarms (event-free rec.)"] = f"{int(fa['n_alarmed'])}/{int(fa['n_recordings'])}, {fa['per_min']:.2f}/min"
     return row
 
 
@@ -111,7 +127,9 @@ def comparison_frame(experiments: list[tuple[str, str, str, list[tuple[str, dict
     df = pd.DataFrame(rows).fillna("-")
     notes = ["accuracy per risk level and balanced accuracy in %, mean ± SD over folds; 'online' columns: a model trained on smoothed "
              "features run on forward-filter features, as the online detector computes them (a model trained on forward-filter features "
-             "is its own online evaluation); 'val' columns: the fold's validation demonstrations (model selection only)."]
+             "is its own online evaluation); 'val' columns: the fold's validation demonstrations (model selection only); 'false alarms': "
+             "event-free test recordings with a level 2 / all event-free test recordings, and alarm onsets per minute on them, "
+             "pooled over folds (absent when no recording is event-free)."]
     if base is not None:
         notes.append(f"Margins: model minus the force-ratio rule ({baseline}: f_hat against alpha_1 / alpha_2 x the mean f_p of the fold's "
                      "training demonstrations) in percentage points, mean ± SD of the per-fold differences, paired t-test over folds; "
