@@ -9,7 +9,10 @@ report_experiments: [scleral_lstm_h500, scleral_threshold_tuned_h500, scleral_ex
 report_baselines: [threshold_tuned, extrapolation, kalman, threshold]
 store: ${paths.data_dir}/scleral_${size}.h5
 simulate_if_missing: true
-sample_rate_hz: 200
+# The sample rate comes from the store (each recording's rate_hz: 200 Hz simulated, the log's own when
+# imported); every *_ms below is converted with it. A number here only asserts it: a store recorded at
+# another rate is refused, naming both (datasets/scleral/rates.py).
+sample_rate_hz: null
 
 simulate:
   seed: 0
@@ -29,7 +32,7 @@ label:
 
 window:
   history_ms: 500      # the paper's 500 ms history
-  input_rate_hz: 40    # history sampled at the predictor rate (every 5th 200 Hz sample)
+  input_rate_hz: 40    # history sampled at the predictor rate (every 5th sample at 200 Hz, every 50th at 2 kHz)
   train_step_ms: 25    # one training window every 25 ms
   eval_rate_hz: 40     # the paper's predictor runs at 40 Hz
 

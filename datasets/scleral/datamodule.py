@@ -1,8 +1,15 @@
-"""Lightning DataModule of the scleral early-warning task: 500 ms force history -> future status."""
+"""Lightning DataModule of the scleral early-warning task: 500 ms force history -> future status.
+
+The sample rate is the store's (``datasets.scleral.rates``): every setting in ms (history,
+horizon, training step; the event scoring's look-back, merge gap and reaction time) is converted to
+samples at that rate, so a 2 kHz interrogator log gets 500 ms windows of 1000 samples.
+"""
 
 from __future__ import annotations
 
+import logging
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import lightning as L
 import numpy as np
@@ -10,20 +17,21 @@ from torch.utils.data import BatchSampler, DataLoader, RandomSampler, Sequential
 
 from datasets.normalization import fit_standardizer
 from datasets.scleral.labels import force_magnitude, warning_labels
+from datasets.scleral.rates import ms_to_samples, same_rate, store_sample_rate, task_sample_rate
+from datasets.store.errors import DataValidationError
 from datasets.store.reader import RecordingStore
 from datasets.windows import WindowSet, WindowSpec, identity_collate, window_ends
+
+log = logging.getLogger(__name__)
 
 FEATURES = ("Fx", "Fy", "|F|")
 
 
-def ms_to_samples(ms: float, sample_rate_hz: float) -> int:
-    """A duration in ms as a whole number of samples at ``sample_rate_hz``."""
-    return int(round(float(ms) / 1000 * float(sample_rate_hz)))
-
-
 @dataclass(frozen=True)
 class WarningTaskSpec:
-    """Sampling of the task, in samples of the 200 Hz stream (built from ms / Hz in the config)."""
+    """Sampling of the task in samples of the store's stream (built from ms / Hz in the config and
+    the store's sample rate): ``history`` (steps x stride samples), ``horizon``, ``train_step`` and
+    ``eval_step`` in samples; ``threshold_mN`` in mN; ``fraction`` of the horizon."""
 
     sample_rate_hz: float
     history: WindowSpec
@@ -45,20 +53,38 @@ class WarningTaskSpec:
         return cls(**d)
 
     @classmethod
-    def from_config(cls, dataset_cfg) -> "WarningTaskSpec":
-        fs = float(dataset_cfg.sample_rate_hz)
+    def from_config(cls, dataset_cfg: Any, sample_rate_hz: float | None = None) -> "WarningTaskSpec":
+        """The spec at ``sample_rate_hz`` (Hz; default the config's ``sample_rate_hz``, which is
+        null unless set: use ``for_store`` to take the store's rate)."""
+        fs = sample_rate_hz if sample_rate_hz is not None else dataset_cfg.get("sample_rate_hz")
+        if fs is None:
+            raise ValueError("the scleral task's sample rate comes from the store (WarningTaskSpec.for_store); "
+                             "dataset.sample_rate_hz is null")
+        fs = float(fs)
         w, lab = dataset_cfg.window, dataset_cfg.label
         stride = max(1, int(round(fs / float(w.input_rate_hz))))
+        if not same_rate(fs / stride, float(w.input_rate_hz), 0.02):
+            log.warning("window.input_rate_hz=%g is not a whole fraction of the %g Hz stream: the history is sampled every %d samples (%.4g Hz)",
+                        float(w.input_rate_hz), fs, stride, fs / stride)
         history = int(round(ms_to_samples(w.history_ms, fs) / stride))
+        horizon = ms_to_samples(lab.horizon_ms, fs)
+        if history < 1 or horizon < 1:
+            raise ValueError(f"at {fs:g} Hz, window.history_ms={w.history_ms} and label.horizon_ms={lab.horizon_ms} give {history} history "
+                             f"step(s) of {stride} samples and a horizon of {horizon} samples: both must be at least 1")
         return cls(
             sample_rate_hz=fs,
             history=WindowSpec(history=history, stride=stride),
-            horizon=ms_to_samples(lab.horizon_ms, fs),
+            horizon=horizon,
             threshold_mN=float(lab.threshold_mN),
             fraction=float(lab.fraction),
             train_step=max(1, ms_to_samples(w.train_step_ms, fs)),
             eval_step=max(1, int(round(fs / float(w.eval_rate_hz)))),
         )
+
+    @classmethod
+    def for_store(cls, dataset_cfg: Any, store: RecordingStore) -> "WarningTaskSpec":
+        """The spec at the store's sample rate (``task_sample_rate``: a contradicting config is refused)."""
+        return cls.from_config(dataset_cfg, task_sample_rate(dataset_cfg, store))
 
 
 def scleral_features(force_mN: np.ndarray) -> np.ndarray:
@@ -103,6 +129,12 @@ class ScleralWarningDataModule(L.LightningDataModule):
     def setup(self, stage: str | None = None) -> None:
         if self.sets:
             return
+        ids = [r for split in ("train", "val", "test") for r in self.ids[split]]
+        if ids:
+            rate = store_sample_rate(self.store, ids)
+            if not same_rate(rate, self.spec.sample_rate_hz):
+                raise DataValidationError(str(self.store.path), f"the task's windows are in samples of a {self.spec.sample_rate_hz:g} Hz stream "
+                                          f"(e.g. a checkpoint trained at that rate), the store's recordings are at {rate:g} Hz", field="rate_hz")
         for split, step in (("train", self.spec.train_step), ("val", self.spec.eval_step), ("test", self.spec.eval_step)):
             if self.ids[split]:
                 self.sets[split] = WindowSet(self.ids[split], self._loader(step), self.spec.history)

@@ -46,11 +46,13 @@ class ScleralFamily(Family):
     name = "scleral"
     main_metrics = ("beta", "beta_react", "warning_time_median_s", "false_alarms_per_min", "precision", "recall", "f1", "auroc", "alpha", "n_events")
 
-    def task_spec(self, cfg: DictConfig) -> WarningTaskSpec:
-        return WarningTaskSpec.from_config(cfg.dataset)
+    def task_spec(self, cfg: DictConfig, store: RecordingStore) -> WarningTaskSpec:
+        """Windows, horizon and steps in samples at the store's sample rate (a config that
+        contradicts the store is refused: ``datasets.scleral.rates.task_sample_rate``)."""
+        return WarningTaskSpec.for_store(cfg.dataset, store)
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> ScleralWarningDataModule:
-        return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test), self.task_spec(cfg))
+        return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test), self.task_spec(cfg, store))
 
     def build_module(self, cfg: DictConfig, dm: ScleralWarningDataModule) -> WarningModule:
         """The fold's module; a baseline with ``model.tune`` gets its level / noise chosen on the

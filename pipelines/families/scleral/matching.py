@@ -26,7 +26,8 @@ def alarms_per_min(warnings: list[np.ndarray], fs: float, merge_gap: int = 1) ->
 
 
 def predictor_warnings(module: WarningModule, store: RecordingStore, ids: list[str]) -> list[np.ndarray]:
-    """The predictor's held 200 Hz warning streams (prob > 0.5) over the evaluated span of each recording."""
+    """The predictor's warning streams (prob > 0.5) held at every sample of the store's stream, over the
+    evaluated span of each recording (the store's rate must be the checkpoint's: ``ScleralWarningDataModule.setup``)."""
     spec = WarningTaskSpec.from_dict(module.hparams.task)
     dm = ScleralWarningDataModule(store, [], [], ids, spec)
     dm.setup()
@@ -49,7 +50,7 @@ def predictor_warnings(module: WarningModule, store: RecordingStore, ids: list[s
 
 
 def match_alarm_rate(store: RecordingStore, ids: list[str], checkpoint: str | Path, levels_mN: list[float], merge_gap_ms: float) -> dict[str, float]:
-    """The level of ``levels_mN`` whose instantaneous alarm (|F| > level at every 200 Hz sample, as
+    """The level of ``levels_mN`` whose instantaneous alarm (|F| > level at every sample, as
     in C1) has the alarm rate closest to the checkpoint's predictor on the recordings ``ids``
     (alarms closer than ``merge_gap_ms`` counted as one, for both)."""
     module = WarningModule.load_from_checkpoint(str(checkpoint), map_location="cpu").eval()

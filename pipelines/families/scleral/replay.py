@@ -26,11 +26,12 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
-from datasets.scleral.datamodule import WarningTaskSpec, ms_to_samples
+from datasets.scleral.datamodule import WarningTaskSpec
 from datasets.scleral.fbg import FBGCalibration, calibration_validation
 from datasets.scleral.generate import trial_seed
 from datasets.scleral.labels import force_magnitude
-from datasets.scleral.simulator import USERS, AlarmResponse, VesselFollowingTrial
+from datasets.scleral.rates import ms_to_samples, same_rate
+from datasets.scleral.simulator import USERS, AlarmResponse, EyePhysics, VesselFollowingTrial
 from datasets.store.reader import open_store
 from datasets.store.writer import atomic_write_text
 from models.scleral.streaming import StreamingWarningPredictor
@@ -61,10 +62,16 @@ class RecordingWarning:
         return w
 
 
-def load_predictor(ckpt: str | Path, emit_rate_hz: float | None = None) -> tuple[StreamingWarningPredictor, WarningTaskSpec]:
-    """Streaming predictor of a trained checkpoint, at the checkpoint's evaluation rate by default."""
+def load_predictor(ckpt: str | Path, emit_rate_hz: float | None = None, stream_rate_hz: float | None = None
+                   ) -> tuple[StreamingWarningPredictor, WarningTaskSpec]:
+    """Streaming predictor of a trained checkpoint, at the checkpoint's evaluation rate by default.
+    ``stream_rate_hz``: the rate (Hz) of the samples it will be fed; a checkpoint trained at another
+    rate is refused (its windows and horizon are counted in samples)."""
     module = WarningModule.load_from_checkpoint(str(ckpt), map_location="cpu")
     spec = WarningTaskSpec.from_dict(module.hparams.task)
+    if stream_rate_hz is not None and not same_rate(spec.sample_rate_hz, stream_rate_hz):
+        raise ValueError(f"checkpoint {ckpt} was trained on a {spec.sample_rate_hz:g} Hz stream, the replay's simulated tool samples at "
+                         f"{float(stream_rate_hz):g} Hz: replay a checkpoint trained at {float(stream_rate_hz):g} Hz")
     emit = spec.eval_step if emit_rate_hz is None else max(1, int(round(spec.sample_rate_hz / emit_rate_hz)))
     return StreamingWarningPredictor(module, spec.history.history, spec.history.stride, emit), spec
 
@@ -137,7 +144,7 @@ class ReplayStudy(ClosedLoopStudy):
             return WarningPolicy(threshold_mN=self.threshold_mN)
         if condition in self.matched_levels_mN:
             return WarningPolicy(threshold_mN=self.matched_levels_mN[condition])
-        return WarningPolicy(predictor=load_predictor(self.checkpoints[condition])[0])
+        return WarningPolicy(predictor=load_predictor(self.checkpoints[condition], stream_rate_hz=EyePhysics().sample_rate_hz)[0])
 
     def episode(self, key: EpisodeKey, policy: WarningPolicy) -> Episode:
         rec_warn = RecordingWarning(policy.source())

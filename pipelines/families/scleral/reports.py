@@ -40,7 +40,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     tracker, experiments = completed_experiment_runs(cfg)
     baselines = set(cfg.dataset.get("report_baselines") or [])
     store = open_store(cfg.dataset.store)
-    spec = WarningTaskSpec.from_config(cfg.dataset)
+    spec = WarningTaskSpec.for_store(cfg.dataset, store)  # the store's sample rate
     scoring = EventScoring.from_config(cfg.dataset.events, spec.sample_rate_hz)
     op_cfg = cfg.dataset.operating_point
     target = float(op_cfg.false_alarms_per_min)
