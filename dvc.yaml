@@ -1,6 +1,7 @@
 # Scleral: simulate -> train (each experiment) -> replay (closed loop, Tables I-III) -> tables (from mlflow)
 # Perforation: simulate_perforation -> train_perforation -> exploration (Table II) -> perforation_tables (Table I)
 # Palpation: simulate_palpation -> train_palpation (Tables II-IV, features cached in data/feature_cache) -> palpation_tables
+# Suture: simulate_suture -> train_suture (Tables 1 and 2, traces) -> suture_tables
 stages:
   simulate:
     cmd: python -m datasets.simulate dataset=scleral size=${size}
@@ -276,3 +277,65 @@ stages:
       - conf/dataset/palpation.yaml
     outs:
       - reports/palpation_tables
+
+  simulate_suture:
+    cmd: python -m datasets.simulate dataset=suture size=${size}
+    deps:
+      - datasets/simulate.py
+      - datasets/plugins.py
+      - datasets/seeding.py
+      - datasets/store
+      - datasets/suture/physics.py
+      - datasets/suture/render.py
+      - datasets/suture/simulator.py
+      - datasets/suture/generate.py
+      - datasets/suture/schema.py
+      - conf/dataset/suture.yaml
+    params:
+      - size
+    outs:
+      - data/suture_${size}.h5
+      - data/suture_${size}.manifest.csv
+
+  train_suture:
+    foreach:
+      - suture_table1
+    do:
+      cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
+      deps:
+        - data/suture_${size}.h5
+        - train.py
+        - datasets
+        - models
+        - pipelines
+        - conf/train.yaml
+        - conf/dataset
+        - conf/model
+        - conf/protocol
+        - conf/trainer
+        - conf/callbacks
+        - conf/experiment/base
+        - conf/experiment/${item}.yaml
+      params:
+        - size
+      outs:
+        - checkpoints/${item}
+        - reports/${item}
+      metrics:
+        - reports/metrics/${item}.json:
+            cache: false
+
+  suture_tables:
+    cmd: python evaluate.py dataset=suture mode=tables size=${size}
+    deps:
+      - reports/metrics/suture_table1.json
+      - evaluate.py
+      - pipelines/families/suture
+      - pipelines/statistics.py
+      - pipelines/tables.py
+      - pipelines/tracking.py
+      - pipelines/plots.py
+      - conf/evaluate.yaml
+      - conf/dataset/suture.yaml
+    outs:
+      - reports/suture_tables
