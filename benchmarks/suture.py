@@ -19,6 +19,7 @@ import torch
 from datasets.store.frames import read_frames
 from datasets.store.reader import open_store
 from datasets.suture.augment import preprocess
+from datasets.suture.datamodule import POSITION_DIM  # position and displacement since the grasp
 from datasets.suture.generate import sequence_plan, simulate_store
 from models.suture.inception_resnet import LightInceptionResNetV2
 from models.suture.networks import SmallCNN, TemporalHead
@@ -45,9 +46,9 @@ def bench_latency(reps: int, hw: tuple[int, int] = (240, 320), threads: int = 1)
 
 def _latency(reps: int, hw: tuple[int, int]) -> dict[str, float]:
     torch.manual_seed(0)
-    enc, head, cnn = LightInceptionResNetV2().eval(), TemporalHead(1536 + 3).eval(), SmallCNN().eval()
+    enc, head, cnn = LightInceptionResNetV2().eval(), TemporalHead(1536 + POSITION_DIM).eval(), SmallCNN().eval()
     frame = torch.zeros(1, 3, *hw)
-    history = torch.zeros(1, 32, 1536 + 3)
+    history = torch.zeros(1, 32, 1536 + POSITION_DIM)
 
     def full() -> None:
         with torch.inference_mode():

@@ -15,7 +15,7 @@ import torch
 from datasets.store.errors import DataValidationError
 from datasets.store.reader import open_store
 from datasets.suture.augment import AugmentSpec, preprocess
-from datasets.suture.datamodule import Rig, SutureDataModule, causal_windows
+from datasets.suture.datamodule import POSITION_DIM, FeatureWindows, Rig, SutureDataModule, causal_windows, position_inputs
 from datasets.suture.generate import sequence_plan, simulate_store
 from datasets.suture.importer import SutureImportConfig, import_suture
 from datasets.suture.physics import draw_pull, simulate_pull, tension_at
@@ -147,6 +147,33 @@ def test_augmentations_follow_the_papers_ranges():
 
 def test_causal_windows_by_hand():
     np.testing.assert_array_equal(causal_windows(4, 3), [[0, 0, 0], [0, 0, 1], [0, 1, 2], [1, 2, 3]])
+
+
+def test_position_inputs_add_the_displacement_since_each_sequences_grasp_by_hand():
+    pos = np.array([[0, 0, 0], [1, 0, 0], [3, 0, 2], [5, 5, 5], [6, 5, 4]], np.float32)
+    x = position_inputs(pos, np.array([7, 7, 7, 2, 2]))
+    assert x.shape == (5, POSITION_DIM)
+    np.testing.assert_array_equal(x[:, :3], pos)
+    np.testing.assert_array_equal(x[:, 3:], [[0, 0, 0], [1, 0, 0], [3, 0, 2], [0, 0, 0], [1, 0, -1]])
+
+
+def test_feature_window_stats_balance_the_position_block_against_the_features():
+    # 24 features and two sequences: the position inputs' SD is divided by sqrt(24 / 6) = 2, so that
+    # standardised, the 6 position inputs carry as much variance as the 24 features together
+    rng = np.random.default_rng(0)
+    f = rng.normal(3.0, 2.0, (10, 24)).astype(np.float32)
+    pos = rng.normal(0.0, 0.1, (10, 3)).astype(np.float32)
+    rec = np.r_[np.zeros(4), np.ones(6)]
+    base = type("Base", (), {"ids": {"train": ["a", "b"]}, "splits": {"train": type("D", (), {"pos": pos, "rec": rec})()}})()
+    fw = FeatureWindows(base, encoder=None, window=4, feature_cache={"train": f})
+    mean, sd = fw.stats()
+    p = position_inputs(pos, rec)
+    floor = 0.1 * np.sqrt(np.mean(f.std(0) ** 2))
+    np.testing.assert_allclose(mean, np.r_[f.mean(0), p.mean(0)], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(sd[:24], np.sqrt(f.std(0) ** 2 + floor**2), rtol=1e-4)
+    np.testing.assert_allclose(sd[24:], p.std(0) / 2.0, rtol=1e-5)
+    z = (np.c_[f, p] - mean) / sd
+    assert np.isclose((z[:, 24:] ** 2).mean(0).sum(), 24.0, rtol=1e-4)   # position block variance = 6 x 4
 
 
 def _write_raw(tmp, n=12, rate=30.0, bad_pose=False):

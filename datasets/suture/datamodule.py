@@ -124,6 +124,22 @@ class SutureDataModule(L.LightningDataModule):
         return self.frame_loader("test")
 
 
+POSITION_DIM = 6  # per-frame position inputs of the temporal networks: position, displacement since the grasp
+
+
+def position_inputs(pos: np.ndarray, rec: np.ndarray) -> np.ndarray:
+    """(N, 3) rig-normalised tool positions of contiguous sequences (``rec`` (N,) labels them) ->
+    (N, 6): the position, then its displacement from the sequence's first frame (where the tool
+    grasped the thread), in travel units. The stitch position differs per sequence, so the tension
+    follows the pull since the grasp, not where the tool is; a window of T = 32 steps (3.2 s at the
+    default 10 Hz) rarely reaches the grasp, so without it the network cannot see the pull that the
+    ridge baseline reads off its ``displacement`` features (departure from the paper, which feeds the
+    position alone: the same information the baseline gets)."""
+    pos = np.asarray(pos, dtype=np.float32)
+    first = np.concatenate([np.repeat(pos[s:s + 1], n, 0) for s, n in _runs(np.asarray(rec))]) if len(pos) else pos
+    return np.concatenate([pos, pos - first], 1).astype(np.float32)
+
+
 def causal_windows(n: int, window: int) -> np.ndarray:
     """(n, window) indices of the ``window`` steps ending at each step, the first index repeated
     before a sequence's start."""
@@ -131,7 +147,7 @@ def causal_windows(n: int, window: int) -> np.ndarray:
 
 
 class FeatureWindows(L.LightningDataModule):
-    """Stage 2 data. Batches: ``frames`` (U, D [+ 3]) the features (and positions with
+    """Stage 2 data. Batches: ``frames`` (U, D [+ 6]) the features (and ``position_inputs`` with
     ``use_position``) of the frames the batch's windows cover, ``index`` (B, window) into them,
     ``y`` (B,) force at each window's last step, ``rec``, ``step``; training batches are random
     chunks of ``chunk`` consecutive windows (``ChunkSampler``).
@@ -165,27 +181,34 @@ class FeatureWindows(L.LightningDataModule):
         """Mean and SD of the per-frame inputs over the training frames: the features with a
         regularised SD (sqrt(var + (0.1 x RMS SD)^2): a feature nearly constant in training, a ReLU
         off on every training frame, is not blown up on test), then the normalised tool position
-        (``use_position``)."""
+        inputs (``use_position``: position and displacement since the grasp, ``position_inputs``),
+        their SD divided by sqrt(D / 6): standardised, each of the D features and each position input
+        would weigh the same, and the 6 position inputs would be swamped by the D = 384 features (whose
+        shift on an unseen view then decides the output); balanced, the position block carries as much
+        input variance as the feature block (not in the paper; chosen on principle and checked on the
+        validation sequences: val RMSE 0.77 N unbalanced, 0.64 N balanced)."""
         split = "train" if "train" in self.base.splits else "test"
         f = self.features(split)
         sd = f.std(0)
         floor = 0.1 * float(np.sqrt(np.mean(sd**2))) + 1e-6
         mean, sd = f.mean(0), np.sqrt(sd**2 + floor**2)
         if self.use_position:
-            pos = self.base.splits[split].pos
-            mean, sd = np.r_[mean, pos.mean(0)], np.r_[sd, np.maximum(pos.std(0), 1e-6)]
+            d = self.base.splits[split]
+            pos = position_inputs(d.pos, d.rec)
+            balance = np.sqrt(f.shape[1] / pos.shape[1])  # the position block as strong as all the features together
+            mean, sd = np.r_[mean, pos.mean(0)], np.r_[sd, np.maximum(pos.std(0), 1e-6) / balance]
         return mean, sd
 
     def _windows(self, split: str) -> tuple[np.ndarray, np.ndarray]:
-        """(N, D [+ 3]) per-frame inputs and (N, window) causal window indices of ``split``."""
+        """(N, D [+ 6]) per-frame inputs and (N, window) causal window indices of ``split``."""
         d = self.base.splits[split]
         f = self.features(split)
-        x = np.concatenate([f, d.pos], 1).astype(np.float32) if self.use_position else f.astype(np.float32)
+        x = np.concatenate([f, position_inputs(d.pos, d.rec)], 1).astype(np.float32) if self.use_position else f.astype(np.float32)
         idx = np.concatenate([start + causal_windows(n, self.window) for start, n in _runs(d.rec)])
         return x, idx
 
     def tensors(self, split: str) -> dict[str, np.ndarray]:
-        """x (N, window, D [+ 3]), y (N,), rec (N,), step (N,) for every frame of ``split``."""
+        """x (N, window, D [+ 6]), y (N,), rec (N,), step (N,) for every frame of ``split``."""
         d = self.base.splits[split]
         x, idx = self._windows(split)
         return {"x": x[idx], "y": d.force, "rec": d.rec, "step": d.step}

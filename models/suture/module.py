@@ -54,16 +54,18 @@ class FrameForceModule(TaskModule):
 
 
 class WindowForceModule(TaskModule):
-    """Batch: frames (U, D [+ 3]) features [+ tool position] of the frames the windows cover,
+    """Batch: frames (U, D [+ position_dim]) features [+ position inputs: the tool position and its
+    displacement since the sequence's first frame, 6 values] of the frames the windows cover,
     index (B, T) into them, y (B,) N at each window's last step. The per-step FC stack runs once per
     frame and is gathered into the windows (the same as running it per window step)."""
 
     def __init__(self, feature_dim: int, use_position: bool = True, fc: tuple[int, ...] = (1056, 512, 128), lstm: tuple[int, ...] = (32, 16),
-                 dropout: float = 0.0, lr: float = 1e-4, weight_decay: float = 0.0) -> None:
+                 dropout: float = 0.0, lr: float = 1e-4, weight_decay: float = 0.0, position_dim: int = 6) -> None:
         super().__init__()
         self.save_hyperparameters(logger=False)  # several stages share a fold run: the resolved config holds these
-        self.add_normalizer("feat", feature_dim + (3 if use_position else 0))  # features, then the tool position
-        self.head = TemporalHead(feature_dim + (3 if use_position else 0), tuple(fc), tuple(lstm), dropout)
+        in_dim = feature_dim + (position_dim if use_position else 0)
+        self.add_normalizer("feat", in_dim)  # features, then the position inputs
+        self.head = TemporalHead(in_dim, tuple(fc), tuple(lstm), dropout)
 
     def set_feature_stats(self, mean: np.ndarray, std: np.ndarray) -> None:
         self.set_normalizer_stats("feat", mean, std)
@@ -76,7 +78,7 @@ class WindowForceModule(TaskModule):
             self.set_feature_stats(*dm.stats())
 
     def forward(self, frames: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
-        """(U, D [+ 3]) per-frame inputs, (B, T) window indices into them -> (B,) force."""
+        """(U, D [+ position_dim]) per-frame inputs, (B, T) window indices into them -> (B,) force."""
         return self.head.from_steps(self.head.fc(self.normalize("feat", frames))[index])
 
     def batch_loss(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:

@@ -1,6 +1,11 @@
 # The suture paper's networks, all fitted on one fold's data (models/suture/, pipelines/families/suture/adapter.py):
 #   encoder      stage 1: light Inception-ResNet-v2, image -> force (L2, Adam); its force output is comparison network 2
 #   proposed     stage 2: frozen pooled features + tool position -> FC 1056/512/128 -> LSTM 32 -> LSTM 16 over T steps -> force
+#                the position inputs of stage 2 and comparison network 1 (datasets/suture/datamodule.py), two departures
+#                from the paper: the tool position AND its displacement since the sequence's first frame (the grasp; T = 32
+#                steps rarely reach it, and the ridge baseline reads the same displacement), and the 6 position inputs
+#                block-balanced against the D = 384 features (SD / sqrt(D / 6)), so that the features do not swamp them.
+#                Before: unseen-view RMSE 1.070 N (val 0.820); after: 0.794 N (val 0.659).
 #   comparison1  the same FC stack on one frame's features + position, no LSTM
 #   comparison3  image only, small CNN
 #   mean, ridge_position   trivial baselines (FoldEstimators; ridge alpha chosen on validation)
