@@ -66,6 +66,13 @@ def test_train_and_evaluate_cli(tmp_path):
     summary = json.loads((tmp_path / "reports/metrics/scleral_replay.json").read_text())
     assert 1.0 < summary["calibration_rmse_mN"] < 3.5 and "alpha.C3" in summary
     assert "alpha.C1m" in summary and 100.0 <= summary["matched_level_mN.C1m"] <= 160.0  # the alarm-rate-matched condition
+    assert all(0.0 <= summary[f"judged_false_share.{c}"] <= 1.0 for c in ("C1", "C1m", "C2", "C3") if f"judged_false_share.{c}" in summary)
+    costs = (rep / "alarm_costs.md").read_text()
+    assert "judged_false_%" in costs and f"validation recordings of scleral_lstm_h500/{folds[0]['name']}" in costs  # C1m matched on val
+    # a leftover fold of another run under the experiment's reports: the tables must not read it
+    leftover = tmp_path / "reports/scleral_lstm_h500/fold_9/predictions.csv"
+    leftover.parent.mkdir(parents=True)
+    leftover.write_text("recording_id,t,prob,score,label\nNOT-IN-STORE,10,0.9,0.9,1\n")
 
     run_cli("evaluate.py", ["mode=tables", "size=smoke", "tables.experiments=[scleral_lstm_h500,scleral_lstm_h250,scleral_threshold_tuned_h500]"], tmp_path)
     tables = tmp_path / "reports/scleral_tables"

@@ -5,7 +5,7 @@ import pytest
 
 from datasets.scleral.fbg import FBGCalibration, force_from_shifts
 from datasets.scleral.labels import force_magnitude
-from datasets.scleral.simulator import USERS, AlarmResponse, VesselFollowingTrial, run_trial
+from datasets.scleral.simulator import USERS, AlarmJudge, AlarmResponse, VesselFollowingTrial, run_trial
 from pipelines.metrics.warning import unsafe_events
 
 
@@ -89,8 +89,82 @@ def test_false_alarms_cost_time_and_erode_compliance():
     paused = _run(USERS["U1"], 5, nuisance, AlarmResponse(pause_s=1.0))
     assert free.alarms_heeded == free.alarms_heard > 5  # the default user heeds every alarm
     assert paused.k > free.k + 0.5 * 200 * paused.alarms_heeded  # each heeded alarm adds ~1 s (200 samples)
-    wary = _run(USERS["U1"], 5, nuisance, AlarmResponse(trust_prior=1.0, genuine_mN=1e9))  # every alarm judged false
+    wary = _run(USERS["U1"], 5, nuisance, AlarmResponse(trust_prior=1.0, unsafe_mN=1e9))  # every alarm judged false
     assert wary.alarms_judged_false >= wary.alarms_heard - 1
     assert wary.alarms_heeded < 0.7 * wary.alarms_heard
     # compliance by hand: 1 prior genuine, judged alarms all false -> 1 / (1 + n) over the memory
-    assert wary.compliance(wary.k / 200.0) == pytest.approx(1.0 / (1.0 + len([t for t, _ in wary._judged if wary.k / 200.0 - t <= 30.0])))
+    assert wary.compliance(wary.k / 200.0) == pytest.approx(1.0 / (1.0 + len([t for t, _ in wary.judge.judged if wary.k / 200.0 - t <= 30.0])))
+
+
+def _judge_stream(force_mN, heard, response=None, dt=0.005):
+    """Feed a hand-made perceived-force stream (mN, one value a sample) and heard-warning stream to an
+    ``AlarmJudge``; return its judgements (genuine flags, in order), the last one closed at the end."""
+    judge = AlarmJudge(response or AlarmResponse(), dt)
+    prev = False
+    for k, (f, h) in enumerate(zip(force_mN, heard, strict=True)):
+        judge.step(h and not prev, h, f, k * dt)
+        prev = h
+    if judge._running:
+        judge._close(len(force_mN) * dt)
+    return [g for _, g in judge.judged]
+
+
+def _alarm(n, start, length):
+    h = np.zeros(n, bool)
+    h[start:start + length] = True
+    return h
+
+
+def test_alarm_judge_working_early_warning_is_genuine():
+    """An early warning that works: the perceived force rises at 150 mN/s from 60 mN (projected 0.5 s
+    ahead: >= 160 mN within the cue window) and the user's back-off makes it fall from 120 mN: genuine,
+    although no unsafe force (nor the old rule's 128 mN) was ever seen."""
+    dt, n = 0.005, 600
+    t = np.arange(n) * dt
+    f = np.where(t < 1.0, 60.0, np.where(t < 1.4, 60.0 + 150.0 * (t - 1.0), 120.0 - 100.0 * (t - 1.4)))
+    assert f.max() < 128.0
+    assert _judge_stream(f, _alarm(n, 200, 30)) == [True]
+
+
+def test_alarm_judge_flat_force_far_from_the_level_is_false():
+    f = np.full(600, 60.0) + np.random.default_rng(0).normal(0, 1.5, 600)  # sensor-noise-sized wiggle
+    assert _judge_stream(f, _alarm(600, 200, 30)) == [False]
+
+
+def test_alarm_judge_threshold_alarm_at_the_level_follows_its_cue():
+    """A C1m-style alarm: it sounds at ~141 mN. Force falling from there -> false (the old rule, perceived
+    force > 128 mN, called it genuine by construction); force still rising at 60 mN/s -> genuine (141 +
+    0.5 s x 60 >= 160); force going on to 165 mN (an unsafe deformation seen) -> genuine."""
+    dt, n = 0.005, 600
+    t = np.arange(n) * dt
+    falling = np.where(t < 1.0, 141.0 + 20.0 * (t - 1.0), 141.0 - 40.0 * (t - 1.0))
+    rising = np.where(t < 1.2, 141.0 + 60.0 * (t - 1.0), 153.0 - 40.0 * (t - 1.2))
+    unsafe = np.where(t < 1.0, 141.0, np.minimum(141.0 + 30.0 * (t - 1.0), 165.0))  # reaches 160 mN 0.63 s after the onset
+    assert falling.max() < 160.0 and rising.max() < 160.0
+    heard = _alarm(n, 200, 30)
+    assert _judge_stream(falling, heard) == [False]
+    assert _judge_stream(rising, heard) == [True]
+    assert _judge_stream(unsafe, heard) == [True]
+
+
+def test_alarm_judge_cue_only_counts_in_its_window_and_each_alarm_is_judged_once():
+    """A rise that starts 1 s after the onset (outside the 0.4 s cue window) and never reaches the level
+    does not make the alarm genuine; two alarms 2 s apart give two judgements, the first closed at the
+    second's onset at the latest."""
+    dt, n = 0.005, 1000
+    t = np.arange(n) * dt
+    late = np.where(t < 1.5, 60.0, np.minimum(60.0 + 200.0 * (t - 1.5), 150.0))
+    heard = _alarm(n, 100, 20) | _alarm(n, 320, 20)  # onsets at 0.5 s and 1.6 s (80 mN, rising at 200 mN/s)
+    assert _judge_stream(late, heard) == [False, True]
+
+
+def test_a_chattering_alarm_is_one_decision_and_one_judgement():
+    """Rises of the warning 50 ms apart: with rearm_s = 0.1 s they are one alarm (one onset, one heed
+    decision, one judgement); with 0 each rise is an alarm of its own."""
+    def chatter(force, k):
+        return 400 <= k < 480 and k % 10 < 5  # 25 ms on, 25 ms off for 0.4 s
+
+    one = _run(USERS["U1"], 5, chatter, AlarmResponse(rearm_s=0.1))
+    many = _run(USERS["U1"], 5, chatter, AlarmResponse())
+    assert one.alarms_heard == 1 and len(one.judge.judged) == 1
+    assert many.alarms_heard == 8 and len(many.judge.judged) == 8

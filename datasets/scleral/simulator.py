@@ -14,7 +14,7 @@ Causal chain (no label is painted into the input):
    a warning (auditory feedback) is heard after the reaction time (~250 ms) and makes the user slow
    down, back off along the vessel and re-centre the pivot. Alarms cost something
    (``AlarmResponse``): after backing off the user pauses before resuming, and an alarm the user
-   judged false (no visible deformation followed) lowers the probability of heeding the next one.
+   judged false (``AlarmJudge``: no unsafe deformation and no force rising towards it) lowers the probability of heeding the next one.
 5. The FBG tool: Eq. 6 wavelength shifts at both segments (port-to-segment distance changes with
    insertion depth) + temperature common mode with per-fibre mismatch + white noise; the measured
    force is Eq. 5-7 of those shifts.
@@ -96,16 +96,81 @@ class AlarmResponse:
       genuine; Bliss et al. 1995, the "cry-wolf" effect): an alarm onset is heeded with probability
       (``trust_prior`` + genuine) / (``trust_prior`` + genuine + false) over the alarms judged in the
       last ``memory_s``.
-    - an alarm is judged genuine when the force the user perceives (the port deformation, seen after
-      the perception latency) exceeds ``genuine_mN`` from its onset until ``judge_window_s`` after it
-      stops, else false.
+    - a warning that rises again within ``rearm_s`` of stopping (an instantaneous threshold chattering on
+      sensor noise) continues the same alarm: one heed-or-ignore decision and one judgement, as one alarm
+      is counted in the rate matching (``dataset.events.merge_gap_ms``); 0: every rise is a new alarm.
+    - an alarm is judged genuine or false by ``AlarmJudge`` from what the user can see, by one rule for
+      every warning source (nothing in it depends on the level or the model that raised the alarm):
+      genuine when the perceived force (the port deformation, seen after the perception latency)
+      reaches the unsafe level ``unsafe_mN`` from the onset until ``judge_window_s`` after the alarm
+      stops, or when, within ``cue_window_s`` after the onset is heard, the perceived force was rising
+      towards it: its slope over the last ``slope_s``, projected ``projection_s`` ahead, reaches
+      ``unsafe_mN``. Since the perception latency exceeds the reaction time, what the user sees in the
+      cue window is the force around the alarm, before the user's own back-off: a working early warning
+      (the force rising fast towards the level, averted by the back-off) is judged genuine, an alarm
+      with the force flat or falling and no unsafe deformation after it is judged false, whether it
+      came from a predictor far below the level or from an instantaneous threshold near it.
+      (The former rule, perceived force above 0.8 x the unsafe level, judged every alarm of a threshold
+      at or above that level genuine by construction and a working early warning false.)
     """
 
     pause_s: float = 0.0
     trust_prior: float = float("inf")  # inf: always heed
     memory_s: float = 30.0
-    genuine_mN: float = 128.0
+    unsafe_mN: float = 160.0
     judge_window_s: float = 1.0
+    cue_window_s: float = 0.4
+    slope_s: float = 0.2
+    projection_s: float = 0.5
+    rearm_s: float = 0.0
+
+
+class AlarmJudge:
+    """Judges each alarm genuine or false from the force the user perceives (``AlarmResponse``).
+
+    ``step(onset, heard, seen_mN, now_s)`` is called once per sample (``dt`` s) with: whether a new
+    alarm is heard from this sample on, whether a warning is heard, the perceived |F| (mN) and the time
+    (s); closed judgements are appended to ``judged`` as (time judged s, genuine).
+    """
+
+    def __init__(self, response: AlarmResponse, dt: float) -> None:
+        self.r, self.dt = response, dt
+        self._hist: deque[float] = deque(maxlen=max(1, int(round(response.slope_s / dt))) + 1)
+        self._running = False
+        self._genuine = False
+        self._cue_until = -1.0
+        self._judge_until = float("inf")
+        self.judged: list[tuple[float, bool]] = []
+
+    def slope(self) -> float:
+        """Slope (mN/s) of the perceived force over the last ``slope_s`` (0 until that much is seen)."""
+        h = self._hist
+        return (h[-1] - h[0]) / ((len(h) - 1) * self.dt) if len(h) == h.maxlen else 0.0
+
+    def step(self, onset: bool, heard: bool, seen_mN: float, now_s: float) -> None:
+        r = self.r
+        self._hist.append(float(seen_mN))
+        if onset:
+            if self._running:  # the previous alarm's judgement ends here
+                self._close(now_s)
+            self._running, self._genuine = True, False
+            self._cue_until, self._judge_until = now_s + r.cue_window_s, float("inf")
+        if not self._running:
+            return
+        if seen_mN >= r.unsafe_mN:
+            self._genuine = True
+        if now_s <= self._cue_until and seen_mN + self.slope() * r.projection_s >= r.unsafe_mN:
+            self._genuine = True
+        if heard:
+            self._judge_until = float("inf")
+        elif math.isinf(self._judge_until):
+            self._judge_until = now_s + r.judge_window_s
+        elif now_s >= self._judge_until:
+            self._close(now_s)
+
+    def _close(self, now_s: float) -> None:
+        self.judged.append((now_s, self._genuine))
+        self._running = False
 
 
 @dataclass(frozen=True)
@@ -171,19 +236,17 @@ class VesselFollowingTrial:
         self.response = response or AlarmResponse()
         self._alarm_rng = np.random.default_rng([seed, 0xA1A])  # own stream: the trial's draws do not depend on the alarms
         self._heard_prev = False
+        self._heard_last_s = -math.inf  # last time a warning was heard
         self._heeding = False
-        self._alarm_peak = 0.0
-        self._judge_until = -1.0  # time the running judgement ends (-1: none running)
-        self._judged: list[tuple[float, bool]] = []  # (time judged, genuine)
         self._pause_left = 0.0
         self.alarms_heard = 0
         self.alarms_heeded = 0
-        self.alarms_judged_false = 0
         self.phys = physics or EyePhysics()
         self.cal = calibration or FBGCalibration()
         rng = np.random.default_rng(seed)
         self.plan = TrialPlan.draw(rng, user)
         self.dt = 1.0 / self.phys.sample_rate_hz
+        self.judge = AlarmJudge(self.response, self.dt)
         n_max = int(max_duration_s * self.phys.sample_rate_hz)
         self._noise = rng.standard_normal((n_max, 4))
         self._u = rng.random((n_max, 2))
@@ -325,43 +388,33 @@ class VesselFollowingTrial:
             self.done = True
         return meas
 
+    @property
+    def alarms_judged_false(self) -> int:
+        """Alarms the user has judged false so far (``AlarmJudge``)."""
+        return sum(not g for _, g in self.judge.judged)
+
     def compliance(self, now_s: float) -> float:
         """Probability of heeding an alarm starting at ``now_s`` (``AlarmResponse``)."""
         r = self.response
         if math.isinf(r.trust_prior):
             return 1.0
-        recent = [g for t, g in self._judged if now_s - t <= r.memory_s]
+        recent = [g for t, g in self.judge.judged if now_s - t <= r.memory_s]
         genuine = sum(recent)
         return (r.trust_prior + genuine) / (r.trust_prior + len(recent))
 
     def _respond(self, heard: bool, seen_mN: float, now_s: float) -> bool:
         """Update the alarm bookkeeping with the warning heard now; True while a heeded alarm sounds."""
-        r = self.response
-        if heard and not self._heard_prev:  # a new alarm onset: decide whether to heed it
-            if 0 <= self._judge_until < float("inf"):  # the previous alarm's judgement ends here
-                self._judge(now_s)
+        onset = heard and not self._heard_prev and now_s - self._heard_last_s > self.response.rearm_s
+        self._heard_prev = heard
+        if heard:
+            self._heard_last_s = now_s
+        self.judge.step(onset, heard, seen_mN, now_s)  # an onset first closes the previous alarm's judgement
+        if onset:  # then the user decides whether to heed the new alarm
             self.alarms_heard += 1
             u = self._alarm_rng.random()
             self._heeding = bool(u < self.compliance(now_s))
             self.alarms_heeded += int(self._heeding)
-            self._alarm_peak = 0.0
-            self._judge_until = float("inf")
-        self._heard_prev = heard
-        if self._judge_until >= 0:
-            self._alarm_peak = max(self._alarm_peak, seen_mN)
-            if heard:
-                self._judge_until = float("inf")
-            elif math.isinf(self._judge_until):
-                self._judge_until = now_s + r.judge_window_s
-            elif now_s >= self._judge_until:
-                self._judge(now_s)
         return heard and self._heeding
-
-    def _judge(self, now_s: float) -> None:
-        genuine = self._alarm_peak > self.response.genuine_mN
-        self._judged.append((now_s, genuine))
-        self.alarms_judged_false += int(not genuine)
-        self._judge_until = -1.0
 
     def _target(self) -> tuple[float, float]:
         pl = self.plan

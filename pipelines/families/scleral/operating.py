@@ -33,14 +33,31 @@ class FoldPredictions:
     val: pd.DataFrame | None
 
 
-def load_fold_predictions(report_dir: Path) -> list[FoldPredictions]:
-    """Every fold's prediction tables under an experiment's report folder (sorted by fold name)."""
+def load_fold_predictions(report_dir: Path, folds: list[str], store_ids: set[str] | None = None) -> list[FoldPredictions]:
+    """The prediction tables of the named folds (the completed fold runs of the parent run behind the
+    table) under an experiment's report folder, in the given order; nothing else on disk is read, so
+    leftover folds of another size or protocol are not mixed in.
+
+    Refused with the reason when a named fold saved no test table, or (``store_ids`` given) a table
+    holds recording ids that are not in the store (predictions of another store, e.g. another size).
+    """
     out = []
-    for path in sorted(report_dir.rglob("predictions.csv")):
-        if path.parent.name == "validation":
-            continue
+    for fold in folds:
+        path = report_dir / fold / "predictions.csv"
+        if not path.exists():
+            raise FileNotFoundError(f"{path} not found: fold {fold!r} of the run behind the table saved no predictions there "
+                                    f"(reports of another paths.root, or deleted?)")
         val = path.parent / "validation" / "predictions.csv"
-        out.append(FoldPredictions(str(path.parent.relative_to(report_dir)), _read(path), _read(val) if val.exists() else None))
+        fp = FoldPredictions(fold, _read(path), _read(val) if val.exists() else None)
+        if store_ids is not None:
+            for name, table in (("test", fp.test), ("validation", fp.val)):
+                if table is None:
+                    continue
+                alien = sorted(set(table["recording_id"].astype(str)) - store_ids)
+                if alien:
+                    raise ValueError(f"{report_dir.name}/{fold} {name} predictions name {len(alien)} recordings that are not in the store, "
+                                     f"e.g. {alien[:3]}: they were saved from another store (size?); rerun the experiment on this store")
+        out.append(fp)
     return out
 
 

@@ -2,7 +2,7 @@
 
 Simulated users perform vessel-following trials while a warning sounds from: nothing (C0), the
 instantaneous threshold (C1), an instantaneous threshold at the lower level whose alarm rate on the
-training user's recordings matches a predictor's (C1m, matched to ``replay.matched``), the LSTM
+validation recordings of the predictor's fold matches the predictor's (C1m, matched to ``replay.matched``), the LSTM
 predictor 250 ms ahead (C2), 500 ms ahead (C3). The user hears a warning after the reaction time and
 slows down, backs off and re-centres the pivot; every heeded alarm costs task time and alarms the
 user judged false lower the probability of heeding the next (``AlarmResponse`` of
@@ -37,7 +37,7 @@ from datasets.store.writer import atomic_write_text
 from models.scleral.streaming import StreamingWarningPredictor
 from models.scleral.warning_module import WarningModule
 from pipelines.closed_loop import ClosedLoopStudy, Episode, EpisodeKey, Traces, file_digest, require_checkpoint, run_study
-from pipelines.families.scleral.matching import match_alarm_rate
+from pipelines.families.scleral.matching import checkpoint_validation_ids, match_alarm_rate
 from pipelines.families.scleral.plots import plot_calibration, plot_warning_timeline
 from pipelines.metrics.warning import event_counts, unsafe_events
 from pipelines.plots import plot_grouped_bars
@@ -113,7 +113,9 @@ class ReplayStudy(ClosedLoopStudy):
     def __init__(self, users: list[str], reps: int, checkpoints: dict[str, str], threshold_mN: float, lookback_ms: float,
                  merge_gap_ms: float, reaction_ms: float, seed: int = 100, calibration: FBGCalibration | None = None,
                  params: dict[str, Any] | None = None, response: AlarmResponse | None = None,
-                 matched_levels_mN: dict[str, float] | None = None) -> None:
+                 matched_levels_mN: dict[str, float] | None = None, matched_on: dict[str, str] | None = None) -> None:
+        """``matched_levels_mN``: condition -> level (mN) of the rate-matched thresholds; ``matched_on``:
+        condition -> the recordings its rate was matched on (for the footnotes)."""
         unknown = [u for u in users if u not in USERS]
         if unknown:
             raise KeyError(f"unknown users {unknown}; valid: {sorted(USERS)}")
@@ -130,6 +132,7 @@ class ReplayStudy(ClosedLoopStudy):
         self.calibration_model = calibration
         self.response = response or AlarmResponse()
         self.matched_levels_mN = dict(matched_levels_mN or {})
+        self.matched_on = dict(matched_on or {})
         self.conditions = tuple(c for c in CONDITIONS if c != "C1m" or "C1m" in self.matched_levels_mN)
         self._params = params or {}
 
@@ -164,7 +167,8 @@ class ReplayStudy(ClosedLoopStudy):
             "n_predicted": counts.n_predicted, "n_react": counts.n_react, "warning_times_s": list(counts.warning_times_s),
             "false_alarms_per_min": s["false_alarms_per_min"], "n_false_alarms": counts.n_false_alarms,
             "n_alarms": len(unsafe_events(warn.astype(float), 0.5, ms_to_samples(self.merge_gap_ms, fs))), "n_onsets": trial.alarms_heard,
-            "n_heeded": trial.alarms_heeded, "n_judged_false": trial.alarms_judged_false, "duration_s": len(mag) / fs,
+            "n_heeded": trial.alarms_heeded, "n_judged": len(trial.judge.judged), "n_judged_false": trial.alarms_judged_false,
+            "duration_s": len(mag) / fs,
         }
         return Episode(record, ReplayTrace(mag, warn, fs))
 
@@ -181,7 +185,7 @@ class ReplayStudy(ClosedLoopStudy):
         return None if self.calibration_model is None else calibration_validation(self.calibration_model, seed=self.base_seed)
 
     def tables(self, frame: pd.DataFrame, out_dir: Path) -> dict[str, pd.DataFrame]:
-        tables = replay_tables(frame, out_dir, self.matched_levels_mN)
+        tables = replay_tables(frame, out_dir, self.matched_levels_mN, self.threshold_mN, self.matched_on)
         atomic_write_text(out_dir / "replay_trials.csv", frame.drop(columns=["warning_times_s"]).to_csv(index=False))
         return tables
 
@@ -197,6 +201,8 @@ class ReplayStudy(ClosedLoopStudy):
         summary = {} if self.calibration is None else {"calibration_rmse_mN": self.calibration["rmse_mN"]}
         summary.update({"alpha_order_users_ok": float(sum(ordering.values())), "n_users": float(len(ordering))})
         summary.update({f"matched_level_mN.{c}": v for c, v in self.matched_levels_mN.items()})
+        summary.update({f"matched_{k}.{c}": float(v[k]) for c, v in self._params.get("matched", {}).items()
+                        for k in ("level_lo_mN", "level_hi_mN", "rate_se_per_min") if k in v})
         for cond in self.conditions:
             c = frame[frame["condition"] == cond]
             summary[f"alpha.{cond}"] = float(c["alpha"].mean())
@@ -204,6 +210,8 @@ class ReplayStudy(ClosedLoopStudy):
             minutes = float(c["duration_s"].sum()) / 60.0
             summary[f"alarms_per_min.{cond}"] = float(c["n_alarms"].sum()) / minutes if minutes else float("nan")
             summary[f"false_alarms_per_min.{cond}"] = float(c["n_false_alarms"].sum()) / minutes if minutes else float("nan")
+            if c["n_judged"].sum():
+                summary[f"judged_false_share.{cond}"] = float(c["n_judged_false"].sum() / c["n_judged"].sum())
             if cond != "C0" and c["n_events"].sum():
                 summary[f"beta.{cond}"] = float(c["n_predicted"].sum() / c["n_events"].sum())
                 summary[f"beta_react.{cond}"] = float(c["n_react"].sum() / c["n_events"].sum())
@@ -227,9 +235,12 @@ class ReplayStudy(ClosedLoopStudy):
         return self._params
 
 
-def replay_tables(frame: pd.DataFrame, out_dir: Path, matched_levels_mN: dict[str, float] | None = None) -> dict[str, pd.DataFrame]:
+def replay_tables(frame: pd.DataFrame, out_dir: Path, matched_levels_mN: dict[str, float] | None = None, threshold_mN: float | None = None,
+                  matched_on: dict[str, str] | None = None) -> dict[str, pd.DataFrame]:
     """Tables I (alpha %), II (beta, beta_react), III (early warning time), operating time and alarm
-    costs, per user and condition."""
+    costs (with each condition's share of alarms the simulated user judged false and the alarm level of
+    the threshold conditions), per user and condition."""
+    levels = {**({"C1": threshold_mN} if threshold_mN is not None else {}), **(matched_levels_mN or {})}
     users = sorted(frame["user"].unique())
     conds = [c for c in CONDITIONS if c in set(frame["condition"])]
     t1, t2, t3, t4 = [], [], [], []
@@ -260,6 +271,9 @@ def replay_tables(frame: pd.DataFrame, out_dir: Path, matched_levels_mN: dict[st
             "onsets": int(c["n_onsets"].sum()),
             "heeded_%": round(100 * float(c["n_heeded"].sum()) / float(c["n_onsets"].sum()), 1) if n_al else float("nan"),
             "judged_false": int(c["n_judged_false"].sum()),
+            "judged_false_%": (round(100 * float(c["n_judged_false"].sum()) / float(c["n_judged"].sum()), 1)
+                               if "n_judged" in c and c["n_judged"].sum() else float("nan")),
+            "level_mN": round(float(levels[cond]), 1) if cond in levels else "-",
             "duration_s": mean_sd(float(c["duration_s"].mean()), float(c["duration_s"].std(ddof=1)) if len(c) > 1 else None, 1),
         })
     tables = {
@@ -269,8 +283,8 @@ def replay_tables(frame: pd.DataFrame, out_dir: Path, matched_levels_mN: dict[st
         "operating_time": pd.DataFrame(t4),
         "alarm_costs": pd.DataFrame(costs),
     }
-    matched = "; ".join(f"{c}: instantaneous at {v:.1f} mN, the level whose alarm rate on the training user's recordings matches "
-                        f"the predictor's" for c, v in (matched_levels_mN or {}).items())
+    matched = "; ".join(f"{c}: instantaneous at {v:.1f} mN, the level whose open-loop alarm rate on the "
+                        f"{(matched_on or {}).get(c, 'held-out recordings')} matches the predictor's" for c, v in (matched_levels_mN or {}).items())
     conditions_note = "C0 none, C1 instantaneous at the unsafe threshold, " + (f"{matched}, " if matched else "") + "C2 LSTM 250 ms, C3 LSTM 500 ms ahead."
     notes = {
         "table1_alpha": f"Unsafe force time percentage alpha (%), mean over repetitions; {conditions_note}",
@@ -282,7 +296,11 @@ def replay_tables(frame: pd.DataFrame, out_dir: Path, matched_levels_mN: dict[st
                        "matching), false alarms (warning runs with no unsafe sample within the look-back after them; in the closed loop an "
                        "alarm that made the user avert the event counts as false too), onsets (every rise of the warning: each is one "
                        "heed-or-ignore decision of the simulated user), share of onsets heeded (compliance falls with the alarms the user "
-                       "judged false), alarms judged false, trial duration. " + conditions_note,
+                       "judged false), alarms judged false and their share of the judged alarms (one rule for every condition: genuine when "
+                       "the seen force reaches the unsafe level during or within replay.response.judge_window_s after the alarm, or was "
+                       "rising towards it when the alarm was heard: slope projected replay.response.projection_s ahead >= the level; "
+                       "datasets/scleral/simulator.py AlarmJudge), level_mN: the alarm level of the threshold conditions, trial "
+                       "duration. " + conditions_note,
     }
     for name, df in tables.items():
         write_table(df, out_dir / name, title=name.replace("_", " "), footnote=notes[name])
@@ -315,29 +333,34 @@ def replay_plots(traces: Traces, users: list[str], tables: dict[str, pd.DataFram
 
 def replay_study(cfg: DictConfig) -> dict[str, float]:
     """Run the replay (``cfg.replay``), write Tables I-III (+ operating time, alarm costs, calibration
-    report), log to mlflow. The matched conditions' levels are set from the training user's recordings."""
+    report), log to mlflow. The matched conditions' levels are set on the validation recordings of
+    their predictor checkpoint's fold (``matching.checkpoint_validation_ids``)."""
     rc = cfg.replay
     container = OmegaConf.to_container(cfg, resolve=True)
     ev = cfg.dataset.events
     matched: dict[str, float] = {}
-    rates: dict[str, dict[str, float]] = {}
+    matched_on: dict[str, str] = {}
+    rates: dict[str, dict[str, Any]] = {}
     if rc.get("matched"):
         store = open_store(cfg.dataset.store)
-        ids = list(store.manifest[store.manifest["user"].astype(str).isin([str(u) for u in rc.match_users])]["recording_id"])
         grid = rc.match_levels_mN
         levels = list(np.arange(float(grid.start), float(grid.stop) + float(grid.step) / 2, float(grid.step)))
         for cond, source in rc.matched.items():
-            m = match_alarm_rate(store, ids, str(rc.checkpoints[source]), levels, float(ev.merge_gap_ms))
+            ckpt = str(rc.checkpoints[source])
+            ids, where = checkpoint_validation_ids(ckpt, rc.match_folds_dir, list(store.manifest["recording_id"]))
+            m = match_alarm_rate(store, ids, ckpt, levels, float(ev.merge_gap_ms))
             matched[str(cond)] = m["level_mN"]
-            rates[str(cond)] = m
-            log.info("%s: level %.1f mN gives %.2f alarms/min on %d training-user recordings, %s %.2f /min",
-                     cond, m["level_mN"], m["threshold_alarms_per_min"], len(ids), source, m["predictor_alarms_per_min"])
+            matched_on[str(cond)] = (f"{where} ({m['predictor_alarms_per_min']:.1f} ± {m['rate_se_per_min']:.1f} alarms/min, Poisson SE; "
+                                     f"every level from {m['level_lo_mN']:.1f} to {m['level_hi_mN']:.1f} mN alarms within one SE of it)")
+            rates[str(cond)] = {**m, "matched_on": where, "recording_ids": ids}
+            log.info("%s: level %.1f mN gives %.2f alarms/min on the %s, %s %.2f /min",
+                     cond, m["level_mN"], m["threshold_alarms_per_min"], where, source, m["predictor_alarms_per_min"])
     study = ReplayStudy(
         list(rc.users), int(rc.reps), dict(rc.checkpoints), float(cfg.dataset.label.threshold_mN), float(ev.lookback_ms),
         float(ev.merge_gap_ms), float(ev.reaction_ms), seed=int(rc.seed), calibration=FBGCalibration.from_config(cfg.dataset.calibration),
         params={"replay": container["replay"], "dataset.label": container["dataset"]["label"], "dataset.events": container["dataset"]["events"],
                 "matched": rates},
-        response=AlarmResponse(**container["replay"].get("response", {})), matched_levels_mN=matched,
+        response=AlarmResponse(**container["replay"].get("response", {})), matched_levels_mN=matched, matched_on=matched_on,
     )
     summary = run_study(study, cfg).summary
     log.info("replay: alpha %s, ordering ok for %d/%d users",

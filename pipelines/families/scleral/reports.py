@@ -21,7 +21,7 @@ from pipelines.families.scleral.plots import plot_operating_curves
 from pipelines.families.scleral.replay import CONDITIONS, replay_study
 from pipelines.statistics import best_row, paired_margin
 from pipelines.tables import mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs, latest_parent_runs
+from pipelines.tracking import FOLD_TAG, completed_experiment_runs, latest_parent_runs
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +45,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     op_cfg = cfg.dataset.operating_point
     target = float(op_cfg.false_alarms_per_min)
     mags = MagnitudeCache(store)
+    store_ids = set(store.manifest["recording_id"].astype(str))
     rows, ops = [], {}
     for exp in experiments:
         run = exp.parent
@@ -59,11 +60,12 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
         tuned = {k[len("tuned."):-len(".mean")]: v for k, v in m.items() if k.startswith("tuned.") and k.endswith(".mean")}
         row["tuned"] = ", ".join(f"{k}={v:.4g}" for k, v in sorted(tuned.items())) or "-"
         rows.append(row)
-        folds = load_fold_predictions(Path(cfg.paths.root) / "reports" / exp.name)
+        fold_names = [str(f.data.tags.get(FOLD_TAG)) for f in exp.folds]
+        folds = load_fold_predictions(Path(cfg.paths.root) / "reports" / exp.name, fold_names, store_ids) if fold_names else []
         if folds:
             ops[exp.name] = operating_point(folds, spec, scoring, mags, store.manifest, target, int(op_cfg.n_cuts))
         else:
-            log.warning("experiment %s saved no predictions under %s/reports: left out of the operating-point tables", exp.name, cfg.paths.root)
+            log.warning("experiment %s has no completed fold runs: left out of the operating-point tables", exp.name)
     df = pd.DataFrame(rows)
     out = Path(cfg.paths.report_dir)
     if df.empty:
@@ -116,6 +118,10 @@ def mark_and_margin(df: pd.DataFrame, per_user: dict[str, dict[str, float]], val
                 out.at[i, "margin_vs_best_baseline"] = f"{mg.describe(3)} vs {strongest}"
         if best is not None and strongest is not None and best == strongest:
             notes.append(f"Horizon {key[0]} ms / {key[1]}: the baseline {strongest} has the best {label}; no model beats it.")
+        if strongest is None and (~grp["baseline"]).any():
+            models = ", ".join(str(e) for e in grp.loc[~grp["baseline"], "experiment"])
+            notes.append(f"Horizon {key[0]} ms / {key[1]}: no baseline was run under this protocol, so {models} has no margin ('-'); "
+                         "compare it with the baselines of another protocol only with care (other folds, other test users).")
     return out.drop(columns=[value_col]), notes
 
 
