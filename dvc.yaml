@@ -33,6 +33,7 @@ stages:
       - scleral_extrapolation_h500
       - scleral_threshold_tuned_h250
       - scleral_extrapolation_h250
+      - scleral_kfold_threshold_tuned_h500
     do:
       cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
       deps:
@@ -64,6 +65,7 @@ stages:
     deps:
       - checkpoints/scleral_lstm_h250
       - checkpoints/scleral_lstm_h500
+      - reports/scleral_lstm_h500
       - data/scleral_${size}.h5
       - evaluate.py
       - datasets
@@ -94,6 +96,7 @@ stages:
       - reports/metrics/scleral_threshold_tuned_h250.json
       - reports/metrics/scleral_extrapolation_h500.json
       - reports/metrics/scleral_extrapolation_h250.json
+      - reports/metrics/scleral_kfold_threshold_tuned_h500.json
       - reports/metrics/scleral_replay.json
       - reports/scleral_lstm_h500
       - reports/scleral_lstm_h250
@@ -105,6 +108,7 @@ stages:
       - reports/scleral_threshold_tuned_h250
       - reports/scleral_extrapolation_h500
       - reports/scleral_extrapolation_h250
+      - reports/scleral_kfold_threshold_tuned_h500
       - data/scleral_${size}.h5
       - evaluate.py
       - pipelines/families/scleral
