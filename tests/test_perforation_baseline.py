@@ -1,6 +1,6 @@
 """Perforation issue-10 pieces: the force-ratio rule (by hand, as a FoldEstimator on a fold), the
 comparison table's margins against scipy, the level-1 share, the SVM grid chosen on validation
-only, the film / subject populations and the light exploratory pushes."""
+only, the film / subject populations (the exploratory pushes: tests/test_perforation_simulation.py)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from sklearn.metrics import balanced_accuracy_score
 
 from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
 from datasets.perforation.frontend import FrontEndParams
-from datasets.perforation.generate import demonstration_seed, simulate_demonstration, simulate_store
+from datasets.perforation.generate import simulate_store
 from datasets.perforation.physics import FilmParams, FilmPopulation
 from datasets.perforation.simulator import SubjectPopulation
 from datasets.store.reader import open_store
@@ -131,17 +131,6 @@ def test_film_population_spreads_f_p_and_scales_with_thickness():
     assert thin.stiffness_scale == pytest.approx(1.0) and thin.thickness_um == 8.0
     p = FilmParams(stiffness_scale=1.3)
     assert p.static_force(p.depth_at_force(2.0)) == pytest.approx(2.0, rel=1e-9)
-
-
-@pytest.mark.parametrize("index", range(4))
-def test_only_the_perforating_push_crosses_level_1(index):
-    arrays, meta = simulate_demonstration(demonstration_seed(0, index), 4)
-    n = meta["perforation_index"]
-    f = arrays["force_true"][:n]
-    last_start = np.flatnonzero(f <= 0.0)[-1]  # the perforating push starts after the last out-of-contact sample
-    explore = f[:last_start]
-    assert explore.max() > 0.02 * meta["f_p"]  # there were exploratory pushes
-    assert explore.max() < 0.2 * meta["f_p"]
 
 
 def test_subject_population_and_study_film_batch():

@@ -24,11 +24,16 @@ simulate:
     x_perforation_sd_mm: 0.6  # critical deflection at the tear (defects, tip position): 10 %
     # together: f_p varies by about 39 % (CV; 90 % of films 1.8-6.2 N) between films; the old 5 % / 0.15 mm gave 8 %
 
-# Demonstrations (each: exploratory pushes, then the perforating push); paper: 8 demonstrations.
+# Demonstrations (each: pushes - 1 exploratory pushes, then the perforating push); paper: 8 demonstrations.
+# event_free: further simulated demonstrations that never perforate (pushes - 1 light presses, then a firm press
+# to a felt 0.5-1.0 N or a seen 3-3.8 mm that stops before the tear; on the default films it peaks at 0.13-0.38 of
+# the force its film would tear at, i.e. often at level 1 but not level 2 of that film). They carry no risk level,
+# stay out of training and of the per-level metrics, and measure false alarms (Table I footnote, fold metrics).
+# smoke has none: with 4 + 1 recordings a fold's single validation recording could be the event-free one.
 sizes:
-  smoke: {demonstrations: 4, pushes: 2}
-  default: {demonstrations: 12, pushes: 4}
-  paper: {demonstrations: 8, pushes: 4}
+  smoke: {demonstrations: 4, pushes: 2, event_free: 0}
+  default: {demonstrations: 12, pushes: 4, event_free: 4}   # 16 recordings, 4 of them event-free
+  paper: {demonstrations: 8, pushes: 4, event_free: 0}      # the paper's 8 demonstrations, as it had them
 
 label:
   alpha_1: 0.2     # level 1 from alpha_1 f_p

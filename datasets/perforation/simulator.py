@@ -8,9 +8,11 @@ scene through the endoscope image (delayed), and reacts after a reaction time.
 
 Two operators share this loop:
 
-- ``DemonstrationOperator``: the paper's demonstrations. Several light exploratory pushes (each
-  below 0.2 f_p of its film, so only the perforating push crosses level 1), then a push that
-  perforates; after feeling the drop the operator withdraws.
+- ``DemonstrationOperator``: the paper's demonstrations. Several light exploratory pushes, each
+  stopped on a felt-force target or a seen depth drawn independently of the film (so it does not
+  carry the film's force at the tear; on soft films one can cross level 1, measured and
+  reported), then a push that perforates; after feeling the drop the operator withdraws. An
+  event-free demonstration ends with a firm press instead, which stops before the tear.
 - ``ExplorationSubject``: the paper's section III-D. A subject compares two films by pressing them
   alternately, escalating the press force because the films feel alike, up to the subject's own
   ceiling (``SubjectPopulation``: drawn so that not every subject reaches f_p); the subject stops a
@@ -87,63 +89,137 @@ class Tremor:
         return self.amplitude_mm * math.sin(2 * math.pi * self.freq_hz * t + self.phase)
 
 
-class DemonstrationOperator:
-    """Light exploratory pushes, then a perforating push; withdraws ``reaction_s`` after the tear.
+@dataclass(frozen=True)
+class ExploratoryStyle:
+    """How a demonstrator presses lightly, drawn independently of the film (forces in N, depths in mm,
+    speeds in mm/s). Each exploratory press advances on a minimum-jerk plan to a depth it means to
+    see in the endoscope image (``depth_cap_mm``) and stops earlier, a reaction time after the felt
+    force reaches its target (``felt_target_N``, log-uniform): the stop uses only what the operator
+    perceives (the force and the image), never the film's force or deflection at the tear. (Before
+    the issue-10 review each push stopped at 5-15 % of its own film's f_p, which carries the tear
+    deflection: the operator's behaviour leaked the label's hidden quantity.)
 
-    Only the perforating push crosses level 1 (0.2 f_p): each exploratory push presses until the
-    elastic force reaches ``light_fraction`` (uniform, default 5-15 %) of this film's force at the
-    tear, i.e. the operator presses each film lightly *for that film* (on a stiff film a light touch
-    is a larger force than on a soft one), as the paper's demonstrations did (its Table I has only
-    about 0.45 % of the samples at level 1, which leaves no room for exploratory pushes there). The
-    viscous term adds at most about 0.02 f_p at the fastest pushes, so an exploratory push stays
-    below 0.2 f_p (tested)."""
+    Consequence: on a soft film (f_p near 1.4-1.8 N, level 1 from 0.3-0.36 N) a press can reach
+    level 1; on a stiff one it stays far below it. Measured on the default population with 4
+    pushes (seed 0, ``tests/test_perforation_simulation.py``): the largest exploratory force is a
+    median 0.11 f_p (max 0.27); 2 of the first 40 demonstrations (5 %) have an exploratory push at
+    level 1, 1 of the 12 of the default store (D005, f_p 1.4 N, 0.27 f_p); none reaches level 2.
+    The felt force is the master's force low-passed over 30 ms (the gauges' noise does not stop a
+    press before contact)."""
+
+    felt_target_N: tuple[float, float] = (0.12, 0.35)
+    depth_cap_mm: tuple[float, float] = (1.5, 2.5)
+    speed_mm_s: tuple[float, float] = (2.0, 5.0)
+    firm_target_N: tuple[float, float] = (0.5, 1.0)   # the last press of an event-free demonstration
+    firm_depth_cap_mm: tuple[float, float] = (3.0, 3.8)
+    perforating_depth_mm: float = 10.0               # planned depth of the perforating push (beyond every tear)
+
+
+class DemonstrationOperator:
+    """Light exploratory pushes, then (``perforate``) a perforating push; withdraws ``reaction_s``
+    after feeling the tear.
+
+    Exploratory pushes stop on a felt-force target or a seen depth drawn from ``ExploratoryStyle``
+    independently of the film (the operator cannot know the force or deflection at which this film
+    will tear); so whether an exploratory push crosses level 1 (0.2 f_p) depends on the film:
+    rarely on the default population (5 % of demonstrations, numbers in ``ExploratoryStyle``; the
+    store's ``exploratory_peak_over_f_p`` records it per demonstration), not excluded by construction.
+    The perforating push is planned to a fixed depth
+    (``perforating_depth_mm``), not to this film's tear deflection.
+
+    With ``perforate=False`` (an event-free demonstration) the last press is a firm one (a larger
+    felt-force target, a deeper seen depth) that stops before the tear on the default films (it
+    peaks at 0.17-0.42 of its film's tear force over the first 12 seeds, 0.23-0.34 in the default
+    store: often level 1 of that film, rarely level 2); the caller records the outcome
+    (``run_session``) rather than the operator knowing x_p."""
 
     def __init__(self, rng: np.random.Generator, n_pushes: int, film: FilmParams | None = None, gap_mm: float = 2.0,
-                 light_fraction: tuple[float, float] = (0.05, 0.15)) -> None:
-        film = film or FilmParams()
-        self.rng = rng
-        self.gap = gap_mm
+                 style: ExploratoryStyle | None = None, perforate: bool = True) -> None:
+        del film  # the operator does not see the film's parameters; kept for callers' signature
+        st = style or ExploratoryStyle()
+        self.rng, self.gap, self.style = rng, gap_mm, st
         self.reaction_s = float(rng.uniform(0.18, 0.3))
         self.tremor = Tremor(float(rng.uniform(0.005, 0.02)), float(rng.uniform(8, 12)), float(rng.uniform(0, 2 * np.pi)))
-        self.segments: list[Segment] = []
-        t, x = float(rng.uniform(0.2, 0.5)), -gap_mm
-        f_tear = film.static_force(film.x_perforation_mm)
-        fractions = sorted(rng.uniform(*light_fraction, size=max(0, n_pushes - 1)))
-        for u in fractions:
-            d = film.depth_at_force(float(u) * f_tear)
-            speed = float(rng.uniform(4.0, 11.0))
-            dur = (d + gap_mm) / speed
-            self.segments.append(Segment(t, x, d, dur))
-            t += dur + float(rng.uniform(0.1, 0.4))  # hold
-            back = float(rng.uniform(0.3, 0.6))
-            self.segments.append(Segment(t, d, -gap_mm, back))
-            t += back + float(rng.uniform(0.2, 0.6))
-            x = -gap_mm
-        speed = float(rng.uniform(4.0, 11.0))
-        target = 1.5 * film.x_perforation_mm  # planned well through the film: it tears on the way
-        self.segments.append(Segment(t, x, target, (target + gap_mm) / speed))
+        n_light = max(0, n_pushes - 1)  # an event-free demonstration: n_pushes - 1 light presses and a firm one
+        self.presses: list[tuple[float, float, float]] = []  # (felt target N, depth cap mm, speed mm/s)
+        targets = sorted(float(np.exp(rng.uniform(*np.log(st.felt_target_N)))) for _ in range(n_light))
+        for f in targets:
+            self.presses.append((f, float(rng.uniform(*st.depth_cap_mm)), float(rng.uniform(*st.speed_mm_s))))
+        if not perforate:
+            self.presses.append((float(rng.uniform(*st.firm_target_N)), float(rng.uniform(*st.firm_depth_cap_mm)), float(rng.uniform(*st.speed_mm_s))))
+        self.perforate = perforate
+        self.perforating_speed = float(rng.uniform(4.0, 11.0))
+        self._pauses = [(float(rng.uniform(0.1, 0.4)), float(rng.uniform(0.3, 0.6)), float(rng.uniform(0.2, 0.6))) for _ in self.presses]
+        self.press = 0
+        self.segment = Segment(float(rng.uniform(0.2, 0.5)), -gap_mm, -gap_mm, 1e-3)
+        self.phase = "idle"
+        self.stop_at = math.inf
         self.withdraw: Segment | None = None
         self.done = False
         self._end_t = math.inf
+        self.press_log: list[dict] = []
+        self.felt_tau_s = 0.03  # s: the force the hand feels, low-passed (the master's display and the hand's bandwidth)
+        self._felt = 0.0
+
+    def _start_next(self, t: float) -> None:
+        if self.press < len(self.presses):
+            _, cap, speed = self.presses[self.press]
+            self.segment = Segment(t, -self.gap, cap, (cap + self.gap) / speed)
+            self.phase, self.stop_at = "press", math.inf
+        elif self.perforate:
+            target = self.style.perforating_depth_mm
+            self.segment = Segment(t, -self.gap, target, (target + self.gap) / self.perforating_speed)
+            self.phase = "perforate"
+        else:
+            self.phase, self._end_t = "end", t + 0.3
 
     def planned(self, t: float) -> float:
         if self.withdraw is not None:
             return self.withdraw.position(t)
-        seg = self.segments[0]
-        for s in self.segments:
-            if t >= s.t0:
-                seg = s
-        return seg.position(t)
+        return self.segment.position(t)
 
     def command(self, p: Perception, dt: float) -> float:
+        t = p.t
         if p.perforation_felt and self.withdraw is None:
-            start = p.t + self.reaction_s
-            x_now = self.planned(start)
-            self.withdraw = Segment(start, x_now, -self.gap, 0.5)
+            start = t + self.reaction_s
+            self.withdraw = Segment(start, self.planned(start), -self.gap, 0.5)
             self._end_t = start + 0.8
-        if p.t >= self._end_t:
+        elif self.withdraw is None:
+            self._step(p, dt)
+        if t >= self._end_t:
             self.done = True
-        return self.planned(p.t) + self.tremor.at(p.t)
+        return self.planned(t) + self.tremor.at(t)
+
+    def _step(self, p: Perception, dt: float) -> None:
+        t, seg = p.t, self.segment
+        # the hand feels the master's force low-passed (time constant ``felt_tau_s``), not the gauges' 1 kHz noise
+        if self.phase == "press":
+            self._felt += (p.felt_N - self._felt) * min(1.0, dt / self.felt_tau_s)
+        else:
+            self._felt = 0.0
+        if self.phase == "idle" and t >= seg.t0 + seg.duration:
+            self._start_next(t)
+        elif self.phase == "press":
+            target, cap, _ = self.presses[self.press]
+            if self.stop_at == math.inf and self._felt >= target:
+                self.stop_at = t + self.reaction_s  # the felt force reached the target: stop after a reaction time
+            reached = t >= seg.t0 + seg.duration
+            if t >= self.stop_at or reached:
+                hold, back, pause = self._pauses[self.press]
+                x = seg.position(t)
+                stop = "image" if reached and t < self.stop_at else "force"
+                self.press_log.append({"press": self.press, "target_N": target, "depth_cap_mm": cap, "stop": stop, "t": t})
+                self.segment = Segment(t + hold, x, -self.gap, back)  # holds at x until t + hold (min_jerk clamps)
+                self.phase = "back"
+                self._back_end = t + hold + back + pause
+        elif self.phase == "back" and t >= self._back_end:
+            self.press += 1
+            self._start_next(t)
+
+    @property
+    def exploratory_end_t(self) -> float:
+        """Start time (s) of the perforating push (inf before it starts)."""
+        return self.segment.t0 if self.phase == "perforate" else math.inf
 
 
 @dataclass(frozen=True)

@@ -210,6 +210,9 @@ class PerforationFamily(Family):
             metrics.update(false_alarm_metrics(free, "online_pred", durations, prefix="online.", merge_gap_samples=gap))
         metrics["n_samples"] = float(len(labelled))
         metrics["n_event_free_samples"] = float(len(free))
+        # what the models fit on: the perforating training demonstrations (validation ones carved off; event-free never train)
+        metrics["n_train_perforated"] = float(len(dm.perforated_ids("train")))
+        metrics["n_val_perforated"] = float(len(dm.perforated_ids("val")))
         out_dir.mkdir(parents=True, exist_ok=True)
         pred_path = out_dir / "predictions.csv"
         atomic_write_text(pred_path, table.to_csv(index=False))

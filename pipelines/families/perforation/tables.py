@@ -47,12 +47,34 @@ def table1_frame(folds: list[tuple[str, dict[str, float]]], prefix: str = "") ->
     return pd.DataFrame(rows)
 
 
+def training_note(folds: list[tuple[str, dict[str, float]]]) -> str:
+    """The footnote sentence on what each fold's models fit on: the training recordings less the
+    validation ones the protocol carves off, and of those the perforating ones (event-free recordings
+    never train); empty when the folds did not log the counts."""
+    ms = [m for _, m in folds if "n_train_perforated" in m]
+    if not ms:
+        return ""
+
+    def span(key: str) -> str:
+        lo, hi = int(min(m.get(key, 0) for m in ms)), int(max(m.get(key, 0) for m in ms))
+        return str(lo) if lo == hi else f"{lo}-{hi}"
+
+    return (f"Per fold, {span('n_val_recordings')} of the {span('n_train_recordings_all')} recordings outside the test fold are carved off for validation "
+            f"(model selection: early stopping, the SVM's C / gamma grid, the 'val' metrics), so the SVM, the networks and the force-ratio "
+            f"rule fit on {span('n_train_perforated')} perforating demonstrations (event-free ones never train; validation holds "
+            f"{span('n_val_perforated')} perforating).")
+
+
+def _with_total(folds: list[tuple[str, dict[str, float]]]) -> list[tuple[str, dict[str, float]]]:
+    return [(f, {**m, "n_train_recordings_all": m.get("n_train_recordings", 0) + m.get("n_val_recordings", 0)}) for f, m in folds]
+
+
 def write_table1(folds: list[tuple[str, dict[str, float]]], out_dir: Path, name: str, prefix: str = "", note: str = "") -> list[Path]:
     """Table I (md / csv / tex) and the confusion matrix summed over folds."""
     kind = "online detector (forward filter)" if prefix else "offline features (Kalman smoother), as the paper"
     stem = out_dir / (f"table1_{'online_' if prefix else ''}cross_validation")
     footnote = ("accuracy per risk level: correct / samples of that level in the test demonstrations of the fold. "
-                + false_alarm_note([m for _, m in folds], prefix) + (" " + note if note else ""))
+                + " ".join(x for x in (false_alarm_note([m for _, m in folds], prefix), training_note(_with_total(folds)), note) if x))
     paths = write_table(table1_frame(folds, prefix), stem, title=f"Table I ({name}): results of cross validation, {kind}", footnote=footnote)
     cm = sum(confusion_from_metrics(m, 3, prefix) for _, m in folds)
     paths.append(plot_confusion(cm, LEVEL_NAMES, out_dir / f"confusion_{'online_' if prefix else ''}all_folds.png",
@@ -138,6 +160,9 @@ def comparison_frame(experiments: list[tuple[str, str, str, list[tuple[str, dict
             notes.append(f"The baseline {baseline} has the best balanced accuracy: no classifier beats the force-ratio rule.")
         elif best is not None:
             notes.append(f"Best balanced accuracy: {best}.")
+    first = next((folds for _, _, _, folds in experiments if folds), [])
+    if training_note(_with_total(first)):
+        notes.append(training_note(_with_total(first)))
     all_folds = [m for _, _, _, folds in experiments[:1] for _, m in folds]
     share = level1_share(all_folds)
     if share == share:
