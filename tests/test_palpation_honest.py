@@ -188,7 +188,7 @@ def test_mean_baseline_and_save_load(tmp_path):
     assert ridge.state["alpha"] == ridge.alphas[0]
     back = PalpationBaseline.load(ridge.save(tmp_path / "b.pkl"))
     np.testing.assert_allclose(back.predict(test["te0"]), ridge.predict(test["te0"]))
-    with pytest.raises(KeyError, match="valid: mean, ridge_imu, ridge_grey"):
+    with pytest.raises(KeyError, match="valid: mean, ridge_imu, ridge_kinematics, ridge_grey"):
         PalpationBaseline("median")
 
 

@@ -10,11 +10,13 @@ spec:
   duration_tolerance_s: ${dataset.duration_tolerance_s}
   outputs: ${model.outputs}
 inputs:
-  _target_: datasets.palpation.datamodule.InputSpec
+  _target_: datasets.palpation.datamodule.input_spec
   video: ${model.inputs.video}
   imu: ${model.inputs.imu}
   modulus: ${model.inputs.modulus}
   grey: ${oc.select:model.inputs.grey,0}
+  kinematics: ${oc.select:model.inputs.kinematics,false}
+  only: ${oc.select:model.inputs.only,null}
 backbone: ${model.backbone}
 weights: ${model.weights}
 input_size: ${model.input_size}

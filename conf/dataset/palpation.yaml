@@ -13,6 +13,7 @@ optimize_metric: val/r2_fz.mean   # what train.py returns to a sweeper: R² on t
 simulate:
   seed: 0
   operators: [O1, O2, O3, O4]
+  kinematics: false   # true: the store carries the tools' logged pose too (tip position and velocity, 12 channels)
 
 # per_cell: recordings per task and tissue (spread over the operators); paper: 20, 10 bimanual on T150
 sizes:

@@ -1,17 +1,36 @@
 # Palpation recordings listed in an index CSV (datasets/palpation/importer.py): per recording its
-# metadata and the paths of its video (file or folder of frames), IMU CSV and force CSV.
+# metadata and the paths of its video (file or folder of frames), IMU, kinematics and force files.
 #   python -m datasets.import_recordings dataset=palpation importer=palpation importer.files=raw/palpation/index.csv
+#   a robot lab (kinematics, no IMU; millisecond force clock; tab-separated):
+#   ... importer.settings.text.delimiter=whitespace importer.settings.time_units.force=ms
 family: palpation
-files: raw/palpation/index.csv
+files: raw/palpation/index.csv   # the index CSV, or a list of globs of index CSVs
+exclude: []                      # globs of index files to leave out
 out: ${paths.data_dir}/palpation_imported.h5
 settings:
-  frame_size: 64              # frames are resized at import
-  video_rate_hz: 30.0         # for frames aligned by index (no frame_times file)
-  force_rate_hz: 1000.0       # for a headerless single-column (Fz) force file
-  imu_rate_hz: 500.0          # for an IMU file without a time column
+  frame_size: 64              # frames are resized to 64 x 64 (the simulated stores' size); [H, W]; null keeps the recorded size
+  frame_encoding: raw         # raw | png | jpeg, or {kind: jpeg, quality: 95} (datasets/store/frames.py)
+  frame_exclude: []           # globs of image files in a frame folder to leave out, e.g. ['*_thumb.png']
+  video_rate_hz: 30.0         # frames timed by index (no frame_times file), and the rate of the 'frame' time unit
+  force_rate_hz: 1000.0       # a headerless single-column (Fz) force file, or force_columns.time=null
+  imu_rate_hz: 500.0          # only with imu_columns.time=null (a file with a header but no time column is refused)
+  kinematics_rate_hz: 100.0   # only with kinematics_columns.time=null
   duration_tolerance_s: 0.5   # streams of one recording may differ this much
   force_scale: 1.0            # factor to N
+  # unit of each stream's time column: s | ms | us | frame (a frame index, timed at video_rate_hz)
+  time_units: {force: s, imu: s, kinematics: s, frames: s}
+  frame_time_column: 0        # column of a frame_times file (name or 0-based index; header detected)
+  text:                       # every text file (datasets.store.tabular.TextFormat); the header is detected
+    delimiter: ","            # one character, or whitespace (runs of blanks / tabs)
+    comment: "#"              # lines starting with it are skipped (blank lines always are); null keeps every line
+    strip_trailing: ""        # characters stripped from the end of every line, e.g. "\\" for a trailing backslash
+  # names or 0-based indices; time: null times the rows at the stream's rate (a deliberate choice)
   force_columns: {time: time, fx: fx, fy: fy, fz: fz}
   imu_columns:
+    time: time
     left: [left_ax, left_ay, left_az, left_gx, left_gy, left_gz, left_mx, left_my, left_mz]
     right: [right_ax, right_ay, right_az, right_gx, right_gy, right_gz, right_mx, right_my, right_mz]
+  kinematics_columns:         # any named columns: position, orientation, velocity (channels: null = all but time)
+    time: time
+    channels: null
+  filename_pattern: null      # regex on the force file's stem; named groups fill empty index columns, e.g. "(?P<operator>O\\d+)_(?P<tissue>T\\d+)"

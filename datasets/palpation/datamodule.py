@@ -1,5 +1,5 @@
 """Lightning DataModule of one palpation fold: one item per recording (the whole sequence at the
-common rate), inputs as the model variant asks (video features, IMU, Young's modulus)."""
+common rate), inputs as the model variant asks (video features, IMU, kinematics, Young's modulus)."""
 
 from __future__ import annotations
 
@@ -16,16 +16,75 @@ from datasets.palpation.sequences import FeatureCache, Sequence, SequenceSpec, l
 from datasets.store.errors import DataValidationError
 from datasets.store.reader import RecordingStore
 
+INPUTS = ("video", "imu", "kinematics", "modulus")
+
 
 @dataclass(frozen=True)
 class InputSpec:
-    """Which inputs the model uses (an ablation variant switches one off); ``grey``: side of the
-    down-sampled grey frames a pixel baseline reads (0: none)."""
+    """Which inputs the model uses: any non-empty subset of video / IMU / kinematics / modulus (an
+    ablation variant switches one off); ``grey``: side of the down-sampled grey frames a pixel
+    baseline reads (0: none)."""
 
     video: bool = True
     imu: bool = True
     modulus: bool = True
     grey: int = 0
+    kinematics: bool = False
+
+    @property
+    def used(self) -> tuple[str, ...]:
+        return tuple(n for n in INPUTS if getattr(self, n))
+
+
+def input_spec(video: bool = True, imu: bool = True, modulus: bool = True, grey: int = 0, kinematics: bool = False,
+               only: list[str] | str | None = None) -> InputSpec:
+    """The ``model.inputs`` node as an ``InputSpec``. ``only``: a list of input names (e.g.
+    ``model.inputs.only=[video,kinematics]``) that replaces the four flags: exactly those inputs."""
+    if only is not None and len(only) > 0:
+        names = [only] if isinstance(only, str) else [str(n) for n in only]
+        bad = [n for n in names if n not in INPUTS]
+        if bad:
+            raise KeyError(f"model.inputs.only: unknown input(s) {bad}; valid: {', '.join(INPUTS)}")
+        video, imu, kinematics, modulus = (n in names for n in INPUTS)
+    return InputSpec(bool(video), bool(imu), bool(modulus), int(grey or 0), bool(kinematics))
+
+
+class MissingInputError(DataValidationError):
+    """A model variant needs an input the store's recordings lack. ``override`` is the Hydra override
+    that leaves the input out; a fold loop may record the variant as skipped instead of aborting."""
+
+    def __init__(self, file: str, message: str, recording: str, field: str, override: str) -> None:
+        super().__init__(file, message, recording, field)
+        self.override = override
+
+
+def missing_input(store: RecordingStore, rec_ids: list[str], inputs: InputSpec) -> MissingInputError | None:
+    """The first input ``inputs`` asks for that a recording of ``rec_ids`` lacks, as an error naming
+    the override to use; None when every recording has what the variant needs."""
+    man = store.manifest.set_index("recording_id")
+    wants = ((inputs.video or inputs.grey > 0, "has_video", "video", "model.inputs.video=false"),
+             (inputs.imu, "has_imu", "IMU", "model.inputs.imu=false"),
+             (inputs.kinematics, "has_kinematics", "kinematics", "model.inputs.kinematics=false"))
+    for rid in rec_ids:
+        row = man.loc[rid]
+        for flag, column, what, override in wants:
+            if flag and not _flag(row.get(column, False)):
+                return MissingInputError(str(store.path), f"the model needs {what} but this recording has none: leave it out with "
+                                                          f"{override} (or choose inputs with model.inputs.only=[...])", rid, column, override)
+        if inputs.modulus and not np.isfinite(float(row.get("youngs_modulus_kpa", np.nan))):
+            return MissingInputError(str(store.path), "the model needs the Young's modulus but it was not measured: leave it out with "
+                                                      "model.inputs.modulus=false", rid, "youngs_modulus_kpa", "model.inputs.modulus=false")
+    return None
+
+
+def _flag(v) -> bool:
+    """A manifest boolean (True / 'True' / 1; NaN or absent: False)."""
+    if isinstance(v, str):
+        return v.strip().lower() in ("true", "1", "yes")
+    try:
+        return bool(v) and v == v
+    except (TypeError, ValueError):
+        return False
 
 
 def grey_thumbnails(frames: np.ndarray, size: int) -> np.ndarray:
@@ -56,7 +115,7 @@ def collate(items: list[dict]) -> dict[str, torch.Tensor]:
     steps. An input the variant does not use is a (B, T, 1) zero placeholder."""
     T = max(len(it["y"]) for it in items)
     out: dict[str, torch.Tensor] = {}
-    for key in ("video", "imu", "frames", "y"):
+    for key in ("video", "imu", "kinematics", "frames", "y"):
         first = items[0].get(key)
         if first is None:
             if key != "frames":
@@ -77,7 +136,7 @@ def collate(items: list[dict]) -> dict[str, torch.Tensor]:
 
 class PalpationDataModule(L.LightningDataModule):
     """Items per recording: ``video`` cached backbone features (T, D) (centred per recording with
-    ``video_norm='recording'``), ``imu`` (T, 18), ``modulus`` kPa, ``y`` (T, n_out) N, ``grey``
+    ``video_norm='recording'``), ``imu`` (T, 18), ``kinematics`` (T, K), ``modulus`` kPa, ``y`` (T, n_out) N, ``grey``
     (T, g * g) down-sampled grey frames when ``inputs.grey`` = g > 0 (for a pixel baseline) and, with
     ``finetune``, the resampled ``frames`` (T, 3, H, W) uint8 for the trainable encoder. ``stats``:
     mean / SD of each input over the training recordings (the features of the initial weights)."""
@@ -95,7 +154,7 @@ class PalpationDataModule(L.LightningDataModule):
         self.batch_size, self.progress = batch_size, progress
         self.items: dict[str, dict] = {}
         self.stats: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self.video_dim = self.imu_dim = 0  # feature widths, known after setup
+        self.video_dim = self.imu_dim = self.kin_dim = 0  # feature widths, known after setup
         self.cache: FeatureCache | None = None
 
     @property
@@ -103,17 +162,9 @@ class PalpationDataModule(L.LightningDataModule):
         return [r for split in ("train", "val", "test") for r in self.ids[split]]
 
     def _check_inputs(self) -> None:
-        man = self.store.manifest.set_index("recording_id")
-        for rid in self.all_ids:
-            row = man.loc[rid]
-            wants = ((self.inputs.video or self.inputs.grey > 0, "has_video", "video"), (self.inputs.imu, "has_imu", "IMU"))
-            for flag, column, what in wants:
-                if flag and not bool(row.get(column, False)):
-                    raise DataValidationError(str(self.store.path), f"the model needs {what} but this recording has none "
-                                                                    f"(run the variant without it)", rid, column)
-            if self.inputs.modulus and not np.isfinite(float(row.get("youngs_modulus_kpa", np.nan))):
-                raise DataValidationError(str(self.store.path), "the model needs the Young's modulus but it was not measured "
-                                                                "(run the variant without it)", rid, "youngs_modulus_kpa")
+        err = missing_input(self.store, self.all_ids, self.inputs)
+        if err is not None:
+            raise err
 
     def setup(self, stage: str | None = None) -> None:
         if self.items:
@@ -140,12 +191,22 @@ class PalpationDataModule(L.LightningDataModule):
             s = seqs[rid]
             self.items[rid] = {"video": None if self.finetune else feats.get(rid), "frames": s.frames if self.finetune else None,
                                "imu": s.imu if self.inputs.imu else None, "modulus": s.youngs_modulus, "y": s.targets, "rec": i,
+                               "kinematics": s.kinematics if self.inputs.kinematics else None,
                                "grey": grey_thumbnails(s.frames, self.inputs.grey) if self.inputs.grey > 0 else None}
         train = [self.items[r] for r in train_ids]
         if self.inputs.imu:
             m = np.concatenate([it["imu"] for it in train])
             self.imu_dim = int(m.shape[1])
             self.stats["imu"] = (m.mean(0), np.maximum(m.std(0), 1e-6))
+        if self.inputs.kinematics:
+            widths = {rid: self.items[rid]["kinematics"].shape[1] for rid in self.all_ids}
+            if len(set(widths.values())) > 1:
+                raise DataValidationError(str(self.store.path), f"recordings log different numbers of kinematics channels {sorted(set(widths.values()))} "
+                                                                "(import them with the same importer.settings.kinematics_columns.channels)",
+                                          min(widths, key=widths.get), "kinematics")
+            k = np.concatenate([it["kinematics"] for it in train])
+            self.kin_dim = int(k.shape[1])
+            self.stats["kinematics"] = (k.mean(0), np.maximum(k.std(0), 1e-6))
         ym = np.array([it["modulus"] for it in train], dtype=float)
         if self.inputs.modulus:
             self.stats["modulus"] = (np.array([ym.mean()]), np.array([max(ym.std(), 1e-6)]))

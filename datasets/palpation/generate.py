@@ -32,15 +32,16 @@ def recording_seed(base_seed: int, operator: str, tissue: str, task: str, rep: i
 
 
 def simulate_store(path: str | Path, plan: list[tuple[str, str, str, int]], duration_s: float, frame_size: int, seed: int = 0,
-                   rates: Rates | None = None, progress: bool = True) -> Path:
+                   rates: Rates | None = None, progress: bool = True, kinematics: bool = False) -> Path:
     rates = rates or Rates()
     with StoreWriter(path, PALPATION_SCHEMA) as writer:
         for operator, tissue, task, rep in tqdm(plan, desc="simulate palpation recordings", disable=not progress):
             s = recording_seed(seed, operator, tissue, task, rep)
-            channels, meta = simulate_recording(tissue, task, operator, duration_s, s, frame_size, rates)
+            channels, meta = simulate_recording(tissue, task, operator, duration_s, s, frame_size, rates, kinematics)
             meta["source"] = "simulator"
             clock_rate = {"time": rates.force_hz, "force": rates.force_hz, "imu_time": rates.imu_hz, "imu_left": rates.imu_hz,
-                          "imu_right": rates.imu_hz, "frame_time": rates.video_hz, "frames": rates.video_hz}
+                          "imu_right": rates.imu_hz, "frame_time": rates.video_hz, "frames": rates.video_hz,
+                          "kin_time": rates.imu_hz, "kinematics": rates.imu_hz}
             writer.add(f"{operator}-{tissue}-{task}-{rep:02d}", channels, meta, rates=clock_rate)
     return Path(path)
 
@@ -50,4 +51,4 @@ def simulate_from_config(cfg: DictConfig, progress: bool = True) -> Path:
     size = cfg.dataset.sizes[cfg.size]
     plan = recording_plan(list(cfg.dataset.simulate.operators), int(size.per_cell), size.get("bimanual_t150"))
     return simulate_store(cfg.dataset.store, plan, float(size.duration_s), int(size.frame_size), seed=int(cfg.dataset.simulate.seed),
-                          progress=progress)
+                          progress=progress, kinematics=bool(cfg.dataset.simulate.get("kinematics", False)))

@@ -1,20 +1,28 @@
 """Importer of real palpation recordings: a video file (anything OpenCV reads) or a folder of frames,
-IMU and force CSVs, and each recording's metadata, listed in an index CSV.
+IMU, kinematics and force text files, and each recording's metadata, listed in an index CSV.
 
-Index columns: recording_id, operator, tissue, task, and optionally youngs_modulus_kpa (empty: not
-measured), video (a video file or a folder of images), frame_times (a CSV with one timestamp per
-frame; otherwise frames are aligned by index at ``video_rate_hz``), imu (CSV: time + 9 channels per
-instrument) and force (CSV: named columns time, fx, fy, fz, or a headerless single column of Fz at
+Index columns: recording_id, operator, tissue, task, force, and optionally youngs_modulus_kpa
+(empty: not measured), video (a video file or a folder of images), frame_times (a text file with the
+frames' times; otherwise frames are timed by their index at ``video_rate_hz``), imu (time + 9
+channels per instrument), kinematics (time + any named columns: tool position, orientation,
+velocity) and force (named columns time, fx, fy, fz, or a headerless single column of Fz at
 ``force_rate_hz``). Paths are relative to the index file. A lab may lack a stream: the manifest
-records what is present (has_video, has_imu, force_axes, the modulus as NaN) and a model that needs
-an absent input refuses to run on it.
+records what is present (has_video, has_imu, has_kinematics, force_axes, the modulus as NaN) and a
+model that needs an absent input refuses to run on it, naming the override that leaves it out.
 
-Streams are aligned at their start times (as the paper does); durations that differ by more than
-``duration_tolerance_s`` are an error. Nothing is written unless every recording passes.
+Text files are read with the shared ``datasets.store.tabular.TextFormat`` (``text``: delimiter, one
+character or 'whitespace'; comment; strip_trailing). Every clock has a unit (``time_units``: s | ms |
+us | frame, the last a frame index timed at ``video_rate_hz``). A file with a header but no time
+column is refused unless its time column is mapped to null (then, and only then, samples are timed
+at the stream's rate). Frames are resized to ``frame_size`` (an int, [H, W], or null: the recorded
+size) and stored with ``frame_encoding`` (raw by default). Streams are aligned at their start times
+(as the paper does); durations that differ by more than ``duration_tolerance_s`` are an error.
+Nothing is written unless every recording passes.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,46 +33,114 @@ from omegaconf import DictConfig
 
 from datasets.palpation.schema import IMU_CHANNELS, PALPATION_SCHEMA
 from datasets.store.errors import DataValidationError
-from datasets.store.tabular import DelimitedTable
+from datasets.store.files import as_patterns, filename_fields, select_files, unique_ids
+from datasets.store.frames import FrameEncoding
+from datasets.store.tabular import TIME_SCALE, DelimitedTable, TextFormat
 from datasets.store.writer import StoreWriter
 
+log = logging.getLogger(__name__)
+
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+TIME_UNITS = (*TIME_SCALE, "frame")   # 'frame': a frame index, timed at video_rate_hz
+STREAMS = ("force", "imu", "kinematics", "frames")
 
 
 @dataclass
 class PalpationImportConfig:
-    frame_size: int = 64                   # frames are resized to frame_size x frame_size at import
-    video_rate_hz: float = 30.0            # frame rate when frames are aligned by index
-    force_rate_hz: float = 1000.0          # rate of a headerless single-column force file
-    imu_rate_hz: float = 500.0             # rate of an IMU file without a time column
+    """The ``importer.settings`` of the palpation importer (see conf/importer/palpation.yaml)."""
+
+    frame_size: int | list[int] | None = 64   # frames resized to 64 x 64 (an int: square; [H, W]; None: as recorded)
+    video_rate_hz: float = 30.0            # frame rate when frames are timed by index; also the rate of a 'frame' time unit
+    force_rate_hz: float = 1000.0          # rate of a headerless force file, or of one whose time column is mapped to null
+    imu_rate_hz: float = 500.0             # rate of an IMU file whose time column is mapped to null
+    kinematics_rate_hz: float = 100.0      # rate of a kinematics file whose time column is mapped to null
     duration_tolerance_s: float = 0.5
     force_scale: float = 1.0               # multiply to get N
     imu_columns: dict[str, list[Any]] = field(default_factory=lambda: {
-        "left": [f"left_{c}" for c in IMU_CHANNELS], "right": [f"right_{c}" for c in IMU_CHANNELS]})
+        "time": "time", "left": [f"left_{c}" for c in IMU_CHANNELS], "right": [f"right_{c}" for c in IMU_CHANNELS]})
     force_columns: dict[str, Any] = field(default_factory=lambda: {"time": "time", "fx": "fx", "fy": "fy", "fz": "fz"})
+    # kinematics: columns (names or indices) in order; null: every column but the time column
+    kinematics_columns: dict[str, Any] = field(default_factory=lambda: {"time": "time", "channels": None})
+    time_units: dict[str, str] = field(default_factory=lambda: {s: "s" for s in STREAMS})
+    frame_time_column: Any = 0             # column of the frame_times file (name or 0-based index)
+    text: dict[str, Any] = field(default_factory=dict)   # TextFormat of every text file (header: detected)
+    frame_encoding: Any = "raw"            # raw | png | jpeg, or {kind: jpeg, quality: 95}
+    frame_exclude: list[str] = field(default_factory=list)   # globs of image files in a frame folder to leave out
+    filename_pattern: str | None = None    # regex on the force file's stem: named groups fill empty index columns and become manifest columns
+
+    def __post_init__(self) -> None:
+        units = {s: "s" for s in STREAMS}
+        units.update(dict(self.time_units or {}))
+        bad = {k: v for k, v in units.items() if k not in STREAMS or v not in TIME_UNITS}
+        if bad:
+            raise ValueError(f"importer.settings.time_units {bad}: streams are {STREAMS}, units {TIME_UNITS}")
+        self.time_units = units
+        self.imu_columns = {"time": "time", **dict(self.imu_columns)}
+        self.kinematics_columns = {"time": "time", "channels": None, **dict(self.kinematics_columns or {})}
+        _ = self.frame_hw  # validates frame_size
+
+    @property
+    def frame_hw(self) -> tuple[int, int] | None:
+        """(H, W) frames are resized to, or None (as recorded)."""
+        s = self.frame_size
+        if s is None:
+            return None
+        hw = (int(s), int(s)) if isinstance(s, (int, float, str)) else tuple(int(v) for v in s)
+        if len(hw) != 2 or min(hw) < 1:
+            raise ValueError(f"importer.settings.frame_size must be an int, [H, W] or null; got {s!r}")
+        return hw
+
+    @property
+    def fmt(self) -> TextFormat:
+        return TextFormat.from_config(self.text)
+
+    def seconds(self, stream: str, t: np.ndarray) -> np.ndarray:
+        """Times of ``stream`` in its configured unit -> seconds."""
+        unit = self.time_units[stream]
+        return t / self.video_rate_hz if unit == "frame" else t * TIME_SCALE[unit]
 
     @classmethod
     def from_config(cls, cfg) -> "PalpationImportConfig":
-        from omegaconf import DictConfig, OmegaConf
+        from dataclasses import fields
+
+        from omegaconf import OmegaConf
 
         data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+        valid = [f.name for f in fields(cls)]
+        unknown = sorted(set(data) - set(valid))
+        if unknown:
+            raise ValueError(f"importer.settings: unknown key(s) {unknown}; valid: {', '.join(valid)}")
         return cls(**data)
 
 
-def read_video(path: Path, size: int, rec_id: str) -> np.ndarray:
-    """(T, size, size, 3) uint8 RGB from a video file or a folder of images (sorted by name)."""
+def _resize(img: np.ndarray, hw: tuple[int, int] | None) -> np.ndarray:
     import cv2
 
+    if hw is None or img.shape[:2] == hw:
+        return img[..., ::-1]
+    return cv2.resize(img, (hw[1], hw[0]), interpolation=cv2.INTER_AREA)[..., ::-1]
+
+
+def read_video(path: Path, size: int | tuple[int, int] | None, rec_id: str, exclude: list[str] | None = None) -> np.ndarray:
+    """(T, H, W, 3) uint8 RGB from a video file or a folder of images (sorted by name, ``exclude``
+    globs left out); resized to ``size`` (an int: square, (H, W), None: as recorded, which must then
+    be one size)."""
+    import cv2
+
+    hw = None if size is None else ((int(size), int(size)) if isinstance(size, (int, np.integer)) else tuple(size))
     frames = []
     if path.is_dir():
-        files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        try:
+            files = [p for p in select_files([str(path / "*")], exclude) if p.suffix.lower() in IMAGE_SUFFIXES]
+        except FileNotFoundError:
+            files = []
         if not files:
             raise DataValidationError(str(path), f"folder has no image files ({', '.join(IMAGE_SUFFIXES)})", rec_id, "video")
         for f in files:
             img = cv2.imread(str(f), cv2.IMREAD_COLOR)
             if img is None:
                 raise DataValidationError(str(f), "unreadable image", rec_id, "video")
-            frames.append(cv2.resize(img, (size, size), interpolation=cv2.INTER_AREA)[..., ::-1])
+            frames.append(_resize(img, hw))
     else:
         if not path.exists():
             raise DataValidationError(str(path), "video file does not exist", rec_id, "video")
@@ -76,36 +152,74 @@ def read_video(path: Path, size: int, rec_id: str) -> np.ndarray:
                 ok, img = cap.read()
                 if not ok:
                     break
-                frames.append(cv2.resize(img, (size, size), interpolation=cv2.INTER_AREA)[..., ::-1])
+                frames.append(_resize(img, hw))
         finally:
             cap.release()
         if not frames:
             raise DataValidationError(str(path), "no frame could be decoded (unreadable or empty video)", rec_id, "video")
+    sizes = sorted({f.shape for f in frames})
+    if len(sizes) > 1:
+        raise DataValidationError(str(path), f"frames of different sizes {sizes[:3]}: set importer.settings.frame_size", rec_id, "video")
     return np.ascontiguousarray(np.stack(frames), dtype=np.uint8)
 
 
-def read_force(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.ndarray, np.ndarray, int]:
-    """(time (T,), force (T, 3) with NaN-free zeros for absent axes, number of axes present)."""
-    first = path.read_text().splitlines()[0] if path.exists() else ""
+def _has_header(path: Path, fmt: TextFormat, rec_id: str) -> bool:
+    """True when the first kept line's first field is not a number."""
     if not path.exists():
-        raise DataValidationError(str(path), "force file does not exist", rec_id, "force")
+        raise DataValidationError(str(path), "file does not exist", rec_id)
+    probe = DelimitedTable(path, rec_id, fmt=TextFormat(fmt.delimiter, False, fmt.comment, fmt.strip_trailing)) if path.stat().st_size else None
+    if probe is None:
+        raise DataValidationError(str(path), "file is empty", rec_id)
     try:
-        float(first.split(",")[0])
-        header = False
+        float(probe.table.iloc[0, 0])
+        return False
     except ValueError:
-        header = True
-    table = DelimitedTable(path, rec_id, ",", header)
-    if not header:
+        return True
+
+
+def _table(path: Path, cfg: PalpationImportConfig, rec_id: str) -> DelimitedTable:
+    fmt = cfg.fmt
+    return DelimitedTable(path, rec_id, fmt=TextFormat(fmt.delimiter, _has_header(path, fmt, rec_id), fmt.comment, fmt.strip_trailing))
+
+
+def stream_time(table: DelimitedTable, column: Any, stream: str, cfg: PalpationImportConfig, rate_hz: float, setting: str) -> np.ndarray:
+    """Seconds of each row: the mapped time column in its unit, or (the column mapped to null, or a
+    headerless file without one) the row index at ``rate_hz``. A headered file without the mapped
+    column is refused, naming both ways out."""
+    if column is None:
+        return np.arange(len(table)) / rate_hz
+    if not table.has(column):
+        if not table.header:
+            return np.arange(len(table)) / rate_hz
+        raise DataValidationError(
+            str(table.path), f"no time column {column!r} (columns: {list(table.table.columns)}): map it with "
+            f"importer.settings.{setting}.time=<column>, or set importer.settings.{setting}.time=null to time the rows at "
+            f"{rate_hz:g} Hz", table.rec_id, str(column))
+    t = cfg.seconds(stream, table.numeric(column, "time"))
+    steps = np.diff(t)
+    if (steps <= 0).any():
+        i = int(np.argmax(steps <= 0)) + 1
+        raise DataValidationError(str(table.path), f"line {table.line(i)}: timestamps not strictly increasing", table.rec_id, str(column))
+    return t - t[0]
+
+
+def read_force(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.ndarray, np.ndarray, int]:
+    """(time (T,) s, force (T, 3) N with zeros for absent axes, number of axes present)."""
+    table = _table(path, cfg, rec_id)
+    if not table.header:
+        if len(table.table.columns) != 1:
+            raise DataValidationError(str(path), f"a headerless force file must hold one column (Fz); it has {len(table.table.columns)}: "
+                                                 "add a header line naming the columns", rec_id, "force")
         fz = table.numeric(0, "fz") * cfg.force_scale
-        t = np.arange(len(fz)) / cfg.force_rate_hz
         force = np.zeros((len(fz), 3))
         force[:, 2] = fz
-        return t, force, 1
+        return np.arange(len(fz)) / cfg.force_rate_hz, force, 1
     cols = cfg.force_columns
-    t = table.time_seconds(cols["time"]) if table.has(cols["time"]) else np.arange(len(table)) / cfg.force_rate_hz
-    present = [a for a in ("fx", "fy", "fz") if table.has(cols[a])]
+    t = stream_time(table, cols.get("time"), "force", cfg, cfg.force_rate_hz, "force_columns")
+    present = [a for a in ("fx", "fy", "fz") if cols.get(a) is not None and table.has(cols[a])]
     if "fz" not in present:
-        raise DataValidationError(str(path), f"no Fz column {cols['fz']!r}; columns: {list(table.table.columns)}", rec_id, str(cols["fz"]))
+        raise DataValidationError(str(path), f"no Fz column {cols.get('fz')!r}; columns: {list(table.table.columns)} "
+                                             "(map it with importer.settings.force_columns.fz=<column>)", rec_id, str(cols.get("fz")))
     force = np.zeros((len(table), 3))
     for a in present:
         force[:, ("fx", "fy", "fz").index(a)] = table.numeric(cols[a], a) * cfg.force_scale
@@ -113,8 +227,10 @@ def read_force(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.
 
 
 def read_imu(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    table = DelimitedTable(path, rec_id, ",", True)
-    t = table.time_seconds("time") if table.has("time") else np.arange(len(table)) / cfg.imu_rate_hz
+    """(time (T,) s, left (T, 9), right (T, 9)) of a headered IMU file."""
+    fmt = cfg.fmt
+    table = DelimitedTable(path, rec_id, fmt=TextFormat(fmt.delimiter, True, fmt.comment, fmt.strip_trailing))
+    t = stream_time(table, cfg.imu_columns.get("time"), "imu", cfg, cfg.imu_rate_hz, "imu_columns")
     sides = []
     for side in ("left", "right"):
         cols = cfg.imu_columns[side]
@@ -124,53 +240,120 @@ def read_imu(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.nd
     return t, sides[0], sides[1]
 
 
+def read_kinematics(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """(time (T,) s, channels (T, K) float32, the K column names) of a headered kinematics file:
+    any named columns (tool position, orientation, velocity; units as logged)."""
+    fmt = cfg.fmt
+    table = DelimitedTable(path, rec_id, fmt=TextFormat(fmt.delimiter, True, fmt.comment, fmt.strip_trailing))
+    tcol = cfg.kinematics_columns.get("time")
+    t = stream_time(table, tcol, "kinematics", cfg, cfg.kinematics_rate_hz, "kinematics_columns")
+    chosen = cfg.kinematics_columns.get("channels")
+    if chosen is None:
+        time_name = table.column(tcol, "time")[0] if tcol is not None and table.has(tcol) else None
+        chosen = [c for c in table.table.columns if c != time_name]
+    if not chosen:
+        raise DataValidationError(str(path), "no kinematics columns besides the time column", rec_id, "kinematics")
+    names, values = [], []
+    for c in chosen:
+        name, _ = table.column(c, "kinematics")
+        names.append(name)
+        values.append(table.numeric(c, "kinematics"))
+    return t, np.stack(values, axis=1).astype(np.float32), names
+
+
+def read_frame_times(path: Path, cfg: PalpationImportConfig, rec_id: str) -> np.ndarray:
+    """Seconds of each frame from a frame_times file (column ``frame_time_column``, unit
+    ``time_units.frames``; a 'frame' unit reads frame indices timed at ``video_rate_hz``)."""
+    table = _table(path, cfg, rec_id)
+    return stream_time(table, cfg.frame_time_column, "frames", cfg, cfg.video_rate_hz, "frame_time_column")
+
+
 def _duration(t: np.ndarray) -> float:
     return float(t[-1] - t[0] + (np.median(np.diff(t)) if len(t) > 1 else 0.0))
 
 
-def import_palpation(index_csv: str | Path, out_path: str | Path, cfg: PalpationImportConfig) -> Path:
-    """Import every recording listed in ``index_csv`` into one store."""
-    index_csv = Path(index_csv)
+def _read_index(index_csv: Path) -> pd.DataFrame:
     if not index_csv.exists():
         raise DataValidationError(str(index_csv), "index file does not exist")
     index = pd.read_csv(index_csv, dtype=str, keep_default_na=False)
-    for col in ("recording_id", "operator", "tissue", "task", "force"):
+    for col in ("recording_id", "force"):
         if col not in index.columns:
             raise DataValidationError(str(index_csv), f"index has no column '{col}'; columns: {list(index.columns)}", field=col)
-    base = index_csv.parent
-    with StoreWriter(out_path, PALPATION_SCHEMA) as writer:
+    return index
+
+
+def import_palpation(index_csv: str | Path | list, out_path: str | Path, cfg: PalpationImportConfig) -> Path:
+    """Import every recording listed in ``index_csv`` (one index file or a list of them) into one store."""
+    indexes = [Path(p) for p in (index_csv if isinstance(index_csv, (list, tuple)) else [index_csv])]
+    planned = []
+    for index_path in indexes:
+        index = _read_index(index_path)
         for i, row in index.iterrows():
-            rid = row["recording_id"] or f"line{i + 2}"
-            t_f, force, axes = read_force(base / row["force"], cfg, rid)
-            channels: dict[str, np.ndarray] = {"time": t_f - t_f[0], "force": force.astype(np.float32)}
-            durations = {"force": _duration(t_f)}
-            if row.get("imu"):
-                t_i, left, right = read_imu(base / row["imu"], cfg, rid)
-                channels.update({"imu_time": t_i - t_i[0], "imu_left": left, "imu_right": right})
-                durations["imu"] = _duration(t_i)
-            if row.get("video"):
-                frames = read_video(base / row["video"], cfg.frame_size, rid)
-                if row.get("frame_times"):
-                    ft = DelimitedTable(base / row["frame_times"], rid, ",", False).numeric(0, "frame time")
-                    if len(ft) != len(frames):
-                        raise DataValidationError(str(base / row["frame_times"]), f"{len(ft)} timestamps for {len(frames)} frames", rid, "frame_times")
-                else:
-                    ft = np.arange(len(frames)) / cfg.video_rate_hz
-                channels.update({"frame_time": ft - ft[0], "frames": frames})
-                durations["video"] = _duration(ft)
-            spread = max(durations.values()) - min(durations.values())
-            if spread > cfg.duration_tolerance_s:
-                raise DataValidationError(str(index_csv), f"stream durations differ by {spread:.2f} s > {cfg.duration_tolerance_s} s: "
-                                                          + ", ".join(f"{k} {v:.2f} s" for k, v in durations.items()), rid, "duration")
-            ym = row.get("youngs_modulus_kpa", "")
-            meta = {"operator": row["operator"], "tissue": row["tissue"], "task": row["task"],
-                    "youngs_modulus_kpa": float(ym) if ym not in ("", None) else float("nan"), "force_axes": axes,
-                    "has_video": "frames" in channels, "has_imu": "imu_left" in channels, "source": str(index_csv),
-                    "duration_s": min(durations.values())}
-            writer.add(rid, channels, meta)
+            row = {k: (v.strip() if isinstance(v, str) else v) for k, v in row.items()}
+            if cfg.filename_pattern:
+                found = filename_fields(index_path.parent / row["force"], cfg.filename_pattern)
+                row.update({k: v for k, v in found.items() if not row.get(k)})
+                row["_fields"] = list(found)   # file-name fields become manifest columns
+            row["recording_id"] = row.get("recording_id") or f"{index_path.stem}-line{i + 2}"
+            for col in ("operator", "tissue", "task"):
+                if not row.get(col):
+                    raise DataValidationError(str(index_path), f"line {i + 2}: no '{col}' (an index column or a filename_pattern group)",
+                                              row["recording_id"], col)
+            planned.append((index_path, i, row))
+    # a clash names both source lines and force files before anything is read
+    unique_ids((r["recording_id"], f"{p}:line {i + 2} (force {r['force']})") for p, i, r in planned)
+    with StoreWriter(out_path, PALPATION_SCHEMA, frame_encoding=FrameEncoding.from_config(cfg.frame_encoding)) as writer:
+        for index_path, _, row in planned:
+            writer.add(*_recording(index_path, row, cfg))
     return Path(out_path)
 
 
+def _recording(index_csv: Path, row: dict[str, str], cfg: PalpationImportConfig) -> tuple[str, dict[str, np.ndarray], dict[str, Any]]:
+    base, rid = index_csv.parent, row["recording_id"]
+    t_f, force, axes = read_force(base / row["force"], cfg, rid)
+    channels: dict[str, np.ndarray] = {"time": t_f - t_f[0], "force": force.astype(np.float32)}
+    durations = {"force": _duration(t_f)}
+    meta: dict[str, Any] = {}
+    if row.get("imu"):
+        t_i, left, right = read_imu(base / row["imu"], cfg, rid)
+        channels.update({"imu_time": t_i - t_i[0], "imu_left": left, "imu_right": right})
+        durations["imu"] = _duration(t_i)
+    if row.get("kinematics"):
+        t_k, kin, names = read_kinematics(base / row["kinematics"], cfg, rid)
+        channels.update({"kin_time": t_k - t_k[0], "kinematics": kin})
+        durations["kinematics"] = _duration(t_k)
+        meta["kinematics_columns"] = " ".join(names)
+    if row.get("video"):
+        frames = read_video(base / row["video"], cfg.frame_hw, rid, cfg.frame_exclude)
+        if row.get("frame_times"):
+            ft = read_frame_times(base / row["frame_times"], cfg, rid)
+            if len(ft) != len(frames):
+                raise DataValidationError(str(base / row["frame_times"]), f"{len(ft)} timestamps for {len(frames)} frames", rid, "frame_times")
+        else:
+            ft = np.arange(len(frames)) / cfg.video_rate_hz
+        channels.update({"frame_time": ft - ft[0], "frames": frames})
+        durations["video"] = _duration(ft)
+        meta["frame_size"] = f"{frames.shape[1]}x{frames.shape[2]}"
+    spread = max(durations.values()) - min(durations.values())
+    if spread > cfg.duration_tolerance_s:
+        raise DataValidationError(str(index_csv), f"stream durations differ by {spread:.2f} s > {cfg.duration_tolerance_s} s: "
+                                                  + ", ".join(f"{k} {v:.2f} s" for k, v in durations.items())
+                                                  + " (check importer.settings.time_units and the rates)", rid, "duration")
+    ym = row.get("youngs_modulus_kpa", "")
+    try:
+        modulus = float(ym) if ym not in ("", None) else float("nan")
+    except ValueError:
+        raise DataValidationError(str(index_csv), f"youngs_modulus_kpa {ym!r} is not a number", rid, "youngs_modulus_kpa") from None
+    meta.update({k: row[k] for k in row.get("_fields", []) if k not in PALPATION_SCHEMA.manifest_columns})
+    meta.update({"operator": row["operator"], "tissue": row["tissue"], "task": row["task"], "youngs_modulus_kpa": modulus,
+                 "force_axes": axes, "has_video": "frames" in channels, "has_imu": "imu_left" in channels,
+                 "has_kinematics": "kinematics" in channels, "source": str(index_csv), "duration_s": min(durations.values())})
+    return rid, channels, meta
+
+
 def import_from_config(cfg: DictConfig) -> Path:
-    """The import of ``python -m datasets.import_recordings`` (``cfg.importer``: files = the index CSV, out, settings)."""
-    return import_palpation(str(cfg.importer.files), cfg.importer.out, PalpationImportConfig.from_config(cfg.importer.settings))
+    """The import of ``python -m datasets.import_recordings`` (``cfg.importer``: files = the index CSV
+    or a list of globs of index CSVs, exclude, out, settings)."""
+    files = as_patterns(cfg.importer.files)
+    indexes = select_files(files, cfg.importer.get("exclude")) if any(ch in "".join(files) for ch in "*?[") or len(files) > 1 else [Path(files[0])]
+    return import_palpation(indexes, cfg.importer.out, PalpationImportConfig.from_config(cfg.importer.settings))

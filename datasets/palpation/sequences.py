@@ -1,6 +1,6 @@
 """Per-recording sequences of the palpation task at the common rate: backbone features of the
 frames (cached once per backbone, weights, input size, store and recording), the 18 IMU channels,
-the tissue's Young's modulus and the force targets."""
+the tool kinematics (when logged), the tissue's Young's modulus and the force targets."""
 
 from __future__ import annotations
 
@@ -38,13 +38,14 @@ class SequenceSpec:
 @dataclass
 class Sequence:
     """One recording at the common rate: video (T, 3, H, W) uint8 or None, imu (T, 18) or None,
-    youngs_modulus (kPa, NaN when unknown), targets (T, n_out) N."""
+    youngs_modulus (kPa, NaN when unknown), targets (T, n_out) N, kinematics (T, K) or None."""
 
     rec_id: str
     frames: np.ndarray | None
     imu: np.ndarray | None
     youngs_modulus: float
     targets: np.ndarray
+    kinematics: np.ndarray | None = None
 
 
 def store_digest(store: RecordingStore) -> str:
@@ -65,6 +66,8 @@ def load_sequence(store: RecordingStore, rec_id: str, spec: SequenceSpec, with_f
     streams = {"force": t_force}
     if store.has_channel(rec_id, "imu_time"):
         streams["imu"] = store.read(rec_id, "imu_time")
+    if store.has_channel(rec_id, "kin_time"):
+        streams["kinematics"] = store.read(rec_id, "kin_time")
     if store.has_channel(rec_id, "frame_time"):
         streams["frames"] = store.read(rec_id, "frame_time")
     t0 = {k: v - v[0] for k, v in streams.items()}
@@ -81,6 +84,7 @@ def load_sequence(store: RecordingStore, rec_id: str, spec: SequenceSpec, with_f
     if "imu" in streams:
         imu = np.concatenate([store.read(rec_id, "imu_left"), store.read(rec_id, "imu_right")], axis=1)
         imu = fourier_resample(imu, t0["imu"], duration, n_out)
+    kin = fourier_resample(store.read(rec_id, "kinematics"), t0["kinematics"], duration, n_out) if "kinematics" in streams else None
     frames = None
     if "frames" in streams and with_frames:
         video = store.read(rec_id, "frames").astype(np.float32) / 255.0
@@ -89,7 +93,7 @@ def load_sequence(store: RecordingStore, rec_id: str, spec: SequenceSpec, with_f
         # fine-tuned encoder see
         frames = np.rint(resampled * 255.0).astype(np.uint8)
     ym = float(row["youngs_modulus_kpa"]) if row.get("youngs_modulus_kpa") is not None else float("nan")
-    return Sequence(rec_id, frames, imu, ym, targets)
+    return Sequence(rec_id, frames, imu, ym, targets, kin)
 
 
 class FeatureCache:

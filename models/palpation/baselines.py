@@ -1,10 +1,11 @@
 """Trivial baselines of the palpation force estimate, run as ``FoldEstimator``s by the same fold loop
 and metric code as the network: the training-mean force, ridge regression on the IMU channels (with
-the tissue's Young's modulus and its products with the IMU), ridge regression on down-sampled grey
-frames. Each ridge's alpha is chosen on the fold's validation recordings (never on test).
+the tissue's Young's modulus and its products with the IMU), the same on the tool kinematics of a
+robot's log, ridge regression on down-sampled grey frames. Each ridge's alpha is chosen on the fold's validation recordings (never on test).
 
 They read a set-up datamodule through a small duck-typed interface (no import of the dataset
 package): ``dm.ids[split]`` recording ids, ``dm.items[rid]`` a dict with ``imu`` (T, 18) or None,
+``kinematics`` (T, K) or None,
 ``grey`` (T, g*g) or None, ``modulus`` (kPa), ``y`` (T, n_out) N and ``rec`` (index of the recording
 among the datamodule's ids)."""
 
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-BASELINES = ("mean", "ridge_imu", "ridge_grey")
+BASELINES = ("mean", "ridge_imu", "ridge_kinematics", "ridge_grey")
 
 
 def lagged(x: np.ndarray, window: int) -> np.ndarray:
@@ -41,7 +42,7 @@ def ridge_fit(X: np.ndarray, Y: np.ndarray, alpha: float) -> tuple[np.ndarray, n
 
 @dataclass
 class PalpationBaseline:
-    """One trivial baseline (``kind``: mean | ridge_imu | ridge_grey) as a ``FoldEstimator``.
+    """One trivial baseline (``kind``: mean | ridge_imu | ridge_kinematics | ridge_grey) as a ``FoldEstimator``.
 
     ``alphas``: the ridge penalties tried (on standardised features); the one with the lowest mean
     squared error on the validation recordings is kept (the first, when the fold has none).
@@ -62,11 +63,13 @@ class PalpationBaseline:
 
     # -- features ---------------------------------------------------------------------------------
     def _raw(self, item: dict) -> np.ndarray:
-        if self.kind == "ridge_imu":
-            if item.get("imu") is None:
-                raise ValueError("ridge_imu needs the IMU input (model.inputs.imu=true)")
-            imu = np.asarray(item["imu"], dtype=float)
-            return np.concatenate([imu, np.full((len(imu), 1), float(item["modulus"]))], axis=1)
+        if self.kind in ("ridge_imu", "ridge_kinematics"):
+            key = "imu" if self.kind == "ridge_imu" else "kinematics"
+            if item.get(key) is None:
+                raise ValueError(f"{self.kind} needs the {key} input (model.inputs.{key}=true)")
+            x = np.asarray(item[key], dtype=float)
+            modulus = float(item["modulus"])  # not measured (NaN): a constant 0, which the ridge ignores
+            return np.concatenate([x, np.full((len(x), 1), modulus if np.isfinite(modulus) else 0.0)], axis=1)
         if item.get("grey") is None:
             raise ValueError("ridge_grey needs the down-sampled grey frames (model.inputs.grey > 0)")
         return np.asarray(item["grey"], dtype=float)
@@ -75,7 +78,7 @@ class PalpationBaseline:
         """Standardised (training statistics) step features with their lags; for ridge_imu also each
         IMU channel times the standardised modulus (force = stiffness x indentation)."""
         z = (self._raw(item) - self.state["mu"]) / self.state["sd"]
-        if self.kind == "ridge_imu":
+        if self.kind in ("ridge_imu", "ridge_kinematics"):
             z = np.concatenate([z, z[:, :-1] * z[:, -1:]], axis=1)
         return lagged(z, int(self.window))
 

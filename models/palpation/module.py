@@ -17,7 +17,7 @@ from models.video_encoder import VideoEncoder, center_per_recording
 
 class PalpationModule(TaskModule):
     """Batch dict: video (B, T, D) cached features, or frames (B, T, 3, H, W) uint8 when fine-tuning
-    | imu (B, T, 18) | modulus (B,) kPa | y (B, T, n_out) N | mask (B, T).
+    | imu (B, T, 18) | kinematics (B, T, K) | modulus (B,) kPa | y (B, T, n_out) N | mask (B, T).
 
     ``finetune``: None (frozen backbone, cached features) or {backbone, input_size, lr, chunk,
     checkpointing}; the encoder starts from random weights (seeded) and the caller loads the
@@ -25,12 +25,14 @@ class PalpationModule(TaskModule):
 
     def __init__(self, video_dim: int, imu_dim: int, use_modulus: bool, temporal: str, hidden: int, proj: int, n_out: int,
                  dropout: float = 0.1, lr: float = 1e-4, weight_decay: float = 1e-4, info: dict[str, Any] | None = None,
-                 video_norm: str = "train", finetune: dict[str, Any] | None = None) -> None:
+                 video_norm: str = "train", finetune: dict[str, Any] | None = None, kin_dim: int = 0) -> None:
         super().__init__()
         self.save_hyperparameters()
-        self.net = PalpationNet(video_dim, imu_dim, use_modulus, temporal, hidden, proj, n_out, dropout)
+        self.net = PalpationNet(video_dim, imu_dim, use_modulus, temporal, hidden, proj, n_out, dropout, kin_dim)
         for name, dim in (("video", video_dim), ("imu", imu_dim), ("modulus", 1)):
             self.add_normalizer(name, max(dim, 1))
+        if kin_dim:  # only then: checkpoints of models without kinematics keep their keys
+            self.add_normalizer("kinematics", kin_dim)
         self.encoder: VideoEncoder | None = None
         if finetune and video_dim:
             from models.backbones import build_backbone
@@ -46,7 +48,7 @@ class PalpationModule(TaskModule):
         self.encoder.backbone.load_state_dict(backbone.state_dict())
 
     def set_normalizer(self, stats: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
-        """``{"video" | "imu" | "modulus": (mean, std)}`` of the training recordings (any subset)."""
+        """``{"video" | "imu" | "kinematics" | "modulus": (mean, std)}`` of the training recordings (any subset)."""
         for name, (mean, std) in stats.items():
             self.set_normalizer_stats(name, mean, std)
 
@@ -62,7 +64,8 @@ class PalpationModule(TaskModule):
         video = self.normalize("video", self.video_features(batch)) if hp.video_dim else None
         imu = self.normalize("imu", batch["imu"]) if hp.imu_dim else None
         modulus = self.normalize("modulus", batch["modulus"]) if hp.use_modulus else None
-        return self.net(video, imu, modulus)
+        kin = self.normalize("kinematics", batch["kinematics"]) if hp.get("kin_dim") else None
+        return self.net(video, imu, modulus, kin, steps=batch["mask"].shape[1])
 
     def _loss(self, pred: torch.Tensor, batch: dict) -> torch.Tensor:
         m = batch["mask"].unsqueeze(-1).to(pred.dtype)

@@ -10,9 +10,11 @@ temporal: bilstm           # none | lstm | bilstm | gru
 hidden: 64                 # temporal units per direction (the paper: 6)
 proj: 32                   # common feature space of video and IMU
 dropout: 0.1
-inputs: {video: true, imu: true, modulus: true, grey: 0}   # grey: side of the down-sampled grey frames (pixel baseline)
+# any non-empty subset of video / imu / kinematics / modulus; grey: side of the down-sampled grey frames (pixel baseline);
+# only: a list that replaces the flags, e.g. model.inputs.only=[kinematics] or model.inputs.only=[video,kinematics]
+inputs: {video: true, imu: true, modulus: true, kinematics: false, grey: 0, only: null}
 estimator:                 # a trivial baseline instead of the network (models/palpation/baselines.py), run by
-  kind: null               # the same fold loop and metrics: null (the network) | mean | ridge_imu | ridge_grey
+  kind: null               # the same fold loop and metrics: null (the network) | mean | ridge_imu | ridge_kinematics | ridge_grey
   alphas: [1.0e-2, 1.0e-1, 1.0, 10.0, 100.0, 1.0e3, 1.0e4]   # ridge penalties; chosen on the validation recordings
   window: 1                # neighbouring steps (6 Hz) on either side joined to each step's features
 video_norm: train          # train: features standardised by the training recordings' statistics (the paper)

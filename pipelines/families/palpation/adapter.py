@@ -14,7 +14,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 from sklearn.metrics import r2_score
 
-from datasets.palpation.datamodule import PalpationDataModule
+from datasets.palpation.datamodule import PalpationDataModule, missing_input
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.palpation.baselines import PalpationBaseline
@@ -43,6 +43,28 @@ def cell_metrics(table: pd.DataFrame, axes: list[str]) -> dict[str, float]:
     return out
 
 
+POOL_STATS = ("n", "y", "yy", "se")   # sums over a fold's test samples: count, y, y², squared error
+
+
+def pooled_sums(table: pd.DataFrame, axes: list[str]) -> dict[str, float]:
+    """Per output axis, overall and per (task, tissue): the sums ``sum_<stat>_<axis>[.<task>.<tissue>]``
+    (n, Σy, Σy² in N², Σ(y - ŷ)² in N²) over the fold's test samples, from which the tables pool every
+    fold's out-of-fold predictions (RMSE and R² of all test predictions together) and see a fold
+    whose target variance is near zero."""
+    out: dict[str, float] = {}
+
+    def add(g: pd.DataFrame, a: str, suffix: str) -> None:
+        y, p = g[f"{a}_true"].to_numpy(dtype=float), g[f"{a}_pred"].to_numpy(dtype=float)
+        for stat, v in zip(POOL_STATS, (len(y), y.sum(), (y**2).sum(), ((y - p) ** 2).sum()), strict=True):
+            out[f"sum_{stat}_{a}{suffix}"] = float(v)
+
+    for a in axes:
+        add(table, a, "")
+        for (task, tissue), g in table.groupby(["task", "tissue"]):
+            add(g, a, f".{task}.{tissue}")
+    return out
+
+
 def recording_metrics(table: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
     rows = []
     for rid, g in table.groupby("recording_id"):
@@ -62,6 +84,12 @@ class PalpationFamily(Family):
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> PalpationDataModule:
         return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test))
 
+    def skip_reason(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> str | None:
+        """Why this variant cannot run on ``fold`` (an input it needs is absent from a recording, with
+        the override that leaves it out), or None. A fold loop records such a variant as skipped."""
+        err = missing_input(store, [*fold.train, *fold.val, *fold.test], instantiate(cfg.datamodule.inputs))
+        return None if err is None else str(err)
+
     def build_module(self, cfg: DictConfig, dm: PalpationDataModule) -> PalpationModule | PalpationBaseline:
         """The network, or the trivial baseline ``model.estimator.kind`` (a FoldEstimator)."""
         m = cfg.model
@@ -72,7 +100,8 @@ class PalpationFamily(Family):
         if dm.finetune:
             finetune = {"backbone": str(m.backbone), "input_size": int(m.input_size), "lr": float(m.finetune.lr),
                         "chunk": int(m.finetune.chunk), "checkpointing": bool(m.finetune.checkpointing)}
-        module = instantiate(cfg.model.module, video_dim=dm.video_dim, imu_dim=dm.imu_dim, use_modulus=dm.inputs.modulus, n_out=len(m.outputs),
+        module = instantiate(cfg.model.module, video_dim=dm.video_dim, imu_dim=dm.imu_dim, kin_dim=dm.kin_dim,
+                             use_modulus=dm.inputs.modulus, n_out=len(m.outputs),
                              info={"backbone": str(m.backbone), "weights": str(m.weights), "outputs": list(m.outputs), "rate_hz": dm.spec.rate_hz},
                              finetune=finetune)
         module.set_normalizer(dm.stats)
@@ -100,7 +129,7 @@ class PalpationFamily(Family):
                     f[col] = man.loc[rid, col]
                 rows.append(f)
         table = pd.concat(rows, ignore_index=True)
-        metrics = cell_metrics(table, axes)
+        metrics = {**cell_metrics(table, axes), **pooled_sums(table, axes)}
         out_dir.mkdir(parents=True, exist_ok=True)
         paths = [out_dir / "predictions.csv", out_dir / "recording_metrics.csv"]
         atomic_write_text(paths[0], table.to_csv(index=False))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,12 +29,87 @@ STATS_NOTE = ("Marks (*): p < 0.05 against the reference model in a paired t-tes
               "cell is significant; no sphericity correction is applied.")
 
 
+SKIPPED_TAG = "surgforce.skipped"   # tag (reason) of a fold run a fold loop skipped; locally the fold's skipped.txt
+NEAR_ZERO_VAR = 0.01                 # a fold's test target variance below 1 % of the pooled variance: its R² is unstable
+
+
 @dataclass
 class FoldRun:
     variant: str
     fold: str
     metrics: dict[str, float]
     recordings: pd.DataFrame | None = None  # per-recording RMSE / R2 (recording_metrics.csv)
+    skipped: str | None = None              # why the variant did not run on this fold (an absent input), or None
+
+
+@dataclass(frozen=True)
+class Pooled:
+    """All test predictions of all folds of one variant together (out of fold): ``n`` samples,
+    ``rmse`` N, ``r2`` (against the pooled mean; NaN without spread) and the folds whose own test
+    target variance is below ``NEAR_ZERO_VAR`` x the pooled one."""
+
+    n: int
+    rmse: float
+    r2: float
+    low_variance_folds: tuple[str, ...]
+
+
+def pooled(runs: list[FoldRun], variant: str, key: str) -> Pooled | None:
+    """Pooled out-of-fold RMSE / R² of ``variant`` for ``key`` ('fz' or 'fz.<task>.<tissue>') from the
+    per-fold sums the family logs (``sum_n_``, ``sum_y_``, ``sum_yy_``, ``sum_se_``); None without them."""
+    folds = [r for r in runs if r.variant == variant and f"sum_n_{key}" in r.metrics and r.metrics[f"sum_n_{key}"] > 0]
+    if not folds:
+        return None
+    n, sy, syy, se = (sum(float(r.metrics[f"sum_{s}_{key}"]) for r in folds) for s in ("n", "y", "yy", "se"))
+    sst = syy - sy**2 / n
+    var = max(sst / n, 0.0)
+    r2 = 1.0 - se / sst if sst > 1e-12 * max(syy, 1e-300) else float("nan")
+
+    def fold_var(r: FoldRun) -> float:
+        m = r.metrics
+        k = m[f"sum_n_{key}"]
+        return m[f"sum_yy_{key}"] / k - (m[f"sum_y_{key}"] / k) ** 2
+
+    low = tuple(r.fold for r in folds if fold_var(r) < NEAR_ZERO_VAR * var or fold_var(r) <= 1e-12)
+    return Pooled(int(n), float(np.sqrt(se / n)), float(r2), low)
+
+
+def pooled_cell(runs: list[FoldRun], variant: str, key: str, metric: str, digits: int) -> str:
+    """' [pooled value]' for a table cell, '' when the sums were not logged."""
+    p = pooled(runs, variant, key)
+    if p is None:
+        return ""
+    v = p.rmse if metric == "rmse" else p.r2
+    return f" [{v:.{digits}f}]" if v == v else " [-]"
+
+
+def variance_note(runs: list[FoldRun], axes: tuple[str, ...] = ("fz", "fx", "fy")) -> str:
+    """The footnote's sentence on folds (and task / tissue cells of a fold) whose test target
+    variance is near zero, where a fold's R² says little; '' when there are none."""
+    hits = []
+    variants = list(dict.fromkeys(r.variant for r in runs))
+    keys = {k[len("sum_n_"):] for r in runs for k in r.metrics if k.startswith("sum_n_") and k[len("sum_n_"):].split(".")[0] in axes}
+    for v in variants:
+        for key in sorted(keys):
+            p = pooled(runs, v, key)
+            if p is not None and p.low_variance_folds:
+                hits.append(f"{v} {key.replace('.', ' ', 1).replace('.', '/')}: {', '.join(p.low_variance_folds)}")
+    if not hits:
+        return ""
+    shown = "; ".join(hits[:6]) + (f"; and {len(hits) - 6} more" if len(hits) > 6 else "")
+    return (f"Near-zero target variance: in these folds the test force varies by less than {NEAR_ZERO_VAR:.0%} of its pooled "
+            f"variance, so their R² (and the fold mean) is unstable; read the pooled values [in brackets]: {shown}.")
+
+
+def skipped_note(runs: list[FoldRun]) -> str:
+    """The footnote's sentence naming each skipped variant and why; '' when none was skipped."""
+    why = {}
+    for r in runs:
+        if r.skipped and not any(o.variant == r.variant and not o.skipped for o in runs):
+            why.setdefault(r.variant, r.skipped)
+    if not why:
+        return ""
+    return "Skipped (an input the variant needs is absent from the store): " + "; ".join(f"{v}: {w}" for v, w in why.items()) + "."
 
 
 def _values(runs: list[FoldRun], key: str) -> pd.DataFrame:
@@ -47,8 +122,9 @@ def best_variant(runs: list[FoldRun], key: str = "r2_fz") -> str:
 
 
 def fold_table(runs: list[FoldRun], reference: str, axis: str = "fz", digits: int = 2) -> pd.DataFrame:
-    """Rows (task, variant); columns RMSE and R² per tissue, 'mean ± SD' over folds with marks."""
-    variants = list(dict.fromkeys(r.variant for r in runs))
+    """Rows (task, variant); columns RMSE and R² per tissue, 'mean ± SD' over folds with marks and
+    the pooled out-of-fold value in brackets. Skipped variants have no rows (the footnote names them)."""
+    variants = list(dict.fromkeys(r.variant for r in runs if not r.skipped))
     rows = []
     for task in TASKS:
         for v in variants:
@@ -62,6 +138,7 @@ def fold_table(runs: list[FoldRun], reference: str, axis: str = "fz", digits: in
                         continue
                     vals = df[df["variant"] == v]["value"]
                     cell = mean_sd(float(vals.mean()), float(vals.std(ddof=1)) if len(vals) > 1 else None, digits)
+                    cell += pooled_cell(runs, v, f"{axis}.{task}.{tissue}", metric, digits)
                     if v != reference:
                         _, p_anova = rm_anova(df)
                         if p_anova == p_anova and p_anova < 0.05:
@@ -113,6 +190,7 @@ class TableSettings:
 
     def choose_reference(self, runs: list[FoldRun], default: str) -> tuple[str, str]:
         """(reference variant, how it was chosen: the footnote's words)."""
+        runs = [r for r in runs if not r.skipped]
         variants = {r.variant for r in runs}
         if self.reference_rule == "best_on_test":
             models = [r for r in runs if r.variant not in self.baselines]
@@ -142,7 +220,7 @@ def summary_table(runs: list[FoldRun], baselines: tuple[str, ...], axis: str = "
     variants = list(dict.fromkeys(r.variant for r in runs))
     r2, rmse_key, val_key = f"r2_{axis}", f"rmse_{axis}", f"val/r2_{axis}"
     ax = axis.capitalize()
-    means = {v: float(np.mean(list(by_fold(runs, v, r2).values()))) if by_fold(runs, v, r2) else float("nan") for v in variants}
+    means = {v: float(np.mean(list(by_fold(runs, v, r2).values()))) for v in variants if by_fold(runs, v, r2)}
     best = best_row(means, higher_is_better=True)
     present = [b for b in baselines if b in variants]
 
@@ -152,13 +230,17 @@ def summary_table(runs: list[FoldRun], baselines: tuple[str, ...], axis: str = "
         cands = {b: means[b] for b in present if b != v and folds & set(by_fold(runs, b, r2))}
         return best_row(cands, higher_is_better=True)
 
+    skipped = {r.variant for r in runs if r.skipped} - {r.variant for r in runs if not r.skipped}
     rows = []
     for v in variants:
-        row = {"model": v + (" (baseline)" if v in present else "")}
+        row = {"model": v + (" (baseline)" if v in present else "") + (" (skipped)" if v in skipped else "")}
         for label, key in ((f"R² {ax}", r2), (f"RMSE {ax} [N]", rmse_key), (f"val R² {ax}", val_key)):
             vals = list(by_fold(runs, v, key).values())
             row[label] = mean_sd(float(np.mean(vals)), float(np.std(vals, ddof=1)) if len(vals) > 1 else None, digits) if vals else "-"
-        ref = strongest_for(v) if v not in present else None
+        pool = pooled(runs, v, axis)
+        row[f"pooled R² / RMSE {ax}"] = "-" if pool is None else (
+            f"{pool.r2:.{digits}f}" if pool.r2 == pool.r2 else "-") + f" / {pool.rmse:.{digits}f} N"
+        ref = strongest_for(v) if v not in present and v not in skipped else None
         if ref is not None:
             row["strongest baseline"] = ref
             row[f"margin R² {ax}"] = paired_margin(by_fold(runs, v, r2), by_fold(runs, ref, r2)).describe(digits)
@@ -177,10 +259,15 @@ def summary_table(runs: list[FoldRun], baselines: tuple[str, ...], axis: str = "
     return pd.DataFrame(rows), verdict
 
 
-SUMMARY_NOTE = ("All rows over every test recording of each fold, mean ± SD over folds; 'val R²' on the validation recordings "
+SUMMARY_NOTE = ("All rows over every test recording of each fold, mean ± SD over folds; 'pooled': RMSE and R² of all test "
+                "predictions of all folds together (out of fold, R² against the pooled mean); 'val R²' on the validation recordings "
                 "carved from each fold's training groups (what selection may use). Margin: model minus the strongest baseline "
                 "(highest mean test R² among the trivial baselines on the same folds; positive = the model is better), mean ± SD "
                 "of the per-fold differences with a paired t-test over folds.")
+
+
+POOLED_NOTE = ("[In brackets]: the pooled out-of-fold value of the cell, RMSE or R² over all test predictions of all folds "
+               "together (a fold with a nearly constant force can make its own R² very negative and dominate the mean).")
 
 
 def mixed_model_p(cell: pd.DataFrame, baseline: str, other: str, value: str, group: str = "operator") -> float:
@@ -231,6 +318,7 @@ def recording_table(runs: list[FoldRun], baseline: str, rows_spec: list[tuple[st
                         continue
                     vals = g[metric].dropna()
                     cell = mean_sd(float(vals.mean()), float(vals.std(ddof=1)) if len(vals) > 1 else None, digits)
+                    cell += pooled_cell(runs, variant, f"{axis}.{task}.{tissue}", metric, digits)
                     if axis == "fz" and variant != baseline and base is not None:
                         b = base[(base["axis"] == "fz") & (base["task"] == task) & (base["tissue"] == tissue)]
                         p = mixed_model_p(pd.concat([g, b], ignore_index=True), baseline, variant, metric)
@@ -243,19 +331,23 @@ def recording_table(runs: list[FoldRun], baseline: str, rows_spec: list[tuple[st
 def _write_with_summary(df: pd.DataFrame, runs: list[FoldRun], settings: TableSettings, stem: Path, title: str, footnote: str,
                         axis: str = "fz") -> list[Path]:
     summary, verdict = summary_table(runs, settings.baselines, axis)
-    paths = write_table(df, stem, title=title, footnote=f"{footnote} {verdict}")
+    extra = " ".join(n for n in (variance_note(runs), skipped_note(runs)) if n)
+    paths = write_table(df, stem, title=title, footnote=f"{POOLED_NOTE} {footnote} {verdict} {extra}".strip())
     paths += write_table(summary, stem.with_name(stem.name + "_summary"), title=f"{title}: overall, with the trivial baselines",
-                         footnote=f"{SUMMARY_NOTE} {verdict}")
+                         footnote=f"{SUMMARY_NOTE} {verdict} {extra}".strip())
     return paths
 
 
 def write_experiment_tables(name: str, runs: list[FoldRun], out_dir: Path, settings: TableSettings | None = None) -> list[Path]:
     """The table this experiment reproduces, chosen by its variants, and its overall summary with the
-    baselines' rows and margins."""
+    baselines' rows and margins. An experiment without variants (one model, any name) gets the
+    Table II shape with one row, named by the experiment."""
     settings = settings or TableSettings()
-    variants = {r.variant for r in runs}
-    if not variants or variants == {""}:
+    if not runs:
         return []
+    if {r.variant for r in runs} == {""}:
+        runs = [replace(r, variant=name) for r in runs]
+    variants = {r.variant for r in runs}
     if "fz_baseline" in variants:
         df = recording_table(runs, "fz_baseline", TABLE4_ROWS)
         return _write_with_summary(df, runs, settings, out_dir / "table4_unseen_tissue_three_axis",
@@ -274,12 +366,14 @@ def write_experiment_tables(name: str, runs: list[FoldRun], out_dir: Path, setti
 
 
 def local_runs(results: list[tuple[str, dict[str, float]]], report_dir: Path) -> list[FoldRun]:
-    """Fold results of a just finished experiment (names 'variant/fold') with their recording metrics."""
+    """Fold results of a just finished experiment (names 'variant/fold') with their recording metrics;
+    a fold the loop skipped has its reason in ``<report_dir>/<name>/skipped.txt``."""
     runs = []
     for name, metrics in results:
         variant, _, fold = name.rpartition("/")
-        rec = report_dir / name / "recording_metrics.csv"
-        runs.append(FoldRun(variant, fold or name, metrics, pd.read_csv(rec) if rec.exists() else None))
+        rec, skip = report_dir / name / "recording_metrics.csv", report_dir / name / "skipped.txt"
+        runs.append(FoldRun(variant, fold or name, metrics, pd.read_csv(rec) if rec.exists() else None,
+                            skip.read_text().strip() or "skipped" if skip.exists() else None))
     return runs
 
 
@@ -294,10 +388,31 @@ def run_config(tracker, parent) -> dict:
         return json.loads(Path(tracker.client.download_artifacts(parent.info.run_id, "config.json", tmp)).read_text())
 
 
+def chosen_experiment(cfg) -> str | None:
+    """The experiment named by ``name=<experiment>`` on evaluate.py's command line (None: evaluate's
+    own default name '<dataset>_<mode>', i.e. the ``tables.experiments`` list)."""
+    name = str(cfg.get("name") or "")
+    return None if not name or name == f"{cfg.dataset.name}_{cfg.get('mode', 'tables')}" else name
+
+
 def palpation_tables_from_runs(cfg) -> list[Path]:
-    """Tables II-IV again from the completed mlflow runs (no retraining)."""
-    tracker, experiments = completed_experiment_runs(cfg)
+    """Tables II-IV again from the completed mlflow runs (no retraining): of the experiments in
+    ``tables.experiments`` (all completed ones when null), or of the one experiment ``name=<experiment>``
+    names, whatever its name (its table shape follows its variants), written to its report folder."""
+    from omegaconf import OmegaConf
+
+    from pipelines.tracking import Tracker, latest_parent_runs
+
+    only = chosen_experiment(cfg)
     out = Path(cfg.paths.report_dir)
+    if only is not None:
+        cfg = OmegaConf.merge(cfg, {"tables": {"experiments": [only]}})
+        tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
+        known = sorted(latest_parent_runs(tracker, None))
+        if only not in known:
+            raise ValueError(f"no completed experiment '{only}' in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; "
+                             f"completed: {', '.join(known) or '(none)'}")
+    tracker, experiments = completed_experiment_runs(cfg)
     paths: list[Path] = []
     for exp in experiments:
         name = exp.name
@@ -306,15 +421,18 @@ def palpation_tables_from_runs(cfg) -> list[Path]:
             fold_name = c.data.tags.get("surgforce.fold", c.info.run_name)
             variant, _, fold = fold_name.rpartition("/")
             rec = None
+            if c.data.tags.get(SKIPPED_TAG):
+                runs.append(FoldRun(variant, fold, {}, None, c.data.tags[SKIPPED_TAG]))
+                continue
             if any(a.path == "recording_metrics.csv" for a in tracker.client.list_artifacts(c.info.run_id)):
                 with tempfile.TemporaryDirectory() as tmp:  # a failing download is an error, not a missing file
                     rec = pd.read_csv(tracker.client.download_artifacts(c.info.run_id, "recording_metrics.csv", tmp))
             else:
                 log.warning("run %s (%s) has no recording_metrics.csv: Table IV rows by recording leave it out", c.info.run_id, fold_name)
             runs.append(FoldRun(variant, fold, dict(c.data.metrics), rec))
-        written = write_experiment_tables(name, runs, out / name, TableSettings.from_config(run_config(tracker, exp.parent)))
+        written = write_experiment_tables(name, runs, out if only else out / name, TableSettings.from_config(run_config(tracker, exp.parent)))
         if not written:
-            log.warning("experiment %s has no variants: no table shape to regenerate", name)
+            log.warning("experiment %s has no completed folds: no table", name)
         paths += written
     log.info("palpation tables written to %s", out)
     return paths

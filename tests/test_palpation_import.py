@@ -1,0 +1,180 @@
+"""Palpation import of recordings as labs hand them over (issue 11): delimiter / comment / trailing
+character, time units of every stream, a frame-index clock, the refusal of a headered file without
+a time column, frame size and encoding from config, unique ids naming both sources, kinematics.
+Every file is made here, small."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import h5py
+import numpy as np
+import pandas as pd
+import pytest
+
+from datasets.palpation.importer import PalpationImportConfig, import_palpation
+from datasets.store.errors import DataValidationError
+from datasets.store.reader import open_store
+
+IMU_COLS = [f"{s}_{c}" for s in ("left", "right") for c in ("ax", "ay", "az", "gx", "gy", "gz", "mx", "my", "mz")]
+
+
+def frames_folder(root: Path, n: int, hw: tuple[int, int] = (48, 40), seed: int = 0) -> tuple[Path, np.ndarray]:
+    """n RGB PNG frames of size hw in a folder (and a thumbnail to exclude); returns the folder and the RGB frames."""
+    rng = np.random.default_rng(seed)
+    folder = root / "frames"
+    folder.mkdir(parents=True, exist_ok=True)
+    frames = rng.integers(0, 256, size=(n, *hw, 3), dtype=np.uint8)
+    for i, f in enumerate(frames):
+        cv2.imwrite(str(folder / f"{i:04d}.png"), f[..., ::-1].copy())
+    cv2.imwrite(str(folder / "zz_thumb.png"), frames[0, :8, :8, ::-1].copy())
+    return folder, frames
+
+
+def write_index(root: Path, rows: list[dict], name: str = "index.csv") -> Path:
+    base = {"recording_id": "r1", "operator": "O1", "tissue": "T120", "task": "left", "youngs_modulus_kpa": "120",
+            "video": "", "frame_times": "", "imu": "", "kinematics": "", "force": "force.txt"}
+    pd.DataFrame([{**base, **r} for r in rows]).to_csv(root / name, index=False)
+    return root / name
+
+
+def test_lab_text_layout_time_units_and_frame_index_clock(tmp_path):
+    """Whitespace-delimited files with comments, CRLF and a trailing backslash; force in ms, IMU in us;
+    frames timed by a frame-index column of a frame_times file; every stream 2 s long."""
+    n_f, n_i = 200, 100                                        # 100 Hz force, 50 Hz IMU over 2 s
+    fz = np.sin(np.linspace(0, 3, n_f))
+    lines = ["# force log, ms", "", "t_ms  Fz \\"] + [f"{10.0 * i:.1f}\t{v:.6f} \\" for i, v in enumerate(fz)]
+    (tmp_path / "force.txt").write_bytes(("\r\n".join(lines) + "\r\n").encode())
+    imu = np.arange(n_i * 18, dtype=float).reshape(n_i, 18) / 100.0
+    rows = ["time " + " ".join(IMU_COLS)] + [f"{int(i * 20000)} " + " ".join(f"{v:.2f}" for v in r) for i, r in enumerate(imu)]
+    (tmp_path / "imu.txt").write_text("# imu, us\n" + "\n".join(r + " \\" for r in rows) + "\n")
+    folder, frames = frames_folder(tmp_path, 20)
+    # 20 frames at frame indices 0, 3, 6, ... of a 30 Hz camera: 10 Hz, 2 s
+    (tmp_path / "ftimes.txt").write_text("frame\n" + "\n".join(str(3 * i) for i in range(20)) + "\n")
+    index = write_index(tmp_path, [{"force": "force.txt", "imu": "imu.txt", "video": "frames", "frame_times": "ftimes.txt"}])
+    cfg = PalpationImportConfig(frame_size=None, text={"delimiter": "whitespace", "strip_trailing": "\\"},
+                                time_units={"force": "ms", "imu": "us", "frames": "frame"}, frame_time_column="frame",
+                                force_columns={"time": "t_ms", "fx": None, "fy": None, "fz": "Fz"}, frame_exclude=["*_thumb.png"])
+    s = open_store(import_palpation(index, tmp_path / "s.h5", cfg))
+    t = s.read("r1", "time")
+    assert t[-1] == pytest.approx(1.99) and np.diff(t) == pytest.approx(np.full(n_f - 1, 0.01))   # ms -> s, not "1990 s"
+    assert s.read("r1", "force")[:, 2] == pytest.approx(fz, abs=1e-6)
+    assert s.read("r1", "imu_time")[-1] == pytest.approx(1.98)                                    # us -> s
+    assert s.read("r1", "imu_left")[3] == pytest.approx(imu[3, :9]) and s.read("r1", "imu_right")[3] == pytest.approx(imu[3, 9:])
+    ft = s.read("r1", "frame_time")
+    assert ft == pytest.approx(np.arange(20) * 0.1)                                               # frame index / 30 Hz
+    got = s.read("r1", "frames")
+    assert got.shape == (20, 48, 40, 3) and np.array_equal(got, frames)                           # native size, thumb excluded
+    man = s.manifest.set_index("recording_id")
+    assert man.loc["r1", "frame_size"] == "48x40" and bool(man.loc["r1", "has_imu"]) and man.loc["r1", "force_axes"] == 1
+
+
+def test_force_rate_is_never_applied_silently_to_a_headered_file(tmp_path):
+    (tmp_path / "force.txt").write_text("fz\n" + "\n".join(f"{v:.3f}" for v in np.linspace(0, 1, 50)) + "\n")
+    index = write_index(tmp_path, [{}])
+    with pytest.raises(DataValidationError, match=r"no time column 'time'.*force_columns\.time=null") as err:
+        import_palpation(index, tmp_path / "s.h5", PalpationImportConfig())
+    assert err.value.recording == "r1" and not (tmp_path / "s.h5").exists()
+    # the deliberate choice: time mapped to null -> rows at force_rate_hz
+    cfg = PalpationImportConfig(force_rate_hz=25.0, force_columns={"time": None, "fx": "fx", "fy": "fy", "fz": "fz"})
+    s = open_store(import_palpation(index, tmp_path / "s.h5", cfg))
+    assert s.read("r1", "time")[-1] == pytest.approx(49 / 25.0)
+    # an IMU file with a header and no time column is refused too (no silent imu_rate_hz)
+    pd.DataFrame(np.zeros((50, 18)), columns=IMU_COLS).to_csv(tmp_path / "imu.csv", index=False)
+    write_index(tmp_path, [{"imu": "imu.csv"}], "with_imu.csv")
+    with pytest.raises(DataValidationError, match=r"imu_columns\.time"):
+        import_palpation(tmp_path / "with_imu.csv", tmp_path / "i.h5", cfg)
+    # a headerless file is timed at force_rate_hz, as documented; a headerless two-column file is refused
+    (tmp_path / "bare.txt").write_text("\n".join(f"{v:.3f}" for v in np.linspace(0, 1, 40)) + "\n")
+    write_index(tmp_path, [{"force": "bare.txt"}], "bare.csv")
+    assert open_store(import_palpation(tmp_path / "bare.csv", tmp_path / "b.h5", PalpationImportConfig(force_rate_hz=20.0))
+                      ).read("r1", "time")[-1] == pytest.approx(39 / 20.0)
+    (tmp_path / "two.txt").write_text("0.0,1.0\n0.1,2.0\n")
+    write_index(tmp_path, [{"force": "two.txt"}], "two.csv")
+    with pytest.raises(DataValidationError, match="headerless force file must hold one column"):
+        import_palpation(tmp_path / "two.csv", tmp_path / "t.h5", PalpationImportConfig())
+
+
+def test_frame_size_from_config_and_frame_encoding(tmp_path):
+    folder, frames = frames_folder(tmp_path, 10)
+    pd.DataFrame({"time": np.arange(100) / 300.0, "fz": np.linspace(0, 1, 100)}).to_csv(tmp_path / "force.txt", index=False)
+    index = write_index(tmp_path, [{"video": "frames"}])
+    default = PalpationImportConfig(frame_exclude=["*_thumb.png"])
+    assert default.frame_hw == (64, 64)                        # the default says what it is
+    s = open_store(import_palpation(index, tmp_path / "d.h5", default))
+    assert s.read("r1", "frames").shape == (10, 64, 64, 3)
+    s = open_store(import_palpation(index, tmp_path / "r.h5", PalpationImportConfig(frame_size=[24, 20], frame_exclude=["*_thumb.png"])))
+    expect = cv2.resize(frames[4], (20, 24), interpolation=cv2.INTER_AREA)
+    assert np.array_equal(s.read("r1", "frames")[4], expect)   # [H, W], resized by area
+    with h5py.File(tmp_path / "r.h5") as h5:
+        assert h5.attrs["frame_encoding"] == "raw"             # raw by default
+    s = open_store(import_palpation(index, tmp_path / "p.h5", PalpationImportConfig(frame_size=None, frame_encoding="png",
+                                                                                  frame_exclude=["*_thumb.png"])))
+    with h5py.File(tmp_path / "p.h5") as h5:
+        assert h5.attrs["frame_encoding"] == "png" and h5["recordings/r1/frames"].attrs["encoding"] == "png"
+    assert np.array_equal(s.read("r1", "frames"), frames)      # PNG is lossless
+    # without the exclude the 8 x 8 thumbnail makes frames of two sizes at the recorded size: refused, naming the setting
+    with pytest.raises(DataValidationError, match="frame_size"):
+        import_palpation(index, tmp_path / "x.h5", PalpationImportConfig(frame_size=None))
+    with pytest.raises(ValueError, match="frame_size"):
+        PalpationImportConfig(frame_size=[1, 2, 3])
+
+
+def test_duplicate_ids_name_both_sources_and_filename_fields(tmp_path):
+    for name in ("O1_T120_a.csv", "O2_T90_b.csv"):
+        pd.DataFrame({"time": np.arange(20) / 10.0, "fz": np.ones(20)}).to_csv(tmp_path / name, index=False)
+    write_index(tmp_path, [{"force": "O1_T120_a.csv"}, {"force": "O2_T90_b.csv"}], "dup.csv")
+    with pytest.raises(DataValidationError, match=r"O2_T90_b\.csv.*O1_T120_a\.csv|O1_T120_a\.csv.*O2_T90_b\.csv"):
+        import_palpation(tmp_path / "dup.csv", tmp_path / "d.h5", PalpationImportConfig())
+    write_index(tmp_path, [{"recording_id": "a", "operator": "", "tissue": "", "force": "O1_T120_a.csv"},
+                           {"recording_id": "b", "operator": "", "tissue": "", "force": "O2_T90_b.csv"}], "named.csv")
+    cfg = PalpationImportConfig(filename_pattern=r"(?P<operator>O\d+)_(?P<tissue>T\d+)_(?P<take>\w+)")
+    man = open_store(import_palpation(tmp_path / "named.csv", tmp_path / "n.h5", cfg)).manifest.set_index("recording_id")
+    assert list(man["operator"]) == ["O1", "O2"] and list(man["tissue"]) == ["T120", "T90"] and list(man["take"]) == ["a", "b"]
+
+
+def test_kinematics_stream_any_named_columns(tmp_path):
+    n = 60
+    pd.DataFrame({"time": np.arange(n) / 30.0, "fz": np.linspace(0, 2, n)}).to_csv(tmp_path / "force.txt", index=False)
+    kin = pd.DataFrame({"t": np.arange(n // 2) * 1000.0 / 15.0, "x": np.arange(n // 2) * 1.0, "qw": np.ones(n // 2), "vz": -np.ones(n // 2)})
+    kin.to_csv(tmp_path / "kin.csv", index=False)
+    index = write_index(tmp_path, [{"kinematics": "kin.csv"}])
+    cfg = PalpationImportConfig(kinematics_columns={"time": "t", "channels": None}, time_units={"kinematics": "ms"})
+    s = open_store(import_palpation(index, tmp_path / "k.h5", cfg))
+    man = s.manifest.set_index("recording_id")
+    assert man.loc["r1", "kinematics_columns"] == "x qw vz" and bool(man.loc["r1", "has_kinematics"]) and not man.loc["r1", "has_imu"]
+    assert s.read("r1", "kinematics").shape == (n // 2, 3) and s.read("r1", "kin_time")[-1] == pytest.approx(29 / 15.0)
+    assert s.read("r1", "kinematics")[5] == pytest.approx([5.0, 1.0, -1.0])
+    cfg = PalpationImportConfig(kinematics_columns={"time": "t", "channels": ["vz", "x"]}, time_units={"kinematics": "ms"})
+    s = open_store(import_palpation(index, tmp_path / "k2.h5", cfg))
+    assert s.read("r1", "kinematics")[5] == pytest.approx([-1.0, 5.0])
+    with pytest.raises(DataValidationError, match="column 'nope'"):
+        import_palpation(index, tmp_path / "k3.h5", PalpationImportConfig(kinematics_columns={"time": "t", "channels": ["nope"]},
+                                                                          time_units={"kinematics": "ms"}))
+
+
+def test_import_from_config_globs_of_index_files_with_excludes(tmp_path):
+    from omegaconf import OmegaConf
+
+    from datasets.palpation.importer import import_from_config
+
+    for lab in ("a", "b", "old"):
+        d = tmp_path / lab
+        d.mkdir()
+        pd.DataFrame({"time": np.arange(30) / 10.0, "fz": np.linspace(0, 1, 30)}).to_csv(d / "force.txt", index=False)
+        write_index(d, [{"recording_id": f"{lab}1"}])
+    cfg = OmegaConf.create({"importer": {"files": [str(tmp_path / "*" / "index.csv")], "exclude": [str(tmp_path / "old" / "*")],
+                                         "out": str(tmp_path / "s.h5"),
+                                         "settings": {"frame_size": 32, "text": {"delimiter": ",", "comment": "#", "strip_trailing": ""}}}})
+    s = open_store(import_from_config(cfg))
+    assert sorted(s.manifest["recording_id"]) == ["a1", "b1"]
+    cfg.importer.files = str(tmp_path / "a" / "index.csv")   # one plain path, as before
+    assert list(open_store(import_from_config(cfg)).manifest["recording_id"]) == ["a1"]
+
+
+def test_unknown_setting_and_time_unit_are_refused():
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['force_time_unit'\].*time_units"):
+        PalpationImportConfig.from_config({"force_time_unit": "ms"})
+    with pytest.raises(ValueError, match="time_units"):
+        PalpationImportConfig(time_units={"force": "minutes"})
