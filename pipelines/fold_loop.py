@@ -29,6 +29,7 @@ from pipelines.tracking import Tracker, config_hash
 log = logging.getLogger(__name__)
 
 VAL_PREFIX = "val/"  # metrics of the fold's validation recordings: what a sweeper may optimise
+SKIPPED_TAG = "surgforce.skipped"  # on the run of a fold the family could not run, with the reason
 
 # Keys that do not change results and so stay out of the config hash.
 _VOLATILE = ("tracking", "paths", "resume", "trainer.enable_progress_bar")
@@ -106,6 +107,16 @@ def validation_metrics(cfg: DictConfig, family: Family, store, fold: Fold, seed:
     return {VAL_PREFIX + k: v for k, v in metrics.items()}
 
 
+def skip_fold(tracker: Tracker, run_id: str, fold: Fold, reason: str, out_dir: Path) -> FoldResult:
+    """Record a fold the family cannot run (``Family.skip_reason``): tag ``surgforce.skipped`` on its
+    run (completed, no metrics) and ``<fold>/skipped.txt`` for the tables."""
+    log.warning("fold %s skipped: %s", fold.name, reason)
+    tracker.set_tags(run_id, {SKIPPED_TAG: reason[:4000]})
+    atomic_write_text(out_dir / "skipped.txt", reason)
+    tracker.complete(run_id)
+    return FoldResult(fold.name, {})
+
+
 def run_experiment(cfg: DictConfig) -> dict[str, float]:
     """Run every fold of ``cfg.protocol`` and return the aggregated metrics (``<m>.mean`` / ``.sd``)."""
     L.seed_everything(int(cfg.seed), workers=True)
@@ -140,6 +151,10 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
             fold_cfg = with_overrides(cfg, fold.overrides)
             if fold.overrides:
                 tracker.log_params(run_id, {"variant": fold.variant, "overrides": list(fold.overrides)})
+            reason = family.skip_reason(fold_cfg, store, fold)
+            if reason:
+                results.append(skip_fold(tracker, run_id, fold, reason, report_dir / fold.name))
+                continue
             try:
                 res = run_fold(fold_cfg, family, store, fold, run_id, ckpt_root / fold.name, report_dir / fold.name, resume=resumed)
             except BaseException:

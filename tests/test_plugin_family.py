@@ -136,3 +136,21 @@ def test_sweep_objective_is_the_validation_value(trained):
         mp.setenv("HYDRA_FULL_ERROR", "1")
         with pytest.raises(ValueError, match="test metric.*optimize_metric=val/rmse_ridge.mean"):
             train.main.__wrapped__(bad)
+
+
+def test_a_fold_the_family_cannot_run_is_skipped_and_recorded(tmp_path):
+    """Family.skip_reason: the fold is recorded as skipped (run tag, skipped.txt), the others run."""
+    proc = train(tmp_path, {"TINY_SKIP_FOLD": "fold1"})
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert "fold fold1 skipped" in proc.stdout + proc.stderr
+    assert "use tiny.input=false" in (tmp_path / "reports/tiny_two_stage/fold1/skipped.txt").read_text()
+    assert not (tmp_path / "checkpoints/tiny_two_stage/fold1").exists()
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    exp = client.get_experiment_by_name("surgforce-tiny")
+    runs = {r.data.tags["surgforce.fold"]: r for r in client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'fold'")}
+    assert "needs an input" in runs["fold1"].data.tags["surgforce.skipped"] and runs["fold1"].info.status == "FINISHED"
+    assert "rmse_ridge" not in runs["fold1"].data.metrics and "rmse_ridge" in runs["fold0"].data.metrics
+    folds = pd.read_csv(tmp_path / "reports/tiny_two_stage/folds_table.csv")
+    assert folds.loc[folds["fold"] == "fold1", "rmse_ridge"].isna().all()

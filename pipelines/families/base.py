@@ -51,6 +51,12 @@ class Family:
         """The fold's datamodule (a LightningDataModule with ``ids`` = {train, val, test} lists)."""
         raise NotImplementedError(f"family '{self.name}' defines no datamodule")
 
+    def skip_reason(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> str | None:
+        """Why ``fold`` cannot run with ``cfg`` on this store (e.g. a variant needs an input the
+        recordings lack; the reason names the override that leaves it out), or None. The fold loop
+        records such a fold as skipped, and the experiment's other folds and variants still run."""
+        return None
+
     # -- the models of a fold ---------------------------------------------------------------------
     def build_module(self, cfg: DictConfig, dm: Any) -> Any:
         """The single model of a one-stage family: a LightningModule or a ``FoldEstimator``."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,12 @@ class TinyFamily(Family):
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> TinyDataModule:
         return TinyDataModule(store, fold.train, fold.val, fold.test, int(cfg.dataset.loader.batch_size))
+
+    def skip_reason(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> str | None:
+        """TINY_SKIP_FOLD=<fold name>: that fold cannot run (a test of the fold loop's skipping)."""
+        if os.environ.get("TINY_SKIP_FOLD") == fold.name:
+            return f"fold {fold.name} needs an input this store lacks (use tiny.input=false)"
+        return None
 
     def stages(self, cfg: DictConfig, dm: TinyDataModule) -> list[Stage]:
         return [

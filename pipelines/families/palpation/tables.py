@@ -17,6 +17,7 @@ import pandas as pd
 
 from datasets.palpation.scene import TASKS
 from datasets.palpation.tissue import TISSUES
+from pipelines.fold_loop import SKIPPED_TAG  # tag (reason) of a fold run the fold loop skipped; locally <fold>/skipped.txt
 from pipelines.statistics import best_row, mark, paired_margin, paired_vs_reference, rm_anova
 from pipelines.tables import mean_sd, write_table
 from pipelines.tracking import completed_experiment_runs
@@ -29,7 +30,6 @@ STATS_NOTE = ("Marks (*): p < 0.05 against the reference model in a paired t-tes
               "cell is significant; no sphericity correction is applied.")
 
 
-SKIPPED_TAG = "surgforce.skipped"   # tag (reason) of a fold run a fold loop skipped; locally the fold's skipped.txt
 NEAR_ZERO_VAR = 0.01                 # a fold's test target variance below 1 % of the pooled variance: its R² is unstable
 
 
