@@ -30,6 +30,7 @@ log = logging.getLogger(__name__)
 
 VAL_PREFIX = "val/"  # metrics of the fold's validation recordings: what a sweeper may optimise
 SKIPPED_TAG = "surgforce.skipped"  # on the run of a fold the family could not run, with the reason
+SKIPPED_FILE = "skipped.txt"       # the same reason in the fold's report folder (removed when the fold runs)
 
 # Keys that do not change results and so stay out of the config hash.
 _VOLATILE = ("tracking", "paths", "resume", "trainer.enable_progress_bar")
@@ -109,10 +110,11 @@ def validation_metrics(cfg: DictConfig, family: Family, store, fold: Fold, seed:
 
 def skip_fold(tracker: Tracker, run_id: str, fold: Fold, reason: str, out_dir: Path) -> FoldResult:
     """Record a fold the family cannot run (``Family.skip_reason``): tag ``surgforce.skipped`` on its
-    run (completed, no metrics) and ``<fold>/skipped.txt`` for the tables."""
+    run (completed, no metrics) and ``<fold>/skipped.txt`` for the tables. A resumed experiment asks
+    again, so a fold skipped before runs once the store has what it needs."""
     log.warning("fold %s skipped: %s", fold.name, reason)
     tracker.set_tags(run_id, {SKIPPED_TAG: reason[:4000]})
-    atomic_write_text(out_dir / "skipped.txt", reason)
+    atomic_write_text(out_dir / SKIPPED_FILE, reason)
     tracker.complete(run_id)
     return FoldResult(fold.name, {})
 
@@ -142,19 +144,24 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     try:
         for fold in tqdm(folds, desc=f"{cfg.name} folds", disable=len(folds) < 2):
             done = tracker.completed_fold(parent, fold.name)
+            fold_cfg = with_overrides(cfg, fold.overrides)
+            if done is not None and SKIPPED_TAG in done.data.tags and not family.skip_reason(fold_cfg, store, fold):
+                log.info("fold %s was skipped in run %s and can run now: running it", fold.name, done.info.run_id)
+                tracker.client.delete_run(done.info.run_id)  # the skipped run makes way for the real one
+                done = None
             if done is not None:
                 log.info("fold %s already complete in run %s: skipped", fold.name, done.info.run_id)
                 results.append(FoldResult(fold.name, dict(done.data.metrics)))
                 continue
             run_id = tracker.nested_run(parent, fold.name, {"surgforce.variant": fold.variant} if fold.variant else None)
             tracker.log_dict(run_id, fold.as_dict(), "fold.json")
-            fold_cfg = with_overrides(cfg, fold.overrides)
             if fold.overrides:
                 tracker.log_params(run_id, {"variant": fold.variant, "overrides": list(fold.overrides)})
             reason = family.skip_reason(fold_cfg, store, fold)
             if reason:
                 results.append(skip_fold(tracker, run_id, fold, reason, report_dir / fold.name))
                 continue
+            (report_dir / fold.name / SKIPPED_FILE).unlink(missing_ok=True)  # a fold skipped before runs now
             try:
                 res = run_fold(fold_cfg, family, store, fold, run_id, ckpt_root / fold.name, report_dir / fold.name, resume=resumed)
             except BaseException:

@@ -154,3 +154,8 @@ def test_a_fold_the_family_cannot_run_is_skipped_and_recorded(tmp_path):
     assert "rmse_ridge" not in runs["fold1"].data.metrics and "rmse_ridge" in runs["fold0"].data.metrics
     folds = pd.read_csv(tmp_path / "reports/tiny_two_stage/folds_table.csv")
     assert folds.loc[folds["fold"] == "fold1", "rmse_ridge"].isna().all()
+    # run again once the fold can run: it runs and its stale skip record is gone (the tables read it)
+    again = train(tmp_path)
+    assert again.returncode == 0, again.stderr[-4000:]
+    assert not (tmp_path / "reports/tiny_two_stage/fold1/skipped.txt").exists()
+    assert (tmp_path / "checkpoints/tiny_two_stage/fold1/ridge/best.joblib").exists()

@@ -53,5 +53,5 @@ def user_errors_without_traceback(log: logging.Logger, what: str) -> Iterator[No
             log.exception("%s failed", what)
             raise
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-        log.error("%s failed: %s (HYDRA_FULL_ERROR=1 shows the traceback)", what, message)
+        log.error("%s failed: %s: %s (HYDRA_FULL_ERROR=1 shows the traceback)", what, type(exc).__name__, message)
         raise SystemExit(1) from None
