@@ -45,7 +45,7 @@ from scipy.ndimage import median_filter
 
 from datasets.perforation.schema import PERFORATION_SCHEMA
 from datasets.store.errors import DataValidationError
-from datasets.store.files import as_patterns, filename_fields, select_files, unique_ids
+from datasets.store.files import as_patterns, compose_id, filename_fields, select_files, unique_ids
 from datasets.store.tabular import TIME_SCALE, DelimitedTable, TextFormat
 from datasets.store.writer import StoreWriter
 
@@ -336,11 +336,7 @@ def recording_id(fields: dict[str, Any], cfg: PerforationImportConfig, pattern_g
     """``cfg.id_format`` filled from the metadata, or by default ``<operator>-D<demonstration:03d>``
     followed by ``-<value>`` of every other named group of the file-name pattern (so tissue / speed
     fields keep ids apart)."""
-    if cfg.id_format:
-        return cfg.id_format.format(**fields)
-    rid = f"{fields['operator']}-D{fields['demonstration']:03d}"
-    extra = [str(fields[g]) for g in pattern_groups if g not in ("operator", "demonstration") and fields.get(g) not in (None, "")]
-    return "-".join([rid, *extra])
+    return compose_id(fields, cfg.id_format, "{operator}-D{demonstration:03d}", ("operator", "demonstration"), pattern_groups)
 
 
 def _file_meta(f: Path, cfg: PerforationImportConfig, groups: Sequence[str]) -> tuple[str, dict[str, Any]]:

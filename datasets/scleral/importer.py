@@ -34,7 +34,7 @@ from datasets.scleral.fbg import FBGCalibration, force_from_shifts
 from datasets.scleral.rates import same_rate
 from datasets.scleral.schema import SCLERAL_SCHEMA
 from datasets.store.errors import DataValidationError
-from datasets.store.files import as_patterns, filename_fields, select_files, unique_ids
+from datasets.store.files import as_patterns, compose_id, filename_fields, select_files, unique_ids
 from datasets.store.tabular import DelimitedTable, TextFormat
 from datasets.store.writer import StoreWriter
 
@@ -115,11 +115,7 @@ def recording_id(fields: dict[str, Any], cfg: TextImportConfig, pattern_groups: 
     """``cfg.id_format`` filled from the metadata, or by default ``<user>-T<trial:03d>`` followed by
     ``-<value>`` of every other named group of the file-name pattern (so e.g. a speed or condition
     field keeps ``S01_3_fast`` and ``S01_3_slow`` apart)."""
-    if cfg.id_format:
-        return cfg.id_format.format(**fields)
-    rid = f"{fields['user']}-T{fields['trial']:03d}"
-    extra = [str(fields[g]) for g in pattern_groups if g not in ("user", "trial") and fields.get(g) not in (None, "")]
-    return "-".join([rid, *extra])
+    return compose_id(fields, cfg.id_format, "{user}-T{trial:03d}", ("user", "trial"), pattern_groups)
 
 
 def file_meta(path: Path, cfg: TextImportConfig, groups: Sequence[str]) -> tuple[str, dict[str, Any]]:

@@ -62,3 +62,14 @@ def unique_ids(ids_and_files: Iterable[tuple[str, str | Path]]) -> dict[str, Pat
                                       "(a filename_pattern with more fields, or an id column in the index)", rid, "recording_id")
         seen[rid] = Path(f)
     return seen
+
+
+def compose_id(fields: dict, id_format: str | None, default_format: str, key_groups: Sequence[str], pattern_groups: Sequence[str]) -> str:
+    """A recording id from a file's metadata: ``id_format`` filled from ``fields`` when given, else
+    ``default_format`` (e.g. ``{user}-T{trial:03d}``) followed by ``-<value>`` of every other named
+    group of the file-name pattern (``pattern_groups`` not in ``key_groups``), so fields such as a
+    speed or tissue keep two files' ids apart. Raises KeyError / ValueError / IndexError on a bad format."""
+    if id_format:
+        return id_format.format(**fields)
+    extra = [str(fields[g]) for g in pattern_groups if g not in key_groups and fields.get(g) not in (None, "")]
+    return "-".join([default_format.format(**fields), *extra])
