@@ -34,13 +34,12 @@ from omegaconf import DictConfig
 from datasets.palpation.schema import IMU_CHANNELS, PALPATION_SCHEMA
 from datasets.store.errors import DataValidationError
 from datasets.store.files import as_patterns, filename_fields, select_files, unique_ids
-from datasets.store.frames import FrameEncoding
+from datasets.store.frames import FrameEncoding, decode_source_frames
 from datasets.store.tabular import TIME_SCALE, DelimitedTable, TextFormat
 from datasets.store.writer import StoreWriter
 
 log = logging.getLogger(__name__)
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 TIME_UNITS = (*TIME_SCALE, "frame")   # 'frame': a frame index, timed at video_rate_hz
 STREAMS = ("force", "imu", "kinematics", "frames")
 
@@ -125,38 +124,9 @@ def read_video(path: Path, size: int | tuple[int, int] | None, rec_id: str, excl
     """(T, H, W, 3) uint8 RGB from a video file or a folder of images (sorted by name, ``exclude``
     globs left out); resized to ``size`` (an int: square, (H, W), None: as recorded, which must then
     be one size)."""
-    import cv2
 
     hw = None if size is None else ((int(size), int(size)) if isinstance(size, (int, np.integer)) else tuple(size))
-    frames = []
-    if path.is_dir():
-        try:
-            files = [p for p in select_files([str(path / "*")], exclude) if p.suffix.lower() in IMAGE_SUFFIXES]
-        except FileNotFoundError:
-            files = []
-        if not files:
-            raise DataValidationError(str(path), f"folder has no image files ({', '.join(IMAGE_SUFFIXES)})", rec_id, "video")
-        for f in files:
-            img = cv2.imread(str(f), cv2.IMREAD_COLOR)
-            if img is None:
-                raise DataValidationError(str(f), "unreadable image", rec_id, "video")
-            frames.append(_resize(img, hw))
-    else:
-        if not path.exists():
-            raise DataValidationError(str(path), "video file does not exist", rec_id, "video")
-        cap = cv2.VideoCapture(str(path))
-        try:
-            if not cap.isOpened():
-                raise DataValidationError(str(path), "OpenCV cannot open this video", rec_id, "video")
-            while True:
-                ok, img = cap.read()
-                if not ok:
-                    break
-                frames.append(_resize(img, hw))
-        finally:
-            cap.release()
-        if not frames:
-            raise DataValidationError(str(path), "no frame could be decoded (unreadable or empty video)", rec_id, "video")
+    frames = decode_source_frames(path, rec_id, lambda img: _resize(img, hw), exclude)
     sizes = sorted({f.shape for f in frames})
     if len(sizes) > 1:
         raise DataValidationError(str(path), f"frames of different sizes {sizes[:3]}: set importer.settings.frame_size", rec_id, "video")

@@ -10,13 +10,19 @@ Measured (issue "Real recordings"): noisy 64 px frames do not shrink under HDF5'
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import h5py
 import numpy as np
 
+from datasets.store.errors import DataValidationError
+from datasets.store.files import select_files
+
 ENCODINGS = ("raw", "png", "jpeg")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")  # frames of a folder an importer reads
 
 
 @dataclass(frozen=True)
@@ -102,3 +108,39 @@ def read_frames(ds: h5py.Dataset, sl=None) -> np.ndarray:
     if len(bufs) == 0:
         return np.zeros((0, *shape), dtype=np.uint8)
     return np.stack([decode(b) for b in bufs])
+
+
+def decode_source_frames(path: Path, rec_id: str, fit: Callable[[np.ndarray], np.ndarray],
+                         exclude: Sequence[str] | None = None) -> list[np.ndarray]:
+    """The frames of a lab's video: a video file (decoded by OpenCV) or a folder of images (sorted by
+    name, ``exclude`` globs left out), each BGR frame passed through ``fit`` (resize, colour order).
+    Every failure is a ``DataValidationError`` naming the file and recording (field 'video')."""
+    frames: list[np.ndarray] = []
+    if path.is_dir():
+        try:
+            files = [f for f in select_files([str(path / "*")], exclude) if f.suffix.lower() in IMAGE_SUFFIXES]
+        except FileNotFoundError:
+            files = []
+        if not files:
+            raise DataValidationError(str(path), f"folder has no image files ({', '.join(IMAGE_SUFFIXES)})", rec_id, "video")
+        for f in files:
+            img = cv2.imread(str(f), cv2.IMREAD_COLOR)
+            if img is None:
+                raise DataValidationError(str(f), "unreadable image", rec_id, "video")
+            frames.append(fit(img))
+        return frames
+    if not path.exists():
+        raise DataValidationError(str(path), "video file does not exist", rec_id, "video")
+    cap = cv2.VideoCapture(str(path))
+    try:
+        if not cap.isOpened():
+            raise DataValidationError(str(path), "OpenCV cannot open this video", rec_id, "video")
+        ok, img = cap.read()
+        while ok:
+            frames.append(fit(img))
+            ok, img = cap.read()
+    finally:
+        cap.release()
+    if not frames:
+        raise DataValidationError(str(path), "no frame could be decoded (unreadable or empty video)", rec_id, "video")
+    return frames

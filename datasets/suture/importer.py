@@ -28,12 +28,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from datasets.store.errors import DataValidationError
 from datasets.store.files import unique_ids
-from datasets.store.frames import FrameEncoding
+from datasets.store.frames import FrameEncoding, decode_source_frames
 from datasets.store.tabular import DelimitedTable, TextFormat
 from datasets.store.writer import StoreWriter
 from datasets.suture.schema import SKINS, SUTURE_SCHEMA
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 INDEX_COLUMNS = ("recording_id", "skin", "condition", "view_deg", "video", "force", "pose")
 
 
@@ -65,31 +64,7 @@ def read_frames(path: Path, hw: tuple[int, int], rec_id: str) -> np.ndarray:
     def fit(img: np.ndarray) -> np.ndarray:
         return cv2.resize(img, (hw[1], hw[0]), interpolation=cv2.INTER_AREA)[..., ::-1]
 
-    frames = []
-    if path.is_dir():
-        files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
-        if not files:
-            raise DataValidationError(str(path), f"folder has no image files ({', '.join(IMAGE_SUFFIXES)})", rec_id, "video")
-        for f in files:
-            img = cv2.imread(str(f), cv2.IMREAD_COLOR)
-            if img is None:
-                raise DataValidationError(str(f), "unreadable image", rec_id, "video")
-            frames.append(fit(img))
-    else:
-        if not path.exists():
-            raise DataValidationError(str(path), "video file does not exist", rec_id, "video")
-        cap = cv2.VideoCapture(str(path))
-        try:
-            if not cap.isOpened():
-                raise DataValidationError(str(path), "OpenCV cannot open this video", rec_id, "video")
-            ok, img = cap.read()
-            while ok:
-                frames.append(fit(img))
-                ok, img = cap.read()
-        finally:
-            cap.release()
-        if not frames:
-            raise DataValidationError(str(path), "no frame could be decoded (unreadable or empty video)", rec_id, "video")
+    frames = decode_source_frames(path, rec_id, fit)
     return np.ascontiguousarray(np.stack(frames), dtype=np.uint8)
 
 
