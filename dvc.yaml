@@ -2,6 +2,7 @@
 # Perforation: simulate_perforation -> train_perforation -> exploration (Table II) -> perforation_tables (Table I)
 # Palpation: simulate_palpation -> train_palpation (Tables II-IV, features cached in data/feature_cache) -> palpation_tables
 # Suture: simulate_suture -> train_suture (Tables 1 and 2, traces) -> suture_tables
+# Endovascular: simulate_endovascular -> train_endovascular (offline accuracy) -> endovascular_navigation (closed loop: Table 1, case III) -> endovascular_tables
 stages:
   simulate:
     cmd: python -m datasets.simulate dataset=scleral size=${size}
@@ -21,14 +22,57 @@ stages:
       - data/scleral_${size}.h5
       - data/scleral_${size}.manifest.csv
 
+  # The networks, two experiments at a time on the 2 cores (each runs torch on one thread, so the
+  # numbers are those of a run alone): the 5-fold LSTM beside the three holdout networks in turn.
+  train_scleral_networks:
+    cmd: >-
+      sh -c 'python train.py experiment=scleral_kfold_lstm_h500 size=${size} trainer.enable_progress_bar=false ${train_overrides} & kfold=$!;
+      for e in scleral_lstm_h500 scleral_lstm_h250 scleral_rnn_h500; do
+      python train.py experiment=$e size=${size} trainer.enable_progress_bar=false ${train_overrides} || { kill $kfold; exit 1; }; done;
+      wait $kfold'
+    deps:
+      - data/scleral_${size}.h5
+      - train.py
+      - datasets
+      - models
+      - pipelines
+      - conf/train.yaml
+      - conf/dataset
+      - conf/datamodule
+      - conf/model
+      - conf/protocol
+      - conf/trainer
+      - conf/callbacks
+      - conf/experiment/base
+      - conf/experiment/scleral_kfold_lstm_h500.yaml
+      - conf/experiment/scleral_lstm_h500.yaml
+      - conf/experiment/scleral_lstm_h250.yaml
+      - conf/experiment/scleral_rnn_h500.yaml
+    params:
+      - size
+    outs:
+      - checkpoints/scleral_kfold_lstm_h500
+      - reports/scleral_kfold_lstm_h500
+      - checkpoints/scleral_lstm_h500
+      - reports/scleral_lstm_h500
+      - checkpoints/scleral_lstm_h250
+      - reports/scleral_lstm_h250
+      - checkpoints/scleral_rnn_h500
+      - reports/scleral_rnn_h500
+    metrics:
+      - reports/metrics/scleral_kfold_lstm_h500.json:
+          cache: false
+      - reports/metrics/scleral_lstm_h500.json:
+          cache: false
+      - reports/metrics/scleral_lstm_h250.json:
+          cache: false
+      - reports/metrics/scleral_rnn_h500.json:
+          cache: false
+
   train:
     foreach:
-      - scleral_lstm_h500
-      - scleral_lstm_h250
-      - scleral_rnn_h500
       - scleral_kalman_h500
       - scleral_threshold_h500
-      - scleral_kfold_lstm_h500
       - scleral_threshold_tuned_h500
       - scleral_extrapolation_h500
       - scleral_threshold_tuned_h250
@@ -232,36 +276,47 @@ stages:
       - data/palpation_${size}.h5
       - data/palpation_${size}.manifest.csv
 
+  # Tables II-IV, two experiments at a time on the 2 cores (torch on one thread each): Table II beside
+  # Tables III and IV in turn (the feature cache is written atomically, so both may fill it).
   train_palpation:
-    foreach:
-      - palpation_table2
-      - palpation_table3
-      - palpation_table4
-    do:
-      cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
-      deps:
-        - data/palpation_${size}.h5
-        - train.py
-        - datasets
-        - models
-        - pipelines
-        - conf/train.yaml
-        - conf/dataset
-        - conf/datamodule
-        - conf/model
-        - conf/protocol
-        - conf/trainer
-        - conf/callbacks
-        - conf/experiment/base
-        - conf/experiment/${item}.yaml
-      params:
-        - size
-      outs:
-        - checkpoints/${item}
-        - reports/${item}
-      metrics:
-        - reports/metrics/${item}.json:
-            cache: false
+    cmd: >-
+      sh -c 'python train.py experiment=palpation_table2 size=${size} trainer.enable_progress_bar=false ${train_overrides} & t2=$!;
+      for e in palpation_table3 palpation_table4; do
+      python train.py experiment=$e size=${size} trainer.enable_progress_bar=false ${train_overrides} || { kill $t2; exit 1; }; done;
+      wait $t2'
+    deps:
+      - data/palpation_${size}.h5
+      - train.py
+      - datasets
+      - models
+      - pipelines
+      - conf/train.yaml
+      - conf/dataset
+      - conf/datamodule
+      - conf/model
+      - conf/protocol
+      - conf/trainer
+      - conf/callbacks
+      - conf/experiment/base
+      - conf/experiment/palpation_table2.yaml
+      - conf/experiment/palpation_table3.yaml
+      - conf/experiment/palpation_table4.yaml
+    params:
+      - size
+    outs:
+      - checkpoints/palpation_table2
+      - reports/palpation_table2
+      - checkpoints/palpation_table3
+      - reports/palpation_table3
+      - checkpoints/palpation_table4
+      - reports/palpation_table4
+    metrics:
+      - reports/metrics/palpation_table2.json:
+          cache: false
+      - reports/metrics/palpation_table3.json:
+          cache: false
+      - reports/metrics/palpation_table4.json:
+          cache: false
 
   palpation_tables:
     cmd: python evaluate.py dataset=palpation mode=tables size=${size}
@@ -343,3 +398,91 @@ stages:
       - conf/dataset/suture.yaml
     outs:
       - reports/suture_tables
+
+  simulate_endovascular:
+    cmd: python -m datasets.simulate dataset=endovascular size=${size}
+    deps:
+      - datasets/simulate.py
+      - datasets/plugins.py
+      - datasets/seeding.py
+      - datasets/store
+      - datasets/endovascular/actions.py
+      - datasets/endovascular/phantom.py
+      - datasets/endovascular/mjcf.py
+      - datasets/endovascular/physics.py
+      - datasets/endovascular/render.py
+      - datasets/endovascular/scenario.py
+      - datasets/endovascular/planner.py
+      - datasets/endovascular/simulator.py
+      - datasets/endovascular/generate.py
+      - datasets/endovascular/schema.py
+      - conf/dataset/endovascular.yaml
+    params:
+      - size
+    outs:
+      - data/endovascular_${size}.h5
+      - data/endovascular_${size}.manifest.csv
+
+  train_endovascular:
+    foreach:
+      - endovascular_table1
+    do:
+      cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
+      deps:
+        - data/endovascular_${size}.h5
+        - train.py
+        - datasets
+        - models
+        - pipelines
+        - conf/train.yaml
+        - conf/dataset
+        - conf/datamodule
+        - conf/model
+        - conf/protocol
+        - conf/trainer
+        - conf/callbacks
+        - conf/experiment/base
+        - conf/experiment/${item}.yaml
+      params:
+        - size
+      outs:
+        - checkpoints/${item}
+        - reports/${item}
+      metrics:
+        - reports/metrics/${item}.json:
+            cache: false
+
+  endovascular_navigation:
+    cmd: python evaluate.py dataset=endovascular mode=navigation size=${size} progress=false
+    deps:
+      - checkpoints/endovascular_table1
+      - evaluate.py
+      - datasets
+      - models
+      - pipelines
+      - conf/evaluate.yaml
+      - conf/studies/endovascular.yaml
+      - conf/dataset/endovascular.yaml
+    params:
+      - size
+    outs:
+      - reports/endovascular_navigation
+    metrics:
+      - reports/metrics/endovascular_navigation.json:
+          cache: false
+
+  endovascular_tables:
+    cmd: python evaluate.py dataset=endovascular mode=tables size=${size}
+    deps:
+      - reports/metrics/endovascular_table1.json
+      - reports/metrics/endovascular_navigation.json
+      - evaluate.py
+      - pipelines/families/endovascular
+      - pipelines/tables.py
+      - pipelines/tracking.py
+      - pipelines/plots.py
+      - conf/evaluate.yaml
+      - conf/studies/endovascular.yaml
+      - conf/dataset/endovascular.yaml
+    outs:
+      - reports/endovascular_tables

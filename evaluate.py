@@ -12,11 +12,17 @@ their settings are in ``conf/studies/<family>.yaml``.
 from __future__ import annotations
 
 import logging
+import sys
+from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
 
+from pipelines.overrides import rewrite_list_overrides
+
 log = logging.getLogger("evaluate")
+
+CONF_DIR = Path(__file__).resolve().parent / "conf"
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
@@ -34,4 +40,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    sys.argv = rewrite_list_overrides(sys.argv, CONF_DIR, "evaluate")  # key=[...] for a dict node
     main()

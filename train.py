@@ -9,15 +9,20 @@ A data or config error prints its located message and exits with status 1 (HYDRA
 from __future__ import annotations
 
 import logging
+import sys
+from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
 
 from datasets.store.errors import user_errors_without_traceback
 from pipelines.fold_loop import check_objective, objective, run_experiment
+from pipelines.overrides import rewrite_list_overrides
 from pipelines.trainer import set_torch_threads
 
 log = logging.getLogger("train")
+
+CONF_DIR = Path(__file__).resolve().parent / "conf"
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
@@ -32,4 +37,5 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
+    sys.argv = rewrite_list_overrides(sys.argv, CONF_DIR, "train")  # key=[...] for a dict node
     main()

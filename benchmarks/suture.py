@@ -4,8 +4,9 @@
    the light Inception-ResNet-v2 at width 1 and the temporal head over T = 32 steps, one new frame
    per step: the encoder runs once per frame and the head over the last 32 features) on this CPU,
    against comparison network 3 (the small CNN); the paper: 12.13 ms on a TITAN V.
-2. Frames per second through the video data path (store -> decoded JPEG batch -> [-1, 1] tensor)
-   against a naive per-frame decode (open the store, read and decode one frame, close).
+2. Frames per second through the datamodule's video data path (per-batch store reads, no frame
+   cache: JPEG batch -> [-1, 1] tensor) against a naive per-frame decode (open the store, read and
+   decode one frame, close).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import torch
 from datasets.store.frames import read_frames
 from datasets.store.reader import open_store
 from datasets.suture.augment import preprocess
-from datasets.suture.datamodule import POSITION_DIM  # position and displacement since the grasp
+from datasets.suture.datamodule import POSITION_DIM, Rig, SutureDataModule  # POSITION_DIM: position and displacement since the grasp
 from datasets.suture.generate import sequence_plan, simulate_store
 from models.suture.inception_resnet import LightInceptionResNetV2
 from models.suture.networks import SmallCNN, TemporalHead
@@ -65,13 +66,20 @@ def _latency(reps: int, hw: tuple[int, int]) -> dict[str, float]:
 
 
 def bench_video_path(store_path: Path, n_frames: int, batch: int = 32) -> dict[str, float]:
+    """Frames per second of the datamodule's own data path (per-batch store reads through a
+    ``FrameCache`` of budget 0: every frame decoded, nothing cached, as at paper size) against a
+    naive per-frame decode (open the store, read and decode one frame, close)."""
     store = open_store(store_path)
     rid = store.recording_ids[0]
-    n = min(n_frames, store.shape(rid, "frames")[0])
     hw = store.shape(rid, "frames")[1:3]
+    dm = SutureDataModule(store, [], [], [rid], Rig(), hw, eval_batch_size=batch, frame_cache_mb=0)
+    dm.setup()
+    n = 0
     t0 = time.perf_counter()
-    for i in range(0, n, batch):
-        preprocess(torch.from_numpy(store.read(rid, "frames", slice(i, min(i + batch, n)))), hw)
+    for b in dm.predict_dataloader():
+        n += len(b["y"])
+        if n >= n_frames:
+            break
     fast = time.perf_counter() - t0
     t0 = time.perf_counter()
     for i in range(n):
@@ -93,5 +101,6 @@ def rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
     store = simulate_store(tmp / "suture_bench.h5", plan, frame_hw, 10.0 if quick else 30.0, seed=3, progress=False)
     v = bench_video_path(store, 40 if quick else 200)
     out.append(("frames/s video data path / naive per-frame decode", v["ratio"], ">= 1 (higher is better)",
-                f"{v['fast_fps']:.0f} vs {v['naive_fps']:.0f} frames/s (JPEG store -> [-1, 1] tensor, {frame_hw[1]} x {frame_hw[0]})"))
+                f"{v['fast_fps']:.0f} vs {v['naive_fps']:.0f} frames/s (the datamodule's per-batch reads, no frame cache: JPEG store -> [-1, 1] tensor, "
+                f"{frame_hw[1]} x {frame_hw[0]})"))
     return out

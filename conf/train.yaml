@@ -30,6 +30,9 @@ evaluation:
 hydra:
   job:
     chdir: false
+    config:
+      override_dirname:   # the sweep job's part of paths.run_key: what does not change the computation is left out
+        exclude_keys: [paths.root, tracking.uri, tracking.artifact_location, trainer.enable_progress_bar, resume, progress]
   run:
     dir: outputs/${name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:

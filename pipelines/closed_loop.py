@@ -294,7 +294,7 @@ class StudyResult:
 
 def run_study(study: ClosedLoopStudy, cfg: DictConfig) -> StudyResult:
     """Episodes (resumed from the journal unless ``cfg.resume`` is false) -> tables, plots, summary ->
-    ``cfg.paths.metrics_file`` -> mlflow (``cfg.tracking``, run name ``cfg.name``)."""
+    ``cfg.paths.metrics_file`` -> mlflow (``cfg.tracking``, run name ``cfg.paths.run_key``)."""
     out = Path(cfg.paths.report_dir)
     out.mkdir(parents=True, exist_ok=True)
     container = OmegaConf.to_container(cfg, resolve=True)
@@ -323,7 +323,8 @@ def log_study(study: ClosedLoopStudy, cfg: DictConfig, container: dict[str, Any]
     family = OmegaConf.select(cfg, "dataset.family")
     if family is not None:
         tags = {"surgforce.family": str(family), **tags}
-    parent, _ = tracker.parent_run(str(cfg.name), config_hash(container), tags, resume=False)
+    run_key = str(OmegaConf.select(cfg, "paths.run_key") or cfg.name)   # <name>/<overrides> for a sweep job
+    parent, _ = tracker.parent_run(run_key, config_hash(container), {**tags, "surgforce.run_key": run_key}, resume=False)
     try:
         tracker.set_tags(parent, {KIND_TAG: study.kind})
         tracker.log_params(parent, study.params())

@@ -2,7 +2,9 @@
 metrics, then the same fitted stages scored on the fold's validation recordings) -> aggregation,
 tables, mlflow. What a sweeper gets is a validation value (``val/<metric>``), never a test one.
 Resumable: completed folds of an unfinished parent run are skipped, finished stages of an
-interrupted fold are loaded and an interrupted stage continues from its ``last.ckpt``."""
+interrupted fold are loaded and an interrupted stage continues from its ``last.ckpt``.
+mlflow: a parent run per experiment, a nested run per fold and, in a fold of several stages, a run
+per stage nested under the fold's (a resumed fold takes over the stage runs of its interrupted attempt)."""
 
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ from tqdm import tqdm
 from datasets.seeding import named_seed
 from datasets.store.writer import atomic_write_text
 from pipelines.families.base import Family, check_model_family, load_family
+from pipelines.overrides import apply_overrides
 from pipelines.protocols import Fold, build_folds
 from pipelines.stages import run_stages
 from pipelines.tables import aggregate, write_table
@@ -44,13 +47,9 @@ class FoldResult:
 
 
 def with_overrides(cfg: DictConfig, overrides: tuple[str, ...]) -> DictConfig:
-    """``cfg`` with Hydra-style ``key=value`` overrides applied (a variant of the ``variants`` protocol)."""
-    if not overrides:
-        return cfg
-    bad = [o for o in overrides if "=" not in o]
-    if bad:
-        raise ValueError(f"overrides must be key=value, got {bad}")
-    return OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(overrides)))
+    """``cfg`` with Hydra-style ``key=value`` overrides applied (a variant of the ``variants`` protocol;
+    a list given for a dict node replaces it: ``model.inputs=[video]``)."""
+    return apply_overrides(cfg, overrides) if overrides else cfg
 
 
 def resolved(cfg: DictConfig) -> dict[str, Any]:
@@ -75,21 +74,28 @@ def fold_seed(seed: int, fold_name: str) -> int:
     return named_seed(seed, fold_name.rpartition("/")[2])
 
 
-def run_fold(cfg: DictConfig, family: Family, store, fold: Fold, run_id: str, ckpt_dir: Path, out_dir: Path, resume: bool) -> FoldResult:
+def run_fold(cfg: DictConfig, family: Family, store, fold: Fold, run_id: str, ckpt_dir: Path, out_dir: Path, resume: bool,
+             tracker: Tracker | None = None) -> FoldResult:
     """Fit the fold's stages (each a LightningModule or a ``FoldEstimator``, checkpoints under
     ``ckpt_dir``), predict the test recordings, evaluate. Every random stream is seeded from
-    ``fold_seed`` first."""
+    ``fold_seed`` first. With ``tracker``, the stages of a multi-stage fold have nested runs under
+    ``run_id``, each given the fold metrics the family attributes to it (``Family.stage_metrics``); their
+    checkpoints are then artifacts of the stage runs, not of the fold's run."""
     if not resume and ckpt_dir.exists():
         shutil.rmtree(ckpt_dir)
     seed = fold_seed(int(cfg.seed), fold.name)
     L.seed_everything(seed, workers=True, verbose=False)
     dm = family.datamodule(cfg, store, fold)
     dm.setup("fit")
-    outputs = run_stages(cfg, family.stages(cfg, dm), dm, seed, run_id, ckpt_dir, resume)
+    outputs = run_stages(cfg, family.stages(cfg, dm), dm, seed, run_id, ckpt_dir, resume, tracker)
     metrics, plots = family.evaluate_fold(cfg, dm, outputs, out_dir)
     if fold.val:
         metrics.update(validation_metrics(cfg, family, store, fold, seed, run_id, ckpt_dir, out_dir / "validation"))
     metrics.update({"n_train_recordings": len(fold.train), "n_val_recordings": len(fold.val), "n_test_recordings": len(fold.test)})
+    if outputs.runs and tracker is not None:
+        for stage, stage_run in outputs.runs.items():
+            tracker.log_metrics(stage_run, family.stage_metrics(stage, metrics))
+        return FoldResult(fold.name, metrics, list(plots))
     return FoldResult(fold.name, metrics, outputs.artifacts + list(plots))
 
 
@@ -130,7 +136,8 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     chash = experiment_hash(cfg)
     tags = {"surgforce.family": cfg.dataset.family, "surgforce.model": cfg.model.name, "surgforce.experiment": cfg.name,
             "surgforce.protocol": cfg.protocol.name, "surgforce.size": cfg.size}
-    parent, resumed = tracker.parent_run(cfg.name, chash, tags, resume=bool(cfg.resume))
+    tags["surgforce.run_key"] = str(cfg.paths.run_key)   # the experiment name, or <name>/<overrides> for a sweep job
+    parent, resumed = tracker.parent_run(str(cfg.paths.run_key), chash, tags, resume=bool(cfg.resume))
     report_dir, ckpt_root = Path(cfg.paths.report_dir), Path(cfg.paths.checkpoint_dir)
     report_dir.mkdir(parents=True, exist_ok=True)
     assignment = [f.as_dict() for f in folds]
@@ -163,7 +170,8 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
                 continue
             (report_dir / fold.name / SKIPPED_FILE).unlink(missing_ok=True)  # a fold skipped before runs now
             try:
-                res = run_fold(fold_cfg, family, store, fold, run_id, ckpt_root / fold.name, report_dir / fold.name, resume=resumed)
+                res = run_fold(fold_cfg, family, store, fold, run_id, ckpt_root / fold.name, report_dir / fold.name, resume=resumed,
+                               tracker=tracker)
             except BaseException:
                 tracker.fail(run_id)
                 raise

@@ -49,6 +49,25 @@ def _split_validation(manifest: pd.DataFrame, train_ids: list[str], group_col: s
     return sorted(sub.loc[~is_val, "recording_id"]), sorted(sub.loc[is_val, "recording_id"])
 
 
+def _unlink_from_test(manifest: pd.DataFrame, fold: Fold, link_col: str | None) -> Fold:
+    """``fold`` without the training / validation recordings that share a ``link_col`` value (e.g.
+    one physical pull filmed by two cameras: the same ``sequence``) with a test recording, so no
+    test trial reaches training through another recording of it (the count removed is logged)."""
+    if not link_col:
+        return fold
+    _require(manifest, link_col)
+    link = dict(zip(manifest["recording_id"], manifest[link_col].astype(str), strict=True))
+    tested = {link[r] for r in fold.test}
+    train = tuple(r for r in fold.train if link[r] not in tested)
+    val = tuple(r for r in fold.val if link[r] not in tested)
+    dropped = len(fold.train) + len(fold.val) - len(train) - len(val)
+    if dropped:
+        log.info("fold %s: %d training/validation recordings share a '%s' with a test recording and are left out", fold.name, dropped, link_col)
+    if not train:
+        raise ValueError(f"fold {fold.name}: every training recording shares a '{link_col}' with a test recording")
+    return Fold(fold.name, train, val, fold.test, variant=fold.variant, overrides=fold.overrides)
+
+
 @PROTOCOLS.register("holdout")
 def holdout_by_group(
     manifest: pd.DataFrame, group_col: str, train_groups: list[Any], val_fraction: float = 0.2,
@@ -162,10 +181,13 @@ def balanced_kfold(
 
 @PROTOCOLS.register("leave_one_group_out")
 def leave_one_group_out(
-    manifest: pd.DataFrame, group_col: str, val_fraction: float = 0.0, seed: int = 0, **_: Any,
+    manifest: pd.DataFrame, group_col: str, val_fraction: float = 0.0, seed: int = 0, val_group_col: str = "recording_id",
+    link_col: str | None = None, **_: Any,
 ) -> list[Fold]:
     """One fold per value of ``group_col`` (e.g. tissue): every recording of that value is tested,
-    none of it is in training or validation."""
+    none of it is in training or validation; validation holds out ``val_fraction`` of the training
+    ``val_group_col`` groups; recordings sharing a ``link_col`` value with a test recording are left
+    out of training and validation."""
     _require(manifest, group_col)
     groups = sorted(manifest[group_col].astype(str).unique())
     if len(groups) < 2:
@@ -173,8 +195,8 @@ def leave_one_group_out(
     folds = []
     for k, g in enumerate(groups):
         is_g = manifest[group_col].astype(str) == g
-        train, val = _split_validation(manifest, list(manifest.loc[~is_g, "recording_id"]), "recording_id", val_fraction, seed + k)
-        folds.append(Fold(f"out_{g}", tuple(train), tuple(val), tuple(sorted(manifest.loc[is_g, "recording_id"]))))
+        train, val = _split_validation(manifest, list(manifest.loc[~is_g, "recording_id"]), val_group_col, val_fraction, seed + k)
+        folds.append(_unlink_from_test(manifest, Fold(f"out_{g}", tuple(train), tuple(val), tuple(sorted(manifest.loc[is_g, "recording_id"]))), link_col))
     return folds
 
 
@@ -203,6 +225,53 @@ def build_folds(manifest: pd.DataFrame, protocol_cfg: dict[str, Any], seed: int)
     cfg = dict(protocol_cfg)
     name = cfg.pop("name")
     return PROTOCOLS.build(name, manifest=manifest, seed=seed, **cfg)
+
+
+def _as_set(values: list[Any] | None) -> set[str]:
+    return {str(v) for v in values or []}
+
+
+@PROTOCOLS.register("group_sets")
+def group_sets(manifest: pd.DataFrame, group_col: str, train_groups: list[Any], test_groups: list[Any] | None = None,
+              val_groups: list[Any] | None = None, val_fraction: float = 0.2, val_group_col: str = "recording_id", seed: int = 0,
+              link_col: str | None = None, **_: Any) -> list[Fold]:
+    """One fold ``holdout``: training on the recordings whose ``group_col`` (e.g. a camera view) is in
+    ``train_groups`` minus ``val_groups``, validation on ``val_groups`` (a subset of the training
+    groups) or, when null, on ``val_fraction`` of the training ``val_group_col`` groups, test on
+    ``test_groups`` (null: every group not in training). Recordings of groups in none of the sets
+    are left out (logged), and so are training / validation recordings that share a ``link_col``
+    value with a test recording."""
+    _require(manifest, group_col)
+    groups = manifest[group_col].astype(str)
+    present = sorted(groups.unique())
+    train, val = _as_set(train_groups), _as_set(val_groups)
+    test = _as_set(test_groups) if test_groups is not None else set(present) - train
+    for name, wanted in (("train_groups", train), ("val_groups", val), ("test_groups", test)):
+        missing = sorted(wanted - set(present))
+        if missing:
+            raise ValueError(f"protocol group_sets: {name} {missing} have no recording ({group_col} values: {present})")
+    if not train:
+        raise ValueError("protocol group_sets: train_groups is empty")
+    if not test:
+        raise ValueError(f"protocol group_sets: no test group (every {group_col} is in train_groups {sorted(train)})")
+    if train & test:
+        raise ValueError(f"protocol group_sets: {sorted(train & test)} are in both train_groups and test_groups")
+    if not val <= train:
+        raise ValueError(f"protocol group_sets: val_groups {sorted(val - train)} are not training groups (validation is carved "
+                         f"from train_groups {sorted(train)}, never from a test group)")
+    if val and val == train:
+        raise ValueError(f"protocol group_sets: val_groups {sorted(val)} take every training group; nothing left to train on")
+    unused = sorted(set(present) - train - test)
+    if unused:
+        log.info("protocol group_sets: recordings of %s %s are in no set and left out", group_col, unused)
+    in_train, in_test = groups.isin(train), groups.isin(test)
+    if val:
+        in_val = groups.isin(val)
+        train_ids = sorted(manifest.loc[in_train & ~in_val, "recording_id"])
+        val_ids = sorted(manifest.loc[in_val, "recording_id"])
+    else:
+        train_ids, val_ids = _split_validation(manifest, list(manifest.loc[in_train, "recording_id"]), val_group_col, val_fraction, seed)
+    return [_unlink_from_test(manifest, Fold("holdout", tuple(train_ids), tuple(val_ids), tuple(sorted(manifest.loc[in_test, "recording_id"]))), link_col)]
 
 
 def _require(manifest: pd.DataFrame, col: str) -> None:

@@ -2,12 +2,19 @@
 each with its own checkpoint folder, each resumable on its own (a finished stage is loaded, not
 refitted), a later stage built from the earlier ones (a frozen encoder feeding a temporal model, two
 networks trained side by side and evaluated together). A single-model family is the one-stage case,
-whose checkpoints stay directly in the fold's folder."""
+whose checkpoints stay directly in the fold's folder.
+
+With a tracker, each stage of a multi-stage fold has its own mlflow run nested under the fold's run
+(``surgforce.kind = stage``): the stage's parameters, its training curves (also in the fold's run
+under the stage's prefix), its checkpoint as artifacts; a resumed fold takes over the stage's run
+of the interrupted attempt, and a finished stage's run is left as it was."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +26,7 @@ from omegaconf import DictConfig
 
 from datasets.seeding import named_seed
 from datasets.store.writer import atomic_write_text
+from pipelines.tracking import Tracker
 from pipelines.trainer import build_predict_trainer, build_trainer
 
 log = logging.getLogger(__name__)
@@ -67,6 +75,7 @@ class StageOutputs:
     predictions: dict[str, list] = field(default_factory=dict)
     datamodules: dict[str, Any] = field(default_factory=dict)
     artifacts: list[Path] = field(default_factory=list)
+    runs: dict[str, str] = field(default_factory=dict)  # stage name -> its nested mlflow run (multi-stage folds)
 
     @property
     def last(self) -> str:
@@ -78,13 +87,43 @@ def stage_dir(fold_dir: Path, stages: list[Stage], stage: Stage) -> Path:
     return fold_dir if len(stages) == 1 else fold_dir / stage.name
 
 
-def run_stages(cfg: DictConfig, stages: list[Stage], dm: Any, fold_seed: int, run_id: str, fold_dir: Path, resume: bool) -> StageOutputs:
+def stage_params(stage: Stage, index: int, model: Any, folder: Path) -> dict[str, Any]:
+    """What a stage's run records as params: its name, position, class and checkpoint folder, and
+    the model's hyperparameters (a LightningModule's ``hparams``, a scikit-learn ``get_params()``
+    or a dataclass's scalar / sequence fields; fitted state is left out)."""
+    params: dict[str, Any] = {"stage": stage.name, "stage_index": index, "stage_class": f"{type(model).__module__}.{type(model).__qualname__}",
+                              "checkpoint_dir": str(folder)}
+    simple: tuple[type, ...] = (bool, int, float, str, tuple, list, type(None))
+    hp: dict[str, Any] = {}
+    if isinstance(model, L.LightningModule):
+        hp, simple = dict(model.hparams), (*simple, dict)   # constructor arguments (nested ones flattened by the tracker)
+    elif callable(getattr(model, "get_params", None)):
+        hp = dict(model.get_params())
+    elif dataclasses.is_dataclass(model):
+        hp = {f.name: getattr(model, f.name) for f in dataclasses.fields(model)}
+    params.update({f"hparams.{k}": _plain(v) for k, v in hp.items() if isinstance(v, simple)})
+    return params
+
+
+def _plain(v: Any) -> Any:
+    """Tuples as lists, at any depth (mlflow shows them as JSON)."""
+    if isinstance(v, (tuple, list)):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    return v
+
+
+def run_stages(cfg: DictConfig, stages: list[Stage], dm: Any, fold_seed: int, run_id: str, fold_dir: Path, resume: bool,
+               tracker: Tracker | None = None) -> StageOutputs:
     """Fit (or, resuming, load) and predict every stage in order. The first stage runs on the random
     state the fold was seeded with; each later stage is seeded from (fold seed, stage name), so a
-    stage gives the same model whether the stages before it were fitted now or loaded."""
+    stage gives the same model whether the stages before it were fitted now or loaded. With
+    ``tracker`` and more than one stage, each stage gets a nested run under ``run_id`` (the fold's)."""
     if len({s.name for s in stages}) != len(stages):
         raise ValueError(f"stage names must be unique, got {[s.name for s in stages]}")
     out = StageOutputs()
+    nested = tracker is not None and len(stages) > 1
     for i, stage in enumerate(stages):
         if i > 0:
             L.seed_everything(named_seed(fold_seed, stage.name), workers=True, verbose=False)
@@ -92,10 +131,23 @@ def run_stages(cfg: DictConfig, stages: list[Stage], dm: Any, fold_seed: int, ru
         model = stage.build(dict(out.models))
         folder = stage_dir(fold_dir, stages, stage)
         prefix = stage.name if len(stages) > 1 else ""
-        if isinstance(model, FoldEstimator):
-            model, preds, files = _run_estimator(model, sdm, folder, resume)
-        else:
-            model, preds, files = _run_lightning(cfg, model, sdm, run_id, folder, resume, prefix)
+        stage_run, stage_complete = tracker.stage_run(run_id, stage.name) if nested else (None, False)
+        if stage_run is not None and not stage_complete:
+            tracker.log_params(stage_run, stage_params(stage, i, model, folder))
+        try:
+            if isinstance(model, FoldEstimator):
+                model, preds, files = _run_estimator(model, sdm, folder, resume)
+            else:
+                model, preds, files = _run_lightning(cfg, model, sdm, run_id, folder, resume, prefix, stage_run)
+        except BaseException:
+            if stage_run is not None:
+                tracker.fail(stage_run)
+            raise
+        if stage_run is not None:
+            out.runs[stage.name] = stage_run
+            if not stage_complete:
+                tracker.log_artifacts(stage_run, files, "checkpoint")
+                tracker.complete(stage_run)
         out.models[stage.name], out.predictions[stage.name], out.datamodules[stage.name] = model, preds, sdm
         out.artifacts += files
     return out
@@ -114,24 +166,27 @@ def _run_estimator(model: FoldEstimator, dm: Any, folder: Path, resume: bool) ->
 
 
 def _run_lightning(cfg: DictConfig, module: L.LightningModule, dm: Any, run_id: str, folder: Path, resume: bool,
-                   prefix: str) -> tuple[Any, list, list[Path]]:
+                   prefix: str, stage_run: str | None = None) -> tuple[Any, list, list[Path]]:
     """Fit with checkpoints in ``folder`` (resuming: a finished stage is loaded from its marker's
     checkpoint, an interrupted one continues from ``last.ckpt``), reload the best, predict the test
-    split on one device. An untrained baseline is saved as ``best.ckpt`` too."""
+    split on one device. An untrained baseline is saved as ``best.ckpt`` too. The training curves
+    go to the fold's run (under ``prefix``) and, when given, to the stage's own run (no prefix)."""
     artifacts: list[Path] = []
     done = folder / STAGE_DONE
     trainable = bool(getattr(module, "trainable", True))  # an untrained baseline says trainable = False
     if trainable:
         if resume and done.exists():
-            best = Path(json.loads(done.read_text())["checkpoint"])
+            best = folder / json.loads(done.read_text())["checkpoint"]   # relative to the stage folder (an absolute path of old markers too)
             log.info("stage already fitted: loading %s", best)
         else:
-            logger = MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=run_id, prefix=prefix)
+            logger: Any = MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=run_id, prefix=prefix)
+            if stage_run is not None:
+                logger = [logger, MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=stage_run)]
             trainer, ckpt = build_trainer(cfg.trainer, cfg.callbacks, logger, folder, has_val=_has_val(dm))
             last = folder / "last.ckpt"
             trainer.fit(module, datamodule=dm, ckpt_path=str(last) if (resume and last.exists()) else None)
             best = Path(ckpt.best_model_path) if ckpt.best_model_path else last
-            atomic_write_text(done, json.dumps({"checkpoint": str(best)}))
+            atomic_write_text(done, json.dumps({"checkpoint": os.path.relpath(best, folder)}))   # the checkout may move
         module = type(module).load_from_checkpoint(str(best), map_location="cpu")
         artifacts.append(best)
     predictor = build_predict_trainer(cfg.trainer)

@@ -1,9 +1,11 @@
-"""MLflow tracking: one parent run per experiment, one nested run per fold, batched logging.
+"""MLflow tracking: one parent run per experiment, one nested run per fold and, for a fold of
+several stages, one nested run per stage under the fold's run; batched logging.
 
 Nesting uses the ``mlflow.parentRunId`` tag (what the UI reads), so Lightning's ``MLFlowLogger``
-can write a fold's training curves into the nested run by its id. A parent run is found again by
-the hash of its resolved config, which makes an interrupted experiment resumable: folds tagged
-complete are skipped.
+can write a fold's (and a stage's) training curves into the nested run by its id. A parent run is
+found again by the hash of its resolved config, which makes an interrupted experiment resumable:
+folds tagged complete are skipped (an interrupted fold runs again in a new fold run, the failed one
+kept), and the stage runs of the interrupted attempt move under the new fold run (not duplicated).
 """
 
 from __future__ import annotations
@@ -22,13 +24,14 @@ import mlflow
 from mlflow.entities import Metric, Param, RunTag
 from mlflow.tracking import MlflowClient
 from mlflow.utils.time import get_current_time_millis
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 PARENT_TAG = "mlflow.parentRunId"
 HASH_TAG = "surgforce.config_hash"
 FOLD_TAG = "surgforce.fold"
 COMPLETE_TAG = "surgforce.complete"
 KIND_TAG = "surgforce.kind"
+STAGE_TAG = "surgforce.stage"
 
 log = logging.getLogger(__name__)
 
@@ -106,6 +109,44 @@ class Tracker:
             self.experiment_id, run_name=name, tags={PARENT_TAG: parent_id, FOLD_TAG: name, KIND_TAG: "fold", **(tags or {})}
         )
         return run.info.run_id
+
+    def stage_run(self, fold_run_id: str, stage: str) -> tuple[str, bool]:
+        """The nested run of ``stage`` under a fold's run. A resumed fold (a new fold run beside the
+        failed one of the interrupted attempt) takes over the stage's run of that attempt: it is
+        moved under ``fold_run_id`` (and set running again when unfinished), not duplicated; else a
+        new run. Returns (run_id, complete)."""
+        found = self.stage_runs(fold_run_id).get(stage) or self._earlier_stage_run(fold_run_id, stage)
+        if found is not None:
+            run_id = found.info.run_id
+            complete = found.data.tags.get(COMPLETE_TAG) == "1"
+            if found.data.tags.get(PARENT_TAG) != fold_run_id:
+                self.client.set_tag(run_id, PARENT_TAG, fold_run_id)
+            if not complete:
+                self.client.update_run(run_id, status="RUNNING")
+            return run_id, complete
+        fold = self.client.get_run(fold_run_id)
+        name = f"{fold.data.tags.get(FOLD_TAG, fold.info.run_name)}/{stage}"
+        run = self.client.create_run(self.experiment_id, run_name=name, tags={PARENT_TAG: fold_run_id, STAGE_TAG: stage, KIND_TAG: "stage"})
+        return run.info.run_id, False
+
+    def stage_runs(self, fold_run_id: str) -> dict[str, Any]:
+        """stage name -> nested stage run of a fold's run."""
+        return {r.data.tags[STAGE_TAG]: r for r in self.child_runs(fold_run_id) if r.data.tags.get(KIND_TAG) == "stage" and STAGE_TAG in r.data.tags}
+
+    def _earlier_stage_run(self, fold_run_id: str, stage: str):
+        """The run of ``stage`` under the latest unfinished earlier run of the same fold (same
+        parent, same fold name), or None."""
+        tags = self.client.get_run(fold_run_id).data.tags
+        parent, fold = tags.get(PARENT_TAG), tags.get(FOLD_TAG)
+        if not parent or fold is None:
+            return None
+        earlier = [r for r in self.child_runs(parent) if r.info.run_id != fold_run_id and r.data.tags.get(FOLD_TAG) == fold
+                   and r.data.tags.get(KIND_TAG) == "fold" and r.data.tags.get(COMPLETE_TAG) != "1"]
+        for r in sorted(earlier, key=lambda r: r.info.start_time, reverse=True):
+            run = self.stage_runs(r.info.run_id).get(stage)
+            if run is not None:
+                return run
+        return None
 
     def complete(self, run_id: str) -> None:
         self.client.set_tag(run_id, COMPLETE_TAG, "1")
@@ -223,3 +264,26 @@ def _sqlite_lock(uri: str) -> Iterator[None]:
 def _short(v: Any) -> str:
     s = json.dumps(v) if isinstance(v, (list, dict)) else str(v)
     return s if len(s) <= 6000 else s[:5997] + "..."
+
+
+def chosen_experiment(cfg) -> str | None:
+    """The experiment named by ``name=<experiment>`` on evaluate.py's command line (None: evaluate's
+    own default name '<dataset>_<mode>', i.e. the ``tables.experiments`` list)."""
+    name = str(cfg.get("name") or "")
+    return None if not name or name == f"{cfg.dataset.name}_{cfg.get('mode', 'tables')}" else name
+
+
+def named_experiment(cfg):
+    """(``cfg``, None) for evaluate's default name; for ``name=<experiment>`` (any name, by its
+    ``surgforce.experiment`` tag) ``cfg`` with ``tables.experiments=[<experiment>]`` and the name, or a
+    ValueError listing the completed experiments when mlflow has no completed run of it (the
+    families' ``mode=tables``)."""
+    only = chosen_experiment(cfg)
+    if only is None:
+        return cfg, None
+    tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
+    known = sorted(latest_parent_runs(tracker, None))
+    if only not in known:
+        raise ValueError(f"no completed experiment '{only}' in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; "
+                         f"completed: {', '.join(known) or '(none)'}")
+    return OmegaConf.merge(cfg, {"tables": {"experiments": [only]}}), only

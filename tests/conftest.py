@@ -13,6 +13,8 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 CONF = str(ROOT / "conf")
 
+import pipelines  # noqa: E402,F401  (registers the ${job_key:...} resolver that conf/paths uses)
+
 
 def compose_cfg(config_name: str, overrides: list[str]):
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):

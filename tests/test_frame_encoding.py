@@ -77,3 +77,75 @@ def test_unknown_encoding_is_refused():
         FrameEncoding("webm")
     with pytest.raises(ValueError, match="quality"):
         FrameEncoding("jpeg", 0)
+
+
+# --- video_ref: frames as a reference to the source video, decoded on demand -------------------------
+
+def write_avi(path, frames_rgb: np.ndarray, fps: float = 30.0):
+    """An MJPG .avi of (T, H, W, 3) RGB frames (OpenCV's own encoder, offline)."""
+    h, w = frames_rgb.shape[1:3]
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (w, h))
+    assert vw.isOpened()
+    for f in frames_rgb:
+        vw.write(np.ascontiguousarray(f[..., ::-1]))
+    vw.release()
+    return path
+
+
+def decoded_rgb(path, hw=None) -> np.ndarray:
+    """Every frame of a video decoded in order by OpenCV, fitted as an importer does (an independent read)."""
+    cap, out = cv2.VideoCapture(str(path)), []
+    ok, img = cap.read()
+    while ok:
+        if hw is not None:
+            img = cv2.resize(img, (hw[1], hw[0]), interpolation=cv2.INTER_AREA)
+        out.append(img[..., ::-1])
+        ok, img = cap.read()
+    cap.release()
+    return np.stack(out)
+
+
+def video_ref_store(tmp_path, n: int = 40, hw=None):
+    from datasets.store.frames import VideoSource
+
+    video = write_avi(tmp_path / "clip.avi", scene(n=n, h=48, w=64))
+    ref = decoded_rgb(video, hw)
+    enc = FrameEncoding("video_ref")
+    enc.sources["r0"] = VideoSource.of(video, hw)
+    return write(tmp_path / "ref.h5", ref, enc), video, ref
+
+
+def test_video_ref_reads_the_source_frames_on_demand(tmp_path):
+    store, video, ref = video_ref_store(tmp_path, hw=(24, 32))
+    assert store.frame_encoding == "video_ref" and store.shape("r0", "frames") == (40, 24, 32, 3)
+    with h5py.File(store.path) as h5:
+        ds = h5["recordings/r0/frames"]
+        assert ds.attrs["encoding"] == "video_ref" and ds.attrs["source_path"] == str(video.resolve())
+        assert np.array_equal(ds[()], np.arange(40)) and ds.attrs["source_size"] == video.stat().st_size
+    np.testing.assert_array_equal(store.read("r0", "frames"), ref)                     # all, in order
+    for i in (37, 3, 4, 5, 20, 0, 39):                                                  # random access: seeks back and forth
+        np.testing.assert_array_equal(store.read("r0", "frames", i), ref[i])
+    np.testing.assert_array_equal(store.read("r0", "frames", slice(10, 14)), ref[10:14])
+    videos = store._videos
+    assert videos.hits > 0 and videos.decoded <= 40 + 2                                 # the cache answers repeats
+    assert store.path.stat().st_size < ref.nbytes / 4                                   # no pixels in the store
+
+
+def test_video_ref_refuses_a_changed_or_moved_source(tmp_path):
+    store, video, _ = video_ref_store(tmp_path, n=10)
+    store.close()
+    other = scene(n=12, h=48, w=64, seed=3)
+    write_avi(video, other)                                                             # re-recorded in place
+    with pytest.raises(DataValidationError, match=r"changed since import") as err:
+        open_store(store.path).read("r0", "frames", 0)
+    assert err.value.recording == "r0" and err.value.field == "frames" and str(video.resolve()) in str(err.value)
+    video.rename(tmp_path / "moved.avi")
+    with pytest.raises(DataValidationError, match=r"gone \(moved or deleted"):
+        open_store(store.path).read("r0", "frames")
+
+
+def test_video_ref_needs_a_source(tmp_path):
+    with pytest.raises(ValueError, match="video_ref needs the source video"):
+        with StoreWriter(tmp_path / "never.h5", SCHEMA, frame_encoding=FrameEncoding("video_ref")) as w:
+            w.add("r0", {"time": np.arange(3, dtype=np.float32), "frames": scene(3)}, {"subject": "s"})
+    assert not (tmp_path / "never.h5").exists()

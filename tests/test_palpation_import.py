@@ -178,3 +178,78 @@ def test_unknown_setting_and_time_unit_are_refused():
         PalpationImportConfig.from_config({"force_time_unit": "ms"})
     with pytest.raises(ValueError, match="time_units"):
         PalpationImportConfig(time_units={"force": "minutes"})
+
+
+def test_frame_encoding_video_ref_decodes_the_video_on_demand(tmp_path):
+    """importer.settings.frame_encoding=video_ref: the store keeps the video's path and frame indices;
+    frames read back equal those of a raw import of the same video (same decode, same fit)."""
+    from tests.test_frame_encoding import scene, write_avi
+
+    write_avi(tmp_path / "clip.avi", scene(n=30, h=48, w=64), fps=30.0)
+    pd.DataFrame({"time": np.arange(100) / 100.0, "fz": np.linspace(0, 1, 100)}).to_csv(tmp_path / "force.txt", index=False)
+    index = write_index(tmp_path, [{"video": "clip.avi"}])
+    raw = open_store(import_palpation(index, tmp_path / "raw.h5", PalpationImportConfig(frame_size=[24, 32])))
+    ref = open_store(import_palpation(index, tmp_path / "ref.h5", PalpationImportConfig(frame_size=[24, 32], frame_encoding="video_ref")))
+    assert ref.frame_encoding == "video_ref" and ref.shape("r1", "frames") == raw.shape("r1", "frames") == (30, 24, 32, 3)
+    np.testing.assert_array_equal(ref.read("r1", "frames"), raw.read("r1", "frames"))
+    np.testing.assert_array_equal(ref.read("r1", "frames", 17), raw.read("r1", "frames", 17))
+    np.testing.assert_array_equal(ref.read("r1", "frame_time"), raw.read("r1", "frame_time"))
+    assert (tmp_path / "ref.h5").stat().st_size < (tmp_path / "raw.h5").stat().st_size / 4
+    from datasets.palpation.importer import reference_frames
+
+    placeholder = reference_frames(tmp_path / "clip.avi", (24, 32), "r1")   # the import keeps no decoded frames
+    assert placeholder.shape == (30, 24, 32, 3) and placeholder.strides[0] == 0 and placeholder.base.nbytes <= 24 * 32 * 3
+    # a folder of images has no video to refer to: refused, naming the setting
+    frames_folder(tmp_path, 30)
+    folder_index = write_index(tmp_path, [{"video": "frames"}], "folder.csv")
+    with pytest.raises(DataValidationError, match="frame_encoding=raw, png or jpeg"):
+        import_palpation(folder_index, tmp_path / "f.h5", PalpationImportConfig(frame_encoding="video_ref", frame_exclude=["*_thumb.png"]))
+
+
+def two_kinematics_recordings(tmp_path, columns_b: list[str]) -> Path:
+    """Recordings r1 (kinematics columns x, y, vz) and r2 (``columns_b``, values by name: x = 1, y = 2, vz = 3)."""
+    n = 40
+    pd.DataFrame({"time": np.arange(n) / 20.0, "fz": np.linspace(0, 1, n)}).to_csv(tmp_path / "force.txt", index=False)
+    value = {"x": 1.0, "y": 2.0, "vz": 3.0, "qw": 4.0}
+    for name, cols in (("kin1.csv", ["x", "y", "vz"]), ("kin2.csv", columns_b)):
+        pd.DataFrame({"time": np.arange(n) / 20.0, **{c: np.full(n, value[c]) for c in cols}}).to_csv(tmp_path / name, index=False)
+    return write_index(tmp_path, [{"recording_id": "r1", "kinematics": "kin1.csv"}, {"recording_id": "r2", "kinematics": "kin2.csv"}])
+
+
+def test_kinematics_columns_are_matched_by_name_across_recordings(tmp_path):
+    """The same columns in another order are reordered to the first recording's; other columns are
+    refused naming both files and the columns; a store made otherwise is refused by the datamodule."""
+    index = two_kinematics_recordings(tmp_path, ["vz", "x", "y"])
+    s = open_store(import_palpation(index, tmp_path / "s.h5", PalpationImportConfig()))
+    assert s.read("r2", "kinematics")[0] == pytest.approx([1.0, 2.0, 3.0])          # x, y, vz as in r1
+    assert set(s.manifest["kinematics_columns"]) == {"x y vz"}
+    index = two_kinematics_recordings(tmp_path, ["x", "qw", "vz"])
+    with pytest.raises(DataValidationError, match=r"kin2\.csv.*differ from those of .*kin1\.csv.*only here: \['qw'\]; only there: \['y'\]"):
+        import_palpation(index, tmp_path / "t.h5", PalpationImportConfig())
+    assert not (tmp_path / "t.h5").exists()
+
+    from datasets.palpation.datamodule import check_kinematics_columns
+    from datasets.palpation.schema import PALPATION_SCHEMA
+    from datasets.store.writer import StoreWriter
+
+    with StoreWriter(tmp_path / "w.h5", PALPATION_SCHEMA) as w:                      # written elsewhere, order not matched
+        for rid, cols in (("a", "x y vz"), ("b", "vz x y")):
+            w.add(rid, {"time": np.arange(10) / 10.0, "force": np.zeros((10, 3), np.float32), "kin_time": np.arange(10) / 10.0,
+                        "kinematics": np.zeros((10, 3), np.float32)},
+                  {"operator": "O1", "tissue": "T1", "task": "left", "youngs_modulus_kpa": 1.0, "kinematics_columns": cols,
+                   "has_kinematics": True, "has_video": False, "has_imu": False, "force_axes": 3, "source": "test"})
+    with pytest.raises(DataValidationError, match=r"recording 'b'.*\['vz', 'x', 'y'\] differ from those of recording 'a'.*another order"):
+        check_kinematics_columns(open_store(tmp_path / "w.h5"), ["a", "b"])
+
+
+def test_default_ids_of_index_files_of_one_name_in_two_folders_are_unique(tmp_path):
+    for lab in ("lab1", "lab2"):
+        d = tmp_path / lab
+        d.mkdir()
+        pd.DataFrame({"time": np.arange(30) / 10.0, "fz": np.linspace(0, 1, 30)}).to_csv(d / "force.txt", index=False)
+        write_index(d, [{"recording_id": ""}, {"recording_id": ""}])
+    s = open_store(import_palpation([tmp_path / "lab1" / "index.csv", tmp_path / "lab2" / "index.csv"], tmp_path / "s.h5",
+                                    PalpationImportConfig()))
+    assert list(s.manifest["recording_id"]) == ["lab1-index-line2", "lab1-index-line3", "lab2-index-line2", "lab2-index-line3"]
+    one = open_store(import_palpation(tmp_path / "lab1" / "index.csv", tmp_path / "one.h5", PalpationImportConfig()))
+    assert list(one.manifest["recording_id"]) == ["index-line2", "index-line3"]                 # a lone index: as before

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from datasets.palpation.datamodule import InputSpec, MissingInputError, input_spec, missing_input
+from datasets.palpation.datamodule import InputSpec, MissingInputError, input_spec, inputs_from_config, missing_input
 from datasets.palpation.generate import recording_plan, recording_seed
 from datasets.palpation.schema import PALPATION_SCHEMA
 from datasets.palpation.simulator import KINEMATICS_COLUMNS, simulate_recording
@@ -49,6 +49,34 @@ def test_inputs_any_subset_and_only():
         PalpationNet(0, 0, False)
 
 
+def test_model_inputs_as_a_list_or_as_flags():
+    """``model.inputs`` in the issue's list form ([video, kinematics]: exactly those) or as the node of
+    flags (with ``only``), both read by the datamodule config (``inputs_from_config``)."""
+    assert inputs_from_config(["kinematics"]) == input_spec(only=["kinematics"]) == InputSpec(False, False, False, 0, True)
+    assert inputs_from_config(["video", "kinematics"]).used == ("video", "kinematics") and inputs_from_config("imu").used == ("imu",)
+    assert inputs_from_config(None) == InputSpec() == inputs_from_config({"video": True, "imu": True, "modulus": True})
+    assert inputs_from_config({"imu": False}).used == ("video", "modulus")                  # a flag: the rest as default
+    assert inputs_from_config({"video": True, "imu": True, "modulus": True, "kinematics": False, "grey": 0, "only": ["kinematics"]}).used == (
+        "kinematics",)
+    with pytest.raises(ValueError, match="at least one input"):
+        inputs_from_config([])
+    with pytest.raises(KeyError, match="unknown input"):
+        inputs_from_config(["depth"])
+    with pytest.raises(KeyError, match=r"unknown key\(s\) \['vidoe'\]"):
+        inputs_from_config({"vidoe": False})
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    from tests.conftest import compose_cfg
+
+    base = ["dataset=palpation", "model=palpation/visual_inertial"]
+    for overrides, used in ((["model.inputs.imu=false"], ("video", "modulus")), (["model.inputs.only=[kinematics]"], ("kinematics",)),
+                            (["~model.inputs", "+model.inputs=[video,kinematics]"], ("video", "kinematics"))):
+        cfg = compose_cfg("train", [*base, *overrides])
+        assert instantiate(cfg.datamodule.inputs).used == used, overrides
+    assert OmegaConf.select(compose_cfg("train", base), "datamodule.inputs.node.video") is True
+
+
 def kinematics_store(path: Path, duration_s: float = 3.0, imu: bool = False) -> Path:
     """Two recordings per task and tissue (two operators) with video, kinematics and (optionally) IMU."""
     with StoreWriter(path, PALPATION_SCHEMA) as w:
@@ -81,15 +109,19 @@ def test_missing_input_names_the_override(tmp_path):
     assert PalpationFamily().skip_reason(cfg, store, fold) is None
 
 
-@pytest.mark.parametrize("inputs", ["[kinematics]", "[video,kinematics]"])
+@pytest.mark.parametrize("inputs", [["model.inputs.only=[kinematics]"], ["model.inputs.only=[video,kinematics]"],
+                                    ["model.inputs=[kinematics]"], ["model.inputs=[video,kinematics]"]])
 def test_trains_on_a_store_with_kinematics_and_no_imu(tmp_path, inputs):
     from pipelines.fold_loop import run_experiment
-    from tests.conftest import compose_cfg, tmp_overrides
+    from pipelines.overrides import rewrite_list_overrides
+    from tests.conftest import ROOT, compose_cfg, tmp_overrides
 
     store = kinematics_store(tmp_path / "kin.h5")
-    cfg = compose_cfg("train", ["dataset=palpation", "model=palpation/visual_inertial", "protocol=kfold_balanced", "protocol.n_splits=2",
+    args = ["dataset=palpation", "model=palpation/visual_inertial", "protocol=kfold_balanced", "protocol.n_splits=2",
                                 "name=kin", "size=smoke", f"dataset.store={store}", "dataset.simulate_if_missing=false",
-                                f"model.inputs.only={inputs}", "model.backbone=resnet18", "trainer.max_epochs=2",
-                                "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)])
+                                *inputs, "model.backbone=resnet18", "trainer.max_epochs=2",
+                                "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)]
+    # the literal list form goes through train.py's argv rewrite (model.inputs is a dict of flags by default)
+    cfg = compose_cfg("train", rewrite_list_overrides(["train.py", *args], ROOT / "conf", "train")[1:])
     agg = run_experiment(cfg)
     assert np.isfinite(agg["r2_fz.mean"]) and np.isfinite(agg["val/r2_fz.mean"]) and agg["rmse_fz.mean"] > 0

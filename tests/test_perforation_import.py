@@ -295,6 +295,36 @@ def test_hdf5_event_free_by_marker_and_by_detection(tmp_path):
     assert man.iloc[0]["perforation_source"] == "none_detected" and man.iloc[0]["releases_rejected"] == 6
 
 
+def test_hdf5_time_unit_is_never_assumed(tmp_path):
+    """An HDF5 time in ms read as s would make a 4.5 s trace 4500 s long: a strftime time_format, an
+    unknown unit attribute or one contradicting the setting is refused, naming file and field; a
+    unit attribute that agrees (or none) is used as configured."""
+    import h5py
+
+    t, f, x, _ = squeezes(6)
+    cols = {"time": "t", "force": "fz", "depth": "z"}
+
+    def write(name: str, unit: str | None, scale: float = 1.0):
+        with h5py.File(tmp_path / name, "w") as h5:
+            h5["t"], h5["fz"], h5["z"] = t * scale, f, x
+            if unit is not None:
+                h5["t"].attrs["units"] = unit
+        return tmp_path / name
+
+    with pytest.raises(DataValidationError, match=r"time_format '%H:%M:%S' is not a unit") as err:
+        import_demonstrations([write("O1_1.h5", None)], tmp_path / "a.h5", cfg(format="hdf5", columns=cols, time_format="%H:%M:%S"))
+    assert err.value.field == "time_format" and "O1_1.h5" in str(err.value)
+    with pytest.raises(DataValidationError, match=r"unit is 'ticks'") as err:
+        import_demonstrations([write("O1_2.h5", "ticks")], tmp_path / "b.h5", cfg(format="hdf5", columns=cols))
+    assert err.value.field == "t" and "O1_2.h5" in str(err.value)
+    with pytest.raises(DataValidationError, match=r"unit is 'ms'.*time_format=s: set time_format=ms"):
+        import_demonstrations([write("O1_3.h5", "ms", 1000.0)], tmp_path / "c.h5", cfg(format="hdf5", columns=cols))
+    ms = open_store(import_demonstrations([tmp_path / "O1_3.h5"], tmp_path / "d.h5", cfg(format="hdf5", columns=cols, time_format="ms")))
+    assert ms.read(ms.recording_ids[0], "time")[-1] == pytest.approx(t[-1] - t[0])
+    plain = open_store(import_demonstrations([write("O1_4.h5", "seconds")], tmp_path / "e.h5", cfg(format="hdf5", columns=cols)))
+    assert plain.read(plain.recording_ids[0], "time")[-1] == pytest.approx(t[-1] - t[0])
+
+
 def test_false_alarm_metrics_by_hand():
     table = pd.DataFrame({"recording_id": ["a"] * 5 + ["b"] * 3, "t": [4, 0, 1, 2, 3, 0, 1, 2], "pred": [2, 0, 2, 2, 0, 0, 0, 1]})
     m = false_alarm_metrics(table, "pred", {"a": 30.0, "b": 90.0}, prefix="online.")
@@ -377,3 +407,20 @@ def test_fold_loop_reports_false_alarms_on_an_imported_store(mixed_store, tmp_pa
     assert agg["false_alarm.n_recordings.mean"] > 0 and "online.false_alarm.per_min.mean" in agg and "acc_level0.mean" in agg
     table1 = next(tmp_path.rglob("table1_cross_validation.md")).read_text()
     assert "event-free test recordings" in table1 and "alarm onsets per minute" in table1
+
+
+def test_tables_for_a_custom_perforation_experiment_by_name(tmp_path):
+    """``evaluate.py dataset=perforation mode=tables name=<experiment>``: Table I and the comparison
+    of any completed experiment by its name, in its report folder; an unknown name lists the known."""
+    from pipelines.families.perforation.tables import perforation_tables_from_runs
+    from pipelines.fold_loop import run_experiment
+    from tests.conftest import compose_cfg, tmp_overrides
+
+    common = ["size=smoke", *tmp_overrides(tmp_path)]
+    run_experiment(compose_cfg("train", ["experiment=perforation_force_ratio", "name=my_cutting_lab", *common]))
+    df = perforation_tables_from_runs(compose_cfg("evaluate", ["dataset=perforation", "mode=tables", "name=my_cutting_lab", *common]))
+    assert list(df["experiment"]) == ["my_cutting_lab"]
+    out = tmp_path / "reports/my_cutting_lab"
+    assert "Risk level 2" in (out / "table1_cross_validation.md").read_text() and "my_cutting_lab" in (out / "model_comparison.md").read_text()
+    with pytest.raises(ValueError, match="no completed experiment 'nope'.*my_cutting_lab"):
+        perforation_tables_from_runs(compose_cfg("evaluate", ["dataset=perforation", "mode=tables", "name=nope", *common]))

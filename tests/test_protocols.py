@@ -52,7 +52,7 @@ def test_holdout_by_user(n_users, trials, seed):
 
 def test_clear_errors():
     man = manifest(3, 2)
-    with pytest.raises(KeyError, match="valid: balanced_kfold, group_kfold, holdout, leave_one_group_out, variants"):
+    with pytest.raises(KeyError, match="valid: balanced_kfold, group_kfold, group_sets, holdout, leave_one_group_out, variants"):
         build_folds(man, {"name": "nonesuch"}, 0)
     with pytest.raises(KeyError, match="no column 'tissue'"):
         build_folds(man, {"name": "holdout", "group_col": "tissue", "train_groups": ["x"]}, 0)

@@ -39,6 +39,33 @@ def test_joblib_multirun_two_parallel_jobs(tmp_path):
     assert names == ["scleral_kalman_h500", "scleral_threshold_h500"]
 
 
+def test_sweep_jobs_of_one_experiment_keep_their_own_files_and_runs(tmp_path):
+    """Two parallel joblib jobs of one experiment (the issue's sweep): each job has its own
+    checkpoints, reports, metrics file and named mlflow parent run (paths.run_key =
+    <name>/<overrides>); a single run keeps the DVC chain's paths (checkpoints/<name>/)."""
+    run(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "experiment=scleral_lstm_h500", "model.lr=1e-3,3e-4",
+         "trainer.max_epochs=1", f"hydra.sweep.dir={tmp_path}/multirun"], tmp_path)
+    runs = {r.info.run_name: r for r in parents(f"sqlite:///{tmp_path}/mlflow.db")}
+    keys = sorted(runs)
+    assert len(keys) == 2 and all(k.startswith("scleral_lstm_h500/experiment=scleral_lstm_h500,model.lr=") for k in keys), keys
+    assert all(k.endswith(",size=smoke,trainer.max_epochs=1") and "paths.root" not in k for k in keys), keys
+    assert {runs[k].data.tags["surgforce.experiment"] for k in keys} == {"scleral_lstm_h500"}
+    assert {runs[k].data.params["model.lr"] for k in keys} == {"0.001", "0.0003"}
+    metrics = []
+    for k in keys:
+        assert (tmp_path / "checkpoints" / k / "holdout" / "best.ckpt").exists(), k
+        assert (tmp_path / "reports" / k / "folds_table.md").exists(), k
+        metrics.append((tmp_path / "reports" / "metrics" / f"{k}.json").read_text())
+        client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+        folds = client.search_runs([runs[k].info.experiment_id], f"tags.`mlflow.parentRunId` = '{runs[k].info.run_id}'")
+        assert [f.info.status for f in folds] == ["FINISHED"], k
+    assert metrics[0] != metrics[1]          # two trainings, two results: neither job overwrote the other
+    assert not (tmp_path / "checkpoints" / "scleral_lstm_h500" / "holdout").exists()
+    run(["experiment=scleral_lstm_h500", "trainer.max_epochs=1", f"hydra.run.dir={tmp_path}/single"], tmp_path)
+    assert (tmp_path / "checkpoints" / "scleral_lstm_h500" / "holdout" / "best.ckpt").exists()
+    assert (tmp_path / "reports" / "metrics" / "scleral_lstm_h500.json").exists()
+
+
 def test_ddp_gloo_two_cpu_processes(tmp_path):
     run(["experiment=scleral_lstm_h500", "trainer=ddp_cpu", "trainer.max_epochs=1", f"hydra.run.dir={tmp_path}/out"], tmp_path)
     (run_,) = parents(f"sqlite:///{tmp_path}/mlflow.db")

@@ -136,7 +136,7 @@ def _write(path: Path, rates: dict[str, float | None], manifest_rate: float | No
         for i, (rid, rate) in enumerate(rates.items()):
             n = 400
             meta = {"user": "U0", "trial": i, "condition": "C0", "sample_rate_hz": manifest_rate, "source": "test"}
-            w.add(rid, {"time": np.arange(n) / 200.0, "force": rng.normal(0, 10, (n, 2))}, meta,
+            w.add(rid, {"time": np.arange(n) / (rate or manifest_rate or 200.0), "force": rng.normal(0, 10, (n, 2))}, meta,
                   rates=None if rate is None else {"time": rate, "force": rate})
     return path
 
@@ -161,6 +161,34 @@ def test_rate_from_the_manifest_when_the_channel_has_none(tmp_path):
     assert store_sample_rate(open_store(_write(tmp_path / "m.h5", {"a": None}, manifest_rate=250.0))) == 250.0
     with pytest.raises(DataValidationError, match="no sample rate"):
         store_sample_rate(open_store(_write(tmp_path / "none.h5", {"a": None}, manifest_rate=None)))
+
+
+def test_a_clock_with_gaps_or_bursts_is_refused_naming_the_recording(tmp_path):
+    """A 2 kHz log that lost 30 ms would make every later window and horizon 30 ms off: refused at
+    import (naming the file) and when a store's rate is read (naming the recording); jitter is not."""
+    from datasets.scleral.rates import check_clock
+
+    log = interrogator_log(tmp_path / "U0_0.csv", "U0", 1, 2000.0, seconds=3.0)
+    df = pd.read_csv(log)
+    df.drop(index=range(2000, 2060)).to_csv(tmp_path / "U0_1.csv", index=False, float_format="%.6f")   # 30 ms lost at t = 1 s
+    log.unlink()
+    with pytest.raises(DataValidationError, match=r"not regular at 2000 Hz: 1 time step\(s\).*t = 0\.9995 s \(30\.5 ms = 61 periods: a gap\)") as err:
+        import_text_recordings(str(tmp_path / "*.csv"), tmp_path / "s.h5", import_cfg())
+    assert err.value.file.endswith("U0_1.csv") and err.value.recording == "U0-T001" and not (tmp_path / "s.h5").exists()
+    t = np.arange(1000) / 200.0
+    check_clock(t + np.random.default_rng(0).uniform(-1e-3, 1e-3, 1000), 200.0, "f", "r")      # jitter of 0.2 periods: fine
+    with pytest.raises(DataValidationError, match=r"a burst"):
+        check_clock(np.sort(np.r_[t, 0.5001]), 200.0, "f", "r")
+    with pytest.raises(DataValidationError, match=r"contradicts the recorded rate 1000 Hz"):
+        check_clock(t, 1000.0, "f", "r")
+    # a store written elsewhere with a gap: refused when its rate is read, naming the recording
+    with StoreWriter(tmp_path / "gap.h5", SCLERAL_SCHEMA) as w:
+        for rid, time in (("ok", t), ("gappy", np.r_[t[:500], t[520:]])):
+            w.add(rid, {"time": time, "force": np.zeros((len(time), 2))}, {"user": "U0", "trial": 0, "condition": "C0",
+                                                                          "sample_rate_hz": 200.0, "source": "test"},
+                  rates={"time": 200.0, "force": 200.0})
+    with pytest.raises(DataValidationError, match=r"recording 'gappy'.*a gap"):
+        store_sample_rate(open_store(tmp_path / "gap.h5"))
 
 
 def test_import_refuses_logs_of_different_rates(tmp_path):

@@ -107,3 +107,24 @@ def test_alarm_costs_report_the_judged_false_share_and_levels(tmp_path):
     assert dict(zip(costs["condition"], costs["level_mN"], strict=True)) == {"C0": "-", "C1": 160.0, "C1m": 141.5, "C3": "-"}
     note = (tmp_path / "alarm_costs.md").read_text()
     assert "5 validation recordings of x/holdout" in note and "141.5 mN" in note and "AlarmJudge" in note
+
+
+def test_false_alarms_are_counted_among_the_merged_alarms():
+    """A chattering warning (runs 2 samples apart, merge gap 5) is one alarm; false alarms are counted
+    among those merged alarms, so there are never more false alarms than alarms (C1m once reported
+    2145 false alarms against 269 alarms)."""
+    from pipelines.families.scleral.replay import merged_alarms
+
+    mag = np.zeros(100)
+    mag[60:64] = 200.0                                    # one unsafe event at 60..63 (threshold 160 mN)
+    warn = np.zeros(100, dtype=bool)
+    for s in (10, 13, 16, 19):                            # chatter: 4 runs of 1 sample, 2 apart -> one alarm, nothing unsafe near
+        warn[s] = True
+    warn[50:52] = warn[54:56] = True                      # two runs 2 apart -> one alarm, unsafe 60 within the look-back of 10
+    warn[80:82] = True                                    # a lone false alarm
+    got = merged_alarms(mag, warn, 160.0, lookback=10, merge_gap=5)
+    assert (got.n_alarms, got.n_false) == (3, 2)          # by hand: [10, 20) false, [50, 56) genuine, [80, 82) false
+    from pipelines.metrics.warning import event_counts
+
+    assert event_counts(mag, warn, 100.0, 160.0, 10, 5).n_false_alarms == 5   # the unmerged count the table showed: 4 + 1 runs
+    assert merged_alarms(mag, np.zeros(100, bool), 160.0, 10, 5) == type(got)(0, 0)

@@ -132,7 +132,7 @@ def test_datamodule_normalises_by_the_rig_and_augments_training_frames_only(smok
     img = train[0]["image"]
     assert img.min() >= -1.0 and img.max() <= 1.0
     i = train[0]["rec"][0].item(), train[0]["step"][0].item()
-    plain = preprocess(torch.from_numpy(dm.sequences[dm.all_ids[i[0]]].frames[i[1]][None]), (24, 32))
+    plain = preprocess(torch.from_numpy(store.read(dm.all_ids[i[0]], "frames", [i[1]])), (24, 32))
     assert not torch.allclose(img[0], plain[0])                      # augmented
 
 
@@ -209,3 +209,109 @@ def test_importer_refuses_a_pose_stream_shorter_than_the_video(tmp_path):
     with pytest.raises(DataValidationError, match="pose covers"):
         import_suture(index, tmp_path / "lab.h5", SutureImportConfig(frame_hw=(30, 40), video_rate_hz=30.0))
     assert not (tmp_path / "lab.h5").exists()
+
+
+def test_position_only_windows_hold_the_position_inputs_alone(smoke_suture):
+    # the position-only LSTM baseline: no encoder, windows of the 6 position inputs (standardised on training frames)
+    from models.suture.module import WindowForceModule
+
+    store = open_store(smoke_suture)
+    ids = store.recording_ids
+    dm = SutureDataModule(store, ids[:4], ids[4:6], ids[6:8], Rig(), (24, 32))
+    fw = FeatureWindows(dm, None, window=5, batch_size=8, position_only=True)
+    fw.setup()
+    assert fw.feature_dim == 0 and fw.features("test").shape == (len(dm.arrays("test")["y"]), 0)
+    tr = dm.splits["train"]
+    p = position_inputs(tr.pos, tr.rec)
+    mean, sd = fw.stats()
+    np.testing.assert_allclose(mean, p.mean(0), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(sd, p.std(0), rtol=1e-5)
+    batch = next(iter(fw.predict_dataloader()))
+    te = dm.splits["test"]
+    pt = position_inputs(te.pos, te.rec)
+    np.testing.assert_allclose(batch["frames"].numpy()[batch["index"].numpy()[:, -1]], pt[:8], rtol=1e-6)   # last step: the frame itself
+    np.testing.assert_allclose(batch["frames"].numpy()[batch["index"].numpy()[:, 0]], pt[[max(0, i - 4) for i in range(8)]], rtol=1e-6)
+    net = WindowForceModule(0, True, (8,), (4,))
+    net.set_feature_stats(mean, sd)
+    assert net(batch["frames"], batch["index"]).shape == (8,)
+
+
+def test_importer_converts_frame_times_to_seconds_from_the_first_frame(tmp_path):
+    # frame timestamps in ms on a wall clock (uneven steps), force / pose in ms on their own clocks: every
+    # stream is timed from its first sample, so force at frame k is 2 x (frame time k - frame time 0) in s
+    index = _write_raw(tmp_path)
+    for name in ("s1_force.csv", "s1_pose.csv"):
+        d = pd.read_csv(tmp_path / name)
+        d["time"] = 5_000.0 + 1000.0 * d["time"]
+        d.to_csv(tmp_path / name, index=False)
+    ft_ms = 1_765_000_000_000.0 + np.cumsum(np.r_[0.0, np.full(11, 33.0) + np.arange(11) % 2])   # 33 / 34 ms steps
+    pd.DataFrame({"t": ft_ms}).to_csv(tmp_path / "s1_times.csv", index=False, header=False)
+    idx = pd.read_csv(index)
+    idx["frame_times"] = "s1_times.csv"
+    idx.to_csv(index, index=False)
+    store = open_store(import_suture(index, tmp_path / "lab.h5", SutureImportConfig(frame_hw=(30, 40), time_format="ms")))
+    t = (ft_ms - ft_ms[0]) / 1000.0
+    np.testing.assert_allclose(store.read("rec1", "time"), t, atol=1e-6)
+    np.testing.assert_allclose(store.read("rec1", "force"), 2.0 * t, atol=1e-4)
+    np.testing.assert_allclose(store.read("rec1", "tool_pos")[:, 2], 90 + 2 * t, atol=1e-4)
+    # a frame clock that runs backwards is refused, naming the file
+    pd.DataFrame({"t": ft_ms[::-1]}).to_csv(tmp_path / "s1_times.csv", index=False, header=False)
+    with pytest.raises(DataValidationError, match="s1_times.csv"):
+        import_suture(index, tmp_path / "lab2.h5", SutureImportConfig(frame_hw=(30, 40), time_format="ms"))
+
+
+def test_frames_are_read_lazily_with_a_bounded_cache_and_batches_unchanged(smoke_suture):
+    # batches from the per-batch reads equal the frames decoded up front (the old all-in-RAM path), for the
+    # eval loader and for the augmented training loader under the same seed; the cache never exceeds its budget
+    from datasets.suture.frame_cache import FrameCache
+
+    store = open_store(smoke_suture)
+    ids = store.recording_ids
+    eager = {r: store.read(r, "frames") for r in ids[:6]}
+    one = eager[ids[0]][0].nbytes
+    dm = SutureDataModule(store, ids[:4], ids[4:5], ids[5:6], Rig(), (24, 32), batch_size=5, frames_per_epoch=40,
+                          frame_cache_mb=7.5 * one / 2**20)
+    dm.setup()
+    assert not hasattr(dm.sequences[ids[0]], "frames")
+    d = dm.splits["test"]
+    for b in dm.predict_dataloader():
+        want = np.stack([eager[d.rid[k]][d.step[k]] for k in range(len(d.rid))])[: len(b["y"])]
+        torch.testing.assert_close(b["image"], preprocess(torch.from_numpy(want), (24, 32)))
+        break
+    assert dm.frames.nbytes <= 7.5 * one and len(dm.frames._frames) == 7
+    torch.manual_seed(5)
+    lazy = [b["image"] for b in dm.train_dataloader()]
+    in_ram = SutureDataModule(store, ids[:4], ids[4:5], ids[5:6], Rig(), (24, 32), batch_size=5, frames_per_epoch=40)
+    in_ram.setup()
+    in_ram.frames = type("InRam", (), {"get": lambda self, rids, steps: np.stack([eager[r][s] for r, s in zip(rids, steps, strict=True)])})()
+    torch.manual_seed(5)
+    ref = [b["image"] for b in in_ram.train_dataloader()]
+    assert len(lazy) == len(ref) == 8
+    for x, y in zip(lazy, ref, strict=True):
+        torch.testing.assert_close(x, y, rtol=0, atol=0)
+    assert dm.frames.nbytes <= 7.5 * one
+    cache = FrameCache(store, 0)
+    np.testing.assert_array_equal(cache.get([ids[1], ids[0], ids[1]], [3, 0, 1]), np.stack([eager[ids[1]][3], eager[ids[0]][0], eager[ids[1]][1]]))
+    assert cache.nbytes == 0 and cache.decoded == 3
+    with pytest.raises(ValueError, match="budget"):
+        FrameCache(store, -1)
+
+
+def test_a_blind_test_set_redraws_only_the_test_sequences(tmp_path):
+    plan = sequence_plan(["Skin2"], [1], [75, 45], [1.0], 1, [90, 30], [2.0], 1)
+    a = open_store(simulate_store(tmp_path / "a.h5", plan, (12, 16), 4.0, seed=0, progress=False))
+    b = open_store(simulate_store(tmp_path / "b.h5", plan, (12, 16), 4.0, seed=0, progress=False, test_seed=7, test_views=(90, 30)))
+    assert a.recording_ids == b.recording_ids
+    for rid in a.recording_ids:
+        same = np.array_equal(a.read(rid, "force"), b.read(rid, "force")) and np.array_equal(a.read(rid, "frames"), b.read(rid, "frames"))
+        assert same == ("-v75-" in rid or "-v45-" in rid), rid       # training views identical, test views fresh
+    with pytest.raises(ValueError, match="test_views"):
+        simulate_store(tmp_path / "c.h5", plan, (12, 16), 4.0, test_seed=7)
+
+
+def test_sequence_plan_refuses_more_test_targets_per_cell_than_targets():
+    from datasets.suture.generate import sequence_plan
+    with pytest.raises(ValueError, match="test_targets_per_cell = 4 must be 0..3"):
+        sequence_plan(["Skin1"], [1], [75], [1.0], 1, [90], [1.0, 2.0, 3.0], 4)
+    assert len(sequence_plan(["Skin1"], [1], [75], [1.0], 1, [90], [1.0, 2.0, 3.0], 3)) == 1 + 3
+    assert len(sequence_plan(["Skin1"], [1], [75], [1.0], 1, [90], [1.0], 0)) == 1          # no test sequences (benchmarks)

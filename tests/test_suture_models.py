@@ -122,6 +122,7 @@ def _fold_metrics():
         for skin in ("Skin1", "Skin2"):
             for c in (1, 2):
                 m[f"rmse_{meth}.{skin}.c{c}"], m[f"maxae_{meth}.{skin}.c{c}"] = 0.1 * (j + 1), 0.5
+        m[f"val/rmse_{meth}"] = 0.1 * (j + 1)              # selection: on the validation sequences
     return m
 
 
@@ -135,13 +136,22 @@ def test_table2_marks_the_best_row_and_the_margin_over_the_strongest_baseline():
     assert "n = 4" in rows.loc["Proposed network", col] and "beats the strongest baseline" in verdict
     worse = _fold_metrics()
     for k in list(worse):
-        if k.startswith("rmse_proposed"):
+        if k.startswith(("rmse_proposed", "val/rmse_proposed")):
             worse[k] = 1.0
     _, verdict = table2([worse], [90, 65, 55, 30])
-    assert verdict.startswith("A trivial baseline wins")
+    assert "A trivial baseline wins" in verdict and "chosen on the validation RMSE" in verdict
 
 
 def test_table1_has_the_skin_condition_cells_and_the_baseline():
     df, note = table1([_fold_metrics()])
     assert list(df["Soft object"]) == ["Skin1", "Skin1", "Skin2", "Skin2", "All test dataset"]
     assert "ridge_position" in note and df.iloc[0]["margin (N, + = proposed better)"] == "+0.1000"
+
+
+def test_table2_verdict_follows_the_sign_of_the_margin():
+    """Chosen best on validation but worse than the baseline on the test views: the verdict says so."""
+    m = _fold_metrics()
+    for v in (90, 65, 55, 30):
+        m[f"rmse_proposed.v{v}"] = m[f"rmse_ridge_position.v{v}"] + 0.1
+    _, verdict = table2([m], [90, 65, 55, 30])
+    assert "does not beat the strongest baseline" in verdict and "margin -0.1000 N" in verdict

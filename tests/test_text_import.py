@@ -48,6 +48,19 @@ def test_short_row_is_reported_as_a_short_row(tmp_path):
         DelimitedTable(write(tmp_path / "d.csv", "t;fx;fy\n0,1,2\n"), "d", fmt=TextFormat(delimiter=";", header=False))
 
 
+def test_has_answers_false_for_any_reference_that_is_not_a_column(tmp_path):
+    """A name asked of a headerless table (its columns are indices) is not a column: False, not a ValueError."""
+    (tmp_path / "bare.txt").write_text("0.0,1.0\n0.1,2.0\n")
+    bare = DelimitedTable(tmp_path / "bare.txt", "r1", header=False)
+    assert bare.has(0) and bare.has(1) and bare.has("1")
+    assert not bare.has("time") and not bare.has(2) and not bare.has(None) and not bare.has(1.5j)
+    with pytest.raises(DataValidationError, match=r"column 'time' for 'time' not found"):
+        bare.column("time", "time")
+    (tmp_path / "named.txt").write_text("time,fz\n0.0,1.0\n")
+    named = DelimitedTable(tmp_path / "named.txt", "r1")
+    assert named.has("fz") and named.has(1) and not named.has(5) and not named.has("fx")
+
+
 def test_comment_lines_only_is_no_data(tmp_path):
     with pytest.raises(DataValidationError, match="no data rows"):
         DelimitedTable(write(tmp_path / "c.csv", "t,fx\n# nothing recorded\n"), "c")

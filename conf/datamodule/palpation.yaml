@@ -9,14 +9,9 @@ spec:
   rate_hz: ${dataset.resample_hz}
   duration_tolerance_s: ${dataset.duration_tolerance_s}
   outputs: ${model.outputs}
-inputs:
-  _target_: datasets.palpation.datamodule.input_spec
-  video: ${model.inputs.video}
-  imu: ${model.inputs.imu}
-  modulus: ${model.inputs.modulus}
-  grey: ${oc.select:model.inputs.grey,0}
-  kinematics: ${oc.select:model.inputs.kinematics,false}
-  only: ${oc.select:model.inputs.only,null}
+inputs:                      # model.inputs as flags {video, imu, modulus, kinematics, grey, only} or a list of inputs
+  _target_: datasets.palpation.datamodule.inputs_from_config
+  node: ${model.inputs}
 backbone: ${model.backbone}
 weights: ${model.weights}
 input_size: ${model.input_size}

@@ -12,6 +12,8 @@ simulate:
   skins: [Skin1, Skin2]                   # 387.23 / 68.26 kPa
   conditions: [1, 2]                      # start / end of a stitch
   frame_encoding: {kind: jpeg, quality: 95}   # raw 320 x 240 x 60 Hz frames would take about 56 GB at paper size
+  test_seed: null                         # null: the test sequences from `seed` too; a number: a fresh (blind) test set from it,
+                                          # the training sequences unchanged (experiment=suture_table1_blind, its own store)
 
 # the robot's rig: the tool position is normalised by its fixed travel (mm), never by the data
 rig:
@@ -36,6 +38,8 @@ sizes:
 loader:
   batch_size: 10            # frames per batch of the image networks (the paper: 10)
   window_batch_size: 64     # windows per batch of the temporal networks
+  frame_cache_mb: 1024      # frames are read from the store per batch; decoded ones are kept up to this many MiB
+                            # (default size: every frame of a fold fits, decoded once; paper size: ~42 GB decoded, bounded here)
 plots:
   trace_views: [85, 70, 55, 40]   # Fig. 6: one test sequence per view (skins and conditions in turn)
 table_views: [90, 65, 55, 30]      # the columns of Table 2 (the paper's), beside all views

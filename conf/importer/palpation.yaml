@@ -9,7 +9,9 @@ exclude: []                      # globs of index files to leave out
 out: ${paths.data_dir}/palpation_imported.h5
 settings:
   frame_size: 64              # frames are resized to 64 x 64 (the simulated stores' size); [H, W]; null keeps the recorded size
-  frame_encoding: raw         # raw | png | jpeg, or {kind: jpeg, quality: 95} (datasets/store/frames.py)
+  frame_encoding: raw         # raw | png | jpeg | video_ref, or {kind: jpeg, quality: 95} (datasets/store/frames.py);
+                              # video_ref keeps the video file's path (+ size, mtime) and frame indices and decodes
+                              # frames from it on demand (the video must stay where it was; a change is refused)
   frame_exclude: []           # globs of image files in a frame folder to leave out, e.g. ['*_thumb.png']
   video_rate_hz: 30.0         # frames timed by index (no frame_times file), and the rate of the 'frame' time unit
   force_rate_hz: 1000.0       # a headerless single-column (Fz) force file, or force_columns.time=null

@@ -1,6 +1,9 @@
 # All paths are relative to the repository root (the working directory).
 root: .
 data_dir: ${paths.root}/data
-checkpoint_dir: ${paths.root}/checkpoints/${name}
-report_dir: ${paths.root}/reports/${name}
-metrics_file: ${paths.root}/reports/metrics/${name}.json
+# The key of this job's files and mlflow run name: the experiment name; in a multirun
+# <name>/<overrides>, so the jobs of a sweep never share folders (pipelines/job_key.py).
+run_key: ${job_key:${name}}
+checkpoint_dir: ${paths.root}/checkpoints/${paths.run_key}
+report_dir: ${paths.root}/reports/${paths.run_key}
+metrics_file: ${paths.root}/reports/metrics/${paths.run_key}.json

@@ -4,8 +4,10 @@ common rate), inputs as the model variant asks (video features, IMU, kinematics,
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import lightning as L
 import numpy as np
@@ -47,6 +49,44 @@ def input_spec(video: bool = True, imu: bool = True, modulus: bool = True, grey:
             raise KeyError(f"model.inputs.only: unknown input(s) {bad}; valid: {', '.join(INPUTS)}")
         video, imu, kinematics, modulus = (n in names for n in INPUTS)
     return InputSpec(bool(video), bool(imu), bool(modulus), int(grey or 0), bool(kinematics))
+
+
+def inputs_from_config(node: Any = None) -> InputSpec:
+    """``model.inputs`` in either form as an ``InputSpec``: a list of input names (the issue's
+    ``model.inputs=[video,kinematics]``: exactly those), or the node of flags {video, imu, modulus,
+    kinematics, grey, only} (``model.inputs.imu=false``, ``model.inputs.only=[kinematics]``); None: the
+    default (video, IMU, modulus)."""
+    if node is None:
+        return input_spec()
+    if isinstance(node, str):
+        return input_spec(only=[node])
+    if isinstance(node, Mapping):
+        unknown = sorted(set(node) - {"video", "imu", "modulus", "grey", "kinematics", "only"})
+        if unknown:
+            raise KeyError(f"model.inputs: unknown key(s) {unknown}; flags: video, imu, modulus, kinematics, grey, only "
+                           f"(or a list of inputs, e.g. model.inputs=[video,kinematics])")
+        return input_spec(**dict(node))
+    names = [str(n) for n in node]
+    if not names:
+        raise ValueError(f"model.inputs=[]: at least one input of {', '.join(INPUTS)}")
+    return input_spec(only=names)
+
+
+def check_kinematics_columns(store: RecordingStore, rec_ids: list[str]) -> None:
+    """Refuse recordings whose kinematics columns (the manifest's ``kinematics_columns``: names in
+    channel order) differ in names or order: one encoder input means one meaning per channel."""
+    man = store.manifest.set_index("recording_id")
+    if "kinematics_columns" not in man.columns:
+        return
+    named = [(rid, str(man.loc[rid, "kinematics_columns"]).split()) for rid in rec_ids
+             if isinstance(man.loc[rid, "kinematics_columns"], str) and man.loc[rid, "kinematics_columns"]]
+    for rid, names in named[1:]:
+        first, ref = named[0]
+        if names != ref:
+            how = "in another order" if sorted(names) == sorted(ref) else "other columns"
+            raise DataValidationError(str(store.path), f"kinematics columns {names} differ from those of recording '{first}' {ref} ({how}): "
+                                      "import the recordings into one store with one importer.settings.kinematics_columns.channels "
+                                      "(the importer reorders the same columns)", rid, "kinematics_columns")
 
 
 class MissingInputError(DataValidationError):
@@ -199,6 +239,7 @@ class PalpationDataModule(L.LightningDataModule):
             self.imu_dim = int(m.shape[1])
             self.stats["imu"] = (m.mean(0), np.maximum(m.std(0), 1e-6))
         if self.inputs.kinematics:
+            check_kinematics_columns(self.store, self.all_ids)
             widths = {rid: self.items[rid]["kinematics"].shape[1] for rid in self.all_ids}
             if len(set(widths.values())) > 1:
                 raise DataValidationError(str(self.store.path), f"recordings log different numbers of kinematics channels {sorted(set(widths.values()))} "

@@ -15,7 +15,9 @@ character or 'whitespace'; comment; strip_trailing). Every clock has a unit (``t
 us | frame, the last a frame index timed at ``video_rate_hz``). A file with a header but no time
 column is refused unless its time column is mapped to null (then, and only then, samples are timed
 at the stream's rate). Frames are resized to ``frame_size`` (an int, [H, W], or null: the recorded
-size) and stored with ``frame_encoding`` (raw by default). Streams are aligned at their start times
+size) and stored with ``frame_encoding`` (raw by default; ``video_ref`` keeps a reference to a video
+file and decodes the frames from it on demand). Kinematics columns are matched by name across
+recordings (reordered to the first recording's; other columns refused). Streams are aligned at their start times
 (as the paper does); durations that differ by more than ``duration_tolerance_s`` are an error.
 Nothing is written unless every recording passes.
 """
@@ -28,13 +30,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 from omegaconf import DictConfig
 
 from datasets.palpation.schema import IMU_CHANNELS, PALPATION_SCHEMA
 from datasets.store.errors import DataValidationError
-from datasets.store.files import as_patterns, filename_fields, select_files, unique_ids
-from datasets.store.frames import FrameEncoding, decode_source_frames
+from datasets.store.files import as_patterns, distinct_labels, filename_fields, read_index, select_files, unique_ids
+from datasets.store.frames import FrameEncoding, VideoSource, decode_source_frames, fit_frame, scan_video
 from datasets.store.tabular import TIME_SCALE, DelimitedTable, TextFormat
 from datasets.store.writer import StoreWriter
 
@@ -63,7 +64,7 @@ class PalpationImportConfig:
     time_units: dict[str, str] = field(default_factory=lambda: {s: "s" for s in STREAMS})
     frame_time_column: Any = 0             # column of the frame_times file (name or 0-based index)
     text: dict[str, Any] = field(default_factory=dict)   # TextFormat of every text file (header: detected)
-    frame_encoding: Any = "raw"            # raw | png | jpeg, or {kind: jpeg, quality: 95}
+    frame_encoding: Any = "raw"            # raw | png | jpeg | video_ref (decoded from the video file on demand), or {kind: jpeg, quality: 95}
     frame_exclude: list[str] = field(default_factory=list)   # globs of image files in a frame folder to leave out
     filename_pattern: str | None = None    # regex on the force file's stem: named groups fill empty index columns and become manifest columns
 
@@ -112,12 +113,11 @@ class PalpationImportConfig:
         return cls(**data)
 
 
-def _resize(img: np.ndarray, hw: tuple[int, int] | None) -> np.ndarray:
-    import cv2
-
-    if hw is None or img.shape[:2] == hw:
-        return img[..., ::-1]
-    return cv2.resize(img, (hw[1], hw[0]), interpolation=cv2.INTER_AREA)[..., ::-1]
+def reference_frames(path: Path, hw: tuple[int, int] | None, rec_id: str) -> np.ndarray:
+    """(T, H, W, 3) uint8 of zeros without the memory (a broadcast view): the frame count and fitted
+    shape of a video file, for a ``video_ref`` store, which decodes the frames from the file on demand."""
+    n, shape = scan_video(path, rec_id, lambda img: fit_frame(img, hw))
+    return np.broadcast_to(np.zeros(shape, dtype=np.uint8), (n, *shape))
 
 
 def read_video(path: Path, size: int | tuple[int, int] | None, rec_id: str, exclude: list[str] | None = None) -> np.ndarray:
@@ -126,7 +126,7 @@ def read_video(path: Path, size: int | tuple[int, int] | None, rec_id: str, excl
     be one size)."""
 
     hw = None if size is None else ((int(size), int(size)) if isinstance(size, (int, np.integer)) else tuple(size))
-    frames = decode_source_frames(path, rec_id, lambda img: _resize(img, hw), exclude)
+    frames = decode_source_frames(path, rec_id, lambda img: fit_frame(img, hw), exclude)
     sizes = sorted({f.shape for f in frames})
     if len(sizes) > 1:
         raise DataValidationError(str(path), f"frames of different sizes {sizes[:3]}: set importer.settings.frame_size", rec_id, "video")
@@ -242,29 +242,21 @@ def _duration(t: np.ndarray) -> float:
     return float(t[-1] - t[0] + (np.median(np.diff(t)) if len(t) > 1 else 0.0))
 
 
-def _read_index(index_csv: Path) -> pd.DataFrame:
-    if not index_csv.exists():
-        raise DataValidationError(str(index_csv), "index file does not exist")
-    index = pd.read_csv(index_csv, dtype=str, keep_default_na=False)
-    for col in ("recording_id", "force"):
-        if col not in index.columns:
-            raise DataValidationError(str(index_csv), f"index has no column '{col}'; columns: {list(index.columns)}", field=col)
-    return index
-
-
 def import_palpation(index_csv: str | Path | list, out_path: str | Path, cfg: PalpationImportConfig) -> Path:
     """Import every recording listed in ``index_csv`` (one index file or a list of them) into one store."""
     indexes = [Path(p) for p in (index_csv if isinstance(index_csv, (list, tuple)) else [index_csv])]
     planned = []
+    labels = distinct_labels(indexes)
     for index_path in indexes:
-        index = _read_index(index_path)
+        index = read_index(index_path, ("recording_id", "force"))
         for i, row in index.iterrows():
             row = {k: (v.strip() if isinstance(v, str) else v) for k, v in row.items()}
             if cfg.filename_pattern:
                 found = filename_fields(index_path.parent / row["force"], cfg.filename_pattern)
                 row.update({k: v for k, v in found.items() if not row.get(k)})
                 row["_fields"] = list(found)   # file-name fields become manifest columns
-            row["recording_id"] = row.get("recording_id") or f"{index_path.stem}-line{i + 2}"
+            # default: the index file's name (with its folders where two index files share a name) and line
+            row["recording_id"] = row.get("recording_id") or f"{labels[index_path.resolve()]}-line{i + 2}"
             for col in ("operator", "tissue", "task"):
                 if not row.get(col):
                     raise DataValidationError(str(index_path), f"line {i + 2}: no '{col}' (an index column or a filename_pattern group)",
@@ -272,13 +264,25 @@ def import_palpation(index_csv: str | Path | list, out_path: str | Path, cfg: Pa
             planned.append((index_path, i, row))
     # a clash names both source lines and force files before anything is read
     unique_ids((r["recording_id"], f"{p}:line {i + 2} (force {r['force']})") for p, i, r in planned)
-    with StoreWriter(out_path, PALPATION_SCHEMA, frame_encoding=FrameEncoding.from_config(cfg.frame_encoding)) as writer:
+    encoding = FrameEncoding.from_config(cfg.frame_encoding)
+    kin_ref: tuple[list[str], Path] | None = None   # the first recording's kinematics columns and file
+    with StoreWriter(out_path, PALPATION_SCHEMA, frame_encoding=encoding) as writer:
         for index_path, _, row in planned:
-            writer.add(*_recording(index_path, row, cfg))
+            if encoding.is_reference and row.get("video"):   # refused before anything is decoded
+                encoding.sources[row["recording_id"]] = video_source(index_path.parent / row["video"], cfg.frame_hw, row["recording_id"])
+            rid, channels, meta = _recording(index_path, row, cfg, reference=encoding.is_reference)
+            if "kinematics" in channels:
+                kin_ref = kin_ref or (meta["kinematics_columns"].split(), index_path.parent / row["kinematics"])
+                channels["kinematics"], meta["kinematics_columns"] = same_kinematics_columns(
+                    channels["kinematics"], meta["kinematics_columns"].split(), kin_ref, index_path.parent / row["kinematics"], rid)
+            writer.add(rid, channels, meta)
     return Path(out_path)
 
 
-def _recording(index_csv: Path, row: dict[str, str], cfg: PalpationImportConfig) -> tuple[str, dict[str, np.ndarray], dict[str, Any]]:
+def _recording(index_csv: Path, row: dict[str, str], cfg: PalpationImportConfig,
+               reference: bool = False) -> tuple[str, dict[str, np.ndarray], dict[str, Any]]:
+    """One recording's channels and metadata; ``reference`` (frame encoding video_ref): the frames
+    are a zero-copy placeholder of the video's frame count and fitted shape (the store keeps no pixels)."""
     base, rid = index_csv.parent, row["recording_id"]
     t_f, force, axes = read_force(base / row["force"], cfg, rid)
     channels: dict[str, np.ndarray] = {"time": t_f - t_f[0], "force": force.astype(np.float32)}
@@ -294,7 +298,8 @@ def _recording(index_csv: Path, row: dict[str, str], cfg: PalpationImportConfig)
         durations["kinematics"] = _duration(t_k)
         meta["kinematics_columns"] = " ".join(names)
     if row.get("video"):
-        frames = read_video(base / row["video"], cfg.frame_hw, rid, cfg.frame_exclude)
+        frames = (reference_frames(base / row["video"], cfg.frame_hw, rid) if reference
+                  else read_video(base / row["video"], cfg.frame_hw, rid, cfg.frame_exclude))
         if row.get("frame_times"):
             ft = read_frame_times(base / row["frame_times"], cfg, rid)
             if len(ft) != len(frames):
@@ -319,6 +324,34 @@ def _recording(index_csv: Path, row: dict[str, str], cfg: PalpationImportConfig)
                  "force_axes": axes, "has_video": "frames" in channels, "has_imu": "imu_left" in channels,
                  "has_kinematics": "kinematics" in channels, "source": str(index_csv), "duration_s": min(durations.values())})
     return rid, channels, meta
+
+
+def same_kinematics_columns(kin: np.ndarray, names: list[str], reference: tuple[list[str], Path], path: Path,
+                            rec_id: str) -> tuple[np.ndarray, str]:
+    """(T, K) kinematics in the column order of the store's first recording (``reference``: its
+    names and file), and the names as the manifest keeps them. The same columns in another order are
+    reordered (logged); other columns are refused, naming both files and the columns that differ."""
+    ref_names, ref_path = reference
+    if names == ref_names:
+        return kin, " ".join(names)
+    if sorted(names) != sorted(ref_names):
+        only_here, only_there = sorted(set(names) - set(ref_names)), sorted(set(ref_names) - set(names))
+        raise DataValidationError(str(path), f"kinematics columns {names} differ from those of '{ref_path}' {ref_names} "
+                                             f"(only here: {only_here}; only there: {only_there}): one store holds one set of kinematics "
+                                             "channels; choose them with importer.settings.kinematics_columns.channels=[...]", rec_id, "kinematics")
+    log.info("recording %s: kinematics columns of %s reordered to those of %s (%s)", rec_id, path, ref_path, " ".join(ref_names))
+    order = [names.index(n) for n in ref_names]
+    return np.ascontiguousarray(kin[:, order]), " ".join(ref_names)
+
+
+def video_source(path: Path, hw: tuple[int, int] | None, rec_id: str) -> VideoSource:
+    """The reference a ``video_ref`` store keeps to a recording's video file (a folder of images is refused)."""
+    if path.is_dir():
+        raise DataValidationError(str(path), "frame_encoding video_ref refers to a video file, this is a folder of images: "
+                                             "use importer.settings.frame_encoding=raw, png or jpeg", rec_id, "video")
+    if not path.exists():
+        raise DataValidationError(str(path), "video file does not exist", rec_id, "video")
+    return VideoSource.of(path, hw)
 
 
 def import_from_config(cfg: DictConfig) -> Path:

@@ -191,12 +191,38 @@ def detect_perforation(force_N: np.ndarray, sample_rate_hz: float, det: DropDete
     return e.index, e.f_p
 
 
+TIME_UNIT_ATTRS = ("unit", "units")   # attributes an HDF5 time dataset may name its unit in
+
+
+def hdf5_time_scale(path: Path, cfg: PerforationImportConfig, rec_id: str, attrs: dict[str, Any]) -> float:
+    """Seconds per unit of an HDF5 time dataset: the configured ``time_format`` (s | ms | us; a
+    strftime pattern is for text files), checked against a ``unit`` / ``units`` attribute of the
+    dataset when it has one. Anything else is refused, naming the file and the setting."""
+    field_ = str(cfg.columns.get("time"))
+    if cfg.time_format not in TIME_SCALE:
+        raise DataValidationError(str(path), f"time_format {cfg.time_format!r} is not a unit of numeric times ({', '.join(TIME_SCALE)}); "
+                                             "HDF5 times are numbers: set importer.settings.time_format to their unit", rec_id, "time_format")
+    for key in TIME_UNIT_ATTRS:
+        if key in attrs:
+            unit = str(attrs[key]).strip().lower()
+            unit = {"sec": "s", "second": "s", "seconds": "s", "msec": "ms", "millisecond": "ms", "milliseconds": "ms",
+                    "usec": "us", "µs": "us", "microsecond": "us", "microseconds": "us"}.get(unit, unit)
+            if unit not in TIME_SCALE:
+                raise DataValidationError(str(path), f"dataset {field_!r} says its unit is {attrs[key]!r} (attribute '{key}'), not one of "
+                                                     f"{', '.join(TIME_SCALE)}: convert the times to s, ms or us", rec_id, field_)
+            if unit != cfg.time_format:
+                raise DataValidationError(str(path), f"dataset {field_!r} says its unit is {attrs[key]!r} (attribute '{key}') but "
+                                                     f"importer.settings.time_format={cfg.time_format}: set time_format={unit}", rec_id, field_)
+    return TIME_SCALE[cfg.time_format]
+
+
 def _read_hdf5(path: Path, cfg: PerforationImportConfig, rec_id: str) -> dict[str, np.ndarray]:
     try:
         h5 = h5py.File(path, "r")
     except OSError as exc:
         raise DataValidationError(str(path), f"not a readable HDF5 file: {exc}", rec_id) from exc
-    out = {}
+    out: dict[str, np.ndarray] = {}
+    time_attrs: dict[str, Any] = {}
     with h5:
         for role, ref in cfg.columns.items():
             if ref is None:
@@ -208,8 +234,10 @@ def _read_hdf5(path: Path, cfg: PerforationImportConfig, rec_id: str) -> dict[st
             if bad.any():
                 raise DataValidationError(str(path), f"sample {int(np.argmax(bad))}: value {arr[bad][0]} is not finite", rec_id, str(ref))
             out[role] = arr
+            if role == "time":
+                time_attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in h5[str(ref)].attrs.items()}
     if "time" in out:
-        t = out["time"] * TIME_SCALE.get(cfg.time_format, 1.0)
+        t = out["time"] * hdf5_time_scale(path, cfg, rec_id, time_attrs)
         steps = np.diff(t)
         if (steps <= 0).any():
             i = int(np.argmax(steps <= 0)) + 1

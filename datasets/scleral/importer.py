@@ -12,7 +12,8 @@ is refused naming both.
 
 The sample rate of each file is 1 / the median time step; it is written as the channels' ``rate_hz``
 attribute and the manifest's ``sample_rate_hz``, and training reads it from there
-(``datasets.scleral.rates``). Files of different rates are refused (one store per rate).
+(``datasets.scleral.rates``). Files of different rates are refused (one store per rate), and so is a
+file whose clock has gaps or bursts (``rates.check_clock``).
 
 Nothing is written unless every file passes: the store is built through ``StoreWriter``, which
 renames into place only at the end.
@@ -31,7 +32,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from datasets.scleral.fbg import FBGCalibration, force_from_shifts
-from datasets.scleral.rates import same_rate
+from datasets.scleral.rates import check_clock, same_rate
 from datasets.scleral.schema import SCLERAL_SCHEMA
 from datasets.store.errors import DataValidationError
 from datasets.store.files import as_patterns, compose_id, filename_fields, select_files, unique_ids
@@ -165,6 +166,7 @@ def import_text_recordings(files: str | Path | Sequence[str | Path], out_path: s
         for f, rid, meta in planned:
             arrays = read_text_recording(f, cfg, rid, calibration)
             rate = sample_rate(arrays["time"])
+            check_clock(arrays["time"], rate, str(f), rid)
             if first is None:
                 first = (rate, f)
             elif not same_rate(rate, first[0]):

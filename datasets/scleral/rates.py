@@ -5,6 +5,9 @@ recording's force channel (the manifest's ``sample_rate_hz`` for a store without
 ``dataset.sample_rate_hz`` is null by default; a number there is an assertion, and a store
 recorded at another rate is refused, naming both rates and the override. A store whose recordings
 have different rates is refused too (import each rate into its own store, or resample first).
+Every setting in ms becomes a count of samples, which holds only on a regular clock: a recording
+whose time steps leave 0.5-1.5 sample periods (a gap of dropped samples, a burst) or whose clock
+contradicts its rate is refused, naming the recording and the first bad step (``check_clock``).
 """
 
 from __future__ import annotations
@@ -16,10 +19,12 @@ import numpy as np
 from datasets.store.errors import DataValidationError
 from datasets.store.reader import RecordingStore
 
-__all__ = ["RATE_CHANNEL", "RATE_TOLERANCE", "ms_to_samples", "recording_rate", "same_rate", "store_sample_rate", "task_sample_rate"]
+__all__ = ["CLOCK_TOLERANCE", "RATE_CHANNEL", "RATE_TOLERANCE", "check_clock", "ms_to_samples", "recording_rate", "same_rate",
+           "store_sample_rate", "task_sample_rate"]
 
 RATE_CHANNEL = "force"    # the channel whose rate_hz sets the task's sampling
 RATE_TOLERANCE = 0.005    # relative: rates closer than 0.5 % are one rate (a median over a jittery clock)
+CLOCK_TOLERANCE = 0.5     # a time step may differ from the sample period by half a period (jitter), no more
 
 
 def ms_to_samples(ms: float, sample_rate_hz: float) -> int:
@@ -30,6 +35,29 @@ def ms_to_samples(ms: float, sample_rate_hz: float) -> int:
 def same_rate(a: float, b: float, tolerance: float = RATE_TOLERANCE) -> bool:
     """Whether two sample rates (Hz) agree within the relative ``tolerance``."""
     return abs(float(a) - float(b)) <= tolerance * max(abs(float(a)), abs(float(b)))
+
+
+def check_clock(time_s: np.ndarray, rate_hz: float, file: str, rec_id: str, field: str = "time") -> None:
+    """Refuse a (T,) time axis (s) that is not a regular clock at ``rate_hz``: its median step more
+    than ``RATE_TOLERANCE`` from the period, or any step outside (1 +- ``CLOCK_TOLERANCE``) periods
+    (a gap: dropped samples; a burst). The error names the file, the recording and the first bad step."""
+    t = np.asarray(time_s, dtype=float)
+    if len(t) < 2:
+        return
+    steps, period = np.diff(t), 1.0 / float(rate_hz)
+    median = float(np.median(steps))
+    if not same_rate(1.0 / median if median > 0 else 0.0, float(rate_hz)):
+        raise DataValidationError(file, f"the clock's median step {median * 1e3:.4g} ms ({1.0 / median if median > 0 else 0.0:g} Hz) "
+                                        f"contradicts the recorded rate {float(rate_hz):g} Hz (rate_hz): re-import the recording", rec_id, field)
+    bad = np.flatnonzero(np.abs(steps - period) > CLOCK_TOLERANCE * period)
+    if len(bad):
+        i = int(bad[0])
+        kind = "a gap" if steps[i] > period else "a burst"
+        raise DataValidationError(file, f"the clock is not regular at {float(rate_hz):g} Hz: {len(bad)} time step(s) outside "
+                                        f"{1 - CLOCK_TOLERANCE:g}-{1 + CLOCK_TOLERANCE:g} sample periods, the first at t = {t[i]:.6g} s "
+                                        f"({steps[i] * 1e3:.4g} ms = {steps[i] / period:.3g} periods: {kind}); windows and horizons "
+                                        "are counted in samples: resample onto a regular clock or split the recording at the gap",
+                                  rec_id, field)
 
 
 def recording_rate(store: RecordingStore, rec_id: str, channel: str = RATE_CHANNEL) -> float:
@@ -47,11 +75,14 @@ def recording_rate(store: RecordingStore, rec_id: str, channel: str = RATE_CHANN
 
 def store_sample_rate(store: RecordingStore, ids: list[str] | None = None, channel: str = RATE_CHANNEL) -> float:
     """The one sample rate (Hz) of the recordings ``ids`` (default: all of the store). Recordings of
-    different rates are refused, naming one recording of each rate."""
+    different rates, or with an irregular clock (``check_clock``), are refused, naming one recording."""
     ids = store.recording_ids if ids is None else list(ids)
     if not ids:
         raise DataValidationError(str(store.path), "no recordings: no sample rate", field="rate_hz")
     rates = {rid: recording_rate(store, rid, channel) for rid in ids}
+    for rid, rate in rates.items():
+        if store.has_channel(rid, "time"):
+            check_clock(store.read(rid, "time"), rate, str(store.path), rid)
     groups: dict[float, list[str]] = {}
     for rid, rate in rates.items():
         key = next((r for r in groups if same_rate(r, rate)), rate)

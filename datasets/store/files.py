@@ -64,6 +64,22 @@ def unique_ids(ids_and_files: Iterable[tuple[str, str | Path]]) -> dict[str, Pat
     return seen
 
 
+def distinct_labels(paths: Sequence[str | Path]) -> dict[Path, str]:
+    """A short label per file for default recording ids: its stem, preceded by as many parent folder
+    names (joined with '-') as it takes to tell files of the same stem apart (``lab1/index.csv`` and
+    ``lab2/index.csv`` -> 'lab1-index', 'lab2-index'; a lone ``index.csv`` -> 'index')."""
+    files = [Path(p).resolve() for p in paths]
+    parts = {f: [*f.parent.parts[1:], f.stem] for f in files}
+    labels: dict[Path, str] = {}
+    for f in files:
+        depth = 1
+        rivals = [g for g in files if g != f]
+        while depth < len(parts[f]) and any(parts[g][-depth:] == parts[f][-depth:] for g in rivals):
+            depth += 1
+        labels[f] = "-".join(parts[f][-depth:])
+    return labels
+
+
 def compose_id(fields: dict, id_format: str | None, default_format: str, key_groups: Sequence[str], pattern_groups: Sequence[str]) -> str:
     """A recording id from a file's metadata: ``id_format`` filled from ``fields`` when given, else
     ``default_format`` (e.g. ``{user}-T{trial:03d}``) followed by ``-<value>`` of every other named
@@ -73,3 +89,18 @@ def compose_id(fields: dict, id_format: str | None, default_format: str, key_gro
         return id_format.format(**fields)
     extra = [str(fields[g]) for g in pattern_groups if g not in key_groups and fields.get(g) not in (None, "")]
     return "-".join([default_format.format(**fields), *extra])
+
+
+def read_index(index_csv: str | Path, columns: Sequence[str]):
+    """An importer's index CSV as a DataFrame of strings (blank cells stay ''), refused with the file
+    and field named when it is missing or lacks one of ``columns``."""
+    import pandas as pd
+
+    index_csv = Path(index_csv)
+    if not index_csv.exists():
+        raise DataValidationError(str(index_csv), "index file does not exist")
+    index = pd.read_csv(index_csv, dtype=str, keep_default_na=False)
+    for col in columns:
+        if col not in index.columns:
+            raise DataValidationError(str(index_csv), f"index has no column '{col}'; columns: {list(index.columns)}", field=col)
+    return index

@@ -16,7 +16,7 @@ import pandas as pd
 
 from datasets.plugins import load_schema
 from datasets.store.errors import DataValidationError
-from datasets.store.frames import frame_shape, read_frames
+from datasets.store.frames import VideoRefReader, frame_shape, read_frames
 from datasets.store.schema import SCHEMA_VERSION, FamilySchema, get_schema
 from datasets.store.validation import validate_recording
 
@@ -32,6 +32,8 @@ class RecordingStore:
         self.path = Path(path)
         self._h5: h5py.File | None = None
         self._pid: int | None = None
+        self._videos: VideoRefReader | None = None   # decodes video_ref frames (open captures, a small frame cache)
+        self._videos_pid: int | None = None
         if not self.path.exists():
             raise DataValidationError(str(self.path), "store file does not exist (run the simulate or import stage first)")
         try:
@@ -94,7 +96,9 @@ class RecordingStore:
     def read(self, rec_id: str, channel: str, sl: slice | int | None = None) -> np.ndarray:
         """Samples ``sl`` of a channel (all when None); frames decoded whatever the store's encoding."""
         ds = self.h5["recordings"][rec_id][channel]
-        return read_frames(ds, sl)
+        if self._videos is None or self._videos_pid != os.getpid():   # captures are not shared with a forked worker
+            self._videos, self._videos_pid = VideoRefReader(), os.getpid()
+        return read_frames(ds, sl, self._videos)
 
     def shape(self, rec_id: str, channel: str) -> tuple[int, ...]:
         """(T, *sample shape) of a channel without reading it (an encoded frame channel too)."""
@@ -116,11 +120,15 @@ class RecordingStore:
         if self._h5 is not None:
             self._h5.close()
         self._h5 = None
+        if self._videos is not None:
+            self._videos.close()
+        self._videos = None
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_h5"] = None
         state["_pid"] = None
+        state["_videos"] = state["_videos_pid"] = None   # captures do not pickle; a DataLoader worker opens its own
         return state
 
 

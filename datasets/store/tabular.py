@@ -104,9 +104,11 @@ class DelimitedTable:
         return len(self.table)
 
     def has(self, ref: Any) -> bool:
+        """Whether ``ref`` (a name, or a 0-based index) is a column; a name asked of a headerless
+        table (columns are indices) is not one."""
         try:
             self._key(ref)
-        except KeyError:
+        except (KeyError, ValueError, TypeError):
             return False
         return True
 
@@ -124,7 +126,7 @@ class DelimitedTable:
         """(column name, raw strings) of the column mapped to ``role``."""
         try:
             key = self._key(ref)
-        except (KeyError, ValueError):
+        except (KeyError, ValueError, TypeError):
             raise DataValidationError(
                 str(self.path), f"column {ref!r} for '{role}' not found; columns: {list(self.table.columns)}", self.rec_id, str(ref)
             ) from None

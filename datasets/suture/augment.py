@@ -1,9 +1,12 @@
 """The paper's image augmentations (Sec. 3.3), applied to training frames only, and the
 preprocessing of every frame: uint8 RGB -> [0, 1] -> (augmented) -> resized -> [-1, 1].
 
-Random crop: a box of 0.5-1.0 of the frame's area with width / height 0.5-1.5, resized back;
-brightness: + U(-0.125, 0.125); saturation and contrast: x U(0.5, 1.5); hue: + U(-0.2, 0.2) of the
-colour circle (TensorFlow's ``random_*`` conventions, which the paper's values follow)."""
+Random crop: a box of 0.5-1.0 of the frame's area with width / height 0.5-1.5 (torchvision's
+RandomResizedCrop: the ratio drawn log-uniformly; a centre crop when no box fits), resized back;
+brightness: + U(-0.125, 0.125), clamped to [0, 1]; saturation and contrast: x U(0.5, 1.5); hue:
++ U(-0.2, 0.2) of the colour circle. The paper's values follow TensorFlow's ``random_*`` ops; the
+operations are torchvision's, which differ in detail: saturation blends with the grey image (TF
+scales S in HSV) and contrast scales about the grey mean (TF: each channel's mean)."""
 
 from __future__ import annotations
 

@@ -1,12 +1,14 @@
 """Fold data of the suture family.
 
 ``SutureDataModule`` (stage 1 and the image-only networks): every frame of the fold's sequences
-with its force, the tool position normalised by the rig's fixed travel and the sequence's index;
-training frames are augmented, and an epoch is ``frames_per_epoch`` frames drawn at random (all
-frames when 0). ``FeatureWindows`` (stage 2 and comparison network 1): the frozen encoder's pooled
-features of every frame (computed once per split), joined with the tool position, as windows of
-``window`` steps ending at each frame (the first steps of a sequence repeat its first frame), the
-target the force at the window's last step; ``window=1`` is the frame alone.
+(read from the store per batch, ``FrameCache``: bounded memory at any size) with its force, the
+tool position normalised by the rig's fixed travel and the sequence's index; training frames are
+augmented, and an epoch is ``frames_per_epoch`` frames drawn at random (all frames when 0).
+``FeatureWindows`` (stage 2 and comparison network 1): the frozen encoder's pooled features of
+every frame (computed once per split), joined with the tool position, as windows of ``window``
+steps ending at each frame (the first steps of a sequence repeat its first frame), the target the
+force at the window's last step; ``window=1`` is the frame alone; ``position_only`` (no encoder):
+the windows hold the position inputs alone (the position-only LSTM baseline).
 
 Both expose the duck-typed interface of the baselines: ``ids[split]``, ``arrays(split)``.
 """
@@ -23,6 +25,7 @@ from torch.utils.data import DataLoader, Dataset, RandomSampler
 
 from datasets.store.reader import RecordingStore
 from datasets.suture.augment import AugmentSpec, preprocess
+from datasets.suture.frame_cache import FrameCache
 
 
 @dataclass(frozen=True)
@@ -38,20 +41,23 @@ class Rig:
 
 @dataclass
 class Sequence:
+    """One sequence's per-frame signals (its frames stay in the store: ``FrameCache``)."""
+
     rid: str
-    frames: np.ndarray   # (T, H, W, 3) uint8
     pos: np.ndarray      # (T, 3) normalised
     force: np.ndarray    # (T,) N
     time: np.ndarray     # (T,) s
 
 
 class _Frames(Dataset):
+    """The frames of one split as (recording, step) pairs with their force and position."""
+
     def __init__(self, seqs: list[Sequence], rec_index: dict[str, int]) -> None:
-        self.frames = np.concatenate([s.frames for s in seqs])
         self.force = np.concatenate([s.force for s in seqs]).astype(np.float32)
         self.pos = np.concatenate([s.pos for s in seqs]).astype(np.float32)
         self.rec = np.concatenate([np.full(len(s.force), rec_index[s.rid]) for s in seqs])
         self.step = np.concatenate([np.arange(len(s.force)) for s in seqs])
+        self.rid = np.concatenate([np.full(len(s.force), s.rid, dtype=object) for s in seqs])
 
     def __len__(self) -> int:
         return len(self.force)
@@ -66,8 +72,9 @@ class SutureDataModule(L.LightningDataModule):
 
     def __init__(self, store: RecordingStore, train_ids: list[str], val_ids: list[str], test_ids: list[str], rig: Rig,
                  input_hw: tuple[int, int], batch_size: int = 10, frames_per_epoch: int = 0, augment: AugmentSpec | None = None,
-                 eval_batch_size: int = 64) -> None:
+                 eval_batch_size: int = 64, frame_cache_mb: float = 1024.0) -> None:
         super().__init__()
+        self.frames = FrameCache(store, frame_cache_mb)   # frames read per batch, decoded ones cached up to the budget
         self.store, self.rig, self.input_hw = store, rig, tuple(int(v) for v in input_hw)
         self.ids = {"train": list(train_ids), "val": list(val_ids), "test": list(test_ids)}
         self.batch_size, self.frames_per_epoch, self.eval_batch_size = int(batch_size), int(frames_per_epoch), int(eval_batch_size)
@@ -83,7 +90,7 @@ class SutureDataModule(L.LightningDataModule):
         if self.splits:
             return
         for rid in dict.fromkeys(self.all_ids):
-            self.sequences[rid] = Sequence(rid, self.store.read(rid, "frames"), self.rig.normalise(self.store.read(rid, "tool_pos")),
+            self.sequences[rid] = Sequence(rid, self.rig.normalise(self.store.read(rid, "tool_pos")),
                                            self.store.read(rid, "force").astype(np.float32), self.store.read(rid, "time"))
         index = {rid: i for i, rid in enumerate(self.all_ids)}
         self.rec_index = index
@@ -101,7 +108,7 @@ class SutureDataModule(L.LightningDataModule):
 
         def collate(idx: list[int]) -> dict[str, torch.Tensor]:
             i = np.asarray(idx)
-            image = preprocess(torch.from_numpy(d.frames[i]), self.input_hw, self.augment if train else None)
+            image = preprocess(torch.from_numpy(self.frames.get(d.rid[i], d.step[i])), self.input_hw, self.augment if train else None)
             return {"image": image, "pos": torch.from_numpy(d.pos[i]), "y": torch.from_numpy(d.force[i]),
                     "rec": torch.from_numpy(d.rec[i]), "step": torch.from_numpy(d.step[i])}
 
@@ -154,15 +161,22 @@ class FeatureWindows(L.LightningDataModule):
     ``stats``: the training frames' feature mean and SD (the module standardises with them)."""
 
     def __init__(self, base: SutureDataModule, encoder: Any, window: int, use_position: bool = True, batch_size: int = 64,
-                 windows_per_epoch: int = 0, feature_cache: dict | None = None, chunk: int = 16) -> None:
+                 windows_per_epoch: int = 0, feature_cache: dict | None = None, chunk: int = 16, position_only: bool = False) -> None:
         super().__init__()
+        if position_only and not use_position:
+            raise ValueError("position_only windows need use_position=True (they hold nothing else)")
+        self.position_only = bool(position_only)  # no encoder: the windows hold the position inputs alone
         self.chunk = int(chunk)
         self.base, self.encoder, self.window, self.use_position = base, encoder, int(window), bool(use_position)
         self.ids, self.batch_size, self.windows_per_epoch = base.ids, int(batch_size), int(windows_per_epoch)
         self._feats: dict[str, np.ndarray] = feature_cache if feature_cache is not None else {}  # shared by the heads of one encoder
 
     def features(self, split: str) -> np.ndarray:
-        """(N, D) pooled encoder features of every frame of ``split`` (no augmentation)."""
+        """(N, D) pooled encoder features of every frame of ``split`` (no augmentation); (N, 0)
+        without an encoder (a position-only network: the windows hold the position inputs alone)."""
+        if self.position_only:
+            self.base.setup()
+            return np.zeros((len(self.base.splits[split].force), 0), dtype=np.float32)
         if split not in self._feats:
             self.base.setup()
             enc = self.encoder.eval()
@@ -175,7 +189,7 @@ class FeatureWindows(L.LightningDataModule):
 
     @property
     def feature_dim(self) -> int:
-        return int(self.encoder.feature_dim)
+        return 0 if self.position_only else int(self.encoder.feature_dim)
 
     def stats(self) -> tuple[np.ndarray, np.ndarray]:
         """Mean and SD of the per-frame inputs over the training frames: the features with a
@@ -186,9 +200,16 @@ class FeatureWindows(L.LightningDataModule):
         would weigh the same, and the 6 position inputs would be swamped by the D = 384 features (whose
         shift on an unseen view then decides the output); balanced, the position block carries as much
         input variance as the feature block (not in the paper; chosen on principle and checked on the
-        validation sequences: val RMSE 0.77 N unbalanced, 0.64 N balanced)."""
-        split = "train" if "train" in self.base.splits else "test"
+        validation sequences; figures in conf/model/suture/proposed.yaml)."""
+        if "train" not in self.base.splits:
+            raise ValueError("the temporal stage's input statistics come from the training sequences only, and this fold has none "
+                             "(never from validation or test sequences)")
+        split = "train"
         f = self.features(split)
+        if f.shape[1] == 0:  # position only: the position inputs standardised, nothing to balance against
+            d = self.base.splits[split]
+            pos = position_inputs(d.pos, d.rec)
+            return pos.mean(0), np.maximum(pos.std(0), 1e-6)
         sd = f.std(0)
         floor = 0.1 * float(np.sqrt(np.mean(sd**2))) + 1e-6
         mean, sd = f.mean(0), np.sqrt(sd**2 + floor**2)

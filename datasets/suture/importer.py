@@ -5,7 +5,9 @@ in an index CSV.
 Index columns: recording_id, skin, condition, view_deg, video, force, pose, and optionally
 sequence (the physical pull; two cameras filming one pull share it; default: the recording id),
 target_n, youngs_modulus_kpa (default: the paper's value of the skin when it names Skin1 / Skin2),
-frame_times (a CSV with one timestamp per frame; otherwise frames are at ``video_rate_hz``).
+frame_times (a CSV with one timestamp per frame, in ``frame_time_format`` (default ``time_format``),
+converted to seconds and re-zeroed at the first frame like the force and pose clocks; otherwise
+frames are at ``video_rate_hz``).
 Force: columns ``time`` and ``force`` (names in ``force_columns``); pose: ``time``, ``x``, ``y``,
 ``z`` in mm (``pose_columns``; ``pose_scale`` to mm). Paths are relative to the index file. Text is
 read by the shared importer (``TextFormat``: delimiter, comments, header), so a lab's own layout is
@@ -23,11 +25,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from datasets.store.errors import DataValidationError
-from datasets.store.files import unique_ids
+from datasets.store.files import read_index, unique_ids
 from datasets.store.frames import FrameEncoding, decode_source_frames
 from datasets.store.tabular import DelimitedTable, TextFormat
 from datasets.store.writer import StoreWriter
@@ -40,7 +41,8 @@ INDEX_COLUMNS = ("recording_id", "skin", "condition", "view_deg", "video", "forc
 class SutureImportConfig:
     frame_hw: tuple[int, int] = (240, 320)      # frames are resized to (H, W) at import (the paper: 240 x 320)
     video_rate_hz: float = 60.0                 # frame rate when no frame_times file is given
-    time_format: str = "s"                      # unit of the time columns: s | ms | us
+    time_format: str = "s"                      # unit of the time columns: s | ms | us (or a strftime pattern)
+    frame_time_format: str | None = None        # unit of the frame_times files (None: time_format)
     time_tolerance_s: float = 0.05              # frames may lie this far outside a stream's span
     force_scale: float = 1.0                    # factor to N
     pose_scale: float = 1.0                     # factor to mm
@@ -83,12 +85,7 @@ def _on_clock(path: Path, t_src: np.ndarray, values: np.ndarray, t: np.ndarray, 
 def import_suture(index_csv: str | Path, out_path: str | Path, cfg: SutureImportConfig) -> Path:
     """Import every sequence listed in ``index_csv`` into one store."""
     index_csv = Path(index_csv)
-    if not index_csv.exists():
-        raise DataValidationError(str(index_csv), "index file does not exist")
-    index = pd.read_csv(index_csv, dtype=str, keep_default_na=False)
-    for col in INDEX_COLUMNS:
-        if col not in index.columns:
-            raise DataValidationError(str(index_csv), f"index has no column '{col}'; columns: {list(index.columns)}", field=col)
+    index = read_index(index_csv, INDEX_COLUMNS)
     unique_ids((r["recording_id"], f"{index_csv}:line {i + 2}") for i, r in index.iterrows())
     fmt = TextFormat.from_config(cfg.text)
     base = index_csv.parent
@@ -98,7 +95,8 @@ def import_suture(index_csv: str | Path, out_path: str | Path, cfg: SutureImport
             frames = read_frames(base / row["video"], cfg.frame_hw, rid)
             if row.get("frame_times"):
                 times_fmt = TextFormat(fmt.delimiter, False, fmt.comment, fmt.strip_trailing)
-                ft = DelimitedTable(base / row["frame_times"], rid, fmt=times_fmt).numeric(0, "frame time")
+                # seconds from the first frame, like the force and pose clocks (each stream timed from its first sample)
+                ft = DelimitedTable(base / row["frame_times"], rid, fmt=times_fmt).time_seconds(0, cfg.frame_time_format or cfg.time_format)
                 if len(ft) != len(frames):
                     raise DataValidationError(str(base / row["frame_times"]), f"{len(ft)} timestamps for {len(frames)} frames", rid, "frame_times")
             else:
@@ -121,7 +119,7 @@ def import_suture(index_csv: str | Path, out_path: str | Path, cfg: SutureImport
             meta = {"sequence": row.get("sequence") or rid, "skin": skin, "condition": condition, "view_deg": view,
                     "target_n": float(row["target_n"]) if row.get("target_n") else float("nan"),
                     "youngs_modulus_kpa": float(ym) if ym else float(SKINS.get(skin, float("nan"))), "source": str(index_csv)}
-            channels = {"time": ft - ft[0], "force": force_f.astype(np.float32), "tool_pos": pose_f.astype(np.float32), "frames": frames}
+            channels = {"time": ft, "force": force_f.astype(np.float32), "tool_pos": pose_f.astype(np.float32), "frames": frames}
             writer.add(rid, channels, meta)
     return Path(out_path)
 

@@ -76,6 +76,11 @@ class Family:
         last = outputs.last
         return self.evaluate(cfg, outputs.datamodules.get(last, dm), outputs.predictions[last], out_dir)
 
+    def stage_metrics(self, stage: str, metrics: dict[str, float]) -> dict[str, float]:
+        """The fold metrics that belong to ``stage`` (logged on the stage's nested run in a fold of
+        several stages); by default none, and the stage's run holds its training curves only."""
+        return {}
+
     def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:
         """Tables of a finished experiment beyond the per-fold table (e.g. a paper's table)."""
         return []

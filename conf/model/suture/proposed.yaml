@@ -9,9 +9,10 @@
 #   comparison1  the same FC stack on one frame's features + position, no LSTM
 #   comparison3  image only, small CNN
 #   mean, ridge_position   trivial baselines (FoldEstimators; ridge alpha chosen on validation)
+#   lstm_position          trivial baseline: a small LSTM on the tool position inputs alone (no image), windows of T steps
 name: proposed
 family: suture
-stages: [encoder, proposed, comparison1, comparison3, mean, ridge_position]
+stages: [encoder, proposed, comparison1, comparison3, mean, ridge_position, lstm_position]
 input_hw: null                 # network input (H, W); null: the stored frame size (default 48 x 64; the paper: 240 x 320)
 augment:                       # the paper's augmentations, training frames only (datasets/suture/augment.py)
   crop_area: [0.5, 1.0]
@@ -50,3 +51,11 @@ comparison3:
 ridge:
   alphas: [1.0e-3, 1.0e-2, 1.0e-1, 1.0, 10.0, 100.0, 1000.0]
   lags: [1, 3]                 # earlier frames whose positions join each frame's
+lstm_position:                  # position-only baseline: position + displacement since the grasp (6 inputs) -> FC -> LSTM over T steps
+  window: 32
+  fc: [32]
+  lstm: [32]
+  dropout: 0.0
+  lr: 1.0e-3
+  windows_per_epoch: 4000
+  chunk: 16

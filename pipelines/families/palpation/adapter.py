@@ -17,6 +17,7 @@ from sklearn.metrics import r2_score
 from datasets.palpation.datamodule import PalpationDataModule, missing_input
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
+from models.backbones import weights_source
 from models.palpation.baselines import PalpationBaseline
 from models.palpation.module import PalpationModule
 from pipelines.families.base import Family
@@ -102,7 +103,8 @@ class PalpationFamily(Family):
                         "chunk": int(m.finetune.chunk), "checkpointing": bool(m.finetune.checkpointing)}
         module = instantiate(cfg.model.module, video_dim=dm.video_dim, imu_dim=dm.imu_dim, kin_dim=dm.kin_dim,
                              use_modulus=dm.inputs.modulus, n_out=len(m.outputs),
-                             info={"backbone": str(m.backbone), "weights": str(m.weights), "outputs": list(m.outputs), "rate_hz": dm.spec.rate_hz},
+                             info={"backbone": str(m.backbone), "weights": str(m.weights),
+                                   "weights_source": weights_source(str(m.backbone), str(m.weights)), "outputs": list(m.outputs), "rate_hz": dm.spec.rate_hz},
                              finetune=finetune)
         module.set_normalizer(dm.stats)
         if finetune and str(m.weights) != "none":

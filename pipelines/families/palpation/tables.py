@@ -20,7 +20,7 @@ from datasets.palpation.tissue import TISSUES
 from pipelines.fold_loop import SKIPPED_TAG  # tag (reason) of a fold run the fold loop skipped; locally <fold>/skipped.txt
 from pipelines.statistics import best_row, mark, paired_margin, paired_vs_reference, rm_anova
 from pipelines.tables import mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs
+from pipelines.tracking import completed_experiment_runs, named_experiment
 
 log = logging.getLogger(__name__)
 
@@ -388,30 +388,12 @@ def run_config(tracker, parent) -> dict:
         return json.loads(Path(tracker.client.download_artifacts(parent.info.run_id, "config.json", tmp)).read_text())
 
 
-def chosen_experiment(cfg) -> str | None:
-    """The experiment named by ``name=<experiment>`` on evaluate.py's command line (None: evaluate's
-    own default name '<dataset>_<mode>', i.e. the ``tables.experiments`` list)."""
-    name = str(cfg.get("name") or "")
-    return None if not name or name == f"{cfg.dataset.name}_{cfg.get('mode', 'tables')}" else name
-
-
 def palpation_tables_from_runs(cfg) -> list[Path]:
     """Tables II-IV again from the completed mlflow runs (no retraining): of the experiments in
     ``tables.experiments`` (all completed ones when null), or of the one experiment ``name=<experiment>``
     names, whatever its name (its table shape follows its variants), written to its report folder."""
-    from omegaconf import OmegaConf
-
-    from pipelines.tracking import Tracker, latest_parent_runs
-
-    only = chosen_experiment(cfg)
+    cfg, only = named_experiment(cfg)
     out = Path(cfg.paths.report_dir)
-    if only is not None:
-        cfg = OmegaConf.merge(cfg, {"tables": {"experiments": [only]}})
-        tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
-        known = sorted(latest_parent_runs(tracker, None))
-        if only not in known:
-            raise ValueError(f"no completed experiment '{only}' in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; "
-                             f"completed: {', '.join(known) or '(none)'}")
     tracker, experiments = completed_experiment_runs(cfg)
     paths: list[Path] = []
     for exp in experiments:

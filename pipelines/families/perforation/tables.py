@@ -15,7 +15,7 @@ from pipelines.metrics.classification import confusion_from_metrics
 from pipelines.plots import plot_confusion
 from pipelines.statistics import best_row, paired_margin
 from pipelines.tables import aggregate, mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs
+from pipelines.tracking import completed_experiment_runs, named_experiment
 
 LEVELS = (0, 1, 2)
 LEVEL_NAMES = ["level 0", "level 1", "level 2"]
@@ -173,7 +173,10 @@ def comparison_frame(experiments: list[tuple[str, str, str, list[tuple[str, dict
 
 def perforation_tables_from_runs(cfg) -> pd.DataFrame:
     """Table I of each listed experiment and the classifier comparison with the force-ratio rule's
-    margins, from completed mlflow runs (no retraining)."""
+    margins, from completed mlflow runs (no retraining): of the experiments in ``tables.experiments``
+    (all completed ones when null), or of the one experiment ``name=<experiment>`` names (any name;
+    written to its report folder)."""
+    cfg, only = named_experiment(cfg)
     _, experiments = completed_experiment_runs(cfg)
     out = Path(cfg.paths.report_dir)
     collected = []
@@ -185,9 +188,10 @@ def perforation_tables_from_runs(cfg) -> pd.DataFrame:
             continue
         share = level1_share([m for _, m in folds])
         note = f"Level-1 samples: {100 * share:.2f} % of all (paper's Table I: about {100 * float(paper_share or 0):.2f} %). from mlflow run {run.info.run_id}"
-        write_table1(folds, out / name, name, note=note)
+        folder = out if only else out / name
+        write_table1(folds, folder, name, note=note)
         if any("online.n_level0" in m for _, m in folds):
-            write_table1(folds, out / name, name, prefix="online.", note=note)
+            write_table1(folds, folder, name, prefix="online.", note=note)
         model = run.data.tags.get("surgforce.model", "?")
         subset = run.data.params.get("model.features")
         if subset not in (None, "None", "null", ""):

@@ -76,6 +76,26 @@ def load_predictor(ckpt: str | Path, emit_rate_hz: float | None = None, stream_r
     return StreamingWarningPredictor(module, spec.history.history, spec.history.stride, emit), spec
 
 
+@dataclass(frozen=True)
+class MergedAlarms:
+    """Alarms of one trial as the alarm-cost table counts them: warning runs closer than the merge
+    gap are one alarm (as in the rate matching); an alarm is false when no unsafe sample lies within
+    it or the look-back after its end."""
+
+    n_alarms: int
+    n_false: int
+
+
+def merged_alarms(magnitude: np.ndarray, warning: np.ndarray, threshold_mN: float, lookback: int, merge_gap: int) -> MergedAlarms:
+    """``magnitude`` (T,) mN and ``warning`` (T,) bool of one trial; ``lookback`` and ``merge_gap`` in
+    samples. The false ones among the merged alarms, so that false <= alarms."""
+    alarms = unsafe_events(np.asarray(warning, float), 0.5, merge_gap)
+    unsafe = np.asarray(magnitude, float) > threshold_mN
+    csum = np.concatenate([[0], np.cumsum(unsafe)])
+    false = sum(int(csum[min(len(unsafe), e + lookback)] - csum[s] == 0) for s, e in alarms)
+    return MergedAlarms(len(alarms), false)
+
+
 @dataclass
 class WarningPolicy:
     """A condition's warning source: none (C0), a threshold on |F| (C1, C1m) or a predictor (C2, C3)."""
@@ -162,11 +182,12 @@ class ReplayStudy(ClosedLoopStudy):
         counts = event_counts(mag, warn, fs, self.threshold_mN, ms_to_samples(self.lookback_ms, fs), ms_to_samples(self.merge_gap_ms, fs),
                               ms_to_samples(self.reaction_ms, fs))
         s = counts.summary()
+        alarms = merged_alarms(mag, warn, self.threshold_mN, ms_to_samples(self.lookback_ms, fs), ms_to_samples(self.merge_gap_ms, fs))
         record = {
             "user": key.subject, "rep": key.rep, "condition": key.condition, "alpha": s["alpha"], "n_events": counts.n_events,
             "n_predicted": counts.n_predicted, "n_react": counts.n_react, "warning_times_s": list(counts.warning_times_s),
-            "false_alarms_per_min": s["false_alarms_per_min"], "n_false_alarms": counts.n_false_alarms,
-            "n_alarms": len(unsafe_events(warn.astype(float), 0.5, ms_to_samples(self.merge_gap_ms, fs))), "n_onsets": trial.alarms_heard,
+            "false_alarms_per_min": alarms.n_false / (len(mag) / fs / 60.0), "n_false_alarms": alarms.n_false,
+            "n_warning_runs_false": counts.n_false_alarms, "n_alarms": alarms.n_alarms, "n_onsets": trial.alarms_heard,
             "n_heeded": trial.alarms_heeded, "n_judged": len(trial.judge.judged), "n_judged_false": trial.alarms_judged_false,
             "duration_s": len(mag) / fs,
         }
@@ -292,15 +313,14 @@ def replay_tables(frame: pd.DataFrame, out_dir: Path, matched_levels_mN: dict[st
                        "look-back (dataset.events.lookback_ms, every condition alike); react: share warned at lead >= the reaction time.",
         "table3_warning_time": "Early warning time (s), mean +- SD over predicted events (common look-back).",
         "operating_time": "Trial duration (s), mean +- SD: each heeded alarm costs the back-off and a pause (replay.response).",
-        "alarm_costs": "Per condition over all trials: alarms (warning runs closer than the merge gap counted as one, as in the rate "
-                       "matching), false alarms (warning runs with no unsafe sample within the look-back after them; in the closed loop an "
-                       "alarm that made the user avert the event counts as false too), onsets (every rise of the warning: each is one "
-                       "heed-or-ignore decision of the simulated user), share of onsets heeded (compliance falls with the alarms the user "
-                       "judged false), alarms judged false and their share of the judged alarms (one rule for every condition: genuine when "
-                       "the seen force reaches the unsafe level during or within replay.response.judge_window_s after the alarm, or was "
-                       "rising towards it when the alarm was heard: slope projected replay.response.projection_s ahead >= the level; "
-                       "datasets/scleral/simulator.py AlarmJudge), level_mN: the alarm level of the threshold conditions, trial "
-                       "duration. " + conditions_note,
+        "alarm_costs": "Per condition over all trials: alarms (warning runs closer than the merge gap counted as one, as in the rate matching), false"
+                       " alarms (those same alarms with no unsafe sample during them or within the look-back after them, so false <= alarms; in the "
+                       "closed loop an alarm that made the user avert the event counts as false too), onsets (every rise of the warning: each is one "
+                       "heed-or-ignore decision of the simulated user), share of onsets heeded (compliance falls with the alarms the user judged "
+                       "false), alarms judged false and their share of the judged alarms (one rule for every condition: genuine when the seen force "
+                       "reaches the unsafe level during or within replay.response.judge_window_s after the alarm, or was rising towards it when the "
+                       "alarm was heard: slope projected replay.response.projection_s ahead >= the level; datasets/scleral/simulator.py AlarmJudge), "
+                       "level_mN: the alarm level of the threshold conditions, trial duration. " + conditions_note,
     }
     for name, df in tables.items():
         write_table(df, out_dir / name, title=name.replace("_", " "), footnote=notes[name])

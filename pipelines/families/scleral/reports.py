@@ -21,7 +21,7 @@ from pipelines.families.scleral.plots import plot_operating_curves
 from pipelines.families.scleral.replay import CONDITIONS, replay_study
 from pipelines.statistics import best_row, paired_margin
 from pipelines.tables import mean_sd, write_table
-from pipelines.tracking import FOLD_TAG, completed_experiment_runs, latest_parent_runs
+from pipelines.tracking import FOLD_TAG, completed_experiment_runs, latest_parent_runs, named_experiment
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +36,10 @@ COMPARISON_METRICS = (
 def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     """Model comparison (mean +- SD over folds, baseline rows, best row, margins over the strongest
     baseline), the operating curves and the matched false-alarm-rate table, and the replay tables,
-    from completed mlflow runs and the prediction tables their folds saved (no retraining)."""
+    from completed mlflow runs and the prediction tables their folds saved (no retraining): of the
+    experiments in ``tables.experiments`` (all completed ones when null), or of the one experiment
+    ``name=<experiment>`` names (any name; its tables in its report folder, no replay tables)."""
+    cfg, only = named_experiment(cfg)   # name=<experiment>: that one experiment, whatever its name
     tracker, experiments = completed_experiment_runs(cfg)
     baselines = set(cfg.dataset.get("report_baselines") or [])
     store = open_store(cfg.dataset.store)
@@ -81,7 +84,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
                          "Margin: F1 of the model minus the strongest baseline of its group, paired over test users. " + " ".join(notes))
     if ops:
         write_operating_tables(df, ops, target, out, cfg)
-    replays = latest_parent_runs(tracker, None, kind="replay")
+    replays = latest_parent_runs(tracker, None, kind="replay") if only is None else {}
     if replays:
         run = sorted(replays.values(), key=lambda r: r.info.start_time)[-1]
         by_cond = {c.data.tags.get("surgforce.fold"): c.data.metrics for c in tracker.child_runs(run.info.run_id)}

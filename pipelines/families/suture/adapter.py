@@ -1,8 +1,9 @@
 """The suture family's entry: store (simulate / open), the fold's frames, the stages of a fold
 (stage 1 the light Inception-ResNet-v2 encoder, which is also comparison network 2; stage 2 the
 proposed temporal network on its frozen features and the tool position; comparison networks 1 and
-3; the trivial baselines), RMSE / Max-AE per view and per skin x condition, traces and the error
-against view angle, Tables 1 and 2."""
+3; the trivial baselines: training mean, ridge and a small LSTM on the tool position alone), RMSE /
+Max-AE per view and per skin x condition, traces and the error against view angle, Tables 1 and 2,
+the blind-test-set report."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from datasets.suture.datamodule import FeatureWindows, Rig, SutureDataModule
 from models.suture.baselines import SutureBaseline
 from models.suture.module import FrameForceModule, WindowForceModule
 from pipelines.families.base import Family
+from pipelines.families.suture.blind import suture_blind_report
 from pipelines.families.suture.metrics import METHODS, method_metrics
 from pipelines.families.suture.plots import plot_error_vs_view, plot_traces
 from pipelines.families.suture.tables import error_vs_view_points, suture_tables_from_runs, write_experiment_tables
@@ -46,7 +48,7 @@ class SutureFamily(Family):
 
     name = "suture"
     main_metrics = ("rmse_proposed", "maxae_proposed", "rmse_comparison1", "rmse_comparison2", "rmse_comparison3", "rmse_mean",
-                    "rmse_ridge_position")
+                    "rmse_ridge_position", "rmse_lstm_position")
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> SutureDataModule:
         if cfg.dataset.get("torch_threads"):
@@ -56,7 +58,8 @@ class SutureFamily(Family):
         aug = AugmentSpec(**_container(m.augment)) if m.get("augment") is not None else AugmentSpec()
         rig = Rig(tuple(float(v) for v in cfg.dataset.rig.origin_mm), float(cfg.dataset.rig.travel_mm))
         return SutureDataModule(store, list(fold.train), list(fold.val), list(fold.test), rig, tuple(int(v) for v in hw),
-                                int(cfg.dataset.loader.batch_size), int(m.encoder.frames_per_epoch), aug)
+                                int(cfg.dataset.loader.batch_size), int(m.encoder.frames_per_epoch), aug,
+                                frame_cache_mb=float(cfg.dataset.loader.get("frame_cache_mb", 1024)))
 
     def stages(self, cfg: DictConfig, dm: SutureDataModule) -> list[Stage]:
         m = cfg.model
@@ -91,6 +94,16 @@ class SutureFamily(Family):
             return FrameForceModule("small_cnn", {"channels": tuple(int(c) for c in s.channels), "hidden": int(s.hidden)}, float(s.lr),
                                     float(s.get("weight_decay", 0.0)))
 
+        def position_lstm(fitted: dict) -> WindowForceModule:
+            s = m.lstm_position
+            return WindowForceModule(0, True, tuple(int(v) for v in s.fc), tuple(int(v) for v in s.lstm), float(s.get("dropout", 0.0)),
+                                     float(s.lr), float(s.get("weight_decay", 0.0)))
+
+        def position_windows() -> FeatureWindows:
+            s = m.lstm_position   # no encoder: windows of the position inputs alone, its own (empty) feature cache
+            return FeatureWindows(dm, None, int(s.window), True, int(cfg.dataset.loader.window_batch_size), int(s.windows_per_epoch),
+                                  None, int(s.get("chunk", 16)), position_only=True)
+
         builders = {
             "encoder": Stage("encoder", encoder),
             "proposed": Stage("proposed", head(m.proposed, True),
@@ -101,6 +114,7 @@ class SutureFamily(Family):
             "mean": Stage("mean", lambda f: SutureBaseline("mean")),
             "ridge_position": Stage("ridge_position", lambda f: SutureBaseline("ridge_position", tuple(float(a) for a in m.ridge.alphas),
                                                                                tuple(int(v) for v in m.ridge.lags))),
+            "lstm_position": Stage("lstm_position", position_lstm, datamodule=lambda f: position_windows()),
         }
         names = list(m.stages)
         unknown = [n for n in names if n not in builders]
@@ -140,22 +154,33 @@ class SutureFamily(Family):
         n_plots = int(cfg.evaluation.n_plots)
         if n_plots > 0:
             shown = []
+            cells = sorted({(str(s), int(c)) for s, c in zip(table["skin"], table["condition"], strict=True)})
             for k, view in enumerate(cfg.dataset.plots.trace_views):
-                cands = table[table["view_deg"] == int(view)]["recording_id"].unique()
+                # Fig. 6: view k shows skin x condition cell k (in turn), whatever the number of targets per cell
+                at_view = table[table["view_deg"] == int(view)]
+                skin, cond = cells[k % len(cells)] if cells else ("", 0)
+                cands = at_view[(at_view["skin"].astype(str) == skin) & (at_view["condition"] == cond)]["recording_id"].unique()
+                cands = cands if len(cands) else at_view["recording_id"].unique()
                 if len(cands):
-                    shown.append(cands[k % len(cands)])
+                    shown.append(cands[0])
             shown = shown or list(table["recording_id"].unique()[:n_plots])  # one sequence per trace view (Fig. 6), else the first ones
             paths.append(plot_traces(table, shown, methods, out_dir / "traces.png", title=f"{cfg.name}: ground truth vs estimate"))
             paths.append(plot_error_vs_view(error_vs_view_points([metrics], methods), out_dir / "error_vs_view.png",
                                             title=f"{cfg.name}: RMSE against the distance from the training views"))
         return metrics, paths
 
+    def stage_metrics(self, stage: str, metrics: dict[str, float]) -> dict[str, float]:
+        """The fold metrics of the methods whose predictions ``stage`` makes (``METHODS``): their
+        RMSE / Max-AE pooled, per view and per cell, on test and (``val/``) validation sequences."""
+        own = {f"{kind}_{meth}" for meth, st in METHODS.items() if st == stage for kind in ("rmse", "maxae")}
+        return {k: v for k, v in metrics.items() if k.removeprefix("val/").split(".", 1)[0] in own}
+
     def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:
         return write_experiment_tables(str(cfg.name), folds, out_dir, list(cfg.dataset.get("table_views", [90, 65, 55, 30])))
 
     @property
     def reports(self) -> dict[str, Callable[[DictConfig], Any]]:
-        return {"tables": suture_tables_from_runs}
+        return {"tables": suture_tables_from_runs, "blind": suture_blind_report}
 
 
 FAMILY = SutureFamily

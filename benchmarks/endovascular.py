@@ -1,0 +1,109 @@
+"""Endovascular benchmarks (part of `make bench`), measured in the same run on one core:
+
+1. Real-time factor of the MuJoCo guidewire phantom at the default resolution (12 + 4 cable capsules,
+   1/270 s steps, events and 90 Hz force sampling included): robot time / wall time while the expert
+   planner drives the wire in a designed and a medical phantom; goal >= 10x (ratio = factor / 10).
+   The detail gives physics steps per second and the coarse (the default chain's, 8 + 3 capsules at
+   1/180 s) and fine resolutions' factors.
+2. The per-decision cost of the CNN policy (render + preprocess of the tip view + the action network's
+   forward pass at 64 x 64, one thread) against the physics of one action (a push: 0.25 s robot time); skipped
+   when models.endovascular is absent.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from datasets.endovascular.mjcf import PhysicsConfig
+from datasets.endovascular.phantom import make_phantom
+from datasets.endovascular.physics import GuidewireSim
+from datasets.endovascular.planner import ExpertPlanner
+from datasets.endovascular.render import RenderConfig, observe
+from datasets.endovascular.scenario import make_scenario
+
+
+def _resolutions() -> dict[str, dict]:
+    """The physics resolutions of conf/dataset/endovascular.yaml (``physics.resolutions``)."""
+    import yaml
+
+    path = Path(__file__).resolve().parents[1] / "conf" / "dataset" / "endovascular.yaml"
+    return dict(yaml.safe_load(path.read_text())["physics"]["resolutions"])
+
+
+RESOLUTIONS = _resolutions()
+
+
+def real_time_factor(resolution: str, n_actions: int) -> dict[str, float]:
+    """Robot seconds per wall second (and steps/s, ms per action) of the expert's episodes."""
+    cfg = PhysicsConfig.from_config(RESOLUTIONS[resolution])
+    robot_s = wall = 0.0
+    steps = actions = 0
+    for kind, case in (("designed_1", "II(b)"), ("medical", "I(a)")):
+        ph = make_phantom(kind, 0, 0)
+        sim = GuidewireSim(ph, cfg, 0)
+        sim.reset(make_scenario(ph, case, np.random.default_rng(0)).start)
+        planner = ExpertPlanner("steady", np.random.default_rng(0))
+        t0 = time.perf_counter()
+        for _ in range(n_actions):
+            if sim.reached_target():
+                break
+            sim.apply(planner.act(sim))
+            actions += 1
+        wall += time.perf_counter() - t0
+        robot_s += sim.time_s
+        steps += int(round(sim.time_s / cfg.timestep_s))
+    return {"rtf": robot_s / wall, "steps_per_s": steps / wall, "ms_per_action": 1000 * wall / max(actions, 1)}
+
+
+def policy_cost(reps: int) -> dict[str, float] | None:
+    """Milliseconds of one CNN decision (render + network) and of one push's physics."""
+    try:
+        from models.endovascular.networks import ActionNet
+    except ImportError:
+        return None
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        ph = make_phantom("designed_1", 0, 0)
+        sim = GuidewireSim(ph, None, 0)
+        net = ActionNet((64, 64)).eval()
+        rng = np.random.default_rng(0)
+        cfg = RenderConfig(size=(64, 64), view="tip")
+
+        def decide() -> None:
+            img = observe(sim, cfg, rng)
+            with torch.inference_mode():
+                net(torch.from_numpy(img).float().div(255.0)[None, None])
+
+        decide()
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            decide()
+        decide_ms = 1000 * (time.perf_counter() - t0) / reps
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            sim.apply(0)
+        push_ms = 1000 * (time.perf_counter() - t0) / reps
+    finally:
+        torch.set_num_threads(before)
+    return {"decide_ms": decide_ms, "push_ms": push_ms}
+
+
+def rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
+    n = 40 if quick else 200
+    d = real_time_factor("default", n)
+    f = real_time_factor("fine", n // 4)
+    c = real_time_factor("coarse", n)
+    out = [("guidewire phantom real-time factor / 10x (default resolution)", d["rtf"] / 10.0, ">= 1 (higher is faster)",
+            f"{d['rtf']:.1f}x real time, {d['steps_per_s']:.0f} steps/s, {d['ms_per_action']:.1f} ms per action (12+4 capsules, "
+            f"1/270 s, 1 core); coarse (8+3, 1/180 s, the default chain's): {c['rtf']:.1f}x; fine (24+6, 1/450 s): {f['rtf']:.1f}x")]
+    p = policy_cost(10 if quick else 50)
+    if p is not None:
+        out.append(("CNN policy decision / physics of one push", p["decide_ms"] / p["push_ms"], "the policy's share (lower is cheaper)",
+                    f"{p['decide_ms']:.2f} ms per decision (render the 64 x 64 tip view + ActionNet, 1 thread) vs {p['push_ms']:.2f} ms "
+                    f"physics per 0.25 s push"))
+    return out

@@ -1,0 +1,36 @@
+# The endovascular paper's networks (models/endovascular/), trained side by side in one fold:
+#   action           the action probability estimator: 8 conv (3x3, ReLU), max-pool after conv 1, 2, 5, FC hidden -> 5 logits,
+#                    softmax; cross-entropy; Adam lr 0.005 x 0.909 per training step down to 1e-4 (the paper); batch 32
+#   force            the force-mode recogniser: 2 conv1d over the last M = 50 force values, the current value fed again into FC1 (Eq. 4),
+#                    FC2, softmax over normal / abnormal; the same optimiser
+#   force_threshold  the trivial baseline of the force mode: abnormal when the current force >= a threshold fitted on the training windows
+name: cnn
+family: endovascular
+stages: [action, force, force_threshold]
+action:
+  input_hw: [64, 64]      # network input (the stored image is resized); CPU size, the paper's is not given
+  channels: [8, 8, 16, 16, 16, 32, 32, 32]   # conv 1-8 (width for 2 CPU cores; e.g. [32, 32, 64, 64, 64, 128, 128, 128] on a GPU)
+  hidden: 64
+  n_actions: 5
+  dropout: 0.2
+  lr: 5.0e-3
+  lr_decay: 0.909
+  min_lr: 1.0e-4
+  # the paper: x 0.909 every training step (step: the floor 1e-4 after 42 of the ~380 CPU-budget steps, the network then
+  # learns little); epoch: x 0.909 every epoch (chosen on the validation balanced accuracy; a deviation for the CPU budget)
+  lr_interval: epoch
+  weight_decay: 0.0
+  # CE class weights of the five actions (not in the paper; the combined actions are ~1 % of the images): none = plain CE,
+  # balanced = n / (5 n_c) of the fold's training images, sqrt = its square root (milder); chosen on validation balanced accuracy
+  class_weight: none
+force:
+  window: 50              # M (90 Hz)
+  channels: [8, 16]
+  kernel: 5
+  fc: [32, 16]
+  class_weight: balanced  # abnormal windows are rare: n / (2 n_c) from the training windows (not in the paper; none = plain CE)
+  lr: 5.0e-3
+  lr_decay: 0.909
+  min_lr: 1.0e-4
+  lr_interval: step
+  weight_decay: 0.0

@@ -1,0 +1,51 @@
+# @package _global_
+# evaluate.py settings of the endovascular family:
+#   mode=navigation  the closed-loop navigation study (Table 1, case III, recoveries, Fig. 8 / 9 / 10 style plots)
+#   mode=tables      the offline accuracy table from mlflow and the study tables again from the study's episodes
+navigation:
+  experiment: endovascular_table1                       # the training experiment whose checkpoints drive the CNN conditions
+  checkpoint_root: ${paths.root}/checkpoints/${navigation.experiment}
+  test_index: 0                                         # the phantom instance (of every kind) the folds below hold out: the test phantoms
+  training_data:                                        # <variant>/<fold> of the training experiment's checkpoints (all hold out instance 0)
+    case: {I: case_I/holdout, II: case_II/holdout}      # "case data": the tested case group's own demonstrations (none for III: not run)
+    multi: multi/out_${navigation.test_index}           # "multi-data" (the leave-one-phantom-out fold of the test phantoms)
+  # cnn_case / cnn_multi: eye-hand servoing on case / multi-data networks; cnn_multi_threshold: the force threshold in place of the
+  # force CNN; push_servo: always push + the force CNN's avoiding (the trivial baseline of the action CNN); yang_<case>: Yang's
+  # fixed sequence from <case>'s start; random; expert: the demonstrator in the loop (upper bound)
+  conditions: [cnn_case, cnn_multi, cnn_multi_threshold, push_servo, "yang_I(a)", "yang_I(b)", "yang_II(a)", "yang_II(b)", random, expert]
+  cases: ["I(a)", "I(b)", "II(a)", "II(b)", "II(c)", "III(a)", "III(b)"]
+  episodes_per_case: 4                                  # per case and condition (the paper: 50; 200 for case III); see by_size
+  time_limit_s: 100.0                                   # success: the target reached within 100 s of robot time (the paper)
+  max_actions: 700                                      # decisions per episode at most (a cap on computation; 100 s is ~430 actions)
+  seed: 300                                             # the study's own random stream (start perturbations, noise)
+  # the servoing's rotation cap (not in the paper; null = the paper's argmax controller): after this many rotate decisions in
+  # a row the next takes the most probable other action (30 x 6 deg = a half turn: the J tip has swept every in-plane side);
+  # without it the memoryless network spins the J tip on the spot until the time limit in most failed episodes
+  max_rotations: 30
+  avoid: {pull_back_mm: 2.4, rotate_deg: 150.0}         # the servoing's avoiding actions (the paper gives no values: the demonstrators' median)
+  expert_style: ${navigation.yang.style}                # the upper bound: the expert planner of this operator style in the loop
+  yang:
+    style: null                                         # operator style generating Yang's fixed sequences (null: the planner's first)
+    seed: 17                                            # the reference start of each source case
+  episodes_of: {}                                       # condition -> fewer episodes per case than episodes_per_case (the rest: end "not_run")
+  only_cases:                                           # conditions run on some cases only (the others: not applicable, no episode)
+    cnn_multi_threshold: ["III(a)", "III(b)"]           # the force-mode baseline matters where the force matters: obstacle passing
+  plots: {case: "III(b)", condition: cnn_multi}         # Fig. 9 / 10: this case, this condition beside the expert
+  by_size:                                              # settings of a size on top of the above
+    # smoke: the smoke store's cases, short limits (seconds)
+    smoke: {episodes_per_case: 1, cases: ["I(a)", "II(a)", "III(b)"], time_limit_s: 20.0, max_actions: 60,
+            conditions: [cnn_case, cnn_multi, cnn_multi_threshold, push_servo, "yang_I(a)", random, expert]}
+    # default (the 6-minute CPU budget of the whole endovascular chain): 3 episodes per case for the CNN conditions and the
+    # always-push baseline (the test phantoms in turn: case II's 3 designed kinds each once), fewer for the cheap or slow
+    # references (episodes_of); an episode costs about 5 ms of physics per action at the coarse resolution (+ 1.5 ms
+    # rendering and ~1 ms for the two networks), a failed one 430-640 actions (100 s of robot time); Yang's sequences from the
+    # (a) and (b) starts (each tested on (a) and (b): the paper's rows); the random policy, which reaches no target, once on one case per group
+    default:
+      episodes_per_case: 3
+      episodes_of: {expert: 2, "yang_I(a)": 2, "yang_I(b)": 2, "yang_II(a)": 2, "yang_II(b)": 2, random: 1}
+      conditions: [cnn_case, cnn_multi, cnn_multi_threshold, push_servo, "yang_I(a)", "yang_I(b)", "yang_II(a)", "yang_II(b)", random, expert]
+      only_cases: {cnn_multi_threshold: ["III(a)", "III(b)"], random: ["I(b)", "II(b)", "III(b)"]}
+    # paper: the paper's 50 tests per case (200 for case III: run with navigation.episodes_per_case=200 navigation.cases=[...])
+    paper: {episodes_per_case: 50}
+tables:
+  navigation_episodes: ${paths.root}/reports/endovascular_navigation/episodes.csv

@@ -1,0 +1,137 @@
+"""Importer of real endovascular recordings: per recording a camera video (anything OpenCV reads) or
+a folder of frames, an action log CSV (the master device's actions) and a force CSV (the slave's
+force sensor, with the operator's force-mode labels), listed with their metadata in an index CSV.
+
+Index columns: recording_id, phantom, phantom_kind, phantom_index, case, style (the operator),
+frames, actions, force; optional success (default true). Paths are relative to the index file.
+Action log: columns ``time`` (s from the start, ``time_format``) and ``action`` (label 0..4, or the
+action name, see datasets/endovascular/actions.py). Force: ``time``, ``force`` (``force_scale`` to N)
+and ``mode`` (0 normal / 1 abnormal); column names in ``action_columns`` / ``force_columns``.
+Frames: one per action (then taken in order) or a video at ``video_rate_hz`` (then the last frame at or
+before each action's time). Each frame is turned grey, resized to ``frame_hw`` and, with
+``preprocess: canny``, reduced to its Canny contours (the paper's preprocessing; target and centre
+line need the phantom's geometry and are not drawn). Nothing is written unless every recording passes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+
+from datasets.endovascular.actions import ACTION_NAMES, N_ACTIONS
+from datasets.endovascular.schema import ENDOVASCULAR_SCHEMA
+from datasets.store.errors import DataValidationError
+from datasets.store.files import read_index, unique_ids
+from datasets.store.frames import FrameEncoding, decode_source_frames
+from datasets.store.tabular import DelimitedTable, TextFormat
+from datasets.store.writer import StoreWriter
+
+INDEX_COLUMNS = ("recording_id", "phantom", "phantom_kind", "phantom_index", "case", "style", "frames", "actions", "force")
+
+
+@dataclass
+class EndovascularImportConfig:
+    frame_hw: tuple[int, int] = (64, 64)
+    preprocess: str = "canny"                    # canny | grey
+    canny: tuple[int, int] = (40, 110)
+    video_rate_hz: float = 30.0
+    time_format: str = "s"
+    force_scale: float = 1.0
+    action_columns: dict[str, Any] = field(default_factory=lambda: {"time": "time", "action": "action"})
+    force_columns: dict[str, Any] = field(default_factory=lambda: {"time": "time", "force": "force", "mode": "mode"})
+    text: dict[str, Any] = field(default_factory=dict)
+    frame_encoding: dict[str, Any] = field(default_factory=lambda: {"kind": "png"})
+
+    @classmethod
+    def from_config(cls, cfg) -> "EndovascularImportConfig":
+        data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+        for k in ("frame_hw", "canny"):
+            if k in data:
+                data[k] = tuple(int(v) for v in data[k])
+        if data.get("preprocess", "canny") not in ("canny", "grey"):
+            raise ValueError(f"importer.settings.preprocess must be canny or grey, got {data['preprocess']!r}")
+        return cls(**data)
+
+
+def _frame(img: np.ndarray, cfg: EndovascularImportConfig) -> np.ndarray:
+    grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
+    grey = cv2.resize(grey, (cfg.frame_hw[1], cfg.frame_hw[0]), interpolation=cv2.INTER_AREA)
+    if cfg.preprocess == "canny":
+        grey = cv2.Canny(cv2.GaussianBlur(grey, (3, 3), 0), cfg.canny[0], cfg.canny[1])
+    return grey
+
+
+def _labels(values: pd.Series, path: Path, rid: str) -> np.ndarray:
+    out = []
+    for k, v in enumerate(values.astype(str).str.strip()):
+        if v in ACTION_NAMES:
+            out.append(ACTION_NAMES.index(v))
+            continue
+        try:
+            a = int(float(v))
+        except ValueError:
+            raise DataValidationError(str(path), f"line {k + 2}: action {v!r} is neither 0..{N_ACTIONS - 1} nor one of {ACTION_NAMES}",
+                                      rid, "action") from None
+        if not 0 <= a < N_ACTIONS:
+            raise DataValidationError(str(path), f"line {k + 2}: action {a} outside 0..{N_ACTIONS - 1}", rid, "action")
+        out.append(a)
+    return np.asarray(out, np.int64)
+
+
+def import_endovascular(index_csv: str | Path, out_path: str | Path, cfg: EndovascularImportConfig) -> Path:
+    """Import every recording listed in ``index_csv`` into one store."""
+    index_csv = Path(index_csv)
+    index = read_index(index_csv, INDEX_COLUMNS)
+    unique_ids((r["recording_id"], f"{index_csv}:line {i + 2}") for i, r in index.iterrows())
+    fmt = TextFormat.from_config(cfg.text)
+    base = index_csv.parent
+    with StoreWriter(out_path, ENDOVASCULAR_SCHEMA, frame_encoding=FrameEncoding.from_config(cfg.frame_encoding)) as writer:
+        for _, row in index.iterrows():
+            rid = row["recording_id"]
+            apath, fpath = base / row["actions"], base / row["force"]
+            atab = DelimitedTable(apath, rid, fmt=fmt)
+            t_act = atab.time_seconds(cfg.action_columns["time"], cfg.time_format)
+            _, act_col = atab.column(cfg.action_columns["action"], "action")
+            actions = _labels(act_col, apath, rid)
+            if len(t_act) == 0 or np.any(np.diff(t_act) < 0):
+                raise DataValidationError(str(apath), "action times must be non-empty and non-decreasing", rid, "time")
+            ftab = DelimitedTable(fpath, rid, fmt=fmt)
+            t_force = ftab.time_seconds(cfg.force_columns["time"], cfg.time_format)
+            force = ftab.numeric(cfg.force_columns["force"], "force") * cfg.force_scale
+            mode = ftab.numeric(cfg.force_columns["mode"], "force mode")
+            if not np.isin(mode, (0, 1)).all():
+                raise DataValidationError(str(fpath), "force mode labels must be 0 (normal) or 1 (abnormal)", rid, "mode")
+            if len(t_force) < 2 or np.any(np.diff(t_force) <= 0):
+                raise DataValidationError(str(fpath), "force time is not strictly increasing", rid, "time")
+            raw = decode_source_frames(base / row["frames"], rid, lambda img: _frame(img, cfg))
+            if len(raw) == len(actions):
+                frames = np.stack(raw)
+            else:
+                idx = np.floor(t_act * cfg.video_rate_hz + 1e-9).astype(int)
+                if idx.max() >= len(raw):
+                    raise DataValidationError(str(base / row["frames"]), f"{len(raw)} frames at {cfg.video_rate_hz:g} Hz end before the "
+                                              f"last action at {t_act[-1]:.2f} s", rid, "frames")
+                frames = np.stack([raw[k] for k in idx])
+            try:
+                pidx = int(row["phantom_index"])
+            except ValueError:
+                raise DataValidationError(str(index_csv), f"phantom_index {row['phantom_index']!r} is not an integer", rid, "phantom_index") from None
+            success = str(row.get("success", "true") or "true").strip().lower() in ("1", "true", "yes")
+            meta = {"recording": rid, "phantom": row["phantom"], "phantom_kind": row["phantom_kind"], "phantom_index": pidx,
+                    "case": row["case"], "style": row["style"], "success": success,
+                    "duration_s": float(max(t_force[-1], t_act[-1]) - min(t_force[0], t_act[0])), "source": str(index_csv)}
+            channels = {"frames": frames.astype(np.uint8), "action": actions, "step_time_s": t_act.astype(np.float64),
+                        "force": force.astype(np.float32), "force_mode": mode.astype(np.int8), "force_time_s": t_force.astype(np.float64)}
+            writer.add(rid, channels, meta)
+    return Path(out_path)
+
+
+def import_from_config(cfg: DictConfig) -> Path:
+    """The import of ``python -m datasets.import_recordings`` (``cfg.importer``: files = the index CSV, out, settings)."""
+    return import_endovascular(str(cfg.importer.files), cfg.importer.out, EndovascularImportConfig.from_config(cfg.importer.settings))

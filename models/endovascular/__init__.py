@@ -1,0 +1,2 @@
+"""Networks and Lightning modules of the endovascular family (action probability estimator,
+force-mode recogniser)."""

@@ -1,0 +1,109 @@
+"""Lightning modules of the endovascular family on ``models.task.TaskModule``: cross-entropy, Adam
+with the paper's learning-rate schedule (0.005 decayed by x0.909 per training step down to 1e-4,
+which it reaches after 42 steps; ``lr_interval='epoch'`` decays per epoch instead),
+``predict_step`` giving the predicted class, the probabilities and the sample's provenance.
+
+``ActionModule``: batch ``image`` (B, 1, H, W) in [0, 1], ``y`` (B,) action index.
+``ForceModeModule``: batch ``window`` (B, M) force in N (standardised inside by buffers fitted on the
+training windows), ``y`` (B,) 0 normal / 1 abnormal; optional class weights.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch import nn
+from torchmetrics.classification import MulticlassAccuracy, MulticlassRecall
+
+from models.endovascular.networks import ActionNet, ForceModeNet
+from models.task import TaskModule
+
+
+def paper_lr(step: int, lr: float, decay: float, min_lr: float) -> float:
+    """Learning rate at ``step`` (0-based): ``max(lr * decay**step, min_lr)``."""
+    return max(float(lr) * float(decay) ** int(step), float(min_lr))
+
+
+class _ClassifierModule(TaskModule):
+    """The shared part: CE loss with optional class weights, the decayed Adam, predictions."""
+
+    input_key = ""
+    n_classes = 0
+
+    def _setup_common(self, class_weight: Sequence[float] | None) -> None:
+        self.register_buffer("class_weight", torch.tensor(list(class_weight) if class_weight else [1.0] * self.n_classes, dtype=torch.float32))
+        self.val_recall = MulticlassRecall(num_classes=self.n_classes, average="macro")
+        self.val_acc = MulticlassAccuracy(num_classes=self.n_classes, average="micro")
+
+    def batch_loss(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        logits = self(batch[self.input_key])
+        return nn.functional.cross_entropy(logits, batch["y"].long(), weight=self.class_weight), logits
+
+    def update_val_metrics(self, batch: dict, logits: torch.Tensor) -> dict:
+        pred, y = logits.argmax(-1), batch["y"].long()
+        self.val_recall.update(pred, y)
+        self.val_acc.update(pred, y)
+        return {"val_balanced_accuracy": self.val_recall, "val_accuracy": self.val_acc}
+
+    def probabilities(self, x: torch.Tensor) -> torch.Tensor:
+        """Softmax over the classes, (B, n_classes)."""
+        return torch.softmax(self(x), -1)
+
+    def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
+        prob = self.probabilities(batch[self.input_key])
+        out = {"pred": prob.argmax(-1), "prob": prob, "y": batch["y"].long()}
+        out.update({k: batch[k] for k in ("rec", "step") if k in batch})
+        return out
+
+    def configure_optimizers(self):
+        opt = torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        h = self.hparams
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: paper_lr(s, h.lr, h.lr_decay, h.min_lr) / h.lr)
+        interval = str(getattr(h, "lr_interval", "step"))
+        if interval not in ("step", "epoch"):
+            raise ValueError(f"lr_interval must be 'step' (the paper) or 'epoch', got '{interval}'")
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": interval}}
+
+
+class ActionModule(_ClassifierModule):
+    """The action probability estimator (``ActionNet``) trained with cross-entropy."""
+
+    input_key = "image"
+
+    def __init__(self, input_hw: Sequence[int] = (64, 64), channels: Sequence[int] = (8, 8, 16, 16, 16, 32, 32, 32), hidden: int = 64,
+                 n_actions: int = 5, dropout: float = 0.0, lr: float = 5e-3, lr_decay: float = 0.909, min_lr: float = 1e-4,
+                 weight_decay: float = 0.0, class_weight: Sequence[float] | None = None, lr_interval: str = "step") -> None:
+        self.n_classes = int(n_actions)
+        super().__init__()
+        self.save_hyperparameters(logger=False)  # two stages share a fold run: the resolved config holds these
+        self.net = ActionNet(tuple(input_hw), tuple(channels), hidden, n_actions, dropout)
+        self._setup_common(class_weight)
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        return self.net(image)
+
+
+class ForceModeModule(_ClassifierModule):
+    """The force-mode recogniser (``ForceModeNet``); force standardised by the training windows' statistics."""
+
+    input_key = "window"
+
+    def __init__(self, window: int = 50, channels: Sequence[int] = (8, 16), kernel: int = 5, fc: Sequence[int] = (32, 16),
+                 lr: float = 5e-3, lr_decay: float = 0.909, min_lr: float = 1e-4, weight_decay: float = 0.0,
+                 class_weight: Sequence[float] | None = None, lr_interval: str = "step") -> None:
+        self.n_classes = 2
+        super().__init__()
+        self.save_hyperparameters(logger=False)
+        self.net = ForceModeNet(window, tuple(channels), kernel, tuple(fc), 2)
+        self.add_normalizer("force", 1)
+        self._setup_common(class_weight)
+
+    def set_force_stats(self, mean: float, std: float) -> None:
+        """Mean and SD (N) of the training windows' force values."""
+        self.set_normalizer_stats("force", np.array([mean]), np.array([max(float(std), 1e-6)]))
+
+    def forward(self, window: torch.Tensor) -> torch.Tensor:
+        """(B, M) force in N -> (B, 2) logits."""
+        return self.net((window - self.force_mean) / self.force_std)

@@ -1,0 +1,209 @@
+"""The endovascular family's entry: store (simulate / open), the fold's images and force windows
+(leave-one-phantom-out; the training data chosen by case: "case data" or "multi-data"), the stages
+of a fold (``action``: the action probability estimator; ``force``: the force-mode recogniser;
+``force_threshold``: the threshold baseline of the force mode), the per-fold evaluation (action
+accuracy per action and balanced, beside the majority-action baseline; force-mode accuracy per class
+and balanced, beside the threshold), and the closed-loop navigation study (``evaluate.py
+mode=navigation``: Table 1, the case III figure, recoveries, Fig. 9 / 10 style plots)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from datasets.endovascular.augment import AugmentSpec
+from datasets.endovascular.datamodule import EndovascularDataModule, ForceData, ForceWindowSpec, case_group
+from datasets.store.reader import RecordingStore
+from datasets.store.writer import atomic_write_text
+from models.endovascular.baselines import ThresholdForceMode
+from models.endovascular.module import ActionModule, ForceModeModule
+from pipelines.families.base import Family
+from pipelines.metrics.classification import per_class_metrics
+from pipelines.plots import plot_confusion
+from pipelines.protocols import Fold
+from pipelines.stages import Stage, StageOutputs
+
+STAGES = ("action", "force", "force_threshold")
+STAGE_PREFIX = {"action": ("action.", "majority."), "force": ("force.",), "force_threshold": ("threshold.",)}
+FORCE_MODES = ("normal", "abnormal")
+
+
+def _plain(node: Any) -> Any:
+    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+
+
+def _np(v: Any) -> np.ndarray:
+    return v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else np.asarray(v)
+
+
+def _cat(preds: list[dict], key: str) -> np.ndarray:
+    """One per-sample field of a stage's prediction batches, concatenated (n,)."""
+    return np.concatenate([_np(p[key]).reshape(-1) for p in preds]) if preds else np.zeros(0)
+
+
+class ThresholdFoldEstimator:
+    """``ThresholdForceMode`` as a ``FoldEstimator``: fitted on the training force windows (never the
+    test ones), predicts every test window."""
+
+    checkpoint_name = "best.json"
+
+    def __init__(self, rule: ThresholdForceMode | None = None) -> None:
+        self.rule = rule or ThresholdForceMode()
+
+    def fit_fold(self, dm: ForceData) -> None:
+        self.rule.fit(*dm.arrays("train"))
+
+    def predict_fold(self, dm: ForceData) -> list[dict[str, Any]]:
+        x, y = dm.arrays("test")
+        d = dm.split("test")
+        b = d.__getitems__(np.arange(len(d))) if len(d) else {"rec": np.zeros(0, int), "step": np.zeros(0, int)}
+        return [{"pred": self.rule.predict(x), "y": y, "rec": _np(b["rec"]), "step": _np(b["step"])}]
+
+    def save(self, path: str | Path) -> Path:
+        return self.rule.save(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ThresholdFoldEstimator":
+        return cls(ThresholdForceMode.load(path))
+
+
+def build_datamodule(cfg: DictConfig, store: RecordingStore, train: list[str], val: list[str], test: list[str]) -> EndovascularDataModule:
+    """The fold datamodule from ``cfg.datamodule`` (conf/datamodule/endovascular.yaml) and ``cfg.model``."""
+    d, m = cfg.datamodule, cfg.model
+    aug = AugmentSpec(**_plain(d.augment)) if d.get("augment") is not None else AugmentSpec()
+    force = ForceWindowSpec(int(m.force.window), int(d.force_train_step), int(d.force_eval_step))
+    cases = _plain(d.get("train_cases"))
+    return EndovascularDataModule(store, train, val, test, tuple(int(v) for v in m.action.input_hw), aug, force, cases,
+                                  int(d.batch_size), int(d.eval_batch_size), int(d.samples_per_epoch), int(d.force_batch_size),
+                                  int(d.force_windows_per_epoch), int(m.action.n_actions), int(cfg.seed))
+
+
+class EndovascularFamily(Family):
+    """What the fold loop and evaluate.py need of the endovascular family."""
+
+    name = "endovascular"
+    main_metrics = ("action.accuracy", "action.balanced_accuracy", "majority.accuracy", "force.acc_level0", "force.acc_level1",
+                    "force.balanced_accuracy", "threshold.acc_level0", "threshold.acc_level1", "threshold.balanced_accuracy")
+
+    def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> EndovascularDataModule:
+        if cfg.dataset.get("torch_threads"):
+            torch.set_num_threads(int(cfg.dataset.torch_threads))
+        return build_datamodule(cfg, store, list(fold.train), list(fold.val), list(fold.test))
+
+    def stages(self, cfg: DictConfig, dm: EndovascularDataModule) -> list[Stage]:
+        m = cfg.model
+
+        def action(fitted: dict) -> ActionModule:
+            a = m.action
+            kind = str(a.get("class_weight", "none"))
+            weight = dm.action_class_weight(kind) if kind != "none" else None
+            return ActionModule(tuple(int(v) for v in a.input_hw), tuple(int(c) for c in a.channels), int(a.hidden), int(a.n_actions),
+                                float(a.get("dropout", 0.0)), float(a.lr), float(a.lr_decay), float(a.min_lr), float(a.get("weight_decay", 0.0)),
+                                weight, lr_interval=str(a.get("lr_interval", "step")))
+
+        def force(fitted: dict) -> ForceModeModule:
+            f = m.force
+            weight = dm.force_class_weight() if str(f.get("class_weight", "none")) == "balanced" else None
+            module = ForceModeModule(int(f.window), tuple(int(c) for c in f.channels), int(f.kernel), tuple(int(v) for v in f.fc),
+                                     float(f.lr), float(f.lr_decay), float(f.min_lr), float(f.get("weight_decay", 0.0)), weight,
+                                     lr_interval=str(f.get("lr_interval", "step")))
+            module.set_force_stats(*dm.force_stats())
+            return module
+
+        builders = {
+            "action": Stage("action", action, datamodule=lambda f: dm.action),
+            "force": Stage("force", force, datamodule=lambda f: dm.force),
+            "force_threshold": Stage("force_threshold", lambda f: ThresholdFoldEstimator(), datamodule=lambda f: dm.force),
+        }
+        names = list(m.stages)
+        unknown = [n for n in names if n not in builders]
+        if unknown or not names:
+            raise KeyError(f"unknown endovascular stage(s) {unknown or '(none given)'} in model.stages; valid: {', '.join(builders)}")
+        return [builders[n] for n in names]
+
+    # -- evaluation -------------------------------------------------------------------------------
+    def _frame(self, dm: EndovascularDataModule, preds: list[dict]) -> pd.DataFrame:
+        ids = np.asarray(dm.all_ids)
+        rec = _cat(preds, "rec").astype(int)
+        man = dm.store.manifest.set_index("recording_id")
+        table = pd.DataFrame({"recording_id": ids[rec], "step": _cat(preds, "step").astype(int), "y": _cat(preds, "y").astype(int),
+                              "pred": _cat(preds, "pred").astype(int)})
+        for col in ("case", "phantom", "phantom_kind"):
+            if col in man.columns:
+                table[col] = man.loc[table["recording_id"], col].astype(str).to_numpy()
+        return table
+
+    def evaluate_fold(self, cfg: DictConfig, dm: EndovascularDataModule, outputs: StageOutputs, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+        """Metrics of the test recordings (the held-out phantoms): ``action.*`` (``acc_level<a>`` the
+        recall of action a, accuracy, balanced accuracy, per case group ``action.accuracy.<group>``),
+        ``majority.accuracy`` (the most frequent training action), ``force.*`` and ``threshold.*``
+        (``acc_level0`` normal, ``acc_level1`` abnormal, balanced accuracy); predictions and confusion plots."""
+        out_dir.mkdir(parents=True, exist_ok=True)
+        metrics: dict[str, float] = {}
+        paths: list[Path] = []
+        plots = int(cfg.evaluation.n_plots) > 0
+        n_actions = int(cfg.model.action.n_actions)
+        if "action" in outputs.predictions:
+            t = self._frame(dm, outputs.predictions["action"])
+            metrics.update(per_class_metrics(t["y"].to_numpy(), t["pred"].to_numpy(), n_actions, prefix="action."))
+            if "case" in t.columns:
+                for group, rows in t.groupby(t["case"].map(case_group)):
+                    metrics[f"action.accuracy.{group}"] = float((rows["y"] == rows["pred"]).mean())
+            majority = dm.action_majority()
+            metrics["majority.accuracy"] = float((t["y"] == majority).mean()) if len(t) else float("nan")
+            metrics["majority.action"] = float(majority)
+            metrics["action.n_train_images"] = float(len(dm.images["train"].labels))   # originals of the training recordings
+            metrics["action.n_train_pool"] = float(len(dm.images["train"]))            # after the augmentation (x copies)
+            paths.append(out_dir / "action_predictions.csv")
+            atomic_write_text(paths[-1], t.to_csv(index=False))
+            if plots and len(t):
+                cm = np.array([[metrics[f"action.cm_{i}_{j}"] for j in range(n_actions)] for i in range(n_actions)])
+                names = [a.name for a in _actions()][:n_actions] if _actions() else [str(i) for i in range(n_actions)]
+                paths.append(plot_confusion(cm, names, out_dir / "action_confusion.png", title=f"{cfg.name}: {out_dir.name} actions"))
+        for stage, prefix in (("force", "force."), ("force_threshold", "threshold.")):
+            if stage not in outputs.predictions:
+                continue
+            t = self._frame(dm, outputs.predictions[stage])
+            metrics.update(per_class_metrics(t["y"].to_numpy(), t["pred"].to_numpy(), 2, prefix=prefix))
+            if stage == "force_threshold":
+                metrics["threshold.threshold_n"] = float(outputs.models[stage].rule.threshold_n)
+            paths.append(out_dir / f"{stage}_predictions.csv")
+            atomic_write_text(paths[-1], t.to_csv(index=False))
+            if plots and len(t):
+                cm = np.array([[metrics[f"{prefix}cm_{i}_{j}"] for j in range(2)] for i in range(2)])
+                paths.append(plot_confusion(cm, list(FORCE_MODES), out_dir / f"{stage}_confusion.png", title=f"{cfg.name}: {out_dir.name} {stage}"))
+        return metrics, paths
+
+    def stage_metrics(self, stage: str, metrics: dict[str, float]) -> dict[str, float]:
+        """The fold metrics of one stage (by prefix) for the stage's nested run."""
+        return {k: v for k, v in metrics.items() if k.startswith(STAGE_PREFIX.get(stage, ("\0",)))}
+
+    def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:
+        from pipelines.families.endovascular.tables import write_offline_table
+
+        return write_offline_table(folds, out_dir, str(cfg.name))
+
+    @property
+    def reports(self) -> dict[str, Callable[[DictConfig], Any]]:
+        from pipelines.families.endovascular.navigation import navigation_study
+        from pipelines.families.endovascular.tables import endovascular_tables_from_runs
+
+        return {"navigation": navigation_study, "tables": endovascular_tables_from_runs}
+
+
+def _actions() -> tuple:
+    """The simulator's actions (label order) when its module is present."""
+    try:
+        from datasets.endovascular.actions import ACTIONS
+    except ImportError:
+        return ()
+    return tuple(ACTIONS)
+
+
+FAMILY = EndovascularFamily

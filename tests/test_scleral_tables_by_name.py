@@ -1,0 +1,23 @@
+"""``evaluate.py dataset=scleral mode=tables name=<experiment>`` (issue 11): the tables of any
+completed experiment by its name (its ``surgforce.experiment`` tag), not only the paper's list."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.conftest import compose_cfg, tmp_overrides
+
+
+def test_tables_for_a_custom_scleral_experiment_by_name(tmp_path, smoke_store):
+    from pipelines.families.scleral.reports import tables_from_runs
+    from pipelines.fold_loop import run_experiment
+
+    common = ["size=smoke", f"dataset.store={smoke_store}", *tmp_overrides(tmp_path)]
+    run_experiment(compose_cfg("train", ["experiment=scleral_threshold_h500", "name=my_interrogator_lab", *common]))
+    comparison = tables_from_runs(compose_cfg("evaluate", ["mode=tables", "name=my_interrogator_lab", *common]))
+    assert [e.strip("*") for e in comparison["experiment"]] == ["my_interrogator_lab"]   # ** marks the best row
+    table = (tmp_path / "reports/my_interrogator_lab/model_comparison.md").read_text()
+    assert "my_interrogator_lab" in table and "beta_react" in table
+    assert not (tmp_path / "reports/my_interrogator_lab/table1_alpha_from_runs.md").exists()   # replay tables are not this experiment's
+    with pytest.raises(ValueError, match="no completed experiment 'nope'.*my_interrogator_lab"):
+        tables_from_runs(compose_cfg("evaluate", ["mode=tables", "name=nope", *common]))
