@@ -10,6 +10,7 @@ defaults:
   - tracking: sqlite
   - _self_
   - experiment: null
+  - hparams_search: null   # an Optuna study over a family's search space (conf/hparams_search/<family>.yaml)
 
 # Data scale of the simulator: smoke | default | paper.
 size: default
@@ -32,7 +33,9 @@ hydra:
     chdir: false
     config:
       override_dirname:   # the sweep job's part of paths.run_key: what does not change the computation is left out
-        exclude_keys: [paths.root, tracking.uri, tracking.artifact_location, trainer.enable_progress_bar, resume, progress]
+        # (an Optuna trial's storage, study and study run too: its number, optuna.trial, stays and keys its files)
+        exclude_keys: [paths.root, tracking.uri, tracking.artifact_location, trainer.enable_progress_bar, resume, progress,
+                       optuna.storage, optuna.study, optuna.study_run]
   run:
     dir: outputs/${name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:

@@ -2,23 +2,42 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import lightning as L
 import torch
 from hydra.utils import instantiate
-from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
+from lightning.pytorch.callbacks import Callback, EarlyStopping, ModelCheckpoint
 from omegaconf import DictConfig
+
+# Factories (monitor, mode) -> a callback or None, each called for every fit while registered
+# (``fit_callbacks``): how a job adds a callback to every stage of every fold, e.g. an Optuna trial's pruning.
+_FIT_CALLBACKS: list[Callable[[str, str], Callback | None]] = []
+
+
+@contextmanager
+def fit_callbacks(factory: Callable[[str, str], Callback | None]) -> Iterator[None]:
+    """While inside, every ``build_trainer`` adds ``factory(monitor, mode)`` (when not None) to its callbacks;
+    ``monitor`` is the metric the checkpoint follows (``train_loss`` for a stage without validation data)."""
+    _FIT_CALLBACKS.append(factory)
+    try:
+        yield
+    finally:
+        _FIT_CALLBACKS.remove(factory)
 
 
 def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ckpt_dir: Path, has_val: bool) -> tuple[L.Trainer, ModelCheckpoint]:
     """Trainer with checkpointing (best on the monitored metric, plus ``last.ckpt`` for resuming)
-    and optional early stopping; the monitor falls back to the training loss without validation."""
+    and optional early stopping; the monitor falls back to the training loss without validation. The
+    callbacks of the registered ``fit_callbacks`` factories are added last."""
     monitor = callbacks_cfg.monitor if has_val else "train_loss"
     ckpt = ModelCheckpoint(dirpath=str(ckpt_dir), filename="best", monitor=monitor, mode=callbacks_cfg.mode, save_last=True, save_top_k=1)
     callbacks = [ckpt]
     if callbacks_cfg.early_stopping_patience and callbacks_cfg.early_stopping_patience > 0:
         callbacks.append(EarlyStopping(monitor=monitor, mode=callbacks_cfg.mode, patience=int(callbacks_cfg.early_stopping_patience)))
+    callbacks += [cb for cb in (f(monitor, str(callbacks_cfg.mode)) for f in _FIT_CALLBACKS) if cb is not None]
     trainer = instantiate(trainer_cfg, logger=logger, callbacks=callbacks, default_root_dir=str(ckpt_dir))
     return trainer, ckpt
 
