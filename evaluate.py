@@ -2,6 +2,8 @@
 
     python evaluate.py dataset=<family> mode=tables     # the family's tables again from the runs in mlflow
     python evaluate.py dataset=<family> mode=<study>    # a family's study (e.g. a closed-loop study)
+    python evaluate.py dataset=<family> mode=export checkpoint.path=<ckpt>   # TorchScript + ONNX of the
+                                                        # checkpoint's online predictor (pipelines/export.py)
 
 (the README's recipes list every family's modes)
 
@@ -33,9 +35,14 @@ def main(cfg: DictConfig) -> None:
 
     with user_errors_without_traceback(log, f"evaluate mode={cfg.mode}"):
         set_torch_threads(cfg.get("torch_threads"))
+        if cfg.mode == "export":   # every family's, through its pipelines/families/<family>/export.py
+            from pipelines.export import run_export
+
+            run_export(cfg)
+            return
         reports = load_family(cfg.dataset).reports
         if cfg.mode not in reports:
-            raise ValueError(f"unknown mode '{cfg.mode}' for family '{cfg.dataset.family}'; valid: {', '.join(reports) or '(none)'}")
+            raise ValueError(f"unknown mode '{cfg.mode}' for family '{cfg.dataset.family}'; valid: {', '.join([*reports, 'export']) or '(none)'}")
         reports[cfg.mode](cfg)
 
 

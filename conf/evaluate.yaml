@@ -20,6 +20,14 @@ name: ${dataset.name}_${mode}
 dataset:
   run_name: ${name}   # no model here: the dataset's run name (used by train.py) is this run's name
 
+# mode=export: the checkpoint's online predictor as TorchScript + ONNX with a JSON manifest (pipelines/export.py)
+checkpoint:
+  path: ???          # the checkpoint to export (a family's studies may give a default: ??? never overrides it)
+export:
+  dir: null          # default: <checkpoint folder>/export
+  opset: 17          # ONNX opset of torch.onnx.export (dynamo=False)
+  steps: 360         # time steps of a sequence model's example input (the axis stays dynamic)
+
 tables:
   # parent runs (experiment names) in table order; null = every completed experiment
   experiments: ${dataset.report_experiments}

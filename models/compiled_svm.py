@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
+import torch
 
 
 @dataclass
@@ -85,3 +86,36 @@ class CompiledRBFDecision:
             else:
                 votes[j] += 1
         return int(self.classes[votes.index(max(votes))])
+
+
+class RBFDecisionGraph(torch.nn.Module):
+    """``CompiledRBFDecision`` as a torch module for export (TorchScript / ONNX), in float64 so it
+    reproduces ``SVC.predict`` as the numpy path does.
+
+    Input ``features`` (N, F_in) float64 raw features; ``columns`` picks the F the SVM was fitted on
+    (None: all). Outputs ``label`` (N,) int64 and ``decision`` (N, n_pairs) float64 one-vs-one values
+    (positive: the pair's first class). Votes: the class with most wins, ties to the lowest class."""
+
+    def __init__(self, compiled: CompiledRBFDecision, columns: list[int] | None = None) -> None:
+        super().__init__()
+        c = compiled
+        n_classes = len(c.classes)
+        first = np.zeros((len(c.pairs), n_classes))
+        second = np.zeros((len(c.pairs), n_classes))
+        for p, (i, j) in enumerate(c.pairs):
+            first[p, i], second[p, j] = 1.0, 1.0
+        f64 = torch.float64
+        self.register_buffer("columns", torch.as_tensor(list(range(len(c.mean))) if columns is None else list(columns), dtype=torch.long))
+        for name, value in (("mean", c.mean), ("scale", c.scale), ("sv", c.sv), ("sv_sq", c.sv_sq), ("W", c.W), ("b", c.b),
+                            ("first", first), ("second", second)):
+            self.register_buffer(name, torch.as_tensor(np.asarray(value, dtype=float), dtype=f64))
+        self.register_buffer("classes", torch.as_tensor(np.asarray(c.classes), dtype=torch.long))
+        self.gamma = float(c.gamma)
+
+    def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        z = (features.index_select(1, self.columns) - self.mean) / self.scale
+        d2 = torch.clamp(self.sv_sq[None, :] - 2.0 * (z @ self.sv.T) + (z * z).sum(1, keepdim=True), min=0.0)
+        decision = torch.exp(-self.gamma * d2) @ self.W.T + self.b
+        pos = (decision > 0).to(decision.dtype)
+        votes = pos @ self.first + (1.0 - pos) @ self.second
+        return self.classes[torch.argmax(votes, dim=1)], decision

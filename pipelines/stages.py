@@ -184,10 +184,10 @@ def _run_lightning(cfg: DictConfig, module: L.LightningModule, dm: Any, run_id: 
                 logger = [logger, MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=stage_run)]
             trainer, ckpt = build_trainer(cfg.trainer, cfg.callbacks, logger, folder, has_val=_has_val(dm))
             last = folder / "last.ckpt"
-            trainer.fit(module, datamodule=dm, ckpt_path=str(last) if (resume and last.exists()) else None)
+            trainer.fit(module, datamodule=dm, ckpt_path=str(last) if (resume and last.exists()) else None, weights_only=True)
             best = Path(ckpt.best_model_path) if ckpt.best_model_path else last
             atomic_write_text(done, json.dumps({"checkpoint": os.path.relpath(best, folder)}))   # the checkout may move
-        module = type(module).load_from_checkpoint(str(best), map_location="cpu")
+        module = type(module).load_from_checkpoint(str(best), map_location="cpu", weights_only=True)
         artifacts.append(best)
     predictor = build_predict_trainer(cfg.trainer)
     preds = predictor.predict(module, dataloaders=dm.predict_dataloader())

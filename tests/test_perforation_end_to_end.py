@@ -33,7 +33,7 @@ def test_perforation_train_and_evaluate_cli(tmp_path):
     assert sorted(c.data.tags["surgforce.fold"] for c in children) == ["fold0", "fold1", "fold2", "fold3"]
     fold = children[0]
     arts = {a.path for a in client.list_artifacts(fold.info.run_id)}
-    assert {"predictions.csv", "confusion.png", "best.joblib"} <= arts and any(a.startswith("timeline_") for a in arts)
+    assert {"predictions.csv", "confusion.png", "best.skops"} <= arts and any(a.startswith("timeline_") for a in arts)
     tables = {a.path for a in client.list_artifacts(parent.info.run_id, "tables")}
     assert "tables/table1_cross_validation.md" in tables and "tables/confusion_all_folds.png" in tables
     gru_child = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parents['perforation_gru'].info.run_id}'")[0]
@@ -52,7 +52,7 @@ def test_perforation_train_and_evaluate_cli(tmp_path):
     rule_child = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parents['perforation_force_ratio'].info.run_id}'")[0]
     assert "best.json" in {a.path for a in client.list_artifacts(rule_child.info.run_id)}
 
-    ckpt = tmp_path / "checkpoints/perforation_online/fold0/best.joblib"
+    ckpt = tmp_path / "checkpoints/perforation_online/fold0/best.skops"
     run_cli("evaluate.py", ["dataset=perforation", "mode=exploration", "exploration.subjects=[S1,S2]", "exploration.presses=4",
                             f"exploration.checkpoint={ckpt}"], tmp_path)
     out = tmp_path / "reports/perforation_exploration"
@@ -81,7 +81,7 @@ def test_perforation_resume_loads_fitted_folds(tmp_path, monkeypatch):
     monkeypatch.setattr(PerforationFamily, "evaluate", crashing_eval)
     with pytest.raises(RuntimeError, match="simulated crash"):
         fold_loop.run_experiment(cfg)
-    assert (tmp_path / "checkpoints/perforation_table1/fold2/best.joblib").exists()
+    assert (tmp_path / "checkpoints/perforation_table1/fold2/best.skops").exists()
     fits: list[int] = []
     real_fit = RiskSVM.fit
 

@@ -79,7 +79,7 @@ def test_online_detector_gives_the_offline_levels(fold):
 
 def test_estimator_save_load_roundtrip(fold, tmp_path):
     _, dm, svm = fold
-    path = svm.save(tmp_path / "best.joblib")
+    path = svm.save(tmp_path / "best.skops")
     back = RiskSVM.load(path)
     X, _, _, _ = dm.arrays("test")
     np.testing.assert_array_equal(back.predict(X), svm.predict(X))

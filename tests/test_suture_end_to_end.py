@@ -49,7 +49,7 @@ def test_suture_table1_through_mlflow(tmp_path):
     assert "val/rmse_comparison2" in enc.data.metrics and "rmse_proposed" not in enc.data.metrics
     assert stages["proposed"].data.metrics["rmse_proposed.v90"] == m["rmse_proposed.v90"]
     assert "checkpoint/best.ckpt" in {a.path for a in client.list_artifacts(enc.info.run_id, "checkpoint")}
-    assert "checkpoint/baseline.pkl" in {a.path for a in client.list_artifacts(stages["ridge_position"].info.run_id, "checkpoint")}
+    assert "checkpoint/baseline.npz" in {a.path for a in client.list_artifacts(stages["ridge_position"].info.run_id, "checkpoint")}
     folds = json.loads((tmp_path / "reports/suture_table1/folds.json").read_text())
     assert not any("-v75-" in r or "-v60-" in r or "-v45-" in r for r in folds[0]["test"])
     report = tmp_path / "reports/suture_table1"

@@ -11,13 +11,14 @@ among the datamodule's ids)."""
 
 from __future__ import annotations
 
-import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+
+from models.checkpoint_io import load_npz_json, save_npz_json
 
 BASELINES = ("mean", "ridge_imu", "ridge_kinematics", "ridge_grey")
 
@@ -53,7 +54,7 @@ class PalpationBaseline:
     window: int = 1
     state: dict[str, Any] = field(default_factory=dict)
 
-    checkpoint_name = "baseline.pkl"
+    checkpoint_name = "baseline.npz"   # arrays + JSON (models.checkpoint_io): never a pickle
     trainable = False
 
     def __post_init__(self) -> None:
@@ -125,13 +126,11 @@ class PalpationBaseline:
         return out
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_bytes(pickle.dumps({"kind": self.kind, "alphas": self.alphas, "window": self.window, "state": self.state}))
-        tmp.replace(path)
-        return path
+        """Arrays + JSON in one ``.npz``, written atomically (``models.checkpoint_io``)."""
+        return save_npz_json(path, {"kind": self.kind, "alphas": list(self.alphas), "window": int(self.window), "state": self.state})
 
     @classmethod
     def load(cls, path: str | Path) -> "PalpationBaseline":
-        return cls(**pickle.loads(Path(path).read_bytes()))
+        """A saved baseline; a pickle (the old ``baseline.pkl``) is refused (``CheckpointRefusedError``)."""
+        d = load_npz_json(path)
+        return cls(str(d["kind"]), tuple(d["alphas"]), int(d["window"]), dict(d["state"]))

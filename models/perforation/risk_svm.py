@@ -1,20 +1,25 @@
 """The perforation paper's classifier: C-SVM, RBF kernel, class weights [1, 1.2, 2], on features
-standardised with the training fold's statistics (Sec. II-D, Eq. 5-7)."""
+standardised with the training fold's statistics (Sec. II-D, Eq. 5-7).
+
+Saved with ``skops.io`` (``best.skops``): the fitted SVC and scaler plus a JSON document of the
+settings and ``meta``; loading trusts only skops' default types (numpy, scikit-learn), so a file that
+names any other type, or a pickle, is refused (``models.checkpoint_io.CheckpointRefusedError``)."""
 
 from __future__ import annotations
 
+import json
 import logging
 import os
-import sys
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
-import joblib
 import numpy as np
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
+from models.checkpoint_io import CheckpointRefusedError
 from models.compiled_svm import CompiledRBFDecision
 
 log = logging.getLogger(__name__)
@@ -68,19 +73,47 @@ class RiskSVM:
     def n_support(self) -> int:
         return 0 if self.svc is None else int(len(self.svc.support_vectors_))
 
+    def settings(self) -> dict[str, Any]:
+        """The constructor arguments, ``meta`` and the fit time: JSON-able."""
+        return {"C": self.C, "gamma": self.gamma, "class_weight": self.class_weight, "cache_size_mb": self.cache_size_mb,
+                "max_iter": self.max_iter, "columns": self.columns, "meta": self.meta, "fit_seconds": self.fit_seconds}
+
     def save(self, path: str | Path) -> Path:
+        """A skops file (atomically: a temporary file, then a rename) of the scaler, the SVC and the settings."""
+        import skops.io as sio
+
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-        joblib.dump(self, tmp)
+        sio.dump({"format": "surgforce.risk_svm/1", "settings": json.dumps(self.settings()), "scaler": self.scaler, "svc": self.svc}, tmp)
         os.replace(tmp, path)
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> "RiskSVM":
-        """A saved model; files written before the class moved here (``models.risk_svm``) load too."""
-        sys.modules.setdefault("models.risk_svm", sys.modules[__name__])
-        obj = joblib.load(path)
-        if not isinstance(obj, cls):
-            raise TypeError(f"{path} holds a {type(obj).__name__}, not a {cls.__name__}")
+        """A saved model. Only skops' default trusted types are accepted; anything else (a pickle such
+        as the old ``best.joblib``, a skops file naming other types) raises ``CheckpointRefusedError``."""
+        import skops.io as sio
+        from skops.io.exceptions import UntrustedTypesFoundException
+
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"checkpoint '{path}' does not exist")
+        try:
+            d = sio.load(path)  # trusted=None: skops' default trusted types only
+        except UntrustedTypesFoundException as exc:
+            raise CheckpointRefusedError(path, f"names types that are not trusted: {exc}") from None
+        except (zipfile.BadZipFile, KeyError, ValueError, OSError) as exc:
+            raise CheckpointRefusedError(path, f"not a skops file of a RiskSVM ({type(exc).__name__}: {exc}); "
+                                               "pickles (e.g. an old best.joblib) are never loaded: retrain or re-save") from None
+        if not isinstance(d, dict) or d.get("format") != "surgforce.risk_svm/1":
+            raise CheckpointRefusedError(path, "not a RiskSVM checkpoint (no 'format': 'surgforce.risk_svm/1')")
+        if not isinstance(d["svc"], SVC) or not isinstance(d["scaler"], (StandardScaler, type(None))):
+            raise CheckpointRefusedError(path, f"holds a {type(d['svc']).__name__} / {type(d['scaler']).__name__}, not an SVC / StandardScaler")
+        st = json.loads(d["settings"])
+        obj = cls(st["C"], st["gamma"], st["class_weight"], st["cache_size_mb"], st["max_iter"], st["columns"])
+        obj.meta, obj.fit_seconds = st["meta"], float(st["fit_seconds"])
+        obj.scaler, obj.svc = d["scaler"], d["svc"]
+        if obj.svc is not None:
+            obj.compiled = CompiledRBFDecision.from_svc(obj.svc, obj.scaler.mean_, obj.scaler.scale_)
         return obj

@@ -8,12 +8,13 @@ They read a set-up datamodule through a duck-typed interface (no import of the d
 
 from __future__ import annotations
 
-import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from models.checkpoint_io import load_npz_json, save_npz_json
 
 KINDS = ("mean", "ridge_position")
 
@@ -50,7 +51,7 @@ class SutureBaseline:
     lags: tuple[int, ...] = (1, 3)
     state: dict[str, Any] = field(default_factory=dict)
 
-    checkpoint_name = "baseline.pkl"
+    checkpoint_name = "baseline.npz"   # arrays + JSON (models.checkpoint_io): never a pickle
     trainable = False
 
     def __post_init__(self) -> None:
@@ -89,16 +90,11 @@ class SutureBaseline:
         return [{"pred": self.predict_arrays(a), "y": a["y"], "rec": a["rec"], "step": a["step"]}]
 
     def save(self, path: str | Path) -> Path:
-        import os
-
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_bytes(pickle.dumps({"kind": self.kind, "alphas": self.alphas, "lags": self.lags, "state": self.state}))
-        os.replace(tmp, path)
-        return path
+        """Arrays + JSON in one ``.npz``, written atomically (``models.checkpoint_io``)."""
+        return save_npz_json(path, {"kind": self.kind, "alphas": list(self.alphas), "lags": list(self.lags), "state": self.state})
 
     @classmethod
     def load(cls, path: str | Path) -> "SutureBaseline":
-        d = pickle.loads(Path(path).read_bytes())
-        return cls(d["kind"], tuple(d["alphas"]), tuple(d["lags"]), d["state"])
+        """A saved baseline; a pickle (the old ``baseline.pkl``) is refused (``CheckpointRefusedError``)."""
+        d = load_npz_json(path)
+        return cls(str(d["kind"]), tuple(d["alphas"]), tuple(int(v) for v in d["lags"]), dict(d["state"]))

@@ -251,10 +251,12 @@ def load_networks(nc: DictConfig, variant: str, force: str) -> Networks:
     from models.endovascular.module import ActionModule, ForceModeModule
 
     root = Path(str(nc.checkpoint_root)) / variant
-    action = ActionModule.load_from_checkpoint(str(require_checkpoint(root / "action" / "best.ckpt", "action network checkpoint")), map_location="cpu")
+    action_ckpt = require_checkpoint(root / "action" / "best.ckpt", "action network checkpoint")
+    action = ActionModule.load_from_checkpoint(str(action_ckpt), map_location="cpu", weights_only=True)
     mode, window = None, int(nc.get("window", 50))
     if force == "cnn":
-        fm = ForceModeModule.load_from_checkpoint(str(require_checkpoint(root / "force" / "best.ckpt", "force-mode checkpoint")), map_location="cpu")
+        force_ckpt = require_checkpoint(root / "force" / "best.ckpt", "force-mode checkpoint")
+        fm = ForceModeModule.load_from_checkpoint(str(force_ckpt), map_location="cpu", weights_only=True)
         mode, window = force_mode_fn(fm), int(fm.hparams.window)
     elif force == "threshold":
         rule = ThresholdForceMode.load(require_checkpoint(root / "force_threshold" / "best.json", "force threshold checkpoint"))

@@ -84,7 +84,7 @@ class SVMFoldEstimator:
     demonstrations and the one with the best balanced accuracy on the fold's *validation*
     demonstrations is kept (never the test ones); the scores are in ``svm.meta["grid"]``."""
 
-    checkpoint_name = "best.joblib"
+    checkpoint_name = "best.skops"   # skops, default trusted types only (models/perforation/risk_svm.py)
 
     def __init__(self, svm: RiskSVM, grid: dict[str, list] | None = None) -> None:
         self.svm = svm

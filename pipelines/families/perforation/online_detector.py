@@ -42,7 +42,7 @@ class OnlineRiskDetector:
 
     @classmethod
     def from_checkpoint(cls, path: str | Path) -> "OnlineRiskDetector":
-        """From a fold checkpoint of an SVM experiment (``best.joblib``) or of the force-ratio rule
+        """From a fold checkpoint of an SVM experiment (``best.skops``) or of the force-ratio rule
         (``best.json``); either carries its fold's front end."""
         if str(path).endswith(".json"):
             rule = ForceRatioRule.load(path)

@@ -67,7 +67,7 @@ def load_predictor(ckpt: str | Path, emit_rate_hz: float | None = None, stream_r
     """Streaming predictor of a trained checkpoint, at the checkpoint's evaluation rate by default.
     ``stream_rate_hz``: the rate (Hz) of the samples it will be fed; a checkpoint trained at another
     rate is refused (its windows and horizon are counted in samples)."""
-    module = WarningModule.load_from_checkpoint(str(ckpt), map_location="cpu")
+    module = WarningModule.load_from_checkpoint(str(ckpt), map_location="cpu", weights_only=True)
     spec = WarningTaskSpec.from_dict(module.hparams.task)
     if stream_rate_hz is not None and not same_rate(spec.sample_rate_hz, stream_rate_hz):
         raise ValueError(f"checkpoint {ckpt} was trained on a {spec.sample_rate_hz:g} Hz stream, the replay's simulated tool samples at "

@@ -165,7 +165,7 @@ def _ratio(m: dict, user: str) -> str:
 def evaluate_checkpoint(cfg: DictConfig) -> dict[str, float]:
     """Metrics of a saved checkpoint on (a subset of) a store's recordings."""
     cc = cfg.checkpoint
-    module = WarningModule.load_from_checkpoint(str(cc.path), map_location="cpu").eval()
+    module = WarningModule.load_from_checkpoint(str(cc.path), map_location="cpu", weights_only=True).eval()
     spec = WarningTaskSpec.from_dict(module.hparams.task)
     store = open_store(cc.store or cfg.dataset.store)
     man = store.manifest

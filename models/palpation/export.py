@@ -1,0 +1,33 @@
+"""Graph of the palpation force estimator for export (TorchScript / ONNX): the network on the inputs it
+uses, each standardised inside the graph by the training statistics."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from models.palpation.net import PalpationNet
+
+INPUT_ORDER = ("video", "imu", "kinematics", "modulus")
+
+
+class PalpationGraph(nn.Module):
+    """``forward(*inputs)`` with the inputs of ``names`` (a subset of ``INPUT_ORDER``, in that order):
+    ``video`` (B, T, D) backbone features, ``imu`` (B, T, 18), ``kinematics`` (B, T, K), ``modulus``
+    (B,) kPa, all raw float32 -> ``force`` (B, T, n_out) N. ``stats``: name -> (mean, std) of the
+    training recordings. A network on the modulus alone needs T: give it ``steps``."""
+
+    def __init__(self, net: PalpationNet, names: list[str], stats: dict[str, tuple[torch.Tensor, torch.Tensor]], steps: int | None = None) -> None:
+        super().__init__()
+        unknown = [n for n in names if n not in INPUT_ORDER]
+        if unknown:
+            raise KeyError(f"unknown palpation input '{unknown[0]}'; valid: {', '.join(INPUT_ORDER)}")
+        self.net, self.names, self.steps = net, [n for n in INPUT_ORDER if n in names], steps
+        for n in self.names:
+            mean, std = stats[n]
+            self.register_buffer(f"{n}_mean", mean.detach().float().clone())
+            self.register_buffer(f"{n}_std", std.detach().float().clone())
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        x = {n: (v - getattr(self, f"{n}_mean")) / getattr(self, f"{n}_std") for n, v in zip(self.names, inputs, strict=True)}
+        return self.net(x.get("video"), x.get("imu"), x.get("modulus"), x.get("kinematics"), steps=self.steps)
