@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-$(shell cat requirements.txt requirements.lock | sha
 export PYTHONPATH := $(CURDIR)
 export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 
-.PHONY: venv repro test test-fast bench lint ui clean
+.PHONY: venv repro test test-fast bench gpu-check lint ui server server-stop clean
 
 $(STAMP): requirements.txt requirements.lock
 	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -29,11 +29,22 @@ test-fast: venv
 bench: venv
 	$(VENV)/bin/python -m benchmarks.run
 
+# Figures of an NVIDIA GPU (bf16, channels-last, one palpation paper-size fold, streaming); without one it says so.
+gpu-check: venv
+	$(VENV)/bin/python -m benchmarks.gpu.check --fold
+
 lint: venv
 	$(VENV)/bin/ruff check .
 
 ui: venv
 	$(VENV)/bin/mlflow ui --backend-store-uri sqlite:///mlflow.db --port 5000
+
+# A tracking server for a team: PostgreSQL backend store + served artifacts under .server/ (pipelines/tracking_server.py).
+server: venv
+	$(VENV)/bin/python -m pipelines.tracking_server --data .server --host 0.0.0.0 --port 5000
+
+server-stop: venv
+	$(VENV)/bin/python -m pipelines.tracking_server --data .server --stop
 
 clean:
 	rm -rf outputs multirun lightning_logs

@@ -2,6 +2,7 @@
 
     python train.py experiment=<recipe in conf/experiment>
     python train.py experiment=<recipe> size=smoke trainer.max_epochs=2     # any override, Hydra syntax
+    python train.py experiment=<recipe> hparams_search=<family>              # an Optuna study (conf/hparams_search)
 
 A data or config error prints its located message and exits with status 1 (HYDRA_FULL_ERROR=1: with the traceback).
 """
@@ -17,8 +18,10 @@ from omegaconf import DictConfig
 
 from datasets.store.errors import user_errors_without_traceback
 from pipelines.fold_loop import check_objective, objective, run_experiment
+from pipelines.launch_ranks import global_rank
 from pipelines.overrides import rewrite_list_overrides
 from pipelines.trainer import set_torch_threads
+from pipelines.trial import trial_pruning
 
 log = logging.getLogger("train")
 
@@ -31,7 +34,10 @@ def main(cfg: DictConfig) -> float:
     with user_errors_without_traceback(log, f"experiment {cfg.get('name')}"):
         set_torch_threads(cfg.get("torch_threads"))
         check_objective(str(cfg.optimize_metric))
-        metrics = run_experiment(cfg)
+        with trial_pruning(cfg):   # a trial of an Optuna study (hydra/sweeper=optuna): per-epoch reports, pruning
+            metrics = run_experiment(cfg)
+        if global_rank() > 0:   # a follower rank of a distributed launch: rank 0 tracks and reports
+            return float("nan")
         log.info("%s: %s", cfg.name, {k: round(v, 4) for k, v in metrics.items() if k.endswith(".mean") and "." not in k[:-5]})
         return objective(metrics, cfg.optimize_metric)
 

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import shutil
+import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -23,11 +25,13 @@ from tqdm import tqdm
 from datasets.seeding import named_seed
 from datasets.store.writer import atomic_write_text
 from pipelines.families.base import Family, check_model_family, load_family
+from pipelines.launch_ranks import global_rank, wait_for_plan, write_plan
 from pipelines.overrides import apply_overrides
 from pipelines.protocols import Fold, build_folds
 from pipelines.stages import run_stages
 from pipelines.tables import aggregate, write_table
 from pipelines.tracking import Tracker, config_hash
+from pipelines.trial import pruned_reason, trial_run_tags
 
 log = logging.getLogger(__name__)
 
@@ -75,13 +79,14 @@ def fold_seed(seed: int, fold_name: str) -> int:
 
 
 def run_fold(cfg: DictConfig, family: Family, store, fold: Fold, run_id: str, ckpt_dir: Path, out_dir: Path, resume: bool,
-             tracker: Tracker | None = None) -> FoldResult:
+             tracker: Tracker | None = None, owner: bool = True) -> FoldResult:
     """Fit the fold's stages (each a LightningModule or a ``FoldEstimator``, checkpoints under
     ``ckpt_dir``), predict the test recordings, evaluate. Every random stream is seeded from
     ``fold_seed`` first. With ``tracker``, the stages of a multi-stage fold have nested runs under
     ``run_id``, each given the fold metrics the family attributes to it (``Family.stage_metrics``); their
-    checkpoints are then artifacts of the stage runs, not of the fold's run."""
-    if not resume and ckpt_dir.exists():
+    checkpoints are then artifacts of the stage runs, not of the fold's run. A follower rank of a
+    distributed launch (``owner=False``) never clears ``ckpt_dir``: rank 0 does."""
+    if owner and not resume and ckpt_dir.exists():
         shutil.rmtree(ckpt_dir)
     seed = fold_seed(int(cfg.seed), fold.name)
     L.seed_everything(seed, workers=True, verbose=False)
@@ -125,21 +130,60 @@ def skip_fold(tracker: Tracker, run_id: str, fold: Fold, reason: str, out_dir: P
     return FoldResult(fold.name, {})
 
 
+def fold_done(done, family: Family, fold_cfg: DictConfig, store, fold: Fold) -> bool:
+    """A fold with a complete run that stays done (a fold skipped before that can run now is not)."""
+    return done is not None and not (SKIPPED_TAG in done.data.tags and not family.skip_reason(fold_cfg, store, fold))
+
+
+def launched_distributed(cfg: DictConfig) -> bool:
+    """Whether other processes run this script too (torchrun / srun ranks, Lightning's ``ddp`` launcher)."""
+    strategy = str(cfg.trainer.get("strategy", ""))
+    return int(os.environ.get("WORLD_SIZE", "1")) > 1 or (strategy.startswith("ddp") and "spawn" not in strategy)
+
+
+def follow_experiment(cfg: DictConfig, family: Family, store, folds: list[Fold], rank: int) -> dict[str, float]:
+    """A follower rank: the folds rank 0 runs (its plan), fitted together with it; nothing tracked,
+    the reports in a scratch folder of this rank's; returns no metrics (rank 0 has them)."""
+    ckpt_root = Path(cfg.paths.checkpoint_dir)
+    plan = wait_for_plan(ckpt_root)
+    scratch = Path(tempfile.mkdtemp(prefix=f"surgforce-rank{rank}-"))
+    log.info("rank %d follows rank 0's run %s (%d folds done)", rank, plan["parent"], len(plan["done"]))
+    try:
+        for fold in folds:
+            fold_cfg = with_overrides(cfg, fold.overrides)
+            if fold.name in plan["done"] or family.skip_reason(fold_cfg, store, fold):
+                continue
+            run_fold(fold_cfg, family, store, fold, "", ckpt_root / fold.name, scratch / fold.name, resume=bool(plan["resumed"]), owner=False)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return {}
+
+
 def run_experiment(cfg: DictConfig) -> dict[str, float]:
-    """Run every fold of ``cfg.protocol`` and return the aggregated metrics (``<m>.mean`` / ``.sd``)."""
+    """Run every fold of ``cfg.protocol`` and return the aggregated metrics (``<m>.mean`` / ``.sd``);
+    on a follower rank of a distributed launch, fit the same folds with rank 0 and return ``{}``."""
     L.seed_everything(int(cfg.seed), workers=True)
     family = load_family(cfg.dataset)
     check_model_family(cfg)
     store = family.ensure_store(cfg)
     folds = build_folds(store.manifest, resolved(cfg.protocol), int(cfg.seed))
+    rank = global_rank()
+    if rank > 0:
+        return follow_experiment(cfg, family, store, folds, rank)
     tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
     chash = experiment_hash(cfg)
     tags = {"surgforce.family": cfg.dataset.family, "surgforce.model": cfg.model.name, "surgforce.experiment": cfg.name,
             "surgforce.protocol": cfg.protocol.name, "surgforce.size": cfg.size}
     tags["surgforce.run_key"] = str(cfg.paths.run_key)   # the experiment name, or <name>/<overrides> for a sweep job
+    tags.update(trial_run_tags(cfg))   # an Optuna trial: nested under the study's run
     parent, resumed = tracker.parent_run(str(cfg.paths.run_key), chash, tags, resume=bool(cfg.resume))
     report_dir, ckpt_root = Path(cfg.paths.report_dir), Path(cfg.paths.checkpoint_dir)
     report_dir.mkdir(parents=True, exist_ok=True)
+    completed = {f.name: tracker.completed_fold(parent, f.name) for f in folds}
+    if launched_distributed(cfg):   # the other ranks fit the same folds (pipelines/launch_ranks.py)
+        ckpt_root.mkdir(parents=True, exist_ok=True)
+        write_plan(ckpt_root, {"parent": parent, "resumed": resumed,
+                               "done": [f.name for f in folds if fold_done(completed[f.name], family, with_overrides(cfg, f.overrides), store, f)]})
     assignment = [f.as_dict() for f in folds]
     if not resumed:
         tracker.log_params(parent, resolved(cfg))
@@ -150,9 +194,9 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     results: list[FoldResult] = []
     try:
         for fold in tqdm(folds, desc=f"{cfg.name} folds", disable=len(folds) < 2):
-            done = tracker.completed_fold(parent, fold.name)
+            done = completed[fold.name]
             fold_cfg = with_overrides(cfg, fold.overrides)
-            if done is not None and SKIPPED_TAG in done.data.tags and not family.skip_reason(fold_cfg, store, fold):
+            if done is not None and not fold_done(done, family, fold_cfg, store, fold):
                 log.info("fold %s was skipped in run %s and can run now: running it", fold.name, done.info.run_id)
                 tracker.client.delete_run(done.info.run_id)  # the skipped run makes way for the real one
                 done = None
@@ -172,15 +216,15 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
             try:
                 res = run_fold(fold_cfg, family, store, fold, run_id, ckpt_root / fold.name, report_dir / fold.name, resume=resumed,
                                tracker=tracker)
-            except BaseException:
-                tracker.fail(run_id)
+            except BaseException as exc:
+                tracker.fail(run_id, stopped=pruned_reason(exc))
                 raise
             tracker.log_metrics(run_id, res.metrics)
             tracker.log_artifacts(run_id, res.artifacts)
             tracker.complete(run_id)
             results.append(res)
-    except BaseException:
-        tracker.fail(parent)
+    except BaseException as exc:
+        tracker.fail(parent, stopped=pruned_reason(exc))   # a pruned trial's runs are KILLED, tagged surgforce.pruned
         raise
     agg = aggregate_results(results)
     paths = write_fold_table(results, report_dir / "folds_table", cfg, family.main_metrics)

@@ -22,6 +22,7 @@ from typing import Any
 
 import mlflow
 from mlflow.entities import Metric, Param, RunTag
+from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 from mlflow.utils.time import get_current_time_millis
 from omegaconf import DictConfig, OmegaConf
@@ -32,6 +33,9 @@ FOLD_TAG = "surgforce.fold"
 COMPLETE_TAG = "surgforce.complete"
 KIND_TAG = "surgforce.kind"
 STAGE_TAG = "surgforce.stage"
+STUDY_TAG = "surgforce.study"            # a study run (kind 'study') and its trials' parent runs: the study's name
+STORAGE_TAG = "surgforce.study_storage"  # a study run: its optuna storage URL
+STOPPED_TAG = "surgforce.pruned"         # a run stopped on purpose (a pruned trial): why; its status is KILLED
 
 log = logging.getLogger(__name__)
 
@@ -71,7 +75,12 @@ class Tracker:
                 if artifact_location:
                     Path(artifact_location).mkdir(parents=True, exist_ok=True)
                     loc = Path(artifact_location).resolve().as_uri()
-                self.experiment_id = self.client.create_experiment(experiment, artifact_location=loc)
+                try:
+                    self.experiment_id = self.client.create_experiment(experiment, artifact_location=loc)
+                except MlflowException as exc:   # a parallel job on a tracking server created it first
+                    if exc.error_code != "RESOURCE_ALREADY_EXISTS":
+                        raise
+                    self.experiment_id = self.client.get_experiment_by_name(experiment).experiment_id
             else:
                 self.experiment_id = exp.experiment_id
         self.experiment_name = experiment
@@ -92,6 +101,22 @@ class Tracker:
                 self.client.update_run(run_id, status="RUNNING")
                 return run_id, True
         run = self.client.create_run(self.experiment_id, run_name=name, tags={HASH_TAG: chash, KIND_TAG: "parent", **tags})
+        return run.info.run_id, False
+
+    def study_run(self, study: str, storage: str, tags: dict[str, str]) -> tuple[str, bool]:
+        """The run of an Optuna study (``surgforce.kind = study``), found again by study name and storage
+        (a resumed study keeps its one run, set running again), else a new one. Returns (run_id, resumed)."""
+        found = self.client.search_runs(
+            [self.experiment_id],
+            filter_string=f"tags.`{KIND_TAG}` = 'study' and tags.`{STUDY_TAG}` = '{study}' and tags.`{STORAGE_TAG}` = '{storage}'",
+            order_by=["attributes.start_time DESC"], max_results=1,
+        )
+        if found:
+            run_id = found[0].info.run_id
+            self.client.update_run(run_id, status="RUNNING")
+            self.client.set_tag(run_id, COMPLETE_TAG, "0")
+            return run_id, True
+        run = self.client.create_run(self.experiment_id, run_name=study, tags={KIND_TAG: "study", STUDY_TAG: study, STORAGE_TAG: storage, **tags})
         return run.info.run_id, False
 
     def child_runs(self, parent_id: str) -> list:
@@ -152,8 +177,11 @@ class Tracker:
         self.client.set_tag(run_id, COMPLETE_TAG, "1")
         self.client.set_terminated(run_id, status="FINISHED")
 
-    def fail(self, run_id: str) -> None:
-        self.client.set_terminated(run_id, status="FAILED")
+    def fail(self, run_id: str, stopped: str | None = None) -> None:
+        """FAILED; or, with ``stopped`` (why it was stopped on purpose: a pruned trial), KILLED and tagged so."""
+        if stopped:
+            self.client.set_tag(run_id, STOPPED_TAG, stopped[:4000])
+        self.client.set_terminated(run_id, status="KILLED" if stopped else "FAILED")
 
     # -- logging ------------------------------------------------------------------------------
     def log_params(self, run_id: str, params: dict[str, Any]) -> None:

@@ -1,19 +1,17 @@
 """Scale-out engines that can be exercised on one machine: a joblib multirun, DDP with gloo on two
-CPU processes, a real mlflow tracking server on loopback."""
+CPU processes, the team tracking server (PostgreSQL + mlflow server) on loopback."""
 
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
-import time
-import urllib.request
 
 import pytest
 from mlflow.tracking import MlflowClient
 
 from tests.conftest import ROOT
+from tests.server_fixtures import tracking_server  # noqa: F401  (fixture)
 
 pytestmark = pytest.mark.slow
 
@@ -73,38 +71,14 @@ def test_ddp_gloo_two_cpu_processes(tmp_path):
     assert (tmp_path / "checkpoints/scleral_lstm_h500/holdout/best.ckpt").exists()
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def test_mlflow_tracking_server_on_loopback(tmp_path):
-    port = free_port()
-    mlflow_bin = os.path.join(os.path.dirname(sys.executable), "mlflow")
-    server = subprocess.Popen(
-        [mlflow_bin, "server", "--backend-store-uri", f"sqlite:///{tmp_path}/server.db", "--host", "127.0.0.1", "--port", str(port),
-         "--artifacts-destination", str(tmp_path / "server-artifacts"), "--workers", "1"],
-        cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )
-    try:
-        url = f"http://127.0.0.1:{port}"
-        deadline = time.time() + 90
-        while True:
-            try:
-                with urllib.request.urlopen(url + "/health", timeout=2) as r:
-                    if r.status == 200:
-                        break
-            except OSError:
-                if time.time() > deadline or server.poll() is not None:
-                    raise AssertionError("mlflow server did not start") from None
-                time.sleep(0.5)
-        run(["model=scleral/threshold", "tracking=server", f"hydra.run.dir={tmp_path}/out"], tmp_path, uri=url)
-        (run_,) = parents(url)
-        assert "beta.mean" in run_.data.metrics
-        client = MlflowClient(url)
-        child = client.search_runs([run_.info.experiment_id], f"tags.`mlflow.parentRunId` = '{run_.info.run_id}'")[0]
-        assert "predictions.csv" in {a.path for a in client.list_artifacts(child.info.run_id)}
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
+def test_mlflow_tracking_server_on_postgresql(tracking_server, tmp_path):  # noqa: F811
+    """One run against the team server (PostgreSQL backend store, served artifacts; the fixture
+    starts it on loopback): metrics in the backend, the fold's predictions in the served store."""
+    url = tracking_server.url
+    run(["model=scleral/threshold", "tracking=server", f"hydra.run.dir={tmp_path}/out"], tmp_path, uri=url)
+    (run_,) = parents(url)
+    assert "beta.mean" in run_.data.metrics
+    client = MlflowClient(url)
+    child = client.search_runs([run_.info.experiment_id], f"tags.`mlflow.parentRunId` = '{run_.info.run_id}'")[0]
+    assert "predictions.csv" in {a.path for a in client.list_artifacts(child.info.run_id)}
+    assert list(tracking_server.layout.artifacts.rglob(f"{child.info.run_id}/artifacts/predictions.csv")), tracking_server.logs()
