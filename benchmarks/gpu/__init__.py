@@ -1,0 +1,1 @@
+"""Checks that need an accelerator (``make gpu-check``); kept out of ``make bench``'s runner."""
