@@ -60,14 +60,10 @@ stages:
       - checkpoints/scleral_rnn_h500
       - reports/scleral_rnn_h500
     metrics:
-      - reports/metrics/scleral_kfold_lstm_h500.json:
-          cache: false
-      - reports/metrics/scleral_lstm_h500.json:
-          cache: false
-      - reports/metrics/scleral_lstm_h250.json:
-          cache: false
-      - reports/metrics/scleral_rnn_h500.json:
-          cache: false
+      - reports/metrics/scleral_kfold_lstm_h500.json
+      - reports/metrics/scleral_lstm_h500.json
+      - reports/metrics/scleral_lstm_h250.json
+      - reports/metrics/scleral_rnn_h500.json
 
   train:
     foreach:
@@ -101,8 +97,7 @@ stages:
         - checkpoints/${item}
         - reports/${item}
       metrics:
-        - reports/metrics/${item}.json:
-            cache: false
+        - reports/metrics/${item}.json
 
   replay:
     cmd: python evaluate.py mode=replay size=${size} replay.reps=${replay_reps} replay.users=[${replay_users}]
@@ -124,8 +119,7 @@ stages:
     outs:
       - reports/scleral_replay
     metrics:
-      - reports/metrics/scleral_replay.json:
-          cache: false
+      - reports/metrics/scleral_replay.json
 
   tables:
     cmd: python evaluate.py mode=tables size=${size}
@@ -215,8 +209,7 @@ stages:
         - checkpoints/${item}
         - reports/${item}
       metrics:
-        - reports/metrics/${item}.json:
-            cache: false
+        - reports/metrics/${item}.json
 
   exploration:
     cmd: python evaluate.py dataset=perforation mode=exploration size=${size}
@@ -233,8 +226,7 @@ stages:
     outs:
       - reports/perforation_exploration
     metrics:
-      - reports/metrics/perforation_exploration.json:
-          cache: false
+      - reports/metrics/perforation_exploration.json
 
   perforation_tables:
     cmd: python evaluate.py dataset=perforation mode=tables size=${size}
@@ -311,12 +303,9 @@ stages:
       - checkpoints/palpation_table4
       - reports/palpation_table4
     metrics:
-      - reports/metrics/palpation_table2.json:
-          cache: false
-      - reports/metrics/palpation_table3.json:
-          cache: false
-      - reports/metrics/palpation_table4.json:
-          cache: false
+      - reports/metrics/palpation_table2.json
+      - reports/metrics/palpation_table3.json
+      - reports/metrics/palpation_table4.json
 
   palpation_tables:
     cmd: python evaluate.py dataset=palpation mode=tables size=${size}
@@ -381,8 +370,7 @@ stages:
         - checkpoints/${item}
         - reports/${item}
       metrics:
-        - reports/metrics/${item}.json:
-            cache: false
+        - reports/metrics/${item}.json
 
   suture_tables:
     cmd: python evaluate.py dataset=suture mode=tables size=${size}
@@ -449,8 +437,7 @@ stages:
         - checkpoints/${item}
         - reports/${item}
       metrics:
-        - reports/metrics/${item}.json:
-            cache: false
+        - reports/metrics/${item}.json
 
   endovascular_navigation:
     cmd: python evaluate.py dataset=endovascular mode=navigation size=${size} progress=false
@@ -468,8 +455,7 @@ stages:
     outs:
       - reports/endovascular_navigation
     metrics:
-      - reports/metrics/endovascular_navigation.json:
-          cache: false
+      - reports/metrics/endovascular_navigation.json
 
   endovascular_tables:
     cmd: python evaluate.py dataset=endovascular mode=tables size=${size}

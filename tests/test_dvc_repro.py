@@ -1,4 +1,7 @@
-"""`dvc repro` of the smoke size in a temporary copy of the repository; a second run does nothing."""
+"""The DVC chain at the smoke size in a temporary git repository made from this checkout: `dvc repro`
+builds it and a second run does nothing; `dvc push` to a local-directory remote, then a fresh clone's
+`dvc pull` + `dvc repro` reruns nothing; `dvc exp run -S` changes a parameter and `dvc exp show` lists
+the experiment's metrics."""
 
 from __future__ import annotations
 
@@ -15,13 +18,21 @@ from tests.conftest import ROOT
 
 pytestmark = pytest.mark.slow
 
+GIT_ID = {"GIT_AUTHOR_NAME": "ci", "GIT_AUTHOR_EMAIL": "ci@localhost", "GIT_COMMITTER_NAME": "ci", "GIT_COMMITTER_EMAIL": "ci@localhost"}
+
 
 def repo_files() -> list[str]:
     out = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, capture_output=True, text=True, check=True)
     return [f for f in out.stdout.splitlines() if (ROOT / f).is_file()]
 
 
-def test_dvc_repro_smoke(tmp_path):
+def sh(args: list[str], cwd: Path, env: dict, timeout: int = 600) -> subprocess.CompletedProcess:
+    proc = subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, f"{' '.join(args)}\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
+    return proc
+
+
+def test_dvc_repro_push_pull_and_experiments(tmp_path):
     repo = tmp_path / "repo"
     for f in repo_files():
         (repo / f).parent.mkdir(parents=True, exist_ok=True)
@@ -29,20 +40,49 @@ def test_dvc_repro_smoke(tmp_path):
     params = yaml.safe_load((repo / "params.yaml").read_text())
     params.update(size="smoke", replay_reps=1, replay_users="U1,U2", train_overrides="trainer.max_epochs=3")
     (repo / "params.yaml").write_text(yaml.safe_dump(params))
+    (repo / "dvc.lock").unlink(missing_ok=True)
     venv_bin = Path(os.environ.get("VIRTUAL_ENV", ROOT / ".venv")) / "bin"
-    env = dict(os.environ, PATH=f"{venv_bin}:{os.environ['PATH']}", PYTHONPATH=str(repo))
+    env = dict(os.environ, PATH=f"{venv_bin}:{os.environ['PATH']}", PYTHONPATH=str(repo), **GIT_ID)
     dvc = str(venv_bin / "dvc")
-    subprocess.run([dvc, "config", "--local", "core.no_scm", "true"], cwd=repo, env=env, check=True)
-    first = subprocess.run([dvc, "repro"], cwd=repo, env=env, capture_output=True, text=True, timeout=1200)
-    assert first.returncode == 0, first.stdout[-4000:] + first.stderr[-4000:]
+    sh(["git", "init", "-q", "-b", "main"], repo, env)
+    sh(["git", "add", "-A"], repo, env)
+    sh(["git", "commit", "-q", "-m", "chain at the smoke size"], repo, env)
+
+    first = sh([dvc, "repro"], repo, env, timeout=1200)
+    assert "Running stage" in first.stdout
     assert (repo / "reports/scleral_tables/model_comparison.md").exists()
     assert (repo / "reports/scleral_replay/table1_alpha.md").exists()
     assert (repo / "checkpoints/scleral_lstm_h500/holdout/best.ckpt").exists()
-    metrics = json.loads((repo / "reports/metrics/scleral_lstm_h500.json").read_text())
-    assert "beta.mean" in metrics
-    assert (repo / "dvc.lock").exists()
-    second = subprocess.run([dvc, "repro"], cwd=repo, env=env, capture_output=True, text=True, timeout=600)
-    assert second.returncode == 0, second.stderr[-2000:]
+    assert "beta.mean" in json.loads((repo / "reports/metrics/scleral_lstm_h500.json").read_text())
+    second = sh([dvc, "repro"], repo, env)
     assert "Running stage" not in second.stdout, second.stdout
-    status = subprocess.run([dvc, "status"], cwd=repo, env=env, capture_output=True, text=True, timeout=600)
-    assert "up to date" in status.stdout, status.stdout
+    assert "up to date" in sh([dvc, "status"], repo, env).stdout
+
+    # A team shares the outputs through a remote: a fresh clone pulls them and has nothing to rerun.
+    remote = tmp_path / "remote"
+    sh([dvc, "remote", "add", "-d", "team", str(remote)], repo, env)
+    sh(["git", "add", "dvc.lock", ".dvc/config"], repo, env)
+    sh(["git", "commit", "-q", "-m", "lock and remote"], repo, env)
+    sh([dvc, "push"], repo, env)
+    assert any(remote.rglob("*")), "dvc push wrote nothing to the remote"
+    clone = tmp_path / "clone"
+    sh(["git", "clone", "-q", str(repo), str(clone)], tmp_path, env)
+    env_clone = dict(env, PYTHONPATH=str(clone))
+    sh([dvc, "pull"], clone, env_clone)
+    assert (clone / "checkpoints/scleral_lstm_h500/holdout/best.ckpt").exists()
+    assert (clone / "reports/metrics/scleral_lstm_h500.json").read_text() == (repo / "reports/metrics/scleral_lstm_h500.json").read_text()
+    pulled = sh([dvc, "repro"], clone, env_clone)
+    assert "Running stage" not in pulled.stdout, pulled.stdout
+    assert "up to date" in sh([dvc, "status"], clone, env_clone).stdout
+
+    # An experiment on the chain: one parameter changed, only its stages rerun, its metrics listed.
+    exp = sh([dvc, "exp", "run", "-S", "replay_reps=2", "--name", "reps2"], repo, env, timeout=900)
+    ran = {line.split("'")[1] for line in exp.stdout.splitlines() if line.startswith("Running stage")}
+    assert "replay" in ran and not any(s.startswith(("simulate", "train")) for s in ran), ran
+    shown = json.loads(sh([dvc, "exp", "show", "--json"], repo, env).stdout)
+    rows = {rev["name"]: rev for baseline in shown for exp_ in (baseline.get("experiments") or []) for rev in exp_["revs"]}
+    assert "reps2" in rows, list(rows)
+    data = rows["reps2"]["data"]
+    assert data["params"]["params.yaml"]["data"]["replay_reps"] == 2
+    replay = data["metrics"]["reports/metrics/scleral_replay.json"]["data"]
+    assert replay, "dvc exp show lists no replay metrics for the experiment"
