@@ -25,7 +25,7 @@ from tqdm import tqdm
 from datasets.seeding import named_seed
 from datasets.store.writer import atomic_write_text
 from pipelines.families.base import Family, check_model_family, load_family
-from pipelines.launch_ranks import global_rank, wait_for_plan, write_plan
+from pipelines.launch_ranks import global_rank, share_plan
 from pipelines.overrides import apply_overrides
 from pipelines.protocols import Fold, build_folds
 from pipelines.stages import run_stages
@@ -138,14 +138,15 @@ def fold_done(done, family: Family, fold_cfg: DictConfig, store, fold: Fold) -> 
 def launched_distributed(cfg: DictConfig) -> bool:
     """Whether other processes run this script too (torchrun / srun ranks, Lightning's ``ddp`` launcher)."""
     strategy = str(cfg.trainer.get("strategy", ""))
-    return int(os.environ.get("WORLD_SIZE", "1")) > 1 or (strategy.startswith("ddp") and "spawn" not in strategy)
+    return (int(os.environ.get("WORLD_SIZE", "1")) > 1 or int(os.environ.get("SLURM_NTASKS", "1")) > 1
+            or (strategy.startswith("ddp") and "spawn" not in strategy))
 
 
 def follow_experiment(cfg: DictConfig, family: Family, store, folds: list[Fold], rank: int) -> dict[str, float]:
     """A follower rank: the folds rank 0 runs (its plan), fitted together with it; nothing tracked,
     the reports in a scratch folder of this rank's; returns no metrics (rank 0 has them)."""
     ckpt_root = Path(cfg.paths.checkpoint_dir)
-    plan = wait_for_plan(ckpt_root)
+    plan = share_plan(ckpt_root, None)
     scratch = Path(tempfile.mkdtemp(prefix=f"surgforce-rank{rank}-"))
     log.info("rank %d follows rank 0's run %s (%d folds done)", rank, plan["parent"], len(plan["done"]))
     try:
@@ -182,7 +183,7 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     completed = {f.name: tracker.completed_fold(parent, f.name) for f in folds}
     if launched_distributed(cfg):   # the other ranks fit the same folds (pipelines/launch_ranks.py)
         ckpt_root.mkdir(parents=True, exist_ok=True)
-        write_plan(ckpt_root, {"parent": parent, "resumed": resumed,
+        share_plan(ckpt_root, {"parent": parent, "resumed": resumed,
                                "done": [f.name for f in folds if fold_done(completed[f.name], family, with_overrides(cfg, f.overrides), store, f)]})
     assignment = [f.as_dict() for f in folds]
     if not resumed:

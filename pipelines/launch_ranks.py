@@ -3,23 +3,34 @@ launcher): global rank 0 tracks and writes, the other ranks follow it through th
 
 Every rank runs ``train.py`` from the start, and every rank must enter each fold's ``trainer.fit``
 (the collectives need them all). Rank 0 decides what runs: the parent run, whether it resumes and
-which folds are already complete; it writes that plan (``<checkpoint_dir>/launch_plan.json``, keyed
-by the launch's id so a plan of an earlier launch is never read) and the followers wait for it,
-then fit the same folds with no tracking and their reports in a scratch folder of their own."""
+which folds are already complete, and shares that plan with the followers, which then fit the
+same folds with no tracking and their reports in a scratch folder of their own:
+
+- processes that know their rendezvous at start (torchrun: RANK, WORLD_SIZE, MASTER_ADDR and
+  MASTER_PORT in the environment): a broadcast over a short-lived gloo process group;
+- otherwise (srun tasks, the children Lightning's ``ddp`` launcher starts at the first fit): a file
+  ``<checkpoint_dir>/launch_plan.json`` keyed by the launch, which a later launch never reads: the
+  id rank 0 puts in its environment for the children it starts, or Slurm's job, step and restart.
+"""
 
 from __future__ import annotations
 
 import json
 import os
 import time
+import uuid
+from datetime import timedelta
 from pathlib import Path
 from typing import Any
 
+import torch.distributed as dist
 from lightning.fabric.utilities.rank_zero import rank_zero_only
 
 from datasets.store.writer import atomic_write_text
 
 PLAN_FILE = "launch_plan.json"
+LAUNCH_ENV = "SURGFORCE_LAUNCH_ID"
+RENDEZVOUS_ENV = ("RANK", "WORLD_SIZE", "MASTER_ADDR", "MASTER_PORT")
 
 
 def global_rank() -> int:
@@ -28,35 +39,54 @@ def global_rank() -> int:
     return int(getattr(rank_zero_only, "rank", 0) or 0)
 
 
-def launch_id() -> str:
-    """What one launch's processes share and a later launch does not: torchrun's run id, Slurm's
-    job and step, else the rendezvous address (Lightning's own launcher picks a free port)."""
+def launch_id() -> str | None:
+    """What one launch's processes share and a later launch does not: the id rank 0 gave the children
+    it started, else Slurm's job, step and restart count for a multi-task step, else None."""
     env = os.environ
-    if env.get("TORCHELASTIC_RUN_ID"):
-        return "torchrun:" + env["TORCHELASTIC_RUN_ID"] + ":" + env.get("MASTER_PORT", "")
-    if env.get("SLURM_JOB_ID"):
-        return f"slurm:{env['SLURM_JOB_ID']}.{env.get('SLURM_STEP_ID', '')}"
-    return f"rendezvous:{env.get('MASTER_ADDR', '')}:{env.get('MASTER_PORT', '')}"
+    if env.get(LAUNCH_ENV):
+        return env[LAUNCH_ENV]
+    if env.get("SLURM_JOB_ID") and int(env.get("SLURM_NTASKS", "1")) > 1:
+        return f"slurm:{env['SLURM_JOB_ID']}.{env.get('SLURM_STEP_ID', '')}.{env.get('SLURM_RESTART_COUNT', '0')}"
+    return None
 
 
-def write_plan(checkpoint_dir: Path, plan: dict[str, Any]) -> None:
-    """Rank 0: the decisions the followers need (``parent``, ``resumed``, ``done`` fold names)."""
-    atomic_write_text(Path(checkpoint_dir) / PLAN_FILE, json.dumps({**plan, "launch": launch_id()}))
+def share_plan(checkpoint_dir: Path, plan: dict[str, Any] | None, timeout_s: float = 1800.0) -> dict[str, Any]:
+    """Rank 0 passes its ``plan`` (``parent``, ``resumed``, ``done`` fold names), a follower None; both get rank 0's plan."""
+    if all(os.environ.get(k) for k in RENDEZVOUS_ENV) and int(os.environ["WORLD_SIZE"]) > 1 and not dist.is_initialized():
+        dist.init_process_group("gloo", timeout=timedelta(seconds=timeout_s))
+        try:
+            box = [plan]
+            dist.broadcast_object_list(box, src=0)
+        finally:
+            dist.destroy_process_group()   # Lightning sets up its own group (backend of its accelerator) at the fit
+        return box[0]
+    return write_plan(checkpoint_dir, plan) if plan is not None else wait_for_plan(checkpoint_dir, timeout_s)
+
+
+def write_plan(checkpoint_dir: Path, plan: dict[str, Any]) -> dict[str, Any]:
+    """Rank 0's plan as a file, under this launch's id (a new one, inherited by the children Lightning's launcher starts)."""
+    key = launch_id()
+    if key is None:
+        key = os.environ[LAUNCH_ENV] = uuid.uuid4().hex
+    atomic_write_text(Path(checkpoint_dir) / PLAN_FILE, json.dumps({**plan, "launch": key}))
+    return plan
 
 
 def wait_for_plan(checkpoint_dir: Path, timeout_s: float = 1800.0, poll_s: float = 0.5) -> dict[str, Any]:
-    """A follower: rank 0's plan of this launch (read once it is there); a clear error after ``timeout_s``."""
+    """A follower: rank 0's plan of this launch, read once it is there; a clear error after ``timeout_s``."""
     path = Path(checkpoint_dir) / PLAN_FILE
+    key = launch_id()
+    if key is None:
+        raise RuntimeError(f"rank {global_rank()}: no launch id ({LAUNCH_ENV} or a multi-task Slurm step) to find rank 0's plan in {path}")
     deadline = time.monotonic() + timeout_s
-    me = launch_id()
     while True:
         try:
             plan = json.loads(path.read_text())
-            if plan.get("launch") == me:
+            if plan.get("launch") == key:
                 return plan
         except (FileNotFoundError, json.JSONDecodeError):
             pass
         if time.monotonic() > deadline:
-            raise TimeoutError(f"rank {global_rank()}: no plan of launch {me} from rank 0 in {path} after {timeout_s:.0f} s "
+            raise TimeoutError(f"rank {global_rank()}: no plan of launch {key} from rank 0 in {path} after {timeout_s:.0f} s "
                                "(did rank 0 fail? paths.root must be storage every node shares)")
         time.sleep(poll_s)

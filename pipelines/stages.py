@@ -26,6 +26,7 @@ from omegaconf import DictConfig
 
 from datasets.seeding import named_seed
 from datasets.store.writer import atomic_write_text
+from models.checkpoint_io import load_lightning
 from pipelines.tracking import Tracker
 from pipelines.trainer import build_predict_trainer, build_trainer
 
@@ -187,7 +188,7 @@ def _run_lightning(cfg: DictConfig, module: L.LightningModule, dm: Any, run_id: 
             trainer.fit(module, datamodule=dm, ckpt_path=str(last) if (resume and last.exists()) else None, weights_only=True)
             best = Path(ckpt.best_model_path) if ckpt.best_model_path else last
             atomic_write_text(done, json.dumps({"checkpoint": os.path.relpath(best, folder)}))   # the checkout may move
-        module = type(module).load_from_checkpoint(str(best), map_location="cpu", weights_only=True)
+        module = load_lightning(type(module), best)
         artifacts.append(best)
     predictor = build_predict_trainer(cfg.trainer)
     preds = predictor.predict(module, dataloaders=dm.predict_dataloader())

@@ -92,6 +92,16 @@ def study_identity(space: Mapping[str, BaseDistribution], fixed: Sequence[str], 
             "fixed_overrides": kept, "direction": direction}
 
 
+def absolute_storage(storage: str) -> str:
+    """A relative ``sqlite:///`` path made absolute (against this, the launching, process's working
+    directory), so jobs that run elsewhere (Ray workers, Slurm nodes) open the same file; other URLs
+    as given (a distributed sweep shares a database server: ``postgresql+psycopg2://...``)."""
+    prefix = "sqlite:///"
+    if storage.startswith(prefix) and not storage[len(prefix):].startswith("/"):
+        return prefix + str(Path(storage[len(prefix):]).resolve())
+    return storage
+
+
 def open_study(storage: str, name: str, direction: str, sampler: optuna.samplers.BaseSampler | None,
                identity: Mapping[str, Any]) -> optuna.Study:
     """The study ``name`` in ``storage`` (created, or loaded to resume); a stored study of another search

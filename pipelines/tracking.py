@@ -14,6 +14,7 @@ import fcntl
 import hashlib
 import json
 import logging
+import re
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -56,6 +57,22 @@ def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
         else:
             out[key] = v
     return out
+
+
+_CREDENTIALS = re.compile(r"(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*://[^/@:\s]+):[^@/\s]+@")
+
+
+def redact_credentials(value: Any) -> Any:
+    """``value`` (a string, or dicts / lists of them) with the password of every URL replaced by ``***``
+    (``postgresql://user:secret@host/db`` -> ``postgresql://user:***@host/db``): what goes to mlflow
+    and the logs never carries a database password (an Optuna storage, a tracking URI)."""
+    if isinstance(value, str):
+        return _CREDENTIALS.sub(r"\g<scheme>:***@", value)
+    if isinstance(value, dict):
+        return {k: redact_credentials(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(redact_credentials(v) for v in value)
+    return value
 
 
 class Tracker:
@@ -106,6 +123,7 @@ class Tracker:
     def study_run(self, study: str, storage: str, tags: dict[str, str]) -> tuple[str, bool]:
         """The run of an Optuna study (``surgforce.kind = study``), found again by study name and storage
         (a resumed study keeps its one run, set running again), else a new one. Returns (run_id, resumed)."""
+        storage = redact_credentials(storage)
         found = self.client.search_runs(
             [self.experiment_id],
             filter_string=f"tags.`{KIND_TAG}` = 'study' and tags.`{STUDY_TAG}` = '{study}' and tags.`{STORAGE_TAG}` = '{storage}'",
@@ -186,7 +204,7 @@ class Tracker:
     # -- logging ------------------------------------------------------------------------------
     def log_params(self, run_id: str, params: dict[str, Any]) -> None:
         existing = self.client.get_run(run_id).data.params
-        items = [Param(k, _short(v)) for k, v in flatten(params).items() if k not in existing]
+        items = [Param(k, _short(redact_credentials(v))) for k, v in flatten(params).items() if k not in existing]
         for i in range(0, len(items), 100):
             self.client.log_batch(run_id, params=items[i : i + 100])
 
@@ -197,7 +215,7 @@ class Tracker:
             self.client.log_batch(run_id, metrics=items[i : i + 1000])
 
     def set_tags(self, run_id: str, tags: dict[str, str]) -> None:
-        self.client.log_batch(run_id, tags=[RunTag(k, str(v)) for k, v in tags.items()])
+        self.client.log_batch(run_id, tags=[RunTag(k, redact_credentials(str(v))) for k, v in tags.items()])
 
     def log_artifacts(self, run_id: str, paths: Iterable[str | Path], artifact_path: str | None = None, exclude: Path | None = None) -> None:
         """Files and folders (a folder's contents at ``artifact_path``); ``exclude``, a file inside a
@@ -215,12 +233,14 @@ class Tracker:
                 self.client.log_artifact(run_id, str(p), artifact_path)
 
     def log_dict(self, run_id: str, data: Any, name: str) -> None:
-        self.client.log_dict(run_id, data, name)
+        self.client.log_dict(run_id, redact_credentials(data), name)
 
 
 # -- queries of completed runs (what the tables of every family read) -------------------------
 def latest_parent_runs(tracker: Tracker, names: list[str] | None, kind: str = "parent") -> dict[str, object]:
-    """The latest completed parent run of each experiment name (all names when ``names`` is None)."""
+    """The latest completed parent run of each experiment name (all names when ``names`` is None).
+    Only a run of the experiment itself counts: a sweep's job or an Optuna trial (its run key is
+    ``<name>/<overrides>``) is a variation of the recipe, not its result, and never fills a table."""
     runs = tracker.client.search_runs(
         [tracker.experiment_id], filter_string=f"tags.`{KIND_TAG}` = '{kind}' and tags.`{COMPLETE_TAG}` = '1'",
         order_by=["attributes.start_time DESC"], max_results=5000,
@@ -228,6 +248,8 @@ def latest_parent_runs(tracker: Tracker, names: list[str] | None, kind: str = "p
     latest: dict[str, object] = {}
     for run in runs:
         name = run.data.tags.get("surgforce.experiment", run.info.run_name)
+        if run.data.tags.get("surgforce.run_key", name) != name:
+            continue
         if (names is None or name in names) and name not in latest:
             latest[name] = run
     return latest

@@ -96,7 +96,10 @@ class RayCluster:
     token: str
 
     def env(self) -> dict[str, str]:
-        return {"RAY_ADDRESS": self.address, "RAY_AUTH_TOKEN": self.token, "RAY_USAGE_STATS_ENABLED": "0"}
+        # RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0: Ray's single-machine mode, in which it keeps 127.0.0.1 as
+        # the node's address (it otherwise replaces loopback by the host's address and listens on it)
+        return {"RAY_ADDRESS": self.address, "RAY_AUTH_TOKEN": self.token, "RAY_USAGE_STATS_ENABLED": "0",
+                "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
 
 
 @pytest.fixture(scope="module")
@@ -104,8 +107,8 @@ def ray_cluster():
     """A one-node Ray cluster on 127.0.0.1 (2 CPUs, 80 MB object store, no dashboard), started with
     ``ray start --head --block`` in its own process group, so stopping that group stops the cluster
     (no ``ray stop``, which would end every Ray process of this user). Ray 2.61 turns token
-    authentication on by default: the cluster gets a fresh random token (``RAY_AUTH_TOKEN``). Ray
-    resolves 127.0.0.1 to the host's address and listens on every interface; the token guards it."""
+    authentication on by default: the cluster gets a fresh random token (``RAY_AUTH_TOKEN``). In
+    single-machine mode (``RayCluster.env``) every Ray process binds and connects on loopback only."""
     ray_bin = Path(sys.executable).with_name("ray")
     if not ray_bin.exists():
         pytest.fail(f"{ray_bin} not found: install the pinned requirements (ray)", pytrace=False)

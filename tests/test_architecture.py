@@ -124,7 +124,8 @@ DEFAULT_CHOICE = re.compile(r"^\s*- (dataset|model|importer): ")
 def generic_configs() -> list[Path]:
     """Root configs and the config groups every family shares."""
     conf = ROOT / "conf"
-    return sorted(conf.glob("*.yaml")) + [p for g in ("protocol", "trainer", "callbacks", "tracking", "paths") for p in (conf / g).glob("*.yaml")]
+    return (sorted(conf.glob("*.yaml")) + [p for g in ("protocol", "trainer", "callbacks", "tracking", "paths") for p in (conf / g).glob("*.yaml")]
+            + sorted((conf / "hydra").rglob("*.yaml")))
 
 
 def test_generic_modules_name_no_family():

@@ -2,20 +2,19 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
-
-import torch
 
 from benchmarks.gpu import check
 from tests.conftest import ROOT
 
 
 def test_without_a_gpu_it_says_so_and_exits_0():
-    proc = subprocess.run([sys.executable, "-m", "benchmarks.gpu.check"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    env = dict(os.environ, CUDA_VISIBLE_DEVICES="")      # a machine without a GPU, even where one is installed
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.gpu.check"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    if not torch.cuda.is_available():
-        assert "no CUDA device" in proc.stdout
+    assert "no CUDA device" in proc.stdout
 
 
 def test_measurements_run_on_the_cpu(capsys):

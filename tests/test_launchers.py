@@ -141,3 +141,29 @@ def test_torchrun_two_processes_on_loopback_track_one_experiment(tmp_path):
     kinds = sorted(r.data.tags.get("surgforce.kind", "") for r in runs)
     assert kinds == ["fold", "parent"], kinds
     assert (tmp_path / "checkpoints" / "scleral_lstm_h500" / "holdout" / "best.ckpt").exists()
+
+
+def test_launch_plan_is_read_only_by_its_own_launch(tmp_path, monkeypatch):
+    """Rank 0's plan file carries its launch's id (a new one it hands to the children Lightning's
+    launcher starts, or Slurm's job / step / restart): a follower of that launch reads it, a
+    follower of a later launch (a rerun, a requeued job) waits for its own and never acts on it."""
+    from pipelines import launch_ranks
+
+    for k in (launch_ranks.LAUNCH_ENV, "SLURM_JOB_ID", "SLURM_NTASKS", "SLURM_STEP_ID", "SLURM_RESTART_COUNT", *launch_ranks.RENDEZVOUS_ENV):
+        monkeypatch.delenv(k, raising=False)
+    monkeypatch.setenv(launch_ranks.LAUNCH_ENV, "")    # unset, and restored after the test (write_plan sets it)
+    plan = {"parent": "abc", "resumed": False, "done": ["fold0"]}
+    assert launch_ranks.share_plan(tmp_path, plan) == plan
+    key = launch_ranks.launch_id()
+    assert key and json.loads((tmp_path / launch_ranks.PLAN_FILE).read_text())["launch"] == key
+    assert launch_ranks.share_plan(tmp_path, None)["done"] == ["fold0"]          # a child with the inherited id
+    monkeypatch.setenv(launch_ranks.LAUNCH_ENV, "a-later-launch")
+    with pytest.raises(TimeoutError, match="a-later-launch"):
+        launch_ranks.wait_for_plan(tmp_path, timeout_s=0.3, poll_s=0.05)
+    monkeypatch.delenv(launch_ranks.LAUNCH_ENV)
+    monkeypatch.setenv("SLURM_JOB_ID", "42")
+    monkeypatch.setenv("SLURM_NTASKS", "4")
+    monkeypatch.setenv("SLURM_STEP_ID", "0")
+    first = launch_ranks.launch_id()
+    monkeypatch.setenv("SLURM_RESTART_COUNT", "1")
+    assert launch_ranks.launch_id() != first                                        # a requeued job is a new launch

@@ -5,9 +5,11 @@ interrupted trials, the reporting sign) and every family's search space against 
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 from types import SimpleNamespace
 
 import optuna
@@ -184,3 +186,27 @@ def test_hopeless_trials_are_pruned_from_the_validation_loss(tmp_path):
         assert run.data.tags["mlflow.parentRunId"] == studies[0].info.run_id
         (fold,) = client.search_runs([run.info.experiment_id], f"tags.`mlflow.parentRunId` = '{run.info.run_id}'")
         assert fold.info.status == "KILLED" and "surgforce.pruned" in fold.data.tags
+
+
+def test_storage_passwords_never_reach_mlflow(tmp_path):
+    """A PostgreSQL storage URL (what a distributed study uses) is logged without its password: in
+    the params of a trial's config, in tags and in logged dicts."""
+    from pipelines.sweep import absolute_storage
+    from pipelines.tracking import Tracker, redact_credentials
+
+    url = "postgresql+psycopg2://optuna:s3cr#t@db.lab:5432/studies"
+    assert redact_credentials(url) == "postgresql+psycopg2://optuna:***@db.lab:5432/studies"
+    assert redact_credentials({"optuna": {"storage": url, "trial": 3}, "x": [url, "sqlite:///a.db"]}) == {
+        "optuna": {"storage": "postgresql+psycopg2://optuna:***@db.lab:5432/studies", "trial": 3},
+        "x": ["postgresql+psycopg2://optuna:***@db.lab:5432/studies", "sqlite:///a.db"]}
+    tracker = Tracker(f"sqlite:///{tmp_path}/mlflow.db", "redact")
+    run = tracker.client.create_run(tracker.experiment_id).info.run_id
+    tracker.log_params(run, {"optuna": {"storage": url}})
+    tracker.set_tags(run, {"storage": url})
+    tracker.log_dict(run, {"storage": url}, "config.json")
+    data = tracker.client.get_run(run).data
+    logged = json.loads(Path(tracker.client.download_artifacts(run, "config.json", str(tmp_path))).read_text())
+    for text in (data.params["optuna.storage"], data.tags["storage"], logged["storage"]):
+        assert "s3cr#t" not in text and text.endswith(":***@db.lab:5432/studies")
+    assert absolute_storage("sqlite:///./optuna/s.db") == f"sqlite:///{Path('optuna/s.db').resolve()}"
+    assert absolute_storage(url) == url

@@ -1,5 +1,6 @@
-"""Scale-out engines that can be exercised on one machine: a joblib multirun, DDP with gloo on two
-CPU processes, the team tracking server (PostgreSQL + mlflow server) on loopback."""
+"""Scale-out engines that can be exercised on one machine: a parallel joblib sweep whose jobs keep
+their own files and runs, DDP with gloo on two CPU processes (the Ray / submitit / torchrun
+launchers: tests/test_launchers.py; the PostgreSQL tracking server: tests/test_tracking_server.py)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,6 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from tests.conftest import ROOT
-from tests.server_fixtures import tracking_server  # noqa: F401  (fixture)
 
 pytestmark = pytest.mark.slow
 
@@ -29,12 +29,6 @@ def parents(uri):
     client = MlflowClient(uri)
     exp = client.get_experiment_by_name("surgforce-scleral")
     return client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent' and tags.`surgforce.complete` = '1'")
-
-
-def test_joblib_multirun_two_parallel_jobs(tmp_path):
-    run(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "model=scleral/threshold,scleral/kalman", f"hydra.sweep.dir={tmp_path}/multirun"], tmp_path)
-    names = sorted(r.data.tags["surgforce.experiment"] for r in parents(f"sqlite:///{tmp_path}/mlflow.db"))
-    assert names == ["scleral_kalman_h500", "scleral_threshold_h500"]
 
 
 def test_sweep_jobs_of_one_experiment_keep_their_own_files_and_runs(tmp_path):
@@ -69,16 +63,3 @@ def test_ddp_gloo_two_cpu_processes(tmp_path):
     (run_,) = parents(f"sqlite:///{tmp_path}/mlflow.db")
     assert "beta.mean" in run_.data.metrics
     assert (tmp_path / "checkpoints/scleral_lstm_h500/holdout/best.ckpt").exists()
-
-
-def test_mlflow_tracking_server_on_postgresql(tracking_server, tmp_path):  # noqa: F811
-    """One run against the team server (PostgreSQL backend store, served artifacts; the fixture
-    starts it on loopback): metrics in the backend, the fold's predictions in the served store."""
-    url = tracking_server.url
-    run(["model=scleral/threshold", "tracking=server", f"hydra.run.dir={tmp_path}/out"], tmp_path, uri=url)
-    (run_,) = parents(url)
-    assert "beta.mean" in run_.data.metrics
-    client = MlflowClient(url)
-    child = client.search_runs([run_.info.experiment_id], f"tags.`mlflow.parentRunId` = '{run_.info.run_id}'")[0]
-    assert "predictions.csv" in {a.path for a in client.list_artifacts(child.info.run_id)}
-    assert list(tracking_server.layout.artifacts.rglob(f"{child.info.run_id}/artifacts/predictions.csv")), tracking_server.logs()

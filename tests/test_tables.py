@@ -48,3 +48,19 @@ def test_paired_margin_against_scipy_and_by_hand():
     assert m.describe(2).startswith("+0.07 ± 0.05 (paired t, p = ")
     assert best_row({"x": 1.0, "y": float("nan"), "z": 3.0}) == "z" and best_row({"x": 1.0, "z": 3.0}, higher_is_better=False) == "x"
     assert best_row({"x": float("nan")}) is None
+
+
+def test_tables_read_the_recipe_run_not_a_sweep_job(tmp_path):
+    """A sweep job or Optuna trial of an experiment (run key <name>/<overrides>) finishing after the
+    recipe's own run never replaces it in the tables."""
+    from pipelines.tracking import Tracker, latest_parent_runs
+
+    tracker = Tracker(f"sqlite:///{tmp_path}/mlflow.db", "tables-test")
+    own, _ = tracker.parent_run("exp_a", "h1", {"surgforce.experiment": "exp_a", "surgforce.run_key": "exp_a"})
+    tracker.complete(own)
+    job, _ = tracker.parent_run("exp_a/model.lr=0.1", "h2", {"surgforce.experiment": "exp_a", "surgforce.run_key": "exp_a/model.lr=0.1"})
+    tracker.complete(job)
+    legacy, _ = tracker.parent_run("exp_b", "h3", {"surgforce.experiment": "exp_b"})   # a run from before run keys
+    tracker.complete(legacy)
+    latest = latest_parent_runs(tracker, None)
+    assert {k: r.info.run_id for k, r in latest.items()} == {"exp_a": own, "exp_b": legacy}

@@ -135,7 +135,8 @@ def streaming_rows(device: torch.device, quick: bool) -> list[str]:
             f"{batch} windows: {dev_batch:.0f}/s vs cpu {cpu_batch:.0f}/s ({dev_batch / cpu_batch:.2f}x)"]
 
 
-def palpation_fold(device: torch.device, size: str, epochs: int, weights: str, train_operators: str, data_dir: Path) -> list[str]:
+def palpation_fold(device: torch.device, size: str, epochs: int, weights: str, train_operators: str, data_dir: Path,
+                   timeout_s: float = 3600.0) -> list[str]:
     """One Table II fold at ``size`` through train.py on ``device`` (bf16-mixed): ``train_operators`` train
     (10 % of their recordings validate), the others test; the simulated store goes to ``data_dir``."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -148,10 +149,14 @@ def palpation_fold(device: torch.device, size: str, epochs: int, weights: str, t
                 f"paths.root={tmp}", f"paths.data_dir={data_dir}", f"tracking.uri=sqlite:///{tmp}/mlflow.db",
                 "trainer.enable_progress_bar=false", f"hydra.run.dir={tmp}/out"]
         t0 = time.perf_counter()
-        proc = subprocess.run(args, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True, text=True)
+        try:
+            proc = subprocess.run(args, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True, text=True,
+                                  timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            raise RuntimeError(f"palpation Table II fold: not done after {timeout_s:.0f} s (--fold-timeout)") from None
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
-            return [f"palpation Table II fold    : failed after {wall:.0f} s: {proc.stderr[-1500:]}"]
+            raise RuntimeError(f"palpation Table II fold failed after {wall:.0f} s: {proc.stderr[-1500:]}")
         metrics = json.loads((Path(tmp) / "reports" / "metrics" / "palpation_table2_paper.json").read_text())
         overall = {k: round(v, 4) for k, v in metrics.items()          # e.g. Dense-BiLSTM/rmse_fz.mean: over every test recording
                    if k.endswith(".mean") and k.rpartition("/")[2].count(".") == 1 and k.rpartition("/")[2].startswith(("rmse", "r2"))}
@@ -169,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--epochs", type=int, default=20, help="epochs of the fold")
     ap.add_argument("--train-operators", default="O1,O2,O3", help="operators the fold trains on (the others test)")
     ap.add_argument("--data-dir", type=Path, default=ROOT / "data", help="where the fold's simulated store is kept")
+    ap.add_argument("--fold-timeout", type=float, default=3600.0, help="seconds the fold may take")
     ap.add_argument("--weights", default="none", help="backbone weights of the fold: none | imagenet (hub: needs a network) | a path")
     args = ap.parse_args(argv)
     if args.device == "cuda" and not torch.cuda.is_available():
@@ -181,7 +187,12 @@ def main(argv: list[str] | None = None) -> int:
     for line in vision_rows(device, args.quick, args.compile) + streaming_rows(device, args.quick):
         print(line, flush=True)
     if args.fold:
-        for line in palpation_fold(device, args.size, args.epochs, args.weights, args.train_operators, args.data_dir):
+        try:
+            lines = palpation_fold(device, args.size, args.epochs, args.weights, args.train_operators, args.data_dir, args.fold_timeout)
+        except RuntimeError as exc:
+            print(f"gpu-check: {exc}", file=sys.stderr)
+            return 1
+        for line in lines:
             print(line, flush=True)
     return 0
 

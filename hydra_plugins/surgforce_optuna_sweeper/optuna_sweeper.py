@@ -46,7 +46,7 @@ class OptunaSweeper(Sweeper):
         from hydra.utils import instantiate
 
         from pipelines import sweep as S
-        from pipelines.tracking import Tracker
+        from pipelines.tracking import Tracker, redact_credentials
         from pipelines.trial import TrialRef
 
         assert self.config is not None and self.launcher is not None
@@ -54,7 +54,7 @@ class OptunaSweeper(Sweeper):
         for key in ("storage", "study_name"):
             if not oc.get(key):
                 raise ValueError(f"hydra.sweeper.optuna_config.{key} is required (conf/hydra/sweeper/optuna.yaml)")
-        storage, name, direction, n_trials = str(oc.storage), str(oc.study_name), str(oc.direction), int(oc.n_trials)
+        storage, name, direction, n_trials = S.absolute_storage(str(oc.storage)), str(oc.study_name), str(oc.direction), int(oc.n_trials)
         params = OmegaConf.to_container(oc.params, resolve=True) if oc.get("params") else {}
         space, fixed = S.search_space(params, arguments)  # type: ignore[arg-type]
         if not space:
@@ -67,26 +67,35 @@ class OptunaSweeper(Sweeper):
         S.requeue_interrupted(study, remaining)
         tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
         study_run, resumed = tracker.study_run(name, storage, {"surgforce.experiment": str(cfg.name), "surgforce.family": str(cfg.dataset.family)})
-        S.log_study_settings(tracker, study_run, space, {
-            "direction": direction, "optimize_metric": str(cfg.optimize_metric), "storage": storage,
-            "sampler": OmegaConf.to_container(oc.sampler, resolve=True) if oc.get("sampler") else None,
-            "pruner": OmegaConf.to_container(oc.pruner, resolve=True) if oc.get("pruner") else None,
-            "fixed_overrides": fixed,
-        })
-        log.info("optuna study '%s' (%s)%s: %d finished, %d to run; mlflow study run %s", name, storage,
-                 " resumed" if resumed else "", S.finished(study), remaining, study_run)
-        n_jobs = max(1, int(OmegaConf.select(cfg, "hydra.launcher.n_jobs", default=1) or 1))
+        # trials at once: optuna_config.n_jobs (set it for Ray / Slurm), else the launcher's n_jobs (joblib), else 1
+        n_jobs = max(1, int(oc.get("n_jobs") or OmegaConf.select(cfg, "hydra.launcher.n_jobs", default=1) or 1))
         status = "FAILED"
         try:
+            S.log_study_settings(tracker, study_run, space, {
+                "direction": direction, "optimize_metric": str(cfg.optimize_metric), "storage": storage,
+                "sampler": OmegaConf.to_container(oc.sampler, resolve=True) if oc.get("sampler") else None,
+                "pruner": OmegaConf.to_container(oc.pruner, resolve=True) if oc.get("pruner") else None,
+                "fixed_overrides": fixed,
+            })
+            log.info("optuna study '%s' (%s)%s: %d finished, %d to run; mlflow study run %s", name, redact_credentials(storage),
+                     " resumed" if resumed else "", S.finished(study), remaining, study_run)
             while remaining > 0:
                 trials = [study.ask(space) for _ in range(min(n_jobs, remaining))]
                 batch = [S.trial_overrides(t, fixed, TrialRef(storage, name, t.number, study_run)) for t in trials]
                 returns = self.launcher.launch(batch, initial_job_idx=trials[0].number)
+                failure: BaseException | None = None
                 for trial, ret in zip(trials, returns, strict=True):
-                    state = S.tell(study, trial, ret)
+                    try:   # every trial of the batch is told before a failure stops the sweep
+                        state = S.tell(study, trial, ret)
+                    except BaseException as exc:
+                        failure = failure or exc
+                        log.error("trial %d: FAIL (%s)", trial.number, type(exc).__name__)
+                        continue
                     if state == optuna.trial.TrialState.COMPLETE:
                         tracker.log_metrics(study_run, {"trial_value": float(ret.return_value)}, step=trial.number)
                     log.info("trial %d: %s", trial.number, state.name)
+                if failure is not None:
+                    raise failure
                 remaining -= len(trials)
                 S.log_study_progress(tracker, study_run, study, n_trials)
             best = S.log_study_progress(tracker, study_run, study, n_trials)

@@ -1,5 +1,5 @@
 # Slurm through submitit: each sweep job is one Slurm job (array), submitted from the login node:
-#   python train.py -m hydra/launcher=slurm hydra.launcher.partition=gpu experiment=scleral_lstm_h500 model.lr=1e-3,3e-4
+#   python train.py -m hydra/launcher=slurm hydra.launcher.partition=gpu experiment=<recipe> model.lr=1e-3,3e-4
 # The job runs this repository's .venv python with the submitting shell's environment (sbatch
 # exports it: set PYTHONPATH=$PWD first). paths.root must be on shared storage and tracking a server
 # (tracking=server tracking.uri=http://<host>:5000), so jobs on different nodes meet.

@@ -1,8 +1,8 @@
 # The Optuna sweeper (hydra_plugins/surgforce_optuna_sweeper): one train.py job per trial, through the chosen
 # launcher, a study in an SQLite file under paths.root that a rerun resumes, an mlflow study run with every trial's
 # parent run nested under it and the best parameters. A family's search space: conf/hparams_search/<family>.yaml.
-#   python train.py experiment=scleral_lstm_h500 hparams_search=scleral
-#   python train.py -m hydra/sweeper=optuna experiment=scleral_lstm_h500 'model.lr=tag(log,interval(1e-4,1e-2))' hydra.sweeper.optuna_config.n_trials=4
+#   python train.py experiment=<recipe> hparams_search=<family>
+#   python train.py -m hydra/sweeper=optuna experiment=<recipe> 'model.lr=tag(log,interval(1e-4,1e-2))' hydra.sweeper.optuna_config.n_trials=4
 _target_: hydra_plugins.surgforce_optuna_sweeper.optuna_sweeper.OptunaSweeper
 _recursive_: false          # sampler / pruner are built by the sweeper (the pruner in each trial's job)
 optuna_config:
@@ -10,6 +10,7 @@ optuna_config:
   study_name: ${name}       # rerunning with the same name resumes the study (a different search under it is refused)
   direction: maximize       # of optimize_metric (the validation objective train.py returns): set by hparams_search/<family>
   n_trials: 20              # finished (completed + pruned) trials wanted in the study, earlier runs' included
+  n_jobs: null              # trials launched at once (set it for Ray / Slurm); null: hydra.launcher.n_jobs (joblib), else 1
   sampler:
     _target_: optuna.samplers.TPESampler
     seed: ${seed}

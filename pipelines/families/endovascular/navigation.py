@@ -41,6 +41,7 @@ from omegaconf import DictConfig, OmegaConf
 from datasets.endovascular.datamodule import case_group
 from datasets.seeding import indexed_seed
 from datasets.store.writer import atomic_write_text, manifest_csv_path
+from models.checkpoint_io import load_lightning
 from pipelines.closed_loop import ClosedLoopStudy, Episode, EpisodeKey, Traces, file_digest, require_checkpoint, run_study
 from pipelines.families.endovascular import sim_api
 from pipelines.families.endovascular.plots import plot_force_traces, plot_operating_times, plot_trajectories
@@ -252,11 +253,11 @@ def load_networks(nc: DictConfig, variant: str, force: str) -> Networks:
 
     root = Path(str(nc.checkpoint_root)) / variant
     action_ckpt = require_checkpoint(root / "action" / "best.ckpt", "action network checkpoint")
-    action = ActionModule.load_from_checkpoint(str(action_ckpt), map_location="cpu", weights_only=True)
+    action = load_lightning(ActionModule, action_ckpt)
     mode, window = None, int(nc.get("window", 50))
     if force == "cnn":
         force_ckpt = require_checkpoint(root / "force" / "best.ckpt", "force-mode checkpoint")
-        fm = ForceModeModule.load_from_checkpoint(str(force_ckpt), map_location="cpu", weights_only=True)
+        fm = load_lightning(ForceModeModule, force_ckpt)
         mode, window = force_mode_fn(fm), int(fm.hparams.window)
     elif force == "threshold":
         rule = ThresholdForceMode.load(require_checkpoint(root / "force_threshold" / "best.json", "force threshold checkpoint"))

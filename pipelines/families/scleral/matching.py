@@ -15,6 +15,7 @@ import torch
 from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec
 from datasets.scleral.labels import force_magnitude
 from datasets.store.reader import RecordingStore
+from models.checkpoint_io import load_lightning
 from models.scleral.warning_module import WarningModule
 from pipelines.metrics.warning import hold_status, unsafe_events
 
@@ -89,7 +90,7 @@ def match_alarm_rate(store: RecordingStore, ids: list[str], checkpoint: str | Pa
     predictor's rate (sqrt(alarms) / minutes), and ``level_lo_mN`` / ``level_hi_mN``, the lowest and
     highest level whose rate is within one such SE of the predictor's (a wide range: the recordings
     are too few to pin the level down)."""
-    module = WarningModule.load_from_checkpoint(str(checkpoint), map_location="cpu", weights_only=True).eval()
+    module = load_lightning(WarningModule, checkpoint).eval()
     fs = float(module.hparams.task["sample_rate_hz"])
     gap = max(1, int(round(merge_gap_ms / 1000.0 * fs)))
     streams = predictor_warnings(module, store, ids)

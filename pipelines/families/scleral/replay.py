@@ -34,6 +34,7 @@ from datasets.scleral.rates import ms_to_samples, same_rate
 from datasets.scleral.simulator import USERS, AlarmResponse, EyePhysics, VesselFollowingTrial
 from datasets.store.reader import open_store
 from datasets.store.writer import atomic_write_text
+from models.checkpoint_io import load_lightning
 from models.scleral.streaming import StreamingWarningPredictor
 from models.scleral.warning_module import WarningModule
 from pipelines.closed_loop import ClosedLoopStudy, Episode, EpisodeKey, Traces, file_digest, require_checkpoint, run_study
@@ -67,7 +68,7 @@ def load_predictor(ckpt: str | Path, emit_rate_hz: float | None = None, stream_r
     """Streaming predictor of a trained checkpoint, at the checkpoint's evaluation rate by default.
     ``stream_rate_hz``: the rate (Hz) of the samples it will be fed; a checkpoint trained at another
     rate is refused (its windows and horizon are counted in samples)."""
-    module = WarningModule.load_from_checkpoint(str(ckpt), map_location="cpu", weights_only=True)
+    module = load_lightning(WarningModule, ckpt)
     spec = WarningTaskSpec.from_dict(module.hparams.task)
     if stream_rate_hz is not None and not same_rate(spec.sample_rate_hz, stream_rate_hz):
         raise ValueError(f"checkpoint {ckpt} was trained on a {spec.sample_rate_hz:g} Hz stream, the replay's simulated tool samples at "

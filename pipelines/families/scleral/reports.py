@@ -14,6 +14,7 @@ from omegaconf import DictConfig
 from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec
 from datasets.store.reader import open_store
 from datasets.store.writer import atomic_write_text
+from models.checkpoint_io import load_lightning
 from models.scleral.warning_module import WarningModule
 from pipelines.families.scleral.evaluation import EventScoring, collect_predictions, evaluate_predictions, rising_branch
 from pipelines.families.scleral.operating import MagnitudeCache, load_fold_predictions, operating_point
@@ -165,7 +166,7 @@ def _ratio(m: dict, user: str) -> str:
 def evaluate_checkpoint(cfg: DictConfig) -> dict[str, float]:
     """Metrics of a saved checkpoint on (a subset of) a store's recordings."""
     cc = cfg.checkpoint
-    module = WarningModule.load_from_checkpoint(str(cc.path), map_location="cpu", weights_only=True).eval()
+    module = load_lightning(WarningModule, cc.path).eval()
     spec = WarningTaskSpec.from_dict(module.hparams.task)
     store = open_store(cc.store or cfg.dataset.store)
     man = store.manifest
