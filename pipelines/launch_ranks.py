@@ -6,8 +6,9 @@ Every rank runs ``train.py`` from the start, and every rank must enter each fold
 which folds are already complete, and shares that plan with the followers, which then fit the
 same folds with no tracking and their reports in a scratch folder of their own:
 
-- processes that know their rendezvous at start (torchrun: RANK, WORLD_SIZE, MASTER_ADDR and
-  MASTER_PORT in the environment): a broadcast over a short-lived gloo process group;
+- torchrun's workers: a key in the elastic agent's own store (``MASTER_ADDR:MASTER_PORT``, one store
+  per launch; the key names the restart), which every worker reaches as a client, so nothing is
+  left for Lightning's process group to trip over;
 - otherwise (srun tasks, the children Lightning's ``ddp`` launcher starts at the first fit): a file
   ``<checkpoint_dir>/launch_plan.json`` keyed by the launch, which a later launch never reads: the
   id rank 0 puts in its environment for the children it starts, or Slurm's job, step and restart.
@@ -30,7 +31,7 @@ from datasets.store.writer import atomic_write_text
 
 PLAN_FILE = "launch_plan.json"
 LAUNCH_ENV = "SURGFORCE_LAUNCH_ID"
-RENDEZVOUS_ENV = ("RANK", "WORLD_SIZE", "MASTER_ADDR", "MASTER_PORT")
+TORCHRUN_ENV = ("TORCHELASTIC_USE_AGENT_STORE", "TORCHELASTIC_RUN_ID", "TORCHELASTIC_RESTART_COUNT", "MASTER_ADDR", "MASTER_PORT")
 
 
 def global_rank() -> int:
@@ -52,14 +53,18 @@ def launch_id() -> str | None:
 
 def share_plan(checkpoint_dir: Path, plan: dict[str, Any] | None, timeout_s: float = 1800.0) -> dict[str, Any]:
     """Rank 0 passes its ``plan`` (``parent``, ``resumed``, ``done`` fold names), a follower None; both get rank 0's plan."""
-    if all(os.environ.get(k) for k in RENDEZVOUS_ENV) and int(os.environ["WORLD_SIZE"]) > 1 and not dist.is_initialized():
-        dist.init_process_group("gloo", timeout=timedelta(seconds=timeout_s))
+    env = os.environ
+    if env.get("TORCHELASTIC_USE_AGENT_STORE") == "True" and env.get("MASTER_ADDR") and env.get("MASTER_PORT"):
+        store = dist.TCPStore(env["MASTER_ADDR"], int(env["MASTER_PORT"]), is_master=False, timeout=timedelta(seconds=timeout_s))
+        key = f"surgforce/launch_plan/{env.get('TORCHELASTIC_RUN_ID', '')}/{env.get('TORCHELASTIC_RESTART_COUNT', '0')}"
+        if plan is not None:
+            store.set(key, json.dumps(plan))
+            return plan
         try:
-            box = [plan]
-            dist.broadcast_object_list(box, src=0)
-        finally:
-            dist.destroy_process_group()   # Lightning sets up its own group (backend of its accelerator) at the fit
-        return box[0]
+            return json.loads(store.get(key))   # waits for rank 0's key (up to timeout_s)
+        except RuntimeError as exc:
+            raise TimeoutError(f"rank {global_rank()}: no plan from rank 0 in torchrun's store after {timeout_s:.0f} s "
+                               f"(did rank 0 fail?): {exc}") from None
     return write_plan(checkpoint_dir, plan) if plan is not None else wait_for_plan(checkpoint_dir, timeout_s)
 
 

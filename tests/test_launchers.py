@@ -149,7 +149,7 @@ def test_launch_plan_is_read_only_by_its_own_launch(tmp_path, monkeypatch):
     follower of a later launch (a rerun, a requeued job) waits for its own and never acts on it."""
     from pipelines import launch_ranks
 
-    for k in (launch_ranks.LAUNCH_ENV, "SLURM_JOB_ID", "SLURM_NTASKS", "SLURM_STEP_ID", "SLURM_RESTART_COUNT", *launch_ranks.RENDEZVOUS_ENV):
+    for k in (launch_ranks.LAUNCH_ENV, "SLURM_JOB_ID", "SLURM_NTASKS", "SLURM_STEP_ID", "SLURM_RESTART_COUNT", *launch_ranks.TORCHRUN_ENV):
         monkeypatch.delenv(k, raising=False)
     monkeypatch.setenv(launch_ranks.LAUNCH_ENV, "")    # unset, and restored after the test (write_plan sets it)
     plan = {"parent": "abc", "resumed": False, "done": ["fold0"]}
