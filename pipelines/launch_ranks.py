@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any
 
 import torch.distributed as dist
-from lightning.fabric.utilities.rank_zero import rank_zero_only
 
 from datasets.store.writer import atomic_write_text
 
@@ -35,9 +34,20 @@ TORCHRUN_ENV = ("TORCHELASTIC_USE_AGENT_STORE", "TORCHELASTIC_RUN_ID", "TORCHELA
 
 
 def global_rank() -> int:
-    """This process's global rank (0 when not launched distributed): Lightning reads RANK, LOCAL_RANK,
-    SLURM_PROCID or JSM_NAMESPACE_RANK at import."""
-    return int(getattr(rank_zero_only, "rank", 0) or 0)
+    """0 for the process of a launch that tracks and writes, > 0 for the others, from the launcher's
+    environment as Lightning reads it (RANK; else LOCAL_RANK on NODE_RANK, set for the children of
+    Lightning's own launcher, checked before SLURM_PROCID, which Slurm sets even for one task; else
+    SLURM_PROCID, JSM_NAMESPACE_RANK); 0 when not launched distributed. Read from the environment each
+    time, never from Lightning's ``rank_zero_only.rank``, which any Trainer built in the process sets."""
+    env = os.environ
+    if env.get("RANK"):
+        return int(env["RANK"])
+    if env.get("LOCAL_RANK"):
+        return int(env["LOCAL_RANK"]) + int(env.get("NODE_RANK") or 0)
+    for key in ("SLURM_PROCID", "JSM_NAMESPACE_RANK"):
+        if env.get(key):
+            return int(env[key])
+    return 0
 
 
 def launch_id() -> str | None:

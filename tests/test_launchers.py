@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 from hydra.utils import instantiate
+from lightning.fabric.utilities.rank_zero import rank_zero_only
 from lightning.pytorch.plugins.environments import SLURMEnvironment, TorchElasticEnvironment
 from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
@@ -109,6 +110,9 @@ def test_multi_node_ddp_configs_match_the_cluster_environment(monkeypatch, train
     clear_launcher_env(monkeypatch)
     for k, v in env.items():
         monkeypatch.setenv(k, v)
+    # building the Trainer sets Lightning's process-wide rank (to 3 here): restored after the test, so
+    # rank-zero-only logging in the tests that run after it in this process is not switched off
+    monkeypatch.setattr(rank_zero_only, "rank", rank_zero_only.rank)
     cfg = compose_cfg("train", [f"trainer={trainer}", "trainer.accelerator=cpu"])
     assert (cfg.trainer.num_nodes, cfg.trainer.devices, cfg.trainer.strategy) == (2, 2, "ddp")
     tr = instantiate(cfg.trainer, logger=False, enable_checkpointing=False)
