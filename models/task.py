@@ -1,9 +1,19 @@
 """The Lightning task base the model families share: the training and validation steps written
-once, named input normalisers kept as buffers, Adam over parameter groups, per-group clipping.
+once, named input normalisers kept as buffers, Adam over parameter groups, per-group clipping, and
+the parts of the training recipe that live in the model:
+
+- target standardisation (regression): ``add_target_normalizer`` registers ``target_mean`` /
+  ``target_std`` buffers, filled at fit start from the datamodule's ``target_stats()`` (training
+  recordings only); the network predicts standardised targets, ``from_target_z`` brings them back to
+  the target's units inside ``forward`` (so predictions and exported predictors are in N), and
+  ``target_z`` standardises the residual inside the loss;
+- a decision tuned on validation after fitting (classification): ``tune_decision(dm)`` sets the
+  module's decision buffers (a cut, class offsets) from the validation recordings, by the code of
+  ``models.decision_cut`` that also tunes the baselines; the stage runner stores them in the checkpoint.
 
 A family's module subclasses ``TaskModule``, saves its hyperparameters (``lr`` and
 ``weight_decay`` among them), builds its network and implements ``batch_loss``; the other hooks
-(``update_val_metrics``, ``batch_size``, ``param_groups``) have defaults.
+(``update_val_metrics``, ``batch_size``, ``param_groups``, ``tune_decision``) have defaults.
 """
 
 from __future__ import annotations
@@ -38,6 +48,31 @@ class TaskModule(L.LightningModule):
         """(..., size) input standardised by the ``name`` buffers."""
         return (x - getattr(self, f"{name}_mean")) / getattr(self, f"{name}_std")
 
+    # -- target standardisation (regression) -----------------------------------------------------
+
+    def add_target_normalizer(self, size: int) -> None:
+        """Buffers ``target_mean`` = 0 and ``target_std`` = 1, both (size,), in the target's units (N)."""
+        self.add_normalizer("target", size)
+
+    @property
+    def standardizes_target(self) -> bool:
+        return hasattr(self, "target_mean")
+
+    def target_z(self, y: torch.Tensor) -> torch.Tensor:
+        """(..., size) target or residual in its units -> standardised; identity without a target normaliser."""
+        return y / self.target_std if self.standardizes_target else y
+
+    def from_target_z(self, z: torch.Tensor) -> torch.Tensor:
+        """(..., size) standardised network output -> the target's units; identity without a target normaliser."""
+        return z * self.target_std + self.target_mean if self.standardizes_target else z
+
+    def on_fit_start(self) -> None:
+        """Target statistics of the training recordings (``datamodule.target_stats()`` -> (mean, std))."""
+        dm = getattr(self.trainer, "datamodule", None)
+        if self.standardizes_target and dm is not None and hasattr(dm, "target_stats"):
+            mean, std = dm.target_stats()
+            self.set_normalizer_stats("target", np.asarray(mean, float), np.maximum(np.asarray(std, float), 1e-6))
+
     # -- hooks ------------------------------------------------------------------------------------
 
     def batch_loss(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
@@ -51,6 +86,11 @@ class TaskModule(L.LightningModule):
     def batch_size(self, batch: dict) -> int:
         """Samples in ``batch`` (weights the epoch means): the length of its targets ``y``."""
         return len(batch["y"])
+
+    def tune_decision(self, dm: Any) -> dict[str, float]:
+        """Choose the module's decision (cut, class offsets) on ``dm``'s validation split after fitting,
+        store it in buffers and return it by name (logged as ``decision.<name>``); default: nothing to tune."""
+        return {}
 
     def param_groups(self) -> list[dict[str, Any]]:
         """Optimiser parameter groups (settings not given come from hparams); default: one group of all parameters."""

@@ -94,6 +94,7 @@ def run_fold(cfg: DictConfig, family: Family, store, fold: Fold, run_id: str, ck
     dm.setup("fit")
     outputs = run_stages(cfg, family.stages(cfg, dm), dm, seed, run_id, ckpt_dir, resume, tracker)
     metrics, plots = family.evaluate_fold(cfg, dm, outputs, out_dir)
+    metrics.update(outputs.fit_metrics())
     if fold.val:
         metrics.update(validation_metrics(cfg, family, store, fold, seed, run_id, ckpt_dir, out_dir / "validation"))
     metrics.update({"n_train_recordings": len(fold.train), "n_val_recordings": len(fold.val), "n_test_recordings": len(fold.test)})
@@ -228,6 +229,7 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
         tracker.fail(parent, stopped=pruned_reason(exc))   # a pruned trial's runs are KILLED, tagged surgforce.pruned
         raise
     agg = aggregate_results(results)
+    agg.update(convergence_summary(results))
     paths = write_fold_table(results, report_dir / "folds_table", cfg, family.main_metrics)
     paths += family.experiment_tables(cfg, [(r.name, r.metrics) for r in results], report_dir)
     tracker.log_metrics(parent, agg)
@@ -259,6 +261,29 @@ def objective(metrics: dict[str, float], key: str) -> float:
     return float("nan")
 
 
+def convergence_summary(results: list[FoldResult]) -> dict[str, float]:
+    """``convergence.folds_trained`` (folds with a trained stage) and ``convergence.folds_still_improving``
+    (folds one of whose stages ended at its budget while its validation metric still improved: a
+    budget to raise); a warning names the folds."""
+    trained = [r for r in results if "convergence.n_still_improving" in r.metrics]
+    if not trained:
+        return {}
+    hit = [r.name for r in trained if r.metrics["convergence.n_still_improving"] > 0]
+    if hit:
+        log.warning("%d of %d folds ended at their training budget while still improving: %s", len(hit), len(trained), ", ".join(hit))
+    return {"convergence.folds_trained": float(len(trained)), "convergence.folds_still_improving": float(len(hit))}
+
+
+def convergence_footnote(metrics: dict[str, float]) -> str:
+    """The sentence every table footnote carries about training budgets ('' when nothing was trained)."""
+    n = metrics.get("convergence.folds_trained")
+    if not n:
+        return ""
+    k = int(metrics.get("convergence.folds_still_improving", 0))
+    return (f"Convergence: {k} of {int(n)} trained folds ended at their step / epoch budget while the validation metric "
+            f"was still improving{' (a budget to raise)' if k else ''}.")
+
+
 def aggregate_results(results: list[FoldResult]) -> dict[str, float]:
     """Mean / SD over folds; with variants (folds named '<variant>/<fold>') per variant, as
     '<variant>/<metric>.mean', since an average over different models means nothing."""
@@ -285,5 +310,6 @@ def write_fold_table(results: list[FoldResult], stem: Path, cfg: DictConfig, mai
         agg = aggregate([r.metrics for r in results if r.name.rpartition("/")[0] == v])
         df.loc[len(df)] = {"fold": f"{v}/mean" if v else "mean", **{k: agg.get(f"{k}.mean") for k in keys}}
         df.loc[len(df)] = {"fold": f"{v}/sd" if v else "sd", **{k: agg.get(f"{k}.sd") for k in keys}}
-    return write_table(df.round(4), stem, title=f"{cfg.name}: per-fold test metrics",
-                       footnote=f"{selected}: on the validation recordings of each fold (what a sweeper optimises)" if selected in keys else "")
+    notes = [f"{selected}: on the validation recordings of each fold (what a sweeper optimises)" if selected in keys else "",
+             convergence_footnote(convergence_summary(results))]
+    return write_table(df.round(4), stem, title=f"{cfg.name}: per-fold test metrics", footnote=" ".join(n for n in notes if n))

@@ -21,12 +21,14 @@ from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import lightning as L
+import torch
 from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig
 
 from datasets.seeding import named_seed
 from datasets.store.writer import atomic_write_text
 from models.checkpoint_io import load_lightning
+from pipelines.convergence import ConvergenceRecord
 from pipelines.tracking import Tracker
 from pipelines.trainer import build_predict_trainer, build_trainer
 
@@ -77,10 +79,26 @@ class StageOutputs:
     datamodules: dict[str, Any] = field(default_factory=dict)
     artifacts: list[Path] = field(default_factory=list)
     runs: dict[str, str] = field(default_factory=dict)  # stage name -> its nested mlflow run (multi-stage folds)
+    convergence: dict[str, ConvergenceRecord] = field(default_factory=dict)  # trained Lightning stages
+    decisions: dict[str, dict[str, float]] = field(default_factory=dict)     # what ``tune_decision`` chose per stage
 
     @property
     def last(self) -> str:
         return list(self.models)[-1]
+
+    def fit_metrics(self) -> dict[str, float]:
+        """Per trained stage (``<stage>.`` in a fold of several): its convergence record
+        (``convergence.[<stage>.]best_step`` ...) and its tuned decision (``decision.[<stage>.]<name>``);
+        ``convergence.n_still_improving``: how many of the fold's stages ended at their budget improving."""
+        several = len(self.models) > 1
+        out: dict[str, float] = {}
+        for stage, rec in self.convergence.items():
+            out.update(rec.metrics(f"{stage}." if several else ""))
+        if self.convergence:
+            out["convergence.n_still_improving"] = float(sum(r.still_improving for r in self.convergence.values()))
+        for stage, chosen in self.decisions.items():
+            out.update({f"decision.{stage + '.' if several else ''}{k}": float(v) for k, v in chosen.items()})
+        return out
 
 
 def stage_dir(fold_dir: Path, stages: list[Stage], stage: Stage) -> Path:
@@ -139,7 +157,11 @@ def run_stages(cfg: DictConfig, stages: list[Stage], dm: Any, fold_seed: int, ru
             if isinstance(model, FoldEstimator):
                 model, preds, files = _run_estimator(model, sdm, folder, resume)
             else:
-                model, preds, files = _run_lightning(cfg, model, sdm, run_id, folder, resume, prefix, stage_run)
+                model, preds, files, fit = _run_lightning(cfg, model, sdm, run_id, folder, resume, prefix, stage_run)
+                if fit.get("convergence") is not None:
+                    out.convergence[stage.name] = fit["convergence"]
+                if fit.get("decision"):
+                    out.decisions[stage.name] = fit["decision"]
         except BaseException:
             if stage_run is not None:
                 tracker.fail(stage_run)
@@ -167,28 +189,42 @@ def _run_estimator(model: FoldEstimator, dm: Any, folder: Path, resume: bool) ->
 
 
 def _run_lightning(cfg: DictConfig, module: L.LightningModule, dm: Any, run_id: str, folder: Path, resume: bool,
-                   prefix: str, stage_run: str | None = None) -> tuple[Any, list, list[Path]]:
+                   prefix: str, stage_run: str | None = None) -> tuple[Any, list, list[Path], dict[str, Any]]:
     """Fit with checkpoints in ``folder`` (resuming: a finished stage is loaded from its marker's
-    checkpoint, an interrupted one continues from ``last.ckpt``), reload the best, predict the test
-    split on one device. An untrained baseline is saved as ``best.ckpt`` too. The training curves
-    go to the fold's run (under ``prefix``) and, when given, to the stage's own run (no prefix)."""
+    checkpoint, an interrupted one continues from ``last.ckpt``), reload the best, tune its decision
+    on the validation split (``TaskModule.tune_decision``, stored in the best checkpoint), predict the
+    test split on one device. An untrained baseline is saved as ``best.ckpt`` too. The training curves
+    go to the fold's run (under ``prefix``) and, when given, to the stage's own run (no prefix).
+    Returns the module, its predictions, its files and ``{"convergence": record, "decision": {...}}``."""
     artifacts: list[Path] = []
+    fit: dict[str, Any] = {}
     done = folder / STAGE_DONE
     trainable = bool(getattr(module, "trainable", True))  # an untrained baseline says trainable = False
     if trainable:
         if resume and done.exists():
-            best = folder / json.loads(done.read_text())["checkpoint"]   # relative to the stage folder (an absolute path of old markers too)
+            marker = json.loads(done.read_text())
+            best = folder / marker["checkpoint"]   # relative to the stage folder (an absolute path of old markers too)
             log.info("stage already fitted: loading %s", best)
+            module = load_lightning(type(module), best)
+            fit = {"convergence": ConvergenceRecord.load(folder), "decision": marker.get("decision") or {}}
         else:
             logger: Any = MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=run_id, prefix=prefix)
             if stage_run is not None:
                 logger = [logger, MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=stage_run)]
-            trainer, ckpt = build_trainer(cfg.trainer, cfg.callbacks, logger, folder, has_val=_has_val(dm))
+            trainer, ckpt, convergence = build_trainer(cfg.trainer, cfg.callbacks, logger, folder, has_val=_has_val(dm))
             last = folder / "last.ckpt"
             trainer.fit(module, datamodule=dm, ckpt_path=str(last) if (resume and last.exists()) else None, weights_only=True)
             best = Path(ckpt.best_model_path) if ckpt.best_model_path else last
-            atomic_write_text(done, json.dumps({"checkpoint": os.path.relpath(best, folder)}))   # the checkout may move
-        module = load_lightning(type(module), best)
+            module = load_lightning(type(module), best)
+            decision = _tune_decision(module, dm, best)
+            record = convergence.record
+            if record is not None:
+                record.save(folder)
+                if record.still_improving:
+                    log.warning("%s ended at its budget (step %d, epoch %d) while %s was still improving (best at step %d): "
+                                "raise trainer.max_steps / max_epochs", folder, record.last_step, record.last_epoch, record.monitor, record.best_step)
+            fit = {"convergence": record, "decision": decision}
+            atomic_write_text(done, json.dumps({"checkpoint": os.path.relpath(best, folder), "decision": decision}))   # the checkout may move
         artifacts.append(best)
     predictor = build_predict_trainer(cfg.trainer)
     preds = predictor.predict(module, dataloaders=dm.predict_dataloader())
@@ -197,7 +233,28 @@ def _run_lightning(cfg: DictConfig, module: L.LightningModule, dm: Any, run_id: 
         folder.mkdir(parents=True, exist_ok=True)
         predictor.save_checkpoint(str(folder / "best.ckpt"))
         artifacts.append(folder / "best.ckpt")
-    return module, preds, artifacts
+    return module, preds, artifacts, fit
+
+
+def _tune_decision(module: L.LightningModule, dm: Any, checkpoint: Path) -> dict[str, float]:
+    """The module's decision tuned on ``dm``'s validation split (``tune_decision``), written into the
+    buffers of ``checkpoint`` (atomically), so every later load predicts with it; {} without validation data."""
+    tune = getattr(module, "tune_decision", None)
+    if tune is None or not _has_val(dm):
+        return {}
+    module.eval()
+    with torch.no_grad():
+        chosen = {k: float(v) for k, v in (tune(dm) or {}).items()}
+    if chosen:
+        ck = torch.load(checkpoint, map_location="cpu", weights_only=True)
+        for name, buf in module.named_buffers():
+            if name in ck["state_dict"]:
+                ck["state_dict"][name] = buf.detach().clone()
+        tmp = checkpoint.with_name(f".{checkpoint.name}.tmp")
+        torch.save(ck, tmp)
+        os.replace(tmp, checkpoint)
+        log.info("decision tuned on the validation recordings: %s", chosen)
+    return chosen
 
 
 def _has_val(dm: Any) -> bool:

@@ -12,6 +12,8 @@ from hydra.utils import instantiate
 from lightning.pytorch.callbacks import Callback, EarlyStopping, ModelCheckpoint
 from omegaconf import DictConfig
 
+from pipelines.convergence import ConvergenceCallback
+
 # Factories (monitor, mode) -> a callback or None, each called for every fit while registered
 # (``fit_callbacks``): how a job adds a callback to every stage of every fold, e.g. an Optuna trial's pruning.
 _FIT_CALLBACKS: list[Callable[[str, str], Callback | None]] = []
@@ -28,18 +30,24 @@ def fit_callbacks(factory: Callable[[str, str], Callback | None]) -> Iterator[No
         _FIT_CALLBACKS.remove(factory)
 
 
-def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ckpt_dir: Path, has_val: bool) -> tuple[L.Trainer, ModelCheckpoint]:
-    """Trainer with checkpointing (best on the monitored metric, plus ``last.ckpt`` for resuming)
-    and optional early stopping; the monitor falls back to the training loss without validation. The
-    callbacks of the registered ``fit_callbacks`` factories are added last."""
+def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ckpt_dir: Path,
+                  has_val: bool) -> tuple[L.Trainer, ModelCheckpoint, ConvergenceCallback]:
+    """Trainer with checkpointing (best on the monitored metric, plus ``last.ckpt`` for resuming),
+    optional early stopping (which never ends a fit before ``trainer.min_steps`` / ``min_epochs``:
+    Lightning keeps training until both are met) and a convergence record; the monitor falls back
+    to the training loss without validation. The budget is ``trainer.max_steps`` (optimiser steps)
+    and ``trainer.max_epochs``, whichever comes first. The callbacks of the registered
+    ``fit_callbacks`` factories are added last."""
     monitor = callbacks_cfg.monitor if has_val else "train_loss"
     ckpt = ModelCheckpoint(dirpath=str(ckpt_dir), filename="best", monitor=monitor, mode=callbacks_cfg.mode, save_last=True, save_top_k=1)
-    callbacks = [ckpt]
-    if callbacks_cfg.early_stopping_patience and callbacks_cfg.early_stopping_patience > 0:
-        callbacks.append(EarlyStopping(monitor=monitor, mode=callbacks_cfg.mode, patience=int(callbacks_cfg.early_stopping_patience)))
+    patience = int(callbacks_cfg.early_stopping_patience or 0)
+    convergence = ConvergenceCallback(monitor, str(callbacks_cfg.mode), window=patience or None)
+    callbacks: list[Callback] = [ckpt, convergence]
+    if patience > 0:
+        callbacks.append(EarlyStopping(monitor=monitor, mode=callbacks_cfg.mode, patience=patience))
     callbacks += [cb for cb in (f(monitor, str(callbacks_cfg.mode)) for f in _FIT_CALLBACKS) if cb is not None]
     trainer = instantiate(trainer_cfg, logger=logger, callbacks=callbacks, default_root_dir=str(ckpt_dir))
-    return trainer, ckpt
+    return trainer, ckpt, convergence
 
 
 def build_predict_trainer(trainer_cfg: DictConfig) -> L.Trainer:

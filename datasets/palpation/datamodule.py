@@ -248,12 +248,18 @@ class PalpationDataModule(L.LightningDataModule):
             k = np.concatenate([it["kinematics"] for it in train])
             self.kin_dim = int(k.shape[1])
             self.stats["kinematics"] = (k.mean(0), np.maximum(k.std(0), 1e-6))
+        y = np.concatenate([it["y"] for it in train])
+        self.stats["target"] = (y.mean(0), np.maximum(y.std(0), 1e-6))   # per output axis, N (the module standardises its targets)
         ym = np.array([it["modulus"] for it in train], dtype=float)
         if self.inputs.modulus:
             self.stats["modulus"] = (np.array([ym.mean()]), np.array([max(ym.std(), 1e-6)]))
 
     def rec_ids(self, split: str) -> list[str]:
         return self.ids[split]
+
+    def target_stats(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and SD (n_out,) N of the force targets over the training recordings."""
+        return self.stats["target"]
 
     def _dl(self, split: str, shuffle: bool) -> DataLoader:
         items = [self.items[r] for r in self.ids[split]]

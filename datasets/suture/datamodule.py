@@ -103,6 +103,13 @@ class SutureDataModule(L.LightningDataModule):
         d = self.splits[split]
         return {"pos": d.pos, "y": d.force, "rec": d.rec, "step": d.step}
 
+    def target_stats(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and SD (1,) N of the tension over the training frames (the modules standardise their targets)."""
+        if "train" not in self.splits:
+            raise ValueError("target statistics come from the training sequences only, and this fold has none")
+        f = self.splits["train"].force
+        return np.array([f.mean()]), np.array([max(float(f.std()), 1e-6)])
+
     def _collate(self, split: str, train: bool):
         d = self.splits[split]
 
@@ -236,6 +243,9 @@ class FeatureWindows(L.LightningDataModule):
 
     def arrays(self, split: str) -> dict[str, np.ndarray]:
         return self.base.arrays(split)
+
+    def target_stats(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.base.target_stats()
 
     def setup(self, stage: str | None = None) -> None:
         self.base.setup(stage)

@@ -10,30 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
+from models.decision_cut import best_balanced_cut
+
 
 def best_threshold(current: np.ndarray, labels: np.ndarray) -> tuple[float, float]:
-    """(threshold N, balanced accuracy) maximising the mean of the recalls of normal (0) and
-    abnormal (1) for the rule ``current >= threshold``; candidates are midpoints between distinct values."""
-    current, labels = np.asarray(current, dtype=np.float64), np.asarray(labels, dtype=np.int64)
-    if len(current) == 0 or len(np.unique(labels)) < 2:
-        return float("inf") if (len(labels) == 0 or labels.max(initial=0) == 0) else float("-inf"), float("nan")
-    order = np.argsort(current, kind="stable")
-    x, y = current[order], labels[order]
-    n1 = int(y.sum())
-    n0 = len(y) - n1
-    # cut before position i: predicted abnormal = x[i:]; recall1 = abnormal at >= cut, recall0 = normal below
-    below_normal = np.concatenate([[0], np.cumsum(y == 0)])          # normals among x[:i]
-    above_abnormal = n1 - np.concatenate([[0], np.cumsum(y == 1)])   # abnormals among x[i:]
-    valid = np.r_[True, x[1:] > x[:-1], True]                        # cut only between distinct values
-    score = np.where(valid, 0.5 * (below_normal / n0 + above_abnormal / n1), -1.0)
-    i = int(np.argmax(score))
-    if i == 0:
-        thr = x[0] - 1e-9
-    elif i == len(x):
-        thr = x[-1] + 1e-9
-    else:
-        thr = 0.5 * (x[i - 1] + x[i])
-    return float(thr), float(score[i])
+    """(threshold N, balanced accuracy) of the rule ``current >= threshold``: ``models.decision_cut.best_balanced_cut``,
+    the code that also tunes the force-mode CNN's cut on its probability."""
+    return best_balanced_cut(current, labels)
 
 
 class ThresholdForceMode:

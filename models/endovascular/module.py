@@ -17,6 +17,7 @@ import torch
 from torch import nn
 from torchmetrics.classification import MulticlassAccuracy, MulticlassRecall
 
+from models.decision_cut import best_balanced_cut
 from models.endovascular.networks import ActionNet, ForceModeNet
 from models.task import TaskModule
 
@@ -98,6 +99,7 @@ class ForceModeModule(_ClassifierModule):
         self.save_hyperparameters(logger=False)
         self.net = ForceModeNet(window, tuple(channels), kernel, tuple(fc), 2)
         self.add_normalizer("force", 1)
+        self.register_buffer("decision_cut", torch.tensor(0.5))   # abnormal: P(abnormal) >= cut (tuned on validation after fitting)
         self._setup_common(class_weight)
 
     def set_force_stats(self, mean: float, std: float) -> None:
@@ -107,3 +109,25 @@ class ForceModeModule(_ClassifierModule):
     def forward(self, window: torch.Tensor) -> torch.Tensor:
         """(B, M) force in N -> (B, 2) logits."""
         return self.net((window - self.force_mean) / self.force_std)
+
+    def modes(self, window: torch.Tensor) -> torch.Tensor:
+        """(B, M) force in N -> (B,) 0 normal / 1 abnormal at the tuned cut on P(abnormal)."""
+        return (self.probabilities(window)[:, 1] >= self.decision_cut).long()
+
+    def tune_decision(self, dm) -> dict[str, float]:
+        """The cut on P(abnormal) with the best balanced accuracy on the validation windows
+        (``best_balanced_cut``: the code that fits the force-threshold baseline's level)."""
+        probs, ys = [], []
+        for batch in dm.val_dataloader():
+            probs.append(self.probabilities(batch["window"])[:, 1])
+            ys.append(batch["y"])
+        cut, score = best_balanced_cut(torch.cat(probs).numpy(), torch.cat(ys).numpy().astype(int))
+        if not np.isfinite(cut):   # one class only in validation: keep the plain argmax
+            return {}
+        self.decision_cut.fill_(cut)
+        return {"cut": cut, "val_balanced_accuracy_at_cut": score}
+
+    def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
+        out = super().predict_step(batch, batch_idx)
+        out["pred"] = (out["prob"][:, 1] >= self.decision_cut).long()
+        return out

@@ -15,7 +15,8 @@ class PalpationGraph(nn.Module):
     """``forward(*inputs)`` with the inputs of ``names`` (a subset of ``INPUT_ORDER``, in that order):
     ``video`` (B, T, D) backbone features, ``imu`` (B, T, 18), ``kinematics`` (B, T, K), ``modulus``
     (B,) kPa, all raw float32 -> ``force`` (B, T, n_out) N. ``stats``: name -> (mean, std) of the
-    training recordings. A network on the modulus alone needs T: give it ``steps``."""
+    training recordings; ``stats["target"]``, when given, undoes the target standardisation (the net's
+    output in SD units -> N). A network on the modulus alone needs T: give it ``steps``."""
 
     def __init__(self, net: PalpationNet, names: list[str], stats: dict[str, tuple[torch.Tensor, torch.Tensor]], steps: int | None = None) -> None:
         super().__init__()
@@ -27,7 +28,12 @@ class PalpationGraph(nn.Module):
             mean, std = stats[n]
             self.register_buffer(f"{n}_mean", mean.detach().float().clone())
             self.register_buffer(f"{n}_std", std.detach().float().clone())
+        self.has_target = "target" in stats
+        if self.has_target:
+            self.register_buffer("target_mean", stats["target"][0].detach().float().clone())
+            self.register_buffer("target_std", stats["target"][1].detach().float().clone())
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
         x = {n: (v - getattr(self, f"{n}_mean")) / getattr(self, f"{n}_std") for n, v in zip(self.names, inputs, strict=True)}
-        return self.net(x.get("video"), x.get("imu"), x.get("modulus"), x.get("kinematics"), steps=self.steps)
+        out = self.net(x.get("video"), x.get("imu"), x.get("modulus"), x.get("kinematics"), steps=self.steps)
+        return out * self.target_std + self.target_mean if self.has_target else out

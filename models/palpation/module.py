@@ -16,7 +16,10 @@ from models.video_encoder import VideoEncoder, center_per_recording
 
 
 class PalpationModule(TaskModule):
-    """Batch dict: video (B, T, D) cached features, or frames (B, T, 3, H, W) uint8 when fine-tuning
+    """Forces are predicted in N; with ``standardize_target`` (default) the net works in units of the
+    training recordings' force SD around their mean (``TaskModule.add_target_normalizer``).
+
+    Batch dict: video (B, T, D) cached features, or frames (B, T, 3, H, W) uint8 when fine-tuning
     | imu (B, T, 18) | kinematics (B, T, K) | modulus (B,) kPa | y (B, T, n_out) N | mask (B, T).
 
     ``finetune``: None (frozen backbone, cached features) or {backbone, input_size, lr, chunk,
@@ -25,7 +28,8 @@ class PalpationModule(TaskModule):
 
     def __init__(self, video_dim: int, imu_dim: int, use_modulus: bool, temporal: str, hidden: int, proj: int, n_out: int,
                  dropout: float = 0.1, lr: float = 1e-4, weight_decay: float = 1e-4, info: dict[str, Any] | None = None,
-                 video_norm: str = "train", finetune: dict[str, Any] | None = None, kin_dim: int = 0) -> None:
+                 video_norm: str = "train", finetune: dict[str, Any] | None = None, kin_dim: int = 0,
+                 standardize_target: bool = True) -> None:
         super().__init__()
         self.save_hyperparameters()
         self.net = PalpationNet(video_dim, imu_dim, use_modulus, temporal, hidden, proj, n_out, dropout, kin_dim)
@@ -33,6 +37,8 @@ class PalpationModule(TaskModule):
             self.add_normalizer(name, max(dim, 1))
         if kin_dim:  # only then: checkpoints of models without kinematics keep their keys
             self.add_normalizer("kinematics", kin_dim)
+        if standardize_target:  # the net predicts standardised forces; forward returns N
+            self.add_target_normalizer(n_out)
         self.encoder: VideoEncoder | None = None
         if finetune and video_dim:
             from models.backbones import build_backbone
@@ -48,9 +54,10 @@ class PalpationModule(TaskModule):
         self.encoder.backbone.load_state_dict(backbone.state_dict())
 
     def set_normalizer(self, stats: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
-        """``{"video" | "imu" | "kinematics" | "modulus": (mean, std)}`` of the training recordings (any subset)."""
+        """``{"video" | "imu" | "kinematics" | "modulus" | "target": (mean, std)}`` of the training recordings (any subset)."""
         for name, (mean, std) in stats.items():
-            self.set_normalizer_stats(name, mean, std)
+            if hasattr(self, f"{name}_mean"):
+                self.set_normalizer_stats(name, mean, std)
 
     def video_features(self, batch: dict) -> torch.Tensor:
         """(B, T, D) features before standardisation: cached, or from the trainable encoder."""
@@ -65,11 +72,12 @@ class PalpationModule(TaskModule):
         imu = self.normalize("imu", batch["imu"]) if hp.imu_dim else None
         modulus = self.normalize("modulus", batch["modulus"]) if hp.use_modulus else None
         kin = self.normalize("kinematics", batch["kinematics"]) if hp.get("kin_dim") else None
-        return self.net(video, imu, modulus, kin, steps=batch["mask"].shape[1])
+        return self.from_target_z(self.net(video, imu, modulus, kin, steps=batch["mask"].shape[1]))
 
     def _loss(self, pred: torch.Tensor, batch: dict) -> torch.Tensor:
+        """Masked MSE of the standardised residual (in N² / SD² of the training forces)."""
         m = batch["mask"].unsqueeze(-1).to(pred.dtype)
-        return ((pred - batch["y"]) ** 2 * m).sum() / (m.sum() * pred.shape[-1]).clamp_min(1.0)
+        return (self.target_z(pred - batch["y"]) ** 2 * m).sum() / (m.sum() * pred.shape[-1]).clamp_min(1.0)
 
     def batch_loss(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         pred = self(batch)

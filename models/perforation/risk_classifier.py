@@ -10,6 +10,7 @@ import torch
 from torch import nn
 from torchmetrics.classification import MulticlassRecall
 
+from models.decision_cut import best_class_offsets
 from models.recurrent import RecurrentNet
 from models.registry import NETS
 from models.task import TaskModule
@@ -32,6 +33,8 @@ class RiskClassifierModule(TaskModule):
         self.net: nn.Module = NETS.build(net, input_size=n_features, n_classes=n_classes, **dict(net_kwargs))
         self.add_normalizer("feat", n_features)
         self.register_buffer("class_weight", torch.tensor(class_weight or [1.0] * n_classes, dtype=torch.float32))
+        # level = argmax(log_softmax + class_offsets): zeros (the plain argmax) until tune_decision sets them on validation
+        self.register_buffer("class_offsets", torch.zeros(n_classes))
         self.val_recall = MulticlassRecall(num_classes=n_classes, average="macro")
 
     def set_normalizer(self, mean: np.ndarray, std: np.ndarray) -> None:
@@ -52,7 +55,25 @@ class RiskClassifierModule(TaskModule):
         self.val_recall.update(logits.argmax(-1), batch["y"].long())
         return {"val_balanced_accuracy": self.val_recall}
 
+    def levels(self, logits: torch.Tensor) -> torch.Tensor:
+        """(B, n_classes) logits -> (B,) levels at the tuned class offsets."""
+        return (torch.log_softmax(logits, -1) + self.class_offsets).argmax(-1)
+
+    def tune_decision(self, dm: Any) -> dict[str, float]:
+        """Offsets of the levels' log-probabilities with the best balanced accuracy on the validation
+        windows (``best_class_offsets``, the multi-class analogue of a tuned cut)."""
+        lp, ys = [], []
+        for batch in dm.val_dataloader():
+            lp.append(torch.log_softmax(self(batch["x"]), -1))
+            ys.append(batch["y"])
+        y = torch.cat(ys).numpy().astype(int)
+        if len(np.unique(y)) < 2:
+            return {}
+        offsets, score = best_class_offsets(torch.cat(lp).numpy(), y)
+        self.class_offsets.copy_(torch.as_tensor(offsets, dtype=torch.float32))
+        return {**{f"offset_{i}": float(o) for i, o in enumerate(offsets)}, "val_balanced_accuracy_at_offsets": score}
+
     def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
         logits = self(batch["x"])
-        return {"pred": logits.argmax(-1), "prob": torch.softmax(logits, -1), "y": batch["y"].long(), "rec": batch["rec"], "t": batch["t"]}
+        return {"pred": self.levels(logits), "prob": torch.softmax(logits, -1), "y": batch["y"].long(), "rec": batch["rec"], "t": batch["t"]}
 

@@ -19,8 +19,10 @@ from models.scleral.warning_module import WarningModule
 class StreamingWarningPredictor:
     """``update(force_xy) -> bool`` warning; ``last_prob`` is the latest emitted probability."""
 
-    def __init__(self, module: WarningModule, history: int, stride: int, emit_every: int, threshold: float = 0.5) -> None:
+    def __init__(self, module: WarningModule, history: int, stride: int, emit_every: int, threshold: float | None = None) -> None:
+        """``threshold``: the probability cut of the warning; None: the module's tuned ``decision_cut``."""
         self.module = module.eval()
+        threshold = float(getattr(module, "decision_cut", 0.5)) if threshold is None else float(threshold)
         self.history, self.stride, self.emit_every, self.threshold = history, stride, emit_every, threshold
         self.span = (history - 1) * stride + 1
         self.buffer = np.zeros((self.span, 3), dtype=np.float32)

@@ -16,12 +16,14 @@ from torchmetrics.classification import BinaryAUROC
 
 import models.scleral.baselines  # noqa: F401  (registers the baselines)
 import models.scleral.networks  # noqa: F401  (registers the recurrent networks)
+from models.decision_cut import best_f1_cut
 from models.registry import NETS
 from models.task import TaskModule
 
 
 class WarningModule(TaskModule):
-    """Batch dict: x (B, L, C) raw features, y (B,) labels in {0, 1}. Output: logits (B,).
+    """Batch dict: x (B, L, C) raw features, y (B,) labels in {0, 1}. Output: logits (B,). The
+    warning is ``prob > decision_cut`` (a buffer: 0.5 until ``tune_decision`` sets it on validation).
 
     ``task`` records what the labels meant (horizon, threshold, window sampling) so that a
     checkpoint can be evaluated or streamed without its training config.
@@ -42,6 +44,7 @@ class WarningModule(TaskModule):
         kwargs = dict(net_kwargs)
         self.net: nn.Module = NETS.build(net, input_size=n_features, **kwargs)
         self.add_normalizer("feat", n_features)
+        self.register_buffer("decision_cut", torch.tensor(0.5))   # warning: prob > cut (tuned on validation after fitting)
         self.val_auroc = BinaryAUROC()
 
     @property
@@ -68,6 +71,19 @@ class WarningModule(TaskModule):
     def update_val_metrics(self, batch: dict, logits: torch.Tensor) -> dict[str, BinaryAUROC]:
         self.val_auroc.update(torch.sigmoid(logits), batch["y"].long())
         return {"val_auroc": self.val_auroc}
+
+    def tune_decision(self, dm: Any) -> dict[str, float]:
+        """The probability cut with the best window F1 on the validation windows (``best_f1_cut``, the
+        code that tunes the force baselines' alarm level); a baseline keeps its own level (cut 0.5)."""
+        if not self.trainable:
+            return {}
+        probs, ys = [], []
+        for batch in dm.val_dataloader():
+            probs.append(torch.sigmoid(self(batch["x"])))
+            ys.append(batch["y"])
+        cut, f1 = best_f1_cut(torch.cat(probs).numpy(), torch.cat(ys).numpy().astype(int))
+        self.decision_cut.fill_(cut)
+        return {"cut": cut, "val_f1_at_cut": f1}
 
     def score(self, x: torch.Tensor) -> torch.Tensor:
         """(B,) decision statistic: the net's own (mN for the force baselines) or the probability."""

@@ -24,9 +24,11 @@ class FrameForceModule(TaskModule):
     """Batch: image (B, 3, h, w) in [-1, 1], y (B,) N. ``features(image)`` -> (B, feature_dim)."""
 
     def __init__(self, encoder: str = "inception_resnet", encoder_kwargs: dict[str, Any] | None = None, lr: float = 1e-4,
-                 weight_decay: float = 0.0) -> None:
+                 weight_decay: float = 0.0, standardize_target: bool = True) -> None:
         super().__init__()
         self.save_hyperparameters(logger=False)  # several stages share a fold run: the resolved config holds these
+        if standardize_target:  # the net predicts the tension in SD units of the training frames; forward gives N
+            self.add_target_normalizer(1)
         kw = dict(encoder_kwargs or {})
         if encoder == "inception_resnet":
             self.net = LightInceptionResNetV2(**kw)
@@ -43,11 +45,12 @@ class FrameForceModule(TaskModule):
         return self.net.features(image)
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
-        return self.net(image)
+        """(B, 3, h, w) -> (B,) N."""
+        return self.from_target_z(self.net(image))
 
     def batch_loss(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         pred = self(batch["image"])
-        return torch.nn.functional.mse_loss(pred, batch["y"]), pred
+        return (self.target_z(pred - batch["y"]) ** 2).mean(), pred
 
     def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
         return {"pred": self(batch["image"]), "y": batch["y"], "rec": batch["rec"], "step": batch["step"]}
@@ -60,11 +63,14 @@ class WindowForceModule(TaskModule):
     frame and is gathered into the windows (the same as running it per window step)."""
 
     def __init__(self, feature_dim: int, use_position: bool = True, fc: tuple[int, ...] = (1056, 512, 128), lstm: tuple[int, ...] = (32, 16),
-                 dropout: float = 0.0, lr: float = 1e-4, weight_decay: float = 0.0, position_dim: int = 6) -> None:
+                 dropout: float = 0.0, lr: float = 1e-4, weight_decay: float = 0.0, position_dim: int = 6,
+                 standardize_target: bool = True) -> None:
         super().__init__()
         self.save_hyperparameters(logger=False)  # several stages share a fold run: the resolved config holds these
         in_dim = feature_dim + (position_dim if use_position else 0)
         self.add_normalizer("feat", in_dim)  # features, then the position inputs
+        if standardize_target:
+            self.add_target_normalizer(1)
         self.head = TemporalHead(in_dim, tuple(fc), tuple(lstm), dropout)
 
     def set_feature_stats(self, mean: np.ndarray, std: np.ndarray) -> None:
@@ -73,17 +79,18 @@ class WindowForceModule(TaskModule):
     def on_fit_start(self) -> None:
         """Standardise by the training frames' feature statistics of the datamodule (``stats()``),
         kept in the checkpoint as buffers."""
+        super().on_fit_start()   # the target statistics
         dm = getattr(self.trainer, "datamodule", None)
         if dm is not None and hasattr(dm, "stats"):
             self.set_feature_stats(*dm.stats())
 
     def forward(self, frames: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
         """(U, D [+ position_dim]) per-frame inputs, (B, T) window indices into them -> (B,) force."""
-        return self.head.from_steps(self.head.fc(self.normalize("feat", frames))[index])
+        return self.from_target_z(self.head.from_steps(self.head.fc(self.normalize("feat", frames))[index]))
 
     def batch_loss(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         pred = self(batch["frames"], batch["index"])
-        return torch.nn.functional.mse_loss(pred, batch["y"]), pred
+        return (self.target_z(pred - batch["y"]) ** 2).mean(), pred
 
     def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
         return {"pred": self(batch["frames"], batch["index"]), "y": batch["y"], "rec": batch["rec"], "step": batch["step"]}

@@ -68,12 +68,12 @@ def action_probs_fn(module: Any, input_hw: tuple[int, int]) -> Callable[[np.ndar
 
 
 def force_mode_fn(module: Any) -> Callable[[np.ndarray], int]:
-    """(M,) force window N -> 0 / 1 of a ``ForceModeModule``."""
+    """(M,) force window N -> 0 / 1 of a ``ForceModeModule`` (at its cut tuned on validation)."""
     module.eval()
 
     def mode(window: np.ndarray) -> int:
         with torch.inference_mode():
-            return int(module.probabilities(torch.as_tensor(np.asarray(window, np.float32))[None]).argmax(-1)[0])
+            return int(module.modes(torch.as_tensor(np.asarray(window, np.float32))[None])[0])
 
     return mode
 

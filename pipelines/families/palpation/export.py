@@ -34,6 +34,8 @@ def palpation_spec(module: PalpationModule, steps: int = 360, seed: int = 0, bat
     hp = module.hparams
     used = _used_inputs(hp)
     stats = {n: (getattr(module, f"{n}_mean"), getattr(module, f"{n}_std")) for n in used}
+    if getattr(module, "standardizes_target", False):
+        stats["target"] = (module.target_mean, module.target_std)
     modulus_only = list(used) == ["modulus"]
     graph = PalpationGraph(module.net.eval(), list(used), stats, steps if modulus_only else None).eval()
     g = torch.Generator().manual_seed(seed)

@@ -59,7 +59,9 @@ def gru_spec(module: RiskClassifierModule, seed: int = 0, batch: int = 1) -> Exp
         manifest=_meta_entries({"task": task, "front_end": module.hparams.front_end}) | {
             "feature_names": list(FEATURES), "history": L, "history_stride": int(task.get("history_stride", 1)), "levels": LEVELS,
             "normalisation": {"inside_graph": True, "mean": mean.tolist(), "std": std.tolist()},
-            "note": "features: the last `history` front-end rows every `history_stride` samples, oldest first; level = argmax(prob)",
+            "class_offsets": [float(v) for v in getattr(module, "class_offsets", torch.zeros(len(LEVELS))).tolist()],
+            "note": "features: the last `history` front-end rows every `history_stride` samples, oldest first; "
+                    "level = argmax(log(prob) + class_offsets) (offsets tuned on validation)",
         })
 
 

@@ -66,13 +66,15 @@ class ScleralFamily(Family):
             module.set_normalizer(dm.mean, dm.std)
         return module
 
-    def evaluate(self, cfg: DictConfig, dm: ScleralWarningDataModule, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+    def evaluate(self, cfg: DictConfig, dm: ScleralWarningDataModule, preds: list, out_dir: Path,
+                 cut: float = 0.5) -> tuple[dict[str, float], list[Path]]:
+        """Warning metrics of the test predictions at the probability ``cut`` (the module's tuned one in a fold)."""
         spec = dm.spec
         rec_ids = dm.ids["test"]
         table = collect_predictions(preds, rec_ids)
         mags = {rid: dm.magnitude(rid) for rid in rec_ids}
         scoring = EventScoring.from_config(cfg.dataset.events, spec.sample_rate_hz)
-        metrics, streams = evaluate_predictions(table, mags, spec, scoring, dm.store.manifest)
+        metrics, streams = evaluate_predictions(table, mags, spec, scoring, dm.store.manifest, cut=cut)
         out_dir.mkdir(parents=True, exist_ok=True)
         pred_path = out_dir / "predictions.csv"
         atomic_write_text(pred_path, table.to_csv(index=False))
@@ -90,8 +92,13 @@ class ScleralFamily(Family):
         return metrics, artifacts
 
     def evaluate_fold(self, cfg: DictConfig, dm: ScleralWarningDataModule, outputs: StageOutputs, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
-        """``evaluate`` plus the values a baseline's tuning chose (``tuned.<arg>``, e.g. the level in mN)."""
-        metrics, artifacts = super().evaluate_fold(cfg, dm, outputs, out_dir)
+        """``evaluate`` at the module's decision cut (a network's: tuned on the validation windows after
+        fitting; a baseline's: 0.5 of its tuned level), plus the values a baseline's tuning chose
+        (``tuned.<arg>``, e.g. the level in mN)."""
+        last = outputs.last
+        module = outputs.models[last]
+        metrics, artifacts = self.evaluate(cfg, outputs.datamodules.get(last, dm), outputs.predictions[last], out_dir,
+                                           cut=float(getattr(module, "decision_cut", 0.5)))
         if cfg.model.get("tune"):
             chosen = dict(outputs.models[outputs.last].hparams.net_kwargs)
             for key in ["level_mN", *(cfg.model.tune.get("grid") or {})]:

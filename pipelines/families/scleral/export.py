@@ -31,7 +31,8 @@ def streaming_spec(module: WarningModule, seed: int = 0) -> ExportSpec:
         manifest={
             "units": {"force_xy": "mN", "window": "mN ([Fx, Fy, |F|] per sample, oldest first)", "prob": "probability"},
             "sample_rate_hz": float(spec.sample_rate_hz), "history": int(spec.history.history), "stride": int(spec.history.stride),
-            "span": int(step.span), "emit_every": int(spec.eval_step), "threshold": 0.5,
+            "span": int(step.span), "emit_every": int(spec.eval_step),
+            "threshold": float(getattr(module, "decision_cut", 0.5)),   # warning: prob > threshold (tuned on validation)
             "state": {"window_next": "window", "initial": "zeros (1, span, 3)"},
             "schedule": "call once per sample k = 0, 1, ...; use prob when k >= span - 1 and (k - (span - 1)) % emit_every == 0, hold it in between",
             "normalisation": {"inside_graph": True, "mean": step.mean.tolist(), "std": step.std.tolist()},

@@ -58,16 +58,17 @@ def alarms_per_min(warnings: list[np.ndarray], fs: float, merge_gap: int = 1) ->
 
 
 def predictor_warnings(module: WarningModule, store: RecordingStore, ids: list[str]) -> list[np.ndarray]:
-    """The predictor's warning streams (prob > 0.5) held at every sample of the store's stream, over the
+    """The predictor's warning streams (prob > its decision cut) held at every sample of the store's stream, over the
     evaluated span of each recording (the store's rate must be the checkpoint's: ``ScleralWarningDataModule.setup``)."""
     spec = WarningTaskSpec.from_dict(module.hparams.task)
     dm = ScleralWarningDataModule(store, [], [], ids, spec)
     dm.setup()
     ends, warn, rec = [], [], []
+    cut = float(getattr(module, "decision_cut", 0.5))
     with torch.inference_mode():
         for i, b in enumerate(dm.predict_dataloader()):
             out = module.predict_step(b, i)
-            ends.append(out["t"].numpy()), warn.append(out["prob"].numpy() > 0.5), rec.append(out["rec"].numpy())
+            ends.append(out["t"].numpy()), warn.append(out["prob"].numpy() > cut), rec.append(out["rec"].numpy())
     ends_a, warn_a, rec_a = np.concatenate(ends), np.concatenate(warn), np.concatenate(rec)
     streams = []
     for j, rid in enumerate(ids):

@@ -21,21 +21,11 @@ import numpy as np
 import torch
 from sklearn.metrics import f1_score
 
+from models.decision_cut import best_f1_cut
+
 log = logging.getLogger(__name__)
 
-
-def best_f1_cut(scores: np.ndarray, y: np.ndarray, n_cuts: int = 200) -> tuple[float, float]:
-    """(cut, F1) of the decision ``scores > cut`` with the best F1 against binary ``y`` (N,), over
-    ``n_cuts`` distinct quantiles of the scores; ties go to the lower cut (the more sensitive)."""
-    scores, y = np.asarray(scores, float), np.asarray(y).astype(bool)
-    cuts = np.unique(np.quantile(scores, np.linspace(0.0, 1.0, n_cuts)))
-    pos, neg = np.sort(scores[y]), np.sort(scores[~y])
-    tp = len(pos) - np.searchsorted(pos, cuts, side="right")
-    fp = len(neg) - np.searchsorted(neg, cuts, side="right")
-    fn = len(pos) - tp
-    f1 = np.where(tp > 0, 2 * tp / np.maximum(2 * tp + fp + fn, 1), 0.0)
-    i = int(np.argmax(f1))
-    return float(cuts[i]), float(f1[i])
+__all__ = ["best_f1_cut", "tune_on_validation", "validation_windows", "tune_cut"]
 
 
 def validation_windows(dm: Any) -> tuple[torch.Tensor, np.ndarray]:
