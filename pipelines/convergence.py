@@ -111,6 +111,6 @@ class ConvergenceCallback(Callback):
         step, epoch, value = self.history[best]
         self.record = ConvergenceRecord(
             monitor=self.monitor, best_step=step, best_epoch=epoch, best_value=value, last_step=int(trainer.global_step),
-            last_epoch=int(trainer.current_epoch), last_value=values[-1], n_validations=len(values), stopped_early=stopped_early,
+            last_epoch=self.history[-1][1], last_value=values[-1], n_validations=len(values), stopped_early=stopped_early,
             still_improving=still_improving(values, self.mode, window, stopped_early),
         )

@@ -44,3 +44,27 @@ def write_table(df: pd.DataFrame, stem: str | Path, title: str = "", footnote: s
     atomic_write_text(paths[1], df.to_csv(index=False))
     atomic_write_text(paths[2], df.to_latex(index=False, escape=True))
     return paths
+
+
+def convergence_note(runs: dict[str, dict[str, float]]) -> str:
+    """The footnote sentence on training budgets of the experiments behind a table: ``runs`` maps an
+    experiment name to its parent run's metrics (``convergence.folds_trained`` / ``folds_still_improving``,
+    written by the fold loop); '' when none trained a network."""
+    trained = {n: m for n, m in runs.items() if m.get("convergence.folds_trained")}
+    if not trained:
+        return ""
+    total = int(sum(m["convergence.folds_trained"] for m in trained.values()))
+    hit = {n: int(m.get("convergence.folds_still_improving", 0)) for n, m in trained.items()}
+    if not any(hit.values()):
+        return f"Convergence: none of the {total} trained folds ended at its step / epoch budget while its validation metric still improved."
+    where = ", ".join(f"{n} {k}" for n, k in sorted(hit.items()) if k)
+    return (f"Convergence: {sum(hit.values())} of {total} trained folds ended at their budget while the validation metric "
+            f"still improved ({where}): those rows are under-trained.")
+
+
+def fold_convergence(folds: list[tuple[str, dict[str, float]]]) -> dict[str, float]:
+    """``convergence.folds_trained`` / ``folds_still_improving`` from per-fold metrics (as the parent run has them)."""
+    trained = [m for _, m in folds if "convergence.n_still_improving" in m]
+    return {"convergence.folds_trained": float(len(trained)),
+            "convergence.folds_still_improving": float(sum(m["convergence.n_still_improving"] > 0 for m in trained))}
+

@@ -32,5 +32,5 @@ force:
   lr: 5.0e-3
   lr_decay: 0.909
   min_lr: 1.0e-4
-  lr_interval: step
+  lr_interval: epoch      # the paper decays per step; per step the rate hit its 1e-4 floor after 42 of 384 steps (89 % of training at the floor)
   weight_decay: 0.0

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from datasets.endovascular.datamodule import case_group
-from pipelines.tables import mean_sd, write_table
+from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
 from pipelines.tracking import completed_experiment_runs
 
 log = logging.getLogger(__name__)
@@ -69,7 +69,8 @@ def write_offline_table(folds: list[tuple[str, dict[str, float]]], out_dir: Path
                        footnote="mean ± SD over the leave-one-phantom-out folds; action acc. over the 5 actions of every test decision, "
                                 "force over every 90 Hz test window (normal / abnormal from physics events); baselines fitted on the same "
                                 "training recordings: the most frequent training action, the force threshold maximising the training "
-                                "balanced accuracy.")
+                                "balanced accuracy; the force-mode CNN's cut on P(abnormal) is chosen by the same balanced-accuracy search "
+                                "on the fold's validation recordings. " + convergence_note({name: fold_convergence(folds)}))
 
 
 # ------------------------------------------------------------------------------------------- closed loop

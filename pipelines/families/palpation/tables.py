@@ -19,7 +19,7 @@ from datasets.palpation.scene import TASKS
 from datasets.palpation.tissue import TISSUES
 from pipelines.fold_loop import SKIPPED_TAG  # tag (reason) of a fold run the fold loop skipped; locally <fold>/skipped.txt
 from pipelines.statistics import best_row, mark, paired_margin, paired_vs_reference, rm_anova
-from pipelines.tables import mean_sd, write_table
+from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
 from pipelines.tracking import completed_experiment_runs, named_experiment
 
 log = logging.getLogger(__name__)
@@ -331,7 +331,11 @@ def recording_table(runs: list[FoldRun], baseline: str, rows_spec: list[tuple[st
 def _write_with_summary(df: pd.DataFrame, runs: list[FoldRun], settings: TableSettings, stem: Path, title: str, footnote: str,
                         axis: str = "fz") -> list[Path]:
     summary, verdict = summary_table(runs, settings.baselines, axis)
-    extra = " ".join(n for n in (variance_note(runs), skipped_note(runs)) if n)
+    by_variant: dict[str, list[tuple[str, dict[str, float]]]] = {}
+    for r in runs:
+        by_variant.setdefault(r.variant, []).append((r.fold, r.metrics))
+    conv = convergence_note({v: fold_convergence(f) for v, f in by_variant.items()})
+    extra = " ".join(n for n in (variance_note(runs), skipped_note(runs), conv) if n)
     paths = write_table(df, stem, title=title, footnote=f"{POOLED_NOTE} {footnote} {verdict} {extra}".strip())
     paths += write_table(summary, stem.with_name(stem.name + "_summary"), title=f"{title}: overall, with the trivial baselines",
                          footnote=f"{SUMMARY_NOTE} {verdict} {extra}".strip())

@@ -14,7 +14,7 @@ from pipelines.families.perforation.false_alarms import false_alarm_note, pooled
 from pipelines.metrics.classification import confusion_from_metrics
 from pipelines.plots import plot_confusion
 from pipelines.statistics import best_row, paired_margin
-from pipelines.tables import aggregate, mean_sd, write_table
+from pipelines.tables import aggregate, convergence_note, fold_convergence, mean_sd, write_table
 from pipelines.tracking import completed_experiment_runs, named_experiment
 
 LEVELS = (0, 1, 2)
@@ -198,6 +198,8 @@ def perforation_tables_from_runs(cfg) -> pd.DataFrame:
             model = f"{model} on {subset}"
         collected.append((name, model, run.data.params.get("dataset.features.train", "?"), folds))
     df, footnote = comparison_frame(collected, cfg.dataset.get("baseline_experiment"), None if paper_share is None else float(paper_share))
+    footnote += (" The GRU's levels are argmax(log p + offsets), the offsets chosen for the best balanced accuracy on each fold's "
+                 "validation recordings. " + convergence_note({n: fold_convergence(f) for n, _, _, f in collected}))
     write_table(df, out / "model_comparison", title="Perforation-risk classifiers and the force-ratio rule, 4-fold cross-validation over demonstrations",
-                footnote=footnote)
+                footnote=footnote.strip())
     return df

@@ -21,7 +21,7 @@ from pipelines.families.scleral.operating import MagnitudeCache, load_fold_predi
 from pipelines.families.scleral.plots import plot_operating_curves
 from pipelines.families.scleral.replay import CONDITIONS, replay_study
 from pipelines.statistics import best_row, paired_margin
-from pipelines.tables import mean_sd, write_table
+from pipelines.tables import convergence_note, mean_sd, write_table
 from pipelines.tracking import FOLD_TAG, completed_experiment_runs, latest_parent_runs, named_experiment
 
 log = logging.getLogger(__name__)
@@ -62,6 +62,8 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
         for key, digits in COMPARISON_METRICS:
             row[key] = mean_sd(m.get(f"{key}.mean", float("nan")), m.get(f"{key}.sd"), digits)
         tuned = {k[len("tuned."):-len(".mean")]: v for k, v in m.items() if k.startswith("tuned.") and k.endswith(".mean")}
+        if "decision.cut.mean" in m:   # a network's probability cut, tuned on validation after fitting
+            tuned["cut"] = m["decision.cut.mean"]
         row["tuned"] = ", ".join(f"{k}={v:.4g}" for k, v in sorted(tuned.items())) or "-"
         rows.append(row)
         fold_names = [str(f.data.tags.get(FOLD_TAG)) for f in exp.folds]
@@ -82,7 +84,9 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
                          f"{cfg.dataset.events.reaction_ms:g} ms; warning time: median lead over predicted events (s); false alarms per minute "
                          "of test time; precision / recall / F1 per window at each predictor's own decision rule; baselines' tuned values "
                          "(level, noise, fit span) chosen on each fold's validation recordings. ** best F1 of its horizon / protocol group. "
-                         "Margin: F1 of the model minus the strongest baseline of its group, paired over test users. " + " ".join(notes))
+                         "Networks' probability cut (tuned: cut) chosen on the same validation recordings by the same F1 search. "
+                         "Margin: F1 of the model minus the strongest baseline of its group, paired over test users. " + " ".join(notes)
+                         + " " + convergence_note({e.name: dict(e.parent.data.metrics) for e in experiments}))
     if ops:
         write_operating_tables(df, ops, target, out, cfg)
     replays = latest_parent_runs(tracker, None, kind="replay") if only is None else {}
@@ -181,7 +185,8 @@ def evaluate_checkpoint(cfg: DictConfig) -> dict[str, float]:
         preds = [module.predict_step(b, i) for i, b in enumerate(dm.predict_dataloader())]
     table = collect_predictions(preds, ids)
     scoring = EventScoring.from_config(cfg.dataset.events, spec.sample_rate_hz)
-    metrics, _ = evaluate_predictions(table, {r: dm.magnitude(r) for r in ids}, spec, scoring, store.manifest)
+    metrics, _ = evaluate_predictions(table, {r: dm.magnitude(r) for r in ids}, spec, scoring, store.manifest,
+                                      cut=float(module.decision_cut))   # the cut tuned on the training run's validation recordings
     out = Path(cfg.paths.report_dir)
     atomic_write_text(out / "checkpoint_metrics.json", json.dumps(metrics, indent=1, sort_keys=True))
     log.info("checkpoint %s on %d recordings: %s", cc.path, len(ids), {k: round(v, 4) for k, v in metrics.items() if "." not in k})

@@ -25,7 +25,7 @@ from models.decision_cut import best_f1_cut
 
 log = logging.getLogger(__name__)
 
-__all__ = ["best_f1_cut", "tune_on_validation", "validation_windows", "tune_cut"]
+__all__ = ["best_f1_cut", "tune_on_validation", "validation_windows"]
 
 
 def validation_windows(dm: Any) -> tuple[torch.Tensor, np.ndarray]:

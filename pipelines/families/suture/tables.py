@@ -27,7 +27,7 @@ import pandas as pd
 from pipelines.families.suture.metrics import BASELINES, LABELS, pooled_rmse
 from pipelines.families.suture.plots import plot_error_vs_view
 from pipelines.statistics import best_row, paired_margin
-from pipelines.tables import mean_sd, write_table
+from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
 from pipelines.tracking import completed_experiment_runs, named_experiment
 
 log = logging.getLogger(__name__)
@@ -192,7 +192,7 @@ def write_experiment_tables(name: str, results: list[tuple[str, dict[str, float]
     t2, verdict = table2(folds, [int(v) for v in table_views])
     n_views = len(per_view(folds, methods_present(folds)[0]))
     paths += write_table(t2, out_dir / "table2_methods_views", title=f"Table 2 ({name}): methods x unseen views",
-                         footnote=TABLE2_NOTE.format(n=n_views) + " " + verdict)
+                         footnote=TABLE2_NOTE.format(n=n_views) + " " + verdict + " " + convergence_note({name: fold_convergence(results)}))
     points = error_vs_view_points(folds, methods_present(folds))
     if len(points):
         paths.append(plot_error_vs_view(points, out_dir / "error_vs_view.png", title=f"{name}: RMSE against view distance"))
