@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 from sklearn.model_selection import GroupKFold, StratifiedGroupKFold
 
+from datasets.seeding import named_seed
 from models.registry import Registry
 
 log = logging.getLogger(__name__)
@@ -221,10 +222,26 @@ def variants(manifest: pd.DataFrame, base: dict[str, Any], variants: dict[str, d
 
 
 def build_folds(manifest: pd.DataFrame, protocol_cfg: dict[str, Any], seed: int) -> list[Fold]:
-    """Folds of the protocol named in ``protocol_cfg['name']``."""
+    """Folds of the protocol named in ``protocol_cfg['name']``; with ``train_fraction`` < 1 (a
+    data-scaling study) each fold keeps that share of its training recordings (``subsample_training``)."""
     cfg = dict(protocol_cfg)
     name = cfg.pop("name")
-    return PROTOCOLS.build(name, manifest=manifest, seed=seed, **cfg)
+    fraction = float(cfg.pop("train_fraction", 1.0) or 1.0)
+    folds = PROTOCOLS.build(name, manifest=manifest, seed=seed, **cfg)
+    return [subsample_training(f, fraction, seed) for f in folds] if fraction < 1.0 else folds
+
+
+def subsample_training(fold: Fold, fraction: float, seed: int) -> Fold:
+    """``fold`` with ``ceil(fraction x n)`` of its n training recordings (at least one), the same
+    validation and test recordings. The recordings kept are a prefix of one permutation per fold
+    (seeded by the seed and the fold's name without its variant), so the subsets are nested (25 %
+    inside 50 % inside 100 %) and every variant of a table gets the same subset."""
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"protocol train_fraction must be in (0, 1], got {fraction}")
+    order = np.random.default_rng(named_seed(seed, "train_fraction/" + fold.name.rpartition("/")[2])).permutation(len(fold.train))
+    n = max(1, int(np.ceil(fraction * len(fold.train))))
+    keep = tuple(sorted(fold.train[i] for i in order[:n]))
+    return Fold(fold.name, keep, fold.val, fold.test, variant=fold.variant, overrides=fold.overrides)
 
 
 def _as_set(values: list[Any] | None) -> set[str]:

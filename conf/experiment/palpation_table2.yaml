@@ -7,17 +7,19 @@ defaults:
   - override /protocol: variants
 
 name: palpation_table2
-optimize_metric: Dense-BiLSTM/val/r2_fz.mean   # what a sweeper gets: the pre-registered model's validation R²
+optimize_metric: Lite0-BiLSTM/val/r2_fz.mean   # what a sweeper gets: the pre-registered model's validation R²
 tables:
-  reference: Dense-BiLSTM      # pre-registered reference of the significance marks (not chosen on test)
+  reference: Lite0-BiLSTM      # pre-registered reference of the significance marks (not chosen on test): the family's default model
   reference_rule: preregistered  # or best_on_test: the paper's choice (highest mean test R² of Fz), labelled so
 protocol:
   variants:
-    Dense-BiLSTM: {overrides: [model.backbone=densenet201, model.temporal=bilstm]}
-    Res-BiLSTM: {overrides: [model.backbone=resnet18, model.temporal=bilstm]}
-    Mobile-BiLSTM: {overrides: [model.backbone=mobilenet_v3_small, model.temporal=bilstm]}
-    DenseNet: {overrides: [model.backbone=densenet201, model.temporal=none]}
-    Dense-LSTM: {overrides: [model.backbone=densenet201, model.temporal=lstm]}
+    # ImageNet weights offline (the default model); the others have no offline weights: random, seeded, frozen, at 32 px
+    Lite0-BiLSTM: {overrides: [model.backbone=efficientnet_lite0, model.weights=imagenet, model.temporal=bilstm]}
+    Dense-BiLSTM: {overrides: [model.backbone=densenet201, model.weights=none, model.input_size=32, model.temporal=bilstm]}
+    Res-BiLSTM: {overrides: [model.backbone=resnet18, model.weights=none, model.input_size=32, model.temporal=bilstm]}
+    Mobile-BiLSTM: {overrides: [model.backbone=mobilenet_v3_small, model.weights=none, model.input_size=32, model.temporal=bilstm]}
+    DenseNet: {overrides: [model.backbone=densenet201, model.weights=none, model.input_size=32, model.temporal=none]}
+    Dense-LSTM: {overrides: [model.backbone=densenet201, model.weights=none, model.input_size=32, model.temporal=lstm]}
     # trivial baselines (models/palpation/baselines.py): same folds, same metric code
     Mean: {overrides: [model.estimator.kind=mean, model.inputs.video=false, model.inputs.imu=false, model.inputs.modulus=false]}
     Ridge-IMU: {overrides: [model.estimator.kind=ridge_imu, model.inputs.video=false]}

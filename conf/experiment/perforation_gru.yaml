@@ -6,6 +6,6 @@ defaults:
 
 name: perforation_gru
 trainer:
-  max_epochs: 6
+  max_epochs: 40            # ~35 optimiser steps an epoch; 6 epochs left 3 of 4 folds improving (convergence record)
 callbacks:
-  early_stopping_patience: 2
+  early_stopping_patience: 5

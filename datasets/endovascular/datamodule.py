@@ -310,6 +310,10 @@ class ForceData(_TaskData):
     def predict_dataloader(self):
         return self._loader("test", False, self.parent.eval_batch_size, 0)
 
+    def train_windows(self):
+        """Every training window once, in order (what the threshold baseline fits its level on)."""
+        return self._loader("train", False, self.parent.eval_batch_size, 0)
+
     def arrays(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(windows (n, M) N, labels (n,)) of split ``name`` (the threshold baseline fits on these)."""
         self.setup()

@@ -115,17 +115,28 @@ class ForceModeModule(_ClassifierModule):
         return (self.probabilities(window)[:, 1] >= self.decision_cut).long()
 
     def tune_decision(self, dm) -> dict[str, float]:
-        """The cut on P(abnormal) with the best balanced accuracy on the validation windows
-        (``best_balanced_cut``: the code that fits the force-threshold baseline's level)."""
-        probs, ys = [], []
-        for batch in dm.val_dataloader():
-            probs.append(self.probabilities(batch["window"])[:, 1])
-            ys.append(batch["y"])
-        cut, score = best_balanced_cut(torch.cat(probs).numpy(), torch.cat(ys).numpy().astype(int))
-        if not np.isfinite(cut):   # one class only in validation: keep the plain argmax
+        """The cut on P(abnormal) with the best balanced accuracy (``best_balanced_cut``: the code that
+        fits the force-threshold baseline's level) on the validation windows; when they hold one
+        mode only (abnormal windows are rare and a fold has few validation demonstrations), on the
+        training windows, where the threshold baseline fits its level (``decision.source``: 1
+        validation, 0 training)."""
+        p, y = self._p_abnormal(dm.val_dataloader())
+        source = 1.0
+        if len(np.unique(y)) < 2 and hasattr(dm, "train_windows"):
+            p, y = self._p_abnormal(dm.train_windows())
+            source = 0.0
+        cut, score = best_balanced_cut(p, y)
+        if not np.isfinite(cut):   # one class only: keep the plain argmax
             return {}
         self.decision_cut.fill_(cut)
-        return {"cut": cut, "val_balanced_accuracy_at_cut": score}
+        return {"cut": cut, "balanced_accuracy_at_cut": score, "source": source}
+
+    def _p_abnormal(self, batches) -> tuple[np.ndarray, np.ndarray]:
+        probs, ys = [torch.zeros(0)], [torch.zeros(0)]
+        for batch in batches:
+            probs.append(self.probabilities(batch["window"])[:, 1])
+            ys.append(batch["y"].float())
+        return torch.cat(probs).numpy(), torch.cat(ys).numpy().astype(int)
 
     def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
         out = super().predict_step(batch, batch_idx)

@@ -7,6 +7,6 @@ defaults:
   - override /protocol: unseen_view
 
 trainer:
-  max_epochs: 6
+  max_epochs: 24          # every stage; the encoder's epoch is 150 steps (model.encoder.frames_per_epoch / batch 10): 6 epochs ended improving
 callbacks:
-  early_stopping_patience: 3
+  early_stopping_patience: 4
