@@ -92,8 +92,12 @@ def crossing_note(df: pd.DataFrame, model: str, baseline: str, higher_is_better:
         return f"{model} beats {baseline} at every training share."
     if not better.any():
         return f"{model} does not beat {baseline} at any training share measured (the crossing, if any, lies beyond 100 %)."
-    first = float(better[better].index.min())
-    return f"{model} beats {baseline} from {100 * first:.0f} % of the training recordings on."
+    shares = sorted(better.index)
+    if bool(better[shares[-1]]):
+        first = min(f for f in shares if all(better[g] for g in shares if g >= f))
+        return f"{model} beats {baseline} from {100 * first:.0f} % of the training recordings on."
+    wins = ", ".join(f"{100 * f:.0f} %" for f in shares if better[f])
+    return f"{model} beats {baseline} at {wins} of the training recordings but not at {100 * shares[-1]:.0f} %."
 
 
 def write_study(spec: dict[str, Any], runs: Path, out_dir: Path) -> list[Path]:
