@@ -7,6 +7,9 @@
 2. Frames per second through the datamodule's video data path (per-batch store reads, no frame
    cache: JPEG batch -> [-1, 1] tensor) against a naive per-frame decode (open the store, read and
    decode one frame, close).
+3. The same data path with the frame cache over several epochs, as the encoder trains: the first
+   epoch decodes every frame, the later ones read the decoded frames from the cache (the epochs after
+   the first against the naive decode; goal >= 5x).
 """
 
 from __future__ import annotations
@@ -90,6 +93,27 @@ def bench_video_path(store_path: Path, n_frames: int, batch: int = 32) -> dict[s
     return {"fast_fps": n / fast, "naive_fps": n / naive, "ratio": naive / fast}
 
 
+def bench_cached_epochs(store_path: Path, n_frames: int, epochs: int = 3, batch: int = 32) -> dict[str, float]:
+    """Frames per second of the first epoch and of the later ones through the datamodule's data path
+    with its frame cache (default budget), over the first ``n_frames`` frames of one recording."""
+    store = open_store(store_path)
+    rid = store.recording_ids[0]
+    hw = store.shape(rid, "frames")[1:3]
+    dm = SutureDataModule(store, [], [], [rid], Rig(), hw, eval_batch_size=batch)
+    dm.setup()
+    times = []
+    for _ in range(max(2, epochs)):
+        n = 0
+        t0 = time.perf_counter()
+        for b in dm.predict_dataloader():
+            n += len(b["y"])
+            if n >= n_frames:
+                break
+        times.append(time.perf_counter() - t0)
+    later = sum(times[1:]) / len(times[1:])
+    return {"first_fps": n / times[0], "cached_fps": n / later, "decoded": float(dm.frames.decoded)}
+
+
 def rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
     reps, hw = (2, (120, 160)) if quick else (10, (240, 320))
     r = bench_latency(reps, hw)
@@ -103,4 +127,9 @@ def rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
     out.append(("frames/s video data path / naive per-frame decode", v["ratio"], ">= 1 (higher is better)",
                 f"{v['fast_fps']:.0f} vs {v['naive_fps']:.0f} frames/s (the datamodule's per-batch reads, no frame cache: JPEG store -> [-1, 1] tensor, "
                 f"{frame_hw[1]} x {frame_hw[0]})"))
+    c = bench_cached_epochs(store, 40 if quick else 200)
+    out.append(("frames/s video data path, epochs after the first (frame cache) / naive per-frame decode", c["cached_fps"] / v["naive_fps"],
+                ">= 5 (higher is better)",
+                f"{c['cached_fps']:.0f} vs {v['naive_fps']:.0f} frames/s ({c['first_fps']:.0f} in the first epoch, which decodes; "
+                f"{int(c['decoded'])} frames decoded in all; the encoder's training reads every frame many times)"))
     return out

@@ -37,7 +37,7 @@ log = logging.getLogger(__name__)
 
 
 def run_name(experiment: str, fraction: float) -> str:
-    """``<experiment>_frac<percent>``: the run of one training share (``palpation_table2_frac25``)."""
+    """``<experiment>_frac<percent>``: the run of one training share (``<experiment>_frac25``)."""
     return f"{experiment}_frac{int(round(100 * fraction))}"
 
 

@@ -230,6 +230,10 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
         raise
     agg = aggregate_results(results)
     agg.update(convergence_summary(results))
+    if agg.get("convergence.folds_still_improving"):
+        log.warning("%d of %d trained folds ended at their training budget while still improving: %s (raise trainer.max_steps / max_epochs)",
+                    int(agg["convergence.folds_still_improving"]), int(agg["convergence.folds_trained"]),
+                    ", ".join(r.name for r in results if r.metrics.get("convergence.n_still_improving", 0) > 0))
     paths = write_fold_table(results, report_dir / "folds_table", cfg, family.main_metrics)
     paths += family.experiment_tables(cfg, [(r.name, r.metrics) for r in results], report_dir)
     tracker.log_metrics(parent, agg)
@@ -264,13 +268,11 @@ def objective(metrics: dict[str, float], key: str) -> float:
 def convergence_summary(results: list[FoldResult]) -> dict[str, float]:
     """``convergence.folds_trained`` (folds with a trained stage) and ``convergence.folds_still_improving``
     (folds one of whose stages ended at its budget while its validation metric still improved: a
-    budget to raise); a warning names the folds."""
+    budget to raise)."""
     trained = [r for r in results if "convergence.n_still_improving" in r.metrics]
     if not trained:
         return {}
     hit = [r.name for r in trained if r.metrics["convergence.n_still_improving"] > 0]
-    if hit:
-        log.warning("%d of %d folds ended at their training budget while still improving: %s", len(hit), len(trained), ", ".join(hit))
     return {"convergence.folds_trained": float(len(trained)), "convergence.folds_still_improving": float(len(hit))}
 
 

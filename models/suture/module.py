@@ -15,16 +15,19 @@ import torch
 
 from models.suture.inception_resnet import LightInceptionResNetV2
 from models.suture.networks import SmallCNN, TemporalHead
+from models.suture.pretrained import PretrainedFrameEncoder
 from models.task import TaskModule
 
-ENCODERS = ("inception_resnet", "small_cnn")
+ENCODERS = ("inception_resnet", "small_cnn", "pretrained")
 
 
 class FrameForceModule(TaskModule):
     """Batch: image (B, 3, h, w) in [-1, 1], y (B,) N. ``features(image)`` -> (B, feature_dim)."""
 
     def __init__(self, encoder: str = "inception_resnet", encoder_kwargs: dict[str, Any] | None = None, lr: float = 1e-4,
-                 weight_decay: float = 0.0, standardize_target: bool = True) -> None:
+                 weight_decay: float = 0.0, standardize_target: bool = True, backbone_lr: float | None = None) -> None:
+        """``backbone_lr``: with the ``pretrained`` encoder, the learning rate of its ImageNet backbone
+        (the head keeps ``lr``); None: ``lr / 10``."""
         super().__init__()
         self.save_hyperparameters(logger=False)  # several stages share a fold run: the resolved config holds these
         if standardize_target:  # the net predicts the tension in SD units of the training frames; forward gives N
@@ -34,6 +37,8 @@ class FrameForceModule(TaskModule):
             self.net = LightInceptionResNetV2(**kw)
         elif encoder == "small_cnn":
             self.net = SmallCNN(**kw)
+        elif encoder == "pretrained":
+            self.net = PretrainedFrameEncoder(**kw)
         else:
             raise KeyError(f"unknown suture encoder '{encoder}'; valid: {', '.join(ENCODERS)}")
 
@@ -54,6 +59,13 @@ class FrameForceModule(TaskModule):
 
     def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
         return {"pred": self(batch["image"]), "y": batch["y"], "rec": batch["rec"], "step": batch["step"]}
+
+    def param_groups(self) -> list[dict[str, Any]]:
+        """One group; the ``pretrained`` encoder: its backbone at ``backbone_lr`` (default lr / 10), the head at ``lr``."""
+        if self.hparams.encoder != "pretrained":
+            return super().param_groups()
+        blr = self.hparams.get("backbone_lr") or float(self.hparams.lr) / 10.0
+        return [{"params": list(self.net.backbone.parameters()), "lr": float(blr)}, {"params": list(self.net.head.parameters())}]
 
 
 class WindowForceModule(TaskModule):

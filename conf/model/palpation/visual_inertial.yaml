@@ -13,7 +13,8 @@ input_size: 128            # frames are resized to this before the backbone (the
 temporal: bilstm           # none | lstm | bilstm | gru
 hidden: 64                 # temporal units per direction (the paper: 6)
 proj: 32                   # common feature space of video and IMU
-dropout: 0.1
+dropout: 0.5               # on the projected video features; chosen on the validation recordings (all inputs, 5-fold, default
+                           # size, val R² Fz): 0.1 -> 0.611, 0.3 -> 0.621, 0.5 -> 0.648 (the 1280 ImageNet features overfit)
 # any non-empty subset of video / imu / kinematics / modulus; grey: side of the down-sampled grey frames (pixel baseline);
 # only: a list that replaces the flags, e.g. model.inputs.only=[kinematics] or model.inputs.only=[video,kinematics];
 # a plain list in place of this node is read too (datasets.palpation.datamodule.inputs_from_config): on the command

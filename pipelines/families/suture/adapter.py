@@ -48,7 +48,7 @@ class SutureFamily(Family):
 
     name = "suture"
     main_metrics = ("rmse_proposed", "maxae_proposed", "rmse_comparison1", "rmse_comparison2", "rmse_comparison3", "rmse_mean",
-                    "rmse_ridge_position", "rmse_lstm_position")
+                    "rmse_ridge_position", "rmse_lstm_position", "rmse_proposed_imagenet", "rmse_comparison2_imagenet")
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> SutureDataModule:
         if cfg.dataset.get("torch_threads"):
@@ -66,13 +66,13 @@ class SutureFamily(Family):
         shared_features: dict[str, np.ndarray] = {}
         windows: dict[tuple, FeatureWindows] = {}
 
-        def feature_data(fitted: dict, window: int, use_position: bool, spec: DictConfig) -> FeatureWindows:
-            key = (id(fitted["encoder"]), window, use_position)
+        def feature_data(fitted: dict, window: int, use_position: bool, spec: DictConfig, enc: str = "encoder") -> FeatureWindows:
+            key = (id(fitted[enc]), window, use_position)
             if key not in windows:
-                if shared_features.get("_encoder") is not fitted["encoder"]:
+                if shared_features.get("_encoder") is not fitted[enc]:
                     shared_features.clear()
-                    shared_features["_encoder"] = fitted["encoder"]
-                windows[key] = FeatureWindows(dm, fitted["encoder"], window, use_position, int(cfg.dataset.loader.window_batch_size),
+                    shared_features["_encoder"] = fitted[enc]
+                windows[key] = FeatureWindows(dm, fitted[enc], window, use_position, int(cfg.dataset.loader.window_batch_size),
                                               int(spec.windows_per_epoch), shared_features, int(spec.get("chunk", 16)))
             return windows[key]
 
@@ -82,9 +82,15 @@ class SutureFamily(Family):
                   "dropout": float(e.get("dropout", 0.0))}
             return FrameForceModule("inception_resnet", kw, float(e.lr), float(e.get("weight_decay", 0.0)))
 
-        def head(spec: DictConfig, use_position: bool) -> Callable[[dict], WindowForceModule]:
+        def pretrained_encoder(fitted: dict) -> FrameForceModule:
+            e = m.encoder_imagenet
+            kw = {"backbone": str(e.backbone), "weights": str(e.weights), "input_hw": tuple(int(v) for v in e.input_hw),
+                  "freeze_bn": bool(e.freeze_bn), "dropout": float(e.get("dropout", 0.2))}
+            return FrameForceModule("pretrained", kw, float(e.lr), float(e.get("weight_decay", 0.0)), backbone_lr=float(e.backbone_lr))
+
+        def head(spec: DictConfig, use_position: bool, enc: str = "encoder") -> Callable[[dict], WindowForceModule]:
             def build(fitted: dict) -> WindowForceModule:
-                return WindowForceModule(int(fitted["encoder"].feature_dim), use_position, tuple(int(v) for v in spec.fc),
+                return WindowForceModule(int(fitted[enc].feature_dim), use_position, tuple(int(v) for v in spec.fc),
                                          tuple(int(v) for v in spec.lstm), float(spec.get("dropout", 0.0)), float(spec.lr),
                                          float(spec.get("weight_decay", 0.0)))
             return build
@@ -115,6 +121,9 @@ class SutureFamily(Family):
             "ridge_position": Stage("ridge_position", lambda f: SutureBaseline("ridge_position", tuple(float(a) for a in m.ridge.alphas),
                                                                                tuple(int(v) for v in m.ridge.lags))),
             "lstm_position": Stage("lstm_position", position_lstm, datamodule=lambda f: position_windows()),
+            "encoder_imagenet": Stage("encoder_imagenet", pretrained_encoder),
+            "proposed_imagenet": Stage("proposed_imagenet", head(m.proposed, True, "encoder_imagenet"),
+                                       datamodule=lambda f: feature_data(f, int(m.proposed.window), True, m.proposed, "encoder_imagenet")),
         }
         names = list(m.stages)
         unknown = [n for n in names if n not in builders]
@@ -122,6 +131,8 @@ class SutureFamily(Family):
             raise KeyError(f"unknown suture stage(s) {unknown}; valid: {', '.join(builders)}")
         if any(n in ("proposed", "comparison1") for n in names) and "encoder" not in names:
             raise ValueError("the proposed network and comparison network 1 need stage 'encoder' (their frozen features)")
+        if "proposed_imagenet" in names and "encoder_imagenet" not in names:
+            raise ValueError("stage proposed_imagenet needs stage 'encoder_imagenet' (its frozen features)")
         return [builders[n] for n in names]
 
     def prediction_table(self, dm: SutureDataModule, outputs: StageOutputs) -> tuple[pd.DataFrame, list[str]]:

@@ -9,11 +9,14 @@ import pandas as pd
 
 # method (as the tables name it) -> the stage that makes its predictions
 METHODS = {"proposed": "proposed", "comparison1": "comparison1", "comparison2": "encoder", "comparison3": "comparison3",
-           "mean": "mean", "ridge_position": "ridge_position", "lstm_position": "lstm_position"}
+           "mean": "mean", "ridge_position": "ridge_position", "lstm_position": "lstm_position",
+           "proposed_imagenet": "proposed_imagenet", "comparison2_imagenet": "encoder_imagenet"}
 LABELS = {"proposed": "Proposed network", "comparison1": "Comparison network 1 (image + position, no LSTM)",
           "comparison2": "Comparison network 2 (image only, Inception)", "comparison3": "Comparison network 3 (image only, small CNN)",
           "mean": "Training-mean force (baseline)", "ridge_position": "Ridge on tool position (baseline)",
-          "lstm_position": "LSTM on tool position alone (baseline)"}
+          "lstm_position": "LSTM on tool position alone (baseline)",
+          "proposed_imagenet": "Proposed network, ImageNet Lite0 encoder (not in the paper)",
+          "comparison2_imagenet": "Comparison network 2, ImageNet Lite0 (image only, not in the paper)"}
 BASELINES = ("mean", "ridge_position", "lstm_position")
 
 
