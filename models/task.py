@@ -87,6 +87,12 @@ class TaskModule(L.LightningModule):
         """Samples in ``batch`` (weights the epoch means): the length of its targets ``y``."""
         return len(batch["y"])
 
+    def validation_usable(self, dm: Any) -> bool:
+        """Whether ``dm``'s validation split can select this module's checkpoint and stop its training
+        (e.g. a classifier needs both classes there); when not, the stage monitors its training loss,
+        as a stage without validation data does. Default: yes."""
+        return True
+
     def tune_decision(self, dm: Any) -> dict[str, float]:
         """Choose the module's decision (cut, class offsets) on ``dm``'s validation split after fitting,
         store it in buffers and return it by name (logged as ``decision.<name>``); default: nothing to tune."""

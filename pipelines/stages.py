@@ -211,9 +211,14 @@ def _run_lightning(cfg: DictConfig, module: L.LightningModule, dm: Any, run_id: 
             logger: Any = MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=run_id, prefix=prefix)
             if stage_run is not None:
                 logger = [logger, MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=stage_run)]
-            trainer, ckpt, convergence = build_trainer(cfg.trainer, cfg.callbacks, logger, folder, has_val=_has_val(dm))
+            has_val = _has_val(dm)
+            if has_val and not getattr(module, "validation_usable", lambda d: True)(dm):
+                log.warning("%s: the validation split cannot select this model (e.g. one class only): it monitors its training loss", folder)
+                has_val = False
+            trainer, ckpt, convergence = build_trainer(cfg.trainer, cfg.callbacks, logger, folder, has_val=has_val)
             last = folder / "last.ckpt"
-            trainer.fit(module, datamodule=dm, ckpt_path=str(last) if (resume and last.exists()) else None, weights_only=True)
+            trainer.fit(module, datamodule=_TrainOnly(dm) if (_has_val(dm) and not has_val) else dm,
+                        ckpt_path=str(last) if (resume and last.exists()) else None, weights_only=True)
             best = Path(ckpt.best_model_path) if ckpt.best_model_path else last
             module = load_lightning(type(module), best)
             decision = _tune_decision(module, dm, best)
@@ -255,6 +260,22 @@ def _tune_decision(module: L.LightningModule, dm: Any, checkpoint: Path) -> dict
         os.replace(tmp, checkpoint)
         log.info("decision tuned on the validation recordings: %s", chosen)
     return chosen
+
+
+class _TrainOnly(L.LightningDataModule):
+    """A datamodule's training data without its validation loader (a stage that monitors its training loss)."""
+
+    def __init__(self, dm: Any) -> None:
+        super().__init__()
+        self.dm = dm
+
+    def train_dataloader(self):
+        return self.dm.train_dataloader()
+
+    def __getattr__(self, name: str) -> Any:   # stats and the like the module reads at fit start
+        if name == "dm":
+            raise AttributeError(name)
+        return getattr(self.dm, name)
 
 
 def _has_val(dm: Any) -> bool:

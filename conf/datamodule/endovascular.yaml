@@ -13,5 +13,7 @@ eval_batch_size: 256
 samples_per_epoch: 1024   # training images drawn from the augmented pool per epoch (0: the whole pool); CPU budget (default store: 3.7k images, 56k in the pool)
 force_batch_size: 128     # force windows per batch (many more windows than images at 90 Hz)
 force_windows_per_epoch: 4096   # (default store: 24k training windows)
+force_balanced_sampling: false  # true: normal and abnormal windows drawn equally often (the CNN then fits its training windows
+                                # perfectly but generalises worse: force bal. acc. 0.57 vs 0.71 on the held-out phantoms, default size)
 force_train_step: 3       # a training force window every 3 samples at 90 Hz (neighbours are nearly identical)
 force_eval_step: 1        # every test window is scored

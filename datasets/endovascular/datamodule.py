@@ -26,7 +26,7 @@ import cv2
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset, RandomSampler
+from torch.utils.data import DataLoader, Dataset, RandomSampler, WeightedRandomSampler
 
 from datasets.endovascular.augment import AugmentSpec, pool_item
 from datasets.store.errors import DataValidationError
@@ -178,7 +178,7 @@ class EndovascularDataModule(L.LightningDataModule):
     def __init__(self, store: RecordingStore, train_ids: list[str], val_ids: list[str], test_ids: list[str], input_hw=(64, 64),
                  augment: AugmentSpec | None = None, force: ForceWindowSpec | None = None, train_cases: list[str] | None = None,
                  batch_size: int = 32, eval_batch_size: int = 256, samples_per_epoch: int = 0, force_batch_size: int = 256,
-                 force_windows_per_epoch: int = 0, n_actions: int = 5, seed: int = 0) -> None:
+                 force_windows_per_epoch: int = 0, n_actions: int = 5, seed: int = 0, force_balanced_sampling: bool = False) -> None:
         super().__init__()
         self.store = store
         man = store.manifest
@@ -198,6 +198,7 @@ class EndovascularDataModule(L.LightningDataModule):
         self.force_spec = force or ForceWindowSpec()
         self.batch_size, self.eval_batch_size, self.samples_per_epoch = int(batch_size), int(eval_batch_size), int(samples_per_epoch)
         self.force_batch_size, self.force_windows_per_epoch = int(force_batch_size), int(force_windows_per_epoch)
+        self.force_balanced_sampling = bool(force_balanced_sampling)   # draw normal and abnormal training windows equally often
         self.n_actions, self.seed = int(n_actions), int(seed)
         self.demos: dict[str, Demonstration] = {}
         self.images: dict[str, _Images] = {}
@@ -302,7 +303,17 @@ class ForceData(_TaskData):
 
     def train_dataloader(self):
         p = self.parent
-        return self._loader("train", True, p.force_batch_size, p.force_windows_per_epoch)
+        if not p.force_balanced_sampling:
+            return self._loader("train", True, p.force_batch_size, p.force_windows_per_epoch)
+        # abnormal windows are rare (a few dozen of ~24k in some folds): uniform draws of 4k windows an epoch
+        # hold one or two, so the network never sees the mode it must recognise; each mode is drawn half the time
+        self.setup()
+        data = self.split("train")
+        y = data.labels
+        counts = np.bincount(y, minlength=N_FORCE_MODES).astype(float)
+        weights = torch.as_tensor(1.0 / counts[y], dtype=torch.double)
+        sampler = WeightedRandomSampler(weights, num_samples=p.force_windows_per_epoch or len(data), replacement=True)
+        return DataLoader(data, batch_size=p.force_batch_size, sampler=sampler, collate_fn=identity_collate)
 
     def val_dataloader(self):
         return self._loader("val", False, self.parent.eval_batch_size, 0)

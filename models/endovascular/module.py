@@ -48,6 +48,12 @@ class _ClassifierModule(TaskModule):
         self.val_acc.update(pred, y)
         return {"val_balanced_accuracy": self.val_recall, "val_accuracy": self.val_acc}
 
+    def validation_usable(self, dm) -> bool:
+        """At least two classes among the validation labels (a validation split of normal windows only
+        makes a constant 'normal' the best checkpoint at epoch 0)."""
+        labels = [b["y"] for b in dm.val_dataloader()]
+        return bool(labels) and len(torch.unique(torch.cat(labels))) >= 2
+
     def probabilities(self, x: torch.Tensor) -> torch.Tensor:
         """Softmax over the classes, (B, n_classes)."""
         return torch.softmax(self(x), -1)
@@ -99,7 +105,7 @@ class ForceModeModule(_ClassifierModule):
         self.save_hyperparameters(logger=False)
         self.net = ForceModeNet(window, tuple(channels), kernel, tuple(fc), 2)
         self.add_normalizer("force", 1)
-        self.register_buffer("decision_cut", torch.tensor(0.5))   # abnormal: P(abnormal) >= cut (tuned on validation after fitting)
+        self.register_buffer("decision_cut", torch.tensor(0.0))   # abnormal: logit margin >= cut (0: P >= 0.5; tuned after fitting)
         self._setup_common(class_weight)
 
     def set_force_stats(self, mean: float, std: float) -> None:
@@ -110,12 +116,17 @@ class ForceModeModule(_ClassifierModule):
         """(B, M) force in N -> (B, 2) logits."""
         return self.net((window - self.force_mean) / self.force_std)
 
+    @staticmethod
+    def margin(logits: torch.Tensor) -> torch.Tensor:
+        """(B, 2) logits -> (B,) log-odds of abnormal (monotone in P(abnormal), and unlike it never saturates in float32)."""
+        return logits[:, 1] - logits[:, 0]
+
     def modes(self, window: torch.Tensor) -> torch.Tensor:
-        """(B, M) force in N -> (B,) 0 normal / 1 abnormal at the tuned cut on P(abnormal)."""
-        return (self.probabilities(window)[:, 1] >= self.decision_cut).long()
+        """(B, M) force in N -> (B,) 0 normal / 1 abnormal at the tuned cut on the log-odds."""
+        return (self.margin(self(window)) >= self.decision_cut).long()
 
     def tune_decision(self, dm) -> dict[str, float]:
-        """The cut on P(abnormal) with the best balanced accuracy (``best_balanced_cut``: the code that
+        """The cut on the log-odds of abnormal with the best balanced accuracy (``best_balanced_cut``: the code that
         fits the force-threshold baseline's level) on the validation windows; when they hold one
         mode only (abnormal windows are rare and a fold has few validation demonstrations), on the
         training windows, where the threshold baseline fits its level (``decision.source``: 1
@@ -134,11 +145,11 @@ class ForceModeModule(_ClassifierModule):
     def _p_abnormal(self, batches) -> tuple[np.ndarray, np.ndarray]:
         probs, ys = [torch.zeros(0)], [torch.zeros(0)]
         for batch in batches:
-            probs.append(self.probabilities(batch["window"])[:, 1])
+            probs.append(self.margin(self(batch["window"])))
             ys.append(batch["y"].float())
         return torch.cat(probs).numpy(), torch.cat(ys).numpy().astype(int)
 
     def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
         out = super().predict_step(batch, batch_idx)
-        out["pred"] = (out["prob"][:, 1] >= self.decision_cut).long()
+        out["pred"] = self.modes(batch["window"])
         return out

@@ -81,7 +81,8 @@ def build_datamodule(cfg: DictConfig, store: RecordingStore, train: list[str], v
     cases = _plain(d.get("train_cases"))
     return EndovascularDataModule(store, train, val, test, tuple(int(v) for v in m.action.input_hw), aug, force, cases,
                                   int(d.batch_size), int(d.eval_batch_size), int(d.samples_per_epoch), int(d.force_batch_size),
-                                  int(d.force_windows_per_epoch), int(m.action.n_actions), int(cfg.seed))
+                                  int(d.force_windows_per_epoch), int(m.action.n_actions), int(cfg.seed),
+                                  force_balanced_sampling=bool(d.get("force_balanced_sampling", False)))
 
 
 class EndovascularFamily(Family):

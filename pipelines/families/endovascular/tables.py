@@ -69,7 +69,7 @@ def write_offline_table(folds: list[tuple[str, dict[str, float]]], out_dir: Path
                        footnote="mean ± SD over the leave-one-phantom-out folds; action acc. over the 5 actions of every test decision, "
                                 "force over every 90 Hz test window (normal / abnormal from physics events); baselines fitted on the same "
                                 "training recordings: the most frequent training action, the force threshold maximising the training "
-                                "balanced accuracy; the force-mode CNN's cut on P(abnormal) is chosen by the same balanced-accuracy search "
+                                "balanced accuracy; the force-mode CNN's cut on its log-odds of abnormal is chosen by the same balanced-accuracy search "
                                 "on the fold's validation recordings. " + convergence_note({name: fold_convergence(folds)}))
 
 
