@@ -252,3 +252,28 @@ def test_the_stage_runner_writes_the_tuned_cut_into_the_best_checkpoint_and_reco
     # resuming loads the same decision and record without refitting
     again = run_stages(cfg, [stage], _Dm(), 0, run_id, tmp_path / "fold", resume=True)
     assert again.decisions["warn"] == out.decisions["warn"] and again.convergence["warn"] == rec
+
+
+class _OneClassValidation(WarningModule):
+    """A classifier whose validation split cannot select it."""
+
+    def validation_usable(self, dm) -> bool:
+        return False
+
+
+def test_a_validation_split_that_cannot_select_the_model_is_not_monitored(tmp_path):
+    cfg = OmegaConf.create({
+        "trainer": {"_target_": "lightning.Trainer", "accelerator": "cpu", "devices": 1, "max_epochs": 2, "enable_progress_bar": False,
+                    "enable_model_summary": False, "logger": None},
+        "callbacks": {"monitor": "val_loss", "mode": "min", "early_stopping_patience": 2},
+        "tracking": {"experiment": "recipe", "uri": f"sqlite:///{tmp_path / 'mlflow.db'}"},
+    })
+    import mlflow
+
+    mlflow.set_tracking_uri(cfg.tracking.uri)
+    exp = mlflow.set_experiment("recipe")
+    run_id = mlflow.MlflowClient().create_run(exp.experiment_id).info.run_id
+    stage = Stage("warn", lambda f: _OneClassValidation("lstm", {"hidden_size": 4, "fc_sizes": [4]}, n_features=3, lr=1e-2))
+    out = run_stages(cfg, [stage], _Dm(), 0, run_id, tmp_path / "fold", resume=False)
+    assert out.convergence["warn"].monitor == "train_loss"
+    assert out.convergence["warn"].n_validations == 2    # one per epoch, on the training loss

@@ -7,4 +7,4 @@ defaults:
 
 name: scleral_kfold_lstm_h500
 trainer:
-  max_epochs: 12   # 5 folds x 12 epochs keeps `make repro` under 10 minutes on 2 cores
+  max_epochs: 30   # with early stopping (patience 8); 12 left 4 of 5 folds improving at the budget (convergence record)

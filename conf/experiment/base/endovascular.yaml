@@ -7,6 +7,6 @@ defaults:
   - override /protocol: leave_one_phantom_out
 
 trainer:
-  max_epochs: 20         # x 1024 images (32 batches) per epoch: about 1.5 s an epoch on one core; the whole chain's budget is 6 min
+  max_epochs: 30         # x 1024 images (32 batches) per epoch: about 1.5 s an epoch on one core; the whole chain's budget is 6 min
 callbacks:
   early_stopping_patience: 4

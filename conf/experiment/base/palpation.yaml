@@ -6,6 +6,6 @@ defaults:
   - override /model: palpation/visual_inertial
 
 trainer:
-  max_epochs: 60
+  max_epochs: 100        # with early stopping (patience 10): 60 left a fold improving at the budget
 callbacks:
   early_stopping_patience: 10

@@ -72,6 +72,7 @@ class ScleralFamily(Family):
         spec = dm.spec
         rec_ids = dm.ids["test"]
         table = collect_predictions(preds, rec_ids)
+        table["cut"] = float(cut)   # the decision: prob > cut (the operating-point tables read it back)
         mags = {rid: dm.magnitude(rid) for rid in rec_ids}
         scoring = EventScoring.from_config(cfg.dataset.events, spec.sample_rate_hz)
         metrics, streams = evaluate_predictions(table, mags, spec, scoring, dm.store.manifest, cut=cut)

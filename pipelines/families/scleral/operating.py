@@ -94,12 +94,23 @@ def _as_prob(table: pd.DataFrame, cut: float) -> pd.DataFrame:
     return t
 
 
+def at_own_cut(table: pd.DataFrame) -> pd.DataFrame:
+    """A fold's prediction table with its decision at the fold's own cut in ``prob`` (1 / 0): the
+    ``cut`` column a network's evaluation saved (tuned on validation); 0.5 without one (a baseline's
+    probability is already at its tuned level, tables saved before cuts were tuned)."""
+    if "cut" not in table:
+        return table
+    t = table.copy()
+    t["prob"] = (t["prob"].to_numpy() > t["cut"].to_numpy()).astype(float)
+    return t
+
+
 @dataclasses.dataclass
 class OperatingResult:
     curve: pd.DataFrame                 # pooled test curve over cuts
     matched: dict[str, float]           # pooled test metrics at the validation-chosen cuts
     matched_per_user: dict[str, float]  # user -> beta_react at the matched point
-    f1_per_user: dict[str, float]       # user -> F1 at the predictor's own cut (prob > 0.5)
+    f1_per_user: dict[str, float]       # user -> F1 at the predictor's own cut (a network's tuned on validation)
     cuts: dict[str, float]              # fold -> chosen cut
 
 
@@ -124,6 +135,7 @@ def operating_point(folds: list[FoldPredictions], spec: WarningTaskSpec, scoring
         m, _ = evaluate_predictions(table, mags(table["recording_id"].unique()), spec, scoring, manifest)
         matched = {k: m[k] for k in ("beta", "beta_react", "warning_time_median_s", "false_alarms_per_min", "warning_share", "precision", "n_events")}
         per_user = {k.split(".", 1)[1]: v for k, v in m.items() if k.startswith("beta_react.")}
-    own, _ = evaluate_predictions(test, mags(test["recording_id"].unique()), spec, scoring, manifest)
+    own_decisions = pd.concat([at_own_cut(f.test) for f in folds], ignore_index=True)
+    own, _ = evaluate_predictions(own_decisions, mags(own_decisions["recording_id"].unique()), spec, scoring, manifest)
     f1_user = {k.split(".", 1)[1]: v for k, v in own.items() if k.startswith("f1.")}
     return OperatingResult(curve, matched, per_user, f1_user, cuts)
