@@ -30,7 +30,8 @@ def test_suture_table1_through_mlflow(tmp_path):
     assert parent.info.status == "FINISHED"
     (fold,) = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parent.info.run_id}'")
     m = fold.data.metrics
-    for meth in ("proposed", "comparison1", "comparison2", "comparison3", "mean", "ridge_position", "lstm_position"):
+    for meth in ("proposed", "comparison1", "comparison2", "comparison3", "mean", "ridge_position", "lstm_position",
+                 "proposed_imagenet", "comparison2_imagenet"):
         for key in (f"rmse_{meth}", f"maxae_{meth}", f"rmse_{meth}.v90", f"rmse_{meth}.Skin2.c1", f"val/rmse_{meth}"):
             assert key in m, key
     assert m["view_distance.v90"] == 15.0 and m["view_distance.v55"] == 5.0 and m["view_distance.v30"] == 15.0
@@ -40,7 +41,8 @@ def test_suture_table1_through_mlflow(tmp_path):
     assert {"predictions.csv", "traces.png", "error_vs_view.png"} <= arts
     # one nested run per stage under the fold's run: params, curves, the methods' metrics, the checkpoint
     stages = {r.data.tags["surgforce.stage"]: r for r in client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{fold.info.run_id}'")}
-    assert set(stages) == {"encoder", "proposed", "comparison1", "comparison3", "mean", "ridge_position", "lstm_position"}
+    assert set(stages) == {"encoder", "proposed", "comparison1", "comparison3", "mean", "ridge_position", "lstm_position",
+                           "encoder_imagenet", "proposed_imagenet"}
     assert "train_loss" in stages["lstm_position"].data.metrics and stages["lstm_position"].data.params["hparams.feature_dim"] == "0"
     enc = stages["encoder"]
     assert enc.data.tags["surgforce.kind"] == "stage" and enc.info.status == "FINISHED" and enc.data.params["hparams.encoder"] == "inception_resnet"
