@@ -22,8 +22,10 @@ GIT_ID = {"GIT_AUTHOR_NAME": "ci", "GIT_AUTHOR_EMAIL": "ci@localhost", "GIT_COMM
 
 
 def repo_files() -> list[str]:
+    """The checkout's files without the second pipeline (studies/: heavier studies, not the default chain
+    this test replays; its lock names default-size outputs that a smoke-size scratch repository never has)."""
     out = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, capture_output=True, text=True, check=True)
-    return [f for f in out.stdout.splitlines() if (ROOT / f).is_file()]
+    return [f for f in out.stdout.splitlines() if (ROOT / f).is_file() and not f.startswith("studies/")]
 
 
 def sh(args: list[str], cwd: Path, env: dict, timeout: int = 600) -> subprocess.CompletedProcess:
