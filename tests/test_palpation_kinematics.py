@@ -119,7 +119,7 @@ def test_trains_on_a_store_with_kinematics_and_no_imu(tmp_path, inputs):
     store = kinematics_store(tmp_path / "kin.h5")
     args = ["dataset=palpation", "model=palpation/visual_inertial", "protocol=kfold_balanced", "protocol.n_splits=2",
                                 "name=kin", "size=smoke", f"dataset.store={store}", "dataset.simulate_if_missing=false",
-                                *inputs, "model.backbone=resnet18", "trainer.max_epochs=2",
+                                *inputs, "model.backbone=resnet18", "model.weights=none", "model.input_size=32", "trainer.max_epochs=2",
                                 "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)]
     # the literal list form goes through train.py's argv rewrite (model.inputs is a dict of flags by default)
     cfg = compose_cfg("train", rewrite_list_overrides(["train.py", *args], ROOT / "conf", "train")[1:])

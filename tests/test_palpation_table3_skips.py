@@ -17,7 +17,7 @@ def test_table3_on_a_store_without_imu_runs_the_other_variants(tmp_path):
 
     store = kinematics_store(tmp_path / "noimu.h5", duration_s=2.0)
     cfg = compose_cfg("train", ["experiment=palpation_table3", "size=smoke", f"dataset.store={store}", "dataset.simulate_if_missing=false",
-                                "protocol.base.n_splits=2", "model.backbone=resnet18", "trainer.max_epochs=1",
+                                "protocol.base.n_splits=2", "model.backbone=resnet18", "model.weights=none", "model.input_size=32", "trainer.max_epochs=1",
                                 "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)])
     agg = run_experiment(cfg)
     for v in RUN:
