@@ -55,7 +55,8 @@ def test_identical_configurations_agree_across_experiments_and_variants(tmp_path
 
     def experiment(name: str, variants: dict) -> dict[str, float]:
         cfg = compose_cfg("train", ["dataset=palpation", "model=palpation/visual_inertial", "protocol=variants", f"name={name}", "size=smoke",
-                                    "trainer.max_epochs=2", "trainer.enable_progress_bar=false", "model.backbone=resnet18", "model.weights=none", "model.input_size=32",
+                                    "trainer.max_epochs=2", "trainer.enable_progress_bar=false",
+                                    "model.backbone=resnet18", "model.weights=none", "model.input_size=32",
                                     "protocol.base.n_splits=2", *tmp_overrides(tmp_path)])
         cfg.protocol.variants = OmegaConf.create(variants)
         return run_experiment(cfg)
