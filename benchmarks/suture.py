@@ -68,21 +68,33 @@ def _latency(reps: int, hw: tuple[int, int]) -> dict[str, float]:
     return {"full_ms": 1e3 * _per_call(full, reps), "cnn_ms": 1e3 * _per_call(small, reps)}
 
 
-def bench_video_path(store_path: Path, n_frames: int, batch: int = 32) -> dict[str, float]:
-    """Frames per second of the datamodule's own data path (per-batch store reads through a
-    ``FrameCache`` of budget 0: every frame decoded, nothing cached, as at paper size) against a
-    naive per-frame decode (open the store, read and decode one frame, close)."""
+def _one_recording(store_path: Path, batch: int, **dm_kw) -> tuple[SutureDataModule, str, tuple[int, int]]:
+    """A set-up datamodule whose test split is the store's first recording, its id and frame size."""
     store = open_store(store_path)
     rid = store.recording_ids[0]
     hw = store.shape(rid, "frames")[1:3]
-    dm = SutureDataModule(store, [], [], [rid], Rig(), hw, eval_batch_size=batch, frame_cache_mb=0)
+    dm = SutureDataModule(store, [], [], [rid], Rig(), hw, eval_batch_size=batch, **dm_kw)
     dm.setup()
+    return dm, rid, hw
+
+
+def _read_frames(dm: SutureDataModule, n_frames: int) -> int:
+    """Frames read through the datamodule's test loader, stopping once ``n_frames`` are read."""
     n = 0
-    t0 = time.perf_counter()
     for b in dm.predict_dataloader():
         n += len(b["y"])
         if n >= n_frames:
             break
+    return n
+
+
+def bench_video_path(store_path: Path, n_frames: int, batch: int = 32) -> dict[str, float]:
+    """Frames per second of the datamodule's own data path (per-batch store reads through a
+    ``FrameCache`` of budget 0: every frame decoded, nothing cached, as at paper size) against a
+    naive per-frame decode (open the store, read and decode one frame, close)."""
+    dm, rid, hw = _one_recording(store_path, batch, frame_cache_mb=0)
+    t0 = time.perf_counter()
+    n = _read_frames(dm, n_frames)
     fast = time.perf_counter() - t0
     t0 = time.perf_counter()
     for i in range(n):
@@ -96,19 +108,11 @@ def bench_video_path(store_path: Path, n_frames: int, batch: int = 32) -> dict[s
 def bench_cached_epochs(store_path: Path, n_frames: int, epochs: int = 3, batch: int = 32) -> dict[str, float]:
     """Frames per second of the first epoch and of the later ones through the datamodule's data path
     with its frame cache (default budget), over the first ``n_frames`` frames of one recording."""
-    store = open_store(store_path)
-    rid = store.recording_ids[0]
-    hw = store.shape(rid, "frames")[1:3]
-    dm = SutureDataModule(store, [], [], [rid], Rig(), hw, eval_batch_size=batch)
-    dm.setup()
+    dm, _, _ = _one_recording(store_path, batch)
     times = []
     for _ in range(max(2, epochs)):
-        n = 0
         t0 = time.perf_counter()
-        for b in dm.predict_dataloader():
-            n += len(b["y"])
-            if n >= n_frames:
-                break
+        n = _read_frames(dm, n_frames)
         times.append(time.perf_counter() - t0)
     later = sum(times[1:]) / len(times[1:])
     return {"first_fps": n / times[0], "cached_fps": n / later, "decoded": float(dm.frames.decoded)}

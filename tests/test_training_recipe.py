@@ -224,18 +224,23 @@ class _Dm(L.LightningDataModule):
         return self._dl()
 
 
-def test_the_stage_runner_writes_the_tuned_cut_into_the_best_checkpoint_and_records_convergence(tmp_path):
+def _stage_config(tmp_path: Path, max_epochs: int):
+    """A minimal fold config for ``run_stages`` (CPU trainer, val_loss monitor, a local mlflow store) and a fold run id."""
+    import mlflow
+
     cfg = OmegaConf.create({
-        "trainer": {"_target_": "lightning.Trainer", "accelerator": "cpu", "devices": 1, "max_epochs": 3, "enable_progress_bar": False,
+        "trainer": {"_target_": "lightning.Trainer", "accelerator": "cpu", "devices": 1, "max_epochs": max_epochs, "enable_progress_bar": False,
                     "enable_model_summary": False, "logger": None},
         "callbacks": {"monitor": "val_loss", "mode": "min", "early_stopping_patience": 2},
         "tracking": {"experiment": "recipe", "uri": f"sqlite:///{tmp_path / 'mlflow.db'}"},
     })
-    import mlflow
-
     mlflow.set_tracking_uri(cfg.tracking.uri)
     exp = mlflow.set_experiment("recipe")
-    run_id = mlflow.MlflowClient().create_run(exp.experiment_id).info.run_id
+    return cfg, mlflow.MlflowClient().create_run(exp.experiment_id).info.run_id
+
+
+def test_the_stage_runner_writes_the_tuned_cut_into_the_best_checkpoint_and_records_convergence(tmp_path):
+    cfg, run_id = _stage_config(tmp_path, max_epochs=3)
     torch.manual_seed(0)
     stage = Stage("warn", lambda f: WarningModule("lstm", {"hidden_size": 8, "fc_sizes": [8]}, n_features=3, lr=1e-2))
     out = run_stages(cfg, [stage], _Dm(), 0, run_id, tmp_path / "fold", resume=False)
@@ -262,17 +267,7 @@ class _OneClassValidation(WarningModule):
 
 
 def test_a_validation_split_that_cannot_select_the_model_is_not_monitored(tmp_path):
-    cfg = OmegaConf.create({
-        "trainer": {"_target_": "lightning.Trainer", "accelerator": "cpu", "devices": 1, "max_epochs": 2, "enable_progress_bar": False,
-                    "enable_model_summary": False, "logger": None},
-        "callbacks": {"monitor": "val_loss", "mode": "min", "early_stopping_patience": 2},
-        "tracking": {"experiment": "recipe", "uri": f"sqlite:///{tmp_path / 'mlflow.db'}"},
-    })
-    import mlflow
-
-    mlflow.set_tracking_uri(cfg.tracking.uri)
-    exp = mlflow.set_experiment("recipe")
-    run_id = mlflow.MlflowClient().create_run(exp.experiment_id).info.run_id
+    cfg, run_id = _stage_config(tmp_path, max_epochs=2)
     stage = Stage("warn", lambda f: _OneClassValidation("lstm", {"hidden_size": 4, "fc_sizes": [4]}, n_features=3, lr=1e-2))
     out = run_stages(cfg, [stage], _Dm(), 0, run_id, tmp_path / "fold", resume=False)
     assert out.convergence["warn"].monitor == "train_loss"
