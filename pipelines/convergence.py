@@ -107,7 +107,7 @@ class ConvergenceCallback(Callback):
         if not values:
             return
         finite = [i for i, v in enumerate(values) if math.isfinite(v)]
-        best = (min if self.mode == "min" else max)(finite or [0], key=lambda i: values[i]) if finite else 0
+        best = (min if self.mode == "min" else max)(finite, key=lambda i: values[i]) if finite else 0
         step, epoch, value = self.history[best]
         self.record = ConvergenceRecord(
             monitor=self.monitor, best_step=step, best_epoch=epoch, best_value=value, last_step=int(trainer.global_step),
