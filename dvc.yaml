@@ -23,13 +23,14 @@ stages:
       - data/scleral_${size}.manifest.csv
 
   # The networks, two experiments at a time on the 2 cores (each runs torch on one thread, so the
-  # numbers are those of a run alone): the 5-fold LSTM beside the three holdout networks in turn.
+  # numbers are those of a run alone): the 500 ms LSTM beside the 250 ms LSTM and the RNN in turn. The 5-fold
+  # cross-validation over trials (LSTM and tuned threshold) is in the studies pipeline (studies/dvc.yaml).
   train_scleral_networks:
     cmd: >-
-      sh -c 'python train.py experiment=scleral_kfold_lstm_h500 size=${size} trainer.enable_progress_bar=false ${train_overrides} & kfold=$!;
-      for e in scleral_lstm_h500 scleral_lstm_h250 scleral_rnn_h500; do
-      python train.py experiment=$e size=${size} trainer.enable_progress_bar=false ${train_overrides} || { kill $kfold; exit 1; }; done;
-      wait $kfold'
+      sh -c 'python train.py experiment=scleral_lstm_h500 size=${size} trainer.enable_progress_bar=false ${train_overrides} & lstm=$!;
+      for e in scleral_lstm_h250 scleral_rnn_h500; do
+      python train.py experiment=$e size=${size} trainer.enable_progress_bar=false ${train_overrides} || { kill $lstm; exit 1; }; done;
+      wait $lstm'
     deps:
       - data/scleral_${size}.h5
       - train.py
@@ -44,15 +45,12 @@ stages:
       - conf/trainer
       - conf/callbacks
       - conf/experiment/base
-      - conf/experiment/scleral_kfold_lstm_h500.yaml
       - conf/experiment/scleral_lstm_h500.yaml
       - conf/experiment/scleral_lstm_h250.yaml
       - conf/experiment/scleral_rnn_h500.yaml
     params:
       - size
     outs:
-      - checkpoints/scleral_kfold_lstm_h500
-      - reports/scleral_kfold_lstm_h500
       - checkpoints/scleral_lstm_h500
       - reports/scleral_lstm_h500
       - checkpoints/scleral_lstm_h250
@@ -60,7 +58,6 @@ stages:
       - checkpoints/scleral_rnn_h500
       - reports/scleral_rnn_h500
     metrics:
-      - reports/metrics/scleral_kfold_lstm_h500.json
       - reports/metrics/scleral_lstm_h500.json
       - reports/metrics/scleral_lstm_h250.json
       - reports/metrics/scleral_rnn_h500.json
@@ -73,7 +70,6 @@ stages:
       - scleral_extrapolation_h500
       - scleral_threshold_tuned_h250
       - scleral_extrapolation_h250
-      - scleral_kfold_threshold_tuned_h500
     do:
       cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
       deps:
@@ -129,24 +125,20 @@ stages:
       - reports/metrics/scleral_rnn_h500.json
       - reports/metrics/scleral_kalman_h500.json
       - reports/metrics/scleral_threshold_h500.json
-      - reports/metrics/scleral_kfold_lstm_h500.json
       - reports/metrics/scleral_threshold_tuned_h500.json
       - reports/metrics/scleral_threshold_tuned_h250.json
       - reports/metrics/scleral_extrapolation_h500.json
       - reports/metrics/scleral_extrapolation_h250.json
-      - reports/metrics/scleral_kfold_threshold_tuned_h500.json
       - reports/metrics/scleral_replay.json
       - reports/scleral_lstm_h500
       - reports/scleral_lstm_h250
       - reports/scleral_rnn_h500
       - reports/scleral_kalman_h500
       - reports/scleral_threshold_h500
-      - reports/scleral_kfold_lstm_h500
       - reports/scleral_threshold_tuned_h500
       - reports/scleral_threshold_tuned_h250
       - reports/scleral_extrapolation_h500
       - reports/scleral_extrapolation_h250
-      - reports/scleral_kfold_threshold_tuned_h500
       - data/scleral_${size}.h5
       - evaluate.py
       - pipelines/families/scleral

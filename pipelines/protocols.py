@@ -35,8 +35,16 @@ class Fold:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
 
-def _split_validation(manifest: pd.DataFrame, train_ids: list[str], group_col: str, val_fraction: float, seed: int) -> tuple[list[str], list[str]]:
-    """Hold out ``val_fraction`` of the training groups (at least one when > 0) for validation."""
+def _split_validation(manifest: pd.DataFrame, train_ids: list[str], group_col: str, val_fraction: float, seed: int,
+                      stratify_col: str | None = None) -> tuple[list[str], list[str]]:
+    """Hold out ``val_fraction`` of the training groups (at least one when > 0) for validation.
+
+    ``stratify_col``: the held-out groups cover its strata in proportion (largest remainders, at least
+    one group of every stratum, never every group of one); a group's
+    stratum is the column's maximum over its recordings, and a numeric column stratifies on > 0
+    (e.g. ``abnormal_fraction``: whether a demonstration holds any abnormal force, so that a
+    classifier of a rare event can be selected and its cut tuned on validation). A stratum of one
+    group, or more strata than validation groups: a plain random draw, with a warning."""
     if val_fraction <= 0:
         return sorted(train_ids), []
     sub = manifest[manifest["recording_id"].isin(train_ids)]
@@ -45,9 +53,37 @@ def _split_validation(manifest: pd.DataFrame, train_ids: list[str], group_col: s
         raise ValueError(f"cannot hold out validation groups: only {len(groups)} '{group_col}' group(s) in training")
     rng = np.random.default_rng(seed)
     n_val = min(len(groups) - 1, max(1, int(round(val_fraction * len(groups)))))
-    val_groups = set(rng.choice(groups, n_val, replace=False))
+    strata = _group_strata(sub, group_col, stratify_col, groups) if stratify_col else None
+    if strata is not None and (pd.Series(strata).value_counts().min() < 2 or len(set(strata)) > n_val):
+        log.warning("validation split: %d '%s' groups in strata %s of '%s' cannot be stratified; a random draw",
+                    len(groups), group_col, dict(pd.Series(strata).value_counts()), stratify_col)
+        strata = None
+    if strata is not None:
+        # proportional allocation, at least one group per stratum (largest remainders fill up to n_val)
+        names, counts = np.unique(strata, return_counts=True)
+        share = n_val * counts / counts.sum()
+        take = np.maximum(1, np.floor(share)).astype(int)
+        for i in np.argsort(-(share - np.floor(share)), kind="stable"):
+            if take.sum() >= n_val:
+                break
+            take[i] += 1 if take[i] < counts[i] - 1 else 0
+        val_groups = set()
+        for name, k in zip(names, take, strict=True):
+            val_groups |= set(rng.choice(groups[strata == name], int(k), replace=False))
+    else:
+        val_groups = set(rng.choice(groups, n_val, replace=False))
     is_val = sub[group_col].astype(str).isin(val_groups)
     return sorted(sub.loc[~is_val, "recording_id"]), sorted(sub.loc[is_val, "recording_id"])
+
+
+def _group_strata(sub: pd.DataFrame, group_col: str, stratify_col: str, groups: np.ndarray) -> np.ndarray:
+    """The stratum of each of ``groups`` (sorted): the maximum of ``stratify_col`` over the group's recordings,
+    ``> 0`` for a numeric column."""
+    _require(sub, stratify_col)
+    col = sub[stratify_col]
+    values = (col > 0) if pd.api.types.is_numeric_dtype(col) and not pd.api.types.is_bool_dtype(col) else col
+    per_group = values.groupby(sub[group_col].astype(str)).max()
+    return per_group.loc[list(groups)].astype(str).to_numpy()
 
 
 def _unlink_from_test(manifest: pd.DataFrame, fold: Fold, link_col: str | None) -> Fold:
@@ -72,7 +108,7 @@ def _unlink_from_test(manifest: pd.DataFrame, fold: Fold, link_col: str | None) 
 @PROTOCOLS.register("holdout")
 def holdout_by_group(
     manifest: pd.DataFrame, group_col: str, train_groups: list[Any], val_fraction: float = 0.2,
-    val_group_col: str = "recording_id", seed: int = 0, **_: Any,
+    val_group_col: str = "recording_id", seed: int = 0, val_stratify_col: str | None = None, **_: Any,
 ) -> list[Fold]:
     """Train on the recordings whose ``group_col`` is in ``train_groups``, test on all others (e.g.
     train on one user, test on the other users)."""
@@ -83,14 +119,16 @@ def holdout_by_group(
         raise ValueError(f"no recording has {group_col} in {sorted(train_set)}; values: {sorted(manifest[group_col].astype(str).unique())}")
     if in_train.all():
         raise ValueError(f"every recording has {group_col} in {sorted(train_set)}: nothing left to test")
-    train, val = _split_validation(manifest, list(manifest.loc[in_train, "recording_id"]), val_group_col, val_fraction, seed)
+    train, val = _split_validation(manifest, list(manifest.loc[in_train, "recording_id"]), val_group_col, val_fraction, seed,
+                                   val_stratify_col)
     return [Fold("holdout", tuple(train), tuple(val), tuple(sorted(manifest.loc[~in_train, "recording_id"])))]
 
 
 @PROTOCOLS.register("group_kfold")
 def group_kfold(
     manifest: pd.DataFrame, group_col: str, n_splits: int = 5, stratify_col: str | None = None,
-    val_fraction: float = 0.2, val_group_col: str | None = None, seed: int = 0, **_: Any,
+    val_fraction: float = 0.2, val_group_col: str | None = None, seed: int = 0, val_stratify_col: str | None = None,
+    **_: Any,
 ) -> list[Fold]:
     """K folds over groups (every group tested exactly once), shuffled by ``seed``; stratified on
     ``stratify_col`` when given (scikit-learn's StratifiedGroupKFold)."""
@@ -113,7 +151,7 @@ def group_kfold(
         splits = splitter.split(ids, groups=groups)
     folds = []
     for k, (tr, te) in enumerate(splits):
-        train, val = _split_validation(manifest, list(ids[tr]), val_group_col or group_col, val_fraction, seed + k)
+        train, val = _split_validation(manifest, list(ids[tr]), val_group_col or group_col, val_fraction, seed + k, val_stratify_col)
         folds.append(Fold(f"fold{k}", tuple(train), tuple(val), tuple(sorted(ids[te]))))
     return folds
 
@@ -183,7 +221,7 @@ def balanced_kfold(
 @PROTOCOLS.register("leave_one_group_out")
 def leave_one_group_out(
     manifest: pd.DataFrame, group_col: str, val_fraction: float = 0.0, seed: int = 0, val_group_col: str = "recording_id",
-    link_col: str | None = None, **_: Any,
+    link_col: str | None = None, val_stratify_col: str | None = None, **_: Any,
 ) -> list[Fold]:
     """One fold per value of ``group_col`` (e.g. tissue): every recording of that value is tested,
     none of it is in training or validation; validation holds out ``val_fraction`` of the training
@@ -196,7 +234,8 @@ def leave_one_group_out(
     folds = []
     for k, g in enumerate(groups):
         is_g = manifest[group_col].astype(str) == g
-        train, val = _split_validation(manifest, list(manifest.loc[~is_g, "recording_id"]), val_group_col, val_fraction, seed + k)
+        train, val = _split_validation(manifest, list(manifest.loc[~is_g, "recording_id"]), val_group_col, val_fraction, seed + k,
+                                       val_stratify_col)
         folds.append(_unlink_from_test(manifest, Fold(f"out_{g}", tuple(train), tuple(val), tuple(sorted(manifest.loc[is_g, "recording_id"]))), link_col))
     return folds
 

@@ -1,6 +1,6 @@
 """Statistics of model-comparison tables: repeated-measures ANOVA over folds (statsmodels'
 AnovaRM; no sphericity correction), Bonferroni-corrected paired t-tests against a reference model
-(scipy), and the significance mark."""
+(scipy), the significance mark, and Wilson intervals of success rates."""
 
 from __future__ import annotations
 
@@ -94,3 +94,34 @@ def best_row(values: dict[str, float], higher_is_better: bool = True) -> str | N
     if not finite:
         return None
     return (max if higher_is_better else min)(finite, key=finite.get)
+
+
+def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """The Wilson score interval (low, high) of a success rate ``successes / n`` (Wilson 1927; the
+    interval of statsmodels' ``proportion_confint(method="wilson")``); (NaN, NaN) when n = 0."""
+    if n <= 0:
+        return float("nan"), float("nan")
+    if not 0 <= successes <= n:
+        raise ValueError(f"successes {successes} outside 0..{n}")
+    z = float(stats.norm.ppf(0.5 + level / 2))
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
+def rate_with_interval(successes: int, n: int, level: float = 0.95) -> str:
+    """'67% (2/3) [21-94]': the rate, the counts and the Wilson interval in percent; '-' when n = 0."""
+    if n <= 0:
+        return "-"
+    lo, hi = wilson_interval(successes, n, level)
+    return f"{100 * successes / n:.0f}% ({successes}/{n}) [{100 * lo:.0f}-{100 * hi:.0f}]"
+
+
+def intervals_separate(a: tuple[float, float], b: tuple[float, float]) -> int:
+    """+1 when interval ``a`` lies wholly above ``b``, -1 wholly below, 0 when they overlap."""
+    if a[0] > b[1]:
+        return 1
+    if a[1] < b[0]:
+        return -1
+    return 0

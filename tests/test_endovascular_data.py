@@ -112,6 +112,14 @@ def test_simulated_store_holds_consistent_demonstrations(tmp_path):
         assert np.allclose(np.diff(ft), 1 / 90)
         row = man.set_index("recording_id").loc[rid]
         assert row["duration_s"] == pytest.approx(len(f) / 90, abs=1 / 90)     # 90 Hz samples span the robot time
+        assert row["abnormal_fraction"] == pytest.approx(float(mode.mean()))
+    # two simulation processes write the same store (same recordings, order and channels)
+    two = open_store(simulate_store(tmp_path / "e2.h5", plan, {"render": {"size": [32, 32]}}, seed=0, time_limit_s=6.0,
+                                    max_actions=30, progress=False, workers=2))
+    assert two.recording_ids == store.recording_ids
+    for rid in store.recording_ids:
+        for ch in ("frames", "action", "force", "force_mode"):
+            assert np.array_equal(two.read(rid, ch), store.read(rid, ch)), (rid, ch)
 
 
 def _write_recording(root, rid, n_act=6, bad_mode=False):
@@ -145,6 +153,7 @@ def test_importer_reads_frames_action_log_and_force(tmp_path):
     frames = store.read("r1", "frames")
     assert frames.shape == (6, 32, 32) and set(np.unique(frames)) <= {0, 255}   # Canny contours
     assert store.manifest.iloc[0]["case"] == "I(a)"
+    assert store.manifest.iloc[0]["abnormal_fraction"] == pytest.approx(src["mode"].mean())   # the validation strata
 
 
 def test_importer_refuses_bad_mode_labels_naming_the_file(tmp_path):

@@ -37,7 +37,7 @@ def _recording(rng, index: int, n: int = 6, k: int = 180, bad_action: bool = Fal
             "force_mode": mode}
 
 
-def write_tiny_store(path, bad_action: bool = False):
+def write_tiny_store(path, bad_action: bool = False, failed: tuple[str, ...] = ()):
     rng = np.random.default_rng(0)
     with StoreWriter(path, ENDOVASCULAR_SCHEMA) as w:
         for index in (0, 1):
@@ -45,7 +45,7 @@ def write_tiny_store(path, bad_action: bool = False):
                 for rep in range(2):
                     rid = f"{case}-{kind}-{index}-r{rep}".replace("(", "").replace(")", "")
                     meta = {"recording": rid, "phantom": f"{kind}-{index}", "phantom_kind": kind, "phantom_index": index, "case": case,
-                            "style": "steady", "success": True, "duration_s": 3.0}
+                            "style": "steady", "success": rid not in failed, "duration_s": 3.0}
                     w.add(rid, _recording(rng, index, bad_action=bad_action and index == 0 and rep == 0), meta)
     return path
 
@@ -116,6 +116,20 @@ def test_no_augmented_copy_of_a_test_phantom_sample_is_in_training(store):
     leaky.setup()
     lp = leaky.images["train"].__getitems__(np.arange(len(leaky.images["train"])))["image"][:, 0].numpy().reshape(-1, HW * HW)
     assert np.abs(lp[:, None, :] - test_copies.reshape(len(test_copies), -1)[None]).mean(-1).min() < 0.05
+
+
+def test_failed_demonstrations_train_the_force_recogniser_but_not_the_action_network(tmp_path):
+    failed = "IIa-designed_1-0-r1"
+    st = open_store(write_tiny_store(tmp_path / "failed.h5", failed=(failed,)))
+    dm = _dm(st)
+    assert failed in dm.ids["train"]
+    image_sources = {dm.all_ids[i] for i in dm.images["train"].__getitems__(np.arange(len(dm.images["train"])))["rec"].numpy()}
+    assert image_sources == set(dm.ids["train"]) - {failed}
+    assert len(dm.images["train"]) == 15 * sum(len(st.read(r, "action")) for r in dm.ids["train"] if r != failed)
+    window_sources = {dm.all_ids[i] for i in dm.windows["train"].__getitems__(np.arange(len(dm.windows["train"])))["rec"].numpy()}
+    assert failed in window_sources
+    everything = _dm(st, action_successful_only=False)
+    assert len(everything.images["train"]) == 15 * sum(len(st.read(r, "action")) for r in dm.ids["train"])
 
 
 def test_force_windows_are_the_last_50_samples_and_the_current_mode(store):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from statsmodels.stats.proportion import proportion_confint
 import pytest
 
 from datasets.endovascular.actions import ACTIONS, PULL, PUSH, ROTATE
@@ -14,7 +15,8 @@ from pipelines.closed_loop import run_episodes
 from pipelines.families.endovascular import navigation, sim_api
 from pipelines.families.endovascular.policies import FixedSequencePolicy, RandomPolicy
 from pipelines.families.endovascular.servoing import AvoidSpec, EyeHandServo, avoid_sequence
-from pipelines.families.endovascular.tables import case3_table, recoveries_table, table1
+from pipelines.families.endovascular.tables import case3_table, closed_loop_verdict, recoveries_table, summary_table, table1
+from pipelines.statistics import wilson_interval
 
 
 def test_avoid_sequence_pulls_then_rotates_whole_actions():
@@ -157,17 +159,36 @@ def test_tables_in_the_papers_shape_from_a_hand_built_frame():
     ])
     t1 = table1(frame)
     med = t1[(t1["Test model"] == "Medical vessel model") & (t1["Training data"] == "Multi-data")].iloc[0]
-    assert med["Case I(a) SR"] == "67% (2/3)" and med["Case I(a) AOT (s)"] == "25.0"
-    assert med["Case I(b) SR"] == "100% (1/1)" and med["Case I(b) AOT (s)"] == "40.0"
+    assert med["Case I(a) SR"] == f"67% (2/3) {_wilson(2, 3)}" and med["Case I(a) AOT (s)"] == "25.0 ± 7.1"
+    assert med["Case I(b) SR"] == f"100% (1/1) {_wilson(1, 1)}" and med["Case I(b) AOT (s)"] == "40.0"
     yang = t1[(t1["Test model"] == "Medical vessel model") & (t1["Training data"] == "Case I(a) data")].iloc[0]
-    assert yang["Case I(b) SR"] == "0% (0/1)" and yang["Case I(b) AOT (s)"] == "-"
+    assert yang["Case I(b) SR"] == f"0% (0/1) {_wilson(0, 1)}" and yang["Case I(b) AOT (s)"] == "-"
     assert not ((t1["Test model"] == "Designed vessel model") & (t1["Training data"] == "Case I(a) data")).any()  # not applicable there
     c3 = case3_table(frame).iloc[0]
-    assert c3["Case III(b) SR"] == "50% (1/2)" and c3["Case III AOT (s)"] == "55.0" and c3["avoiding attempts (range)"] == "3-6"
+    assert c3["Case III(b) SR"] == f"50% (1/2) {_wilson(1, 2)}" and c3["Case III AOT (s)"] == "55.0" and c3["avoiding attempts (range)"] == "3-6"
     rec = recoveries_table(frame)
     row = rec[rec["Method"].str.contains("Multi-data")].iloc[0]
     assert row["entered a wrong branch"] == 2 and row["recovered (reached the target)"] == "1 of 2"
     assert row["recovered from the start"] == "1 of 1"
+    # cases I + II pooled with intervals, and the verdict compares intervals, not point values
+    summ = summary_table(frame).set_index("Method")
+    assert summ.loc["Our method (CNN servoing), Multi-data", "Cases I + II SR [95% CI]"] == f"80% (4/5) {_wilson(4, 5)}"
+    assert summ.loc["Our method (CNN servoing), Multi-data", "Case III SR [95% CI]"] == f"50% (1/2) {_wilson(1, 2)}"
+    many = pd.DataFrame([_row("cnn_multi", "I(a)", True, 20.0)] * 30 + [_row("push_servo", "I(a)", k < 5, 30.0) for k in range(30)])
+    assert "is above" in closed_loop_verdict(many) and "beyond the episodes' noise" in closed_loop_verdict(many)
+    few = pd.DataFrame([_row("cnn_multi", "I(a)", True, 20.0)] * 3 + [_row("push_servo", "I(a)", k < 1, 30.0) for k in range(3)])
+    assert "overlapping" in closed_loop_verdict(few)   # 3/3 vs 1/3: the intervals overlap
+
+
+def _wilson(k, n):
+    lo, hi = proportion_confint(k, n, alpha=0.05, method="wilson")
+    return f"[{100 * lo:.0f}-{100 * hi:.0f}]"
+
+
+@pytest.mark.parametrize("k,n", [(0, 1), (0, 10), (3, 7), (10, 10), (53, 61), (200, 400)])
+def test_wilson_interval_matches_statsmodels(k, n):
+    assert wilson_interval(k, n) == pytest.approx(proportion_confint(k, n, alpha=0.05, method="wilson"), abs=1e-12)
+    assert wilson_interval(k, n, 0.9) == pytest.approx(proportion_confint(k, n, alpha=0.1, method="wilson"), abs=1e-12)
 
 
 def test_episodes_on_the_real_simulator_are_deterministic_and_share_their_start():

@@ -116,3 +116,35 @@ def test_balanced_kfold_is_the_same_in_every_process():
         env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONHASHSEED=hash_seed)
         outs.add(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True, cwd=ROOT).stdout)
     assert len(outs) == 1
+
+
+@settings(max_examples=30, deadline=None)
+@given(n_pos=st.integers(2, 6), n_neg=st.integers(6, 20), seed=st.integers(0, 1000))
+def test_stratified_validation_holds_a_rare_event_recording(n_pos, n_neg, seed):
+    """val_stratify_col: every validation split of a leave-one-group-out holds a recording of the rare
+    stratum (numeric column > 0) and one of the common one, where a plain draw of 15 % often holds none."""
+    rows = [{"recording_id": f"P{p}-pos{i}", "phantom": p, "abnormal_fraction": 0.01} for p in range(3) for i in range(n_pos)]
+    rows += [{"recording_id": f"P{p}-neg{i}", "phantom": p, "abnormal_fraction": 0.0} for p in range(3) for i in range(n_neg)]
+    man = pd.DataFrame(rows)
+    frac = man.set_index("recording_id")["abnormal_fraction"]
+    cfg = {"name": "leave_one_group_out", "group_col": "phantom", "val_fraction": 0.15, "val_stratify_col": "abnormal_fraction"}
+    folds = build_folds(man, cfg, seed)
+    for f in folds:
+        val = frac[list(f.val)]
+        assert (val > 0).any() and (val == 0).any(), f
+        assert not set(f.val) & set(f.train) and not set(f.val) & set(f.test)
+        assert {r.split("-")[0] for r in f.val + f.train}.isdisjoint({r.split("-")[0] for r in f.test})
+    assert build_folds(man, cfg, seed) == folds
+    # the share of rare-event recordings in validation follows the training pool's (within one recording)
+    for f in folds:
+        pool = frac[list(f.train) + list(f.val)]
+        assert abs(int((frac[list(f.val)] > 0).sum()) - len(f.val) * (pool > 0).mean()) <= 1.0
+
+
+def test_stratified_validation_falls_back_to_a_random_draw(caplog):
+    """A stratum with a single group cannot be stratified: a random draw, said in a warning."""
+    man = pd.DataFrame([{"recording_id": f"r{i}", "g": i % 2, "flag": "a" if i else "b"} for i in range(10)])
+    with caplog.at_level("WARNING"):
+        (fold,) = build_folds(man, {"name": "holdout", "group_col": "g", "train_groups": [0], "val_fraction": 0.4,
+                                    "val_stratify_col": "flag"}, 0)
+    assert "cannot be stratified" in caplog.text and len(fold.val) == 2

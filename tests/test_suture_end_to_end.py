@@ -23,7 +23,8 @@ FAST = ["size=smoke", "trainer.max_epochs=1", "trainer.enable_progress_bar=false
 
 
 def test_suture_table1_through_mlflow(tmp_path):
-    run_cli("train.py", ["experiment=suture_table1", *FAST], tmp_path)
+    # suture_table2_imagenet: suture_table1 (make repro) plus the two ImageNet Lite0 stages (studies pipeline)
+    run_cli("train.py", ["experiment=suture_table2_imagenet", "name=suture_table1", *FAST], tmp_path)
     client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
     exp = client.get_experiment_by_name("surgforce-suture")
     parent = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")[0]

@@ -8,6 +8,7 @@ augment:                  # the paper's 15x augmentation of the training images 
   max_rotation_deg: 15.0  # rotation U(-15, 15) deg about the image centre (the paper gives no range)
   noise_sd: 8.0           # additive Gaussian noise, grey levels (the paper gives no SD)
   enabled: true
+action_successful_only: true   # the action network trains / validates on the demonstrations that reached their target (test: all)
 batch_size: 32            # the paper: 32 (action images)
 eval_batch_size: 256
 samples_per_epoch: 1024   # training images drawn from the augmented pool per epoch (0: the whole pool); CPU budget (default store: 3.7k images, 56k in the pool)

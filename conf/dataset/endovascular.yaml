@@ -12,6 +12,7 @@ simulate:
   seed: 0
   styles: [steady, brisk, cautious, late, jittery]   # the five operators (datasets/endovascular/planner.py STYLES)
   frame_encoding: {kind: png}
+  workers: 2               # simulation processes (the store is the same for any count: each demonstration has its own seed)
 
 # The slave robot: action durations = max(0.6 mm / push_mm_s, 6 deg / rotate_deg_s) (datasets/endovascular/actions.py).
 robot:
@@ -68,7 +69,9 @@ sizes:
     {cases: ["I(a)", "II(a)", "II(c)", "III(b)"], kinds: [medical, designed_1], instances: 2, demos_per_case: {I: 2, II: 2, III: 2},
      time_limit_s: 12.0, max_actions: 45, frame_hw: [32, 32]}
   default:
-    {cases: ["I(a)", "I(b)", "II(a)", "II(b)", "II(c)", "III(a)", "III(b)"], instances: 3, demos_per_case: {I: 3, II: 6, III: 3},
+    # 90 demonstrations (3x the 30 of before: 8 of 30 held an abnormal force event, so a fold's 3 validation demonstrations
+    # rarely held one, and the force-mode CNN lost to the threshold, 0.70 vs 0.78 balanced accuracy; at 90: 17 hold one)
+    {cases: ["I(a)", "I(b)", "II(a)", "II(b)", "II(c)", "III(a)", "III(b)"], instances: 3, demos_per_case: {I: 9, II: 18, III: 9},
      time_limit_s: 100.0, max_actions: 500, frame_hw: [64, 64]}
   paper:
     {cases: ["I(a)", "I(b)", "II(a)", "II(b)", "II(c)", "III(a)", "III(b)"], instances: 4, demos_per_case: {I: 150, II: 200, III: 50},

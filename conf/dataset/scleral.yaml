@@ -4,7 +4,7 @@ family: scleral
 run_name: ${dataset.name}_${model.name}_h${dataset.label.horizon_ms}
 optimize_metric: val/f1.mean   # what train.py returns to a sweeper, on the validation recordings (beta alone rewards an always-on warning)
 # experiments evaluate.py mode=tables puts in its tables, in order
-report_experiments: [scleral_lstm_h500, scleral_threshold_tuned_h500, scleral_extrapolation_h500, scleral_kalman_h500, scleral_rnn_h500, scleral_threshold_h500, scleral_lstm_h250, scleral_threshold_tuned_h250, scleral_extrapolation_h250, scleral_kfold_lstm_h500, scleral_kfold_threshold_tuned_h500]
+report_experiments: [scleral_lstm_h500, scleral_threshold_tuned_h500, scleral_extrapolation_h500, scleral_kalman_h500, scleral_rnn_h500, scleral_threshold_h500, scleral_lstm_h250, scleral_threshold_tuned_h250, scleral_extrapolation_h250]
 # models that are trivial baselines (rows the model comparison measures each model's margin against)
 report_baselines: [threshold_tuned, extrapolation, kalman, threshold]
 store: ${paths.data_dir}/scleral_${size}.h5

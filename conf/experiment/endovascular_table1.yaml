@@ -14,12 +14,12 @@ defaults:
 name: endovascular_table1
 optimize_metric: multi/val/action.accuracy.mean   # what a sweeper gets: the multi-data action network's validation accuracy
 protocol:
-  base: {name: leave_one_group_out, group_col: phantom_index, val_fraction: 0.15}
+  base: {name: leave_one_group_out, group_col: phantom_index, val_fraction: 0.15, val_stratify_col: abnormal_fraction}
   variants:
     case_I:
       overrides: ["datamodule.train_cases=[I]"]
-      protocol: {name: holdout, group_col: phantom_index, train_groups: [1, 2, 3], val_fraction: 0.15}
+      protocol: {name: holdout, group_col: phantom_index, train_groups: [1, 2, 3], val_fraction: 0.15, val_stratify_col: abnormal_fraction}
     case_II:
       overrides: ["datamodule.train_cases=[II]"]
-      protocol: {name: holdout, group_col: phantom_index, train_groups: [1, 2, 3], val_fraction: 0.15}
+      protocol: {name: holdout, group_col: phantom_index, train_groups: [1, 2, 3], val_fraction: 0.15, val_stratify_col: abnormal_fraction}
     multi: {overrides: ["datamodule.train_cases=null"]}

@@ -178,7 +178,8 @@ class EndovascularDataModule(L.LightningDataModule):
     def __init__(self, store: RecordingStore, train_ids: list[str], val_ids: list[str], test_ids: list[str], input_hw=(64, 64),
                  augment: AugmentSpec | None = None, force: ForceWindowSpec | None = None, train_cases: list[str] | None = None,
                  batch_size: int = 32, eval_batch_size: int = 256, samples_per_epoch: int = 0, force_batch_size: int = 256,
-                 force_windows_per_epoch: int = 0, n_actions: int = 5, seed: int = 0, force_balanced_sampling: bool = False) -> None:
+                 force_windows_per_epoch: int = 0, n_actions: int = 5, seed: int = 0, force_balanced_sampling: bool = False,
+                 action_successful_only: bool = True) -> None:
         super().__init__()
         self.store = store
         man = store.manifest
@@ -193,6 +194,16 @@ class EndovascularDataModule(L.LightningDataModule):
         if not self.ids["train"] and (train_ids or not test_ids):
             raise ValueError(f"no training demonstration of cases {self.train_cases} in this fold "
                              f"(cases present: {sorted(man[man.recording_id.isin(train_ids)]['case'].astype(str).unique())})")
+        # the action network imitates the demonstrations that reached their target; a failed one's force events stay
+        # with the force-mode recogniser (its labels are physics events, true whatever the outcome)
+        self.action_ids = {k: list(v) for k, v in self.ids.items()}
+        if action_successful_only and "success" in man.columns:
+            ok = set(man.loc[man["success"].astype(str).str.lower().isin(("true", "1")), "recording_id"])
+            for split in ("train", "val"):
+                kept = [r for r in self.ids[split] if r in ok]
+                if len(kept) < len(self.ids[split]):
+                    log.info("action network: %d failed %s demonstration(s) left out", len(self.ids[split]) - len(kept), split)
+                self.action_ids[split] = kept or self.ids[split]
         self.input_hw = tuple(int(v) for v in input_hw)
         self.augment = augment or AugmentSpec()
         self.force_spec = force or ForceWindowSpec()
@@ -219,7 +230,8 @@ class EndovascularDataModule(L.LightningDataModule):
         for split, ids in self.ids.items():
             demos = [self.demos[r] for r in ids]
             # augmentation after the split: the training pool is built from this fold's training recordings only
-            self.images[split] = _Images(demos, index, self.augment if split == "train" and self.augment.enabled else None, self.seed)
+            self.images[split] = _Images([self.demos[r] for r in self.action_ids[split]], index,
+                                         self.augment if split == "train" and self.augment.enabled else None, self.seed)
             step = self.force_spec.train_step if split == "train" else self.force_spec.eval_step
             self.windows[split] = _ForceWindows(demos, index, self.force_spec, step)
 

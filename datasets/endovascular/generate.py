@@ -4,11 +4,15 @@ A size lists the cases, the phantom instances per kind, how many demonstrations 
 (spread round-robin over the case's phantom kinds and instances, the operator styles in turn), the
 time limit and the action cap of a demonstration. ``size=paper`` is the paper's count (Sec. 2.5:
 150 demonstrations per case I, 200 per case II, 50 per case III, by five operators); the default is
-a subset that simulates in about a minute and a half on one core (conf/dataset/endovascular.yaml).
+a subset (90 demonstrations) that simulates in about 2 minutes in two processes on 2 cores
+(conf/dataset/endovascular.yaml).
 """
 
 from __future__ import annotations
 
+import multiprocessing
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -58,21 +62,39 @@ def recording_id(case: str, kind: str, instance: int, style: str, repeat: int) -
 
 def simulate_store(path: str | Path, plan: list[tuple[str, str, int, str, int]], settings: dict[str, Any], seed: int = 0,
                    time_limit_s: float = 100.0, max_actions: int = 600, frame_encoding: FrameEncoding | str | None = None,
-                   progress: bool = True) -> Path:
+                   progress: bool = True, workers: int = 1) -> Path:
     """Simulate every demonstration of ``plan`` into the store at ``path``; ``settings`` holds the
-    physics, robot and render config mappings."""
+    physics, robot and render config mappings. ``workers`` > 1 simulates in that many processes
+    (each demonstration is seeded by its plan entry, and the store is written in plan order, so
+    the store is the same for any number of workers)."""
+    jobs = [(entry, settings, seed, time_limit_s, max_actions) for entry in plan]
     with StoreWriter(path, ENDOVASCULAR_SCHEMA, frame_encoding=frame_encoding) as writer:
-        for case, kind, inst, style, rep in tqdm(plan, desc="simulate endovascular demonstrations", disable=not progress):
-            ph = make_phantom(kind, inst, seed, plaque=case_group(case) == "III")
-            s = indexed_seed(seed, (100_003, CASES.index(case)), (10_007, KINDS.index(kind)), (1_009, inst), (31, rep),
-                             (7, list(STYLES).index(style)))
-            channels, meta = simulate_demonstration(ph, case, style, s, settings.get("physics"), settings.get("robot"),
-                                                    settings.get("render"), time_limit_s, max_actions)
-            rid = recording_id(case, kind, inst, style, rep)
-            meta.update({"recording": rid, "repeat": rep, "source": "simulator"})
-            hz = float(meta["sample_hz"])
-            writer.add(rid, channels, meta, rates={"force": hz, "force_mode": hz, "force_time_s": hz})
+        if int(workers) > 1 and len(jobs) > 1:
+            with ProcessPoolExecutor(int(workers), mp_context=multiprocessing.get_context("spawn")) as pool:
+                results = pool.map(_simulate_entry, jobs)
+                _write_all(writer, results, len(jobs), progress)
+        else:
+            _write_all(writer, map(_simulate_entry, jobs), len(jobs), progress)
     return Path(path)
+
+
+def _write_all(writer: StoreWriter, results: Iterable[tuple[str, dict, dict]], n: int, progress: bool) -> None:
+    for rid, channels, meta in tqdm(results, total=n, desc="simulate endovascular demonstrations", disable=not progress):
+        hz = float(meta["sample_hz"])
+        writer.add(rid, channels, meta, rates={"force": hz, "force_mode": hz, "force_time_s": hz})
+
+
+def _simulate_entry(job: tuple) -> tuple[str, dict, dict]:
+    """One plan entry -> (recording id, channels, meta)."""
+    (case, kind, inst, style, rep), settings, seed, time_limit_s, max_actions = job
+    ph = make_phantom(kind, inst, seed, plaque=case_group(case) == "III")
+    s = indexed_seed(seed, (100_003, CASES.index(case)), (10_007, KINDS.index(kind)), (1_009, inst), (31, rep),
+                     (7, list(STYLES).index(style)))
+    channels, meta = simulate_demonstration(ph, case, style, s, settings.get("physics"), settings.get("robot"),
+                                            settings.get("render"), time_limit_s, max_actions)
+    rid = recording_id(case, kind, inst, style, rep)
+    meta.update({"recording": rid, "repeat": rep, "source": "simulator"})
+    return rid, channels, meta
 
 
 def _plain(node: Any) -> Any:
@@ -92,4 +114,5 @@ def simulate_from_config(cfg: DictConfig, progress: bool = True) -> Path:
         render["size"] = list(size.frame_hw)
     settings = {"physics": _plain(d.physics), "robot": _plain(d.robot), "render": render}
     enc = FrameEncoding.from_config(_plain(d.simulate.get("frame_encoding")))
-    return simulate_store(d.store, plan, settings, int(d.simulate.seed), float(size.time_limit_s), int(size.max_actions), enc, progress)
+    return simulate_store(d.store, plan, settings, int(d.simulate.seed), float(size.time_limit_s), int(size.max_actions), enc, progress,
+                          int(d.simulate.get("workers", 1)))

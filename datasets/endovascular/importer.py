@@ -125,7 +125,8 @@ def import_endovascular(index_csv: str | Path, out_path: str | Path, cfg: Endova
             success = str(row.get("success", "true") or "true").strip().lower() in ("1", "true", "yes")
             meta = {"recording": rid, "phantom": row["phantom"], "phantom_kind": row["phantom_kind"], "phantom_index": pidx,
                     "case": row["case"], "style": row["style"], "success": success,
-                    "duration_s": float(max(t_force[-1], t_act[-1]) - min(t_force[0], t_act[0])), "source": str(index_csv)}
+                    "duration_s": float(max(t_force[-1], t_act[-1]) - min(t_force[0], t_act[0])),
+                    "abnormal_fraction": float(mode.mean()), "source": str(index_csv)}
             channels = {"frames": frames.astype(np.uint8), "action": actions, "step_time_s": t_act.astype(np.float64),
                         "force": force.astype(np.float32), "force_mode": mode.astype(np.int8), "force_time_s": t_force.astype(np.float64)}
             writer.add(rid, channels, meta)

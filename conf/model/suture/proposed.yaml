@@ -12,7 +12,9 @@
 #   lstm_position          trivial baseline: a small LSTM on the tool position inputs alone (no image), windows of T steps
 name: proposed
 family: suture
-stages: [encoder, proposed, comparison1, comparison3, mean, ridge_position, lstm_position, encoder_imagenet, proposed_imagenet]
+stages: [encoder, proposed, comparison1, comparison3, mean, ridge_position, lstm_position]
+# encoder_imagenet, proposed_imagenet: the ImageNet Lite0 encoder and its temporal head (settings below), run by
+# experiment=suture_table2_imagenet in the studies pipeline (studies/dvc.yaml): ~7 min on 2 cores, over make repro's budget
 input_hw: null                 # network input (H, W); null: the stored frame size (default 48 x 64; the paper: 240 x 320)
 augment:                       # the paper's augmentations, training frames only (datasets/suture/augment.py)
   crop_area: [0.5, 1.0]

@@ -82,7 +82,8 @@ def build_datamodule(cfg: DictConfig, store: RecordingStore, train: list[str], v
     return EndovascularDataModule(store, train, val, test, tuple(int(v) for v in m.action.input_hw), aug, force, cases,
                                   int(d.batch_size), int(d.eval_batch_size), int(d.samples_per_epoch), int(d.force_batch_size),
                                   int(d.force_windows_per_epoch), int(m.action.n_actions), int(cfg.seed),
-                                  force_balanced_sampling=bool(d.get("force_balanced_sampling", False)))
+                                  force_balanced_sampling=bool(d.get("force_balanced_sampling", False)),
+                                  action_successful_only=bool(d.get("action_successful_only", True)))
 
 
 class EndovascularFamily(Family):

@@ -48,6 +48,7 @@ from pipelines.families.endovascular.plots import plot_force_traces, plot_operat
 from pipelines.families.endovascular.policies import EpisodeState, ExpertPolicy, FixedSequencePolicy, Networks, RandomPolicy, ServoPolicy, force_mode_fn
 from pipelines.families.endovascular.servoing import AvoidSpec
 from pipelines.families.endovascular.tables import write_study_tables
+from pipelines.statistics import wilson_interval
 
 log = logging.getLogger(__name__)
 
@@ -227,7 +228,8 @@ def _safe(case: str) -> str:
 def condition_rates(rows: pd.DataFrame) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
     """The applicable episodes' rates over all cases and per case ('II(c)' -> 'II_c')."""
     rows = rows[rows.applicable.astype(bool)]
-    per_case = {_safe(case): {k: v for k, v in _rates(r).items() if k in ("success_rate", "aot_s", "n_success", "n_episodes")}
+    per_case = {_safe(case): {k: v for k, v in _rates(r).items() if k in ("success_rate", "success_ci_low", "success_ci_high", "aot_s",
+                                                                          "n_success", "n_episodes")}
                 for case, r in rows.groupby("case", sort=False)}
     return _rates(rows), per_case
 
@@ -237,7 +239,10 @@ def _rates(rows: pd.DataFrame) -> dict[str, float]:
     n = len(rows)
     ok = rows[rows.success.astype(bool)]
     wrong = rows[rows.entered_wrong_branch.astype(bool)]
-    return {"success_rate": float(len(ok) / n) if n else float("nan"), "aot_s": float(ok.time_s.mean()) if len(ok) else float("nan"),
+    lo, hi = wilson_interval(len(ok), n)
+    return {"success_rate": float(len(ok) / n) if n else float("nan"), "success_ci_low": lo, "success_ci_high": hi,
+            "aot_s": float(ok.time_s.mean()) if len(ok) else float("nan"),
+            "aot_sd_s": float(ok.time_s.std(ddof=1)) if len(ok) > 1 else float("nan"),
             "n_success": float(len(ok)), "n_episodes": float(n), "n_wrong_branch": float(len(wrong)),
             "n_recovered": float(wrong.success.astype(bool).sum()), "mean_avoid": float(rows.n_avoid.mean()) if n else float("nan"),
             "max_force_n": float(rows.max_force_n.max()) if n else float("nan")}

@@ -23,6 +23,7 @@ import pandas as pd
 
 from datasets.endovascular.datamodule import case_group
 from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
+from pipelines.statistics import intervals_separate, rate_with_interval, wilson_interval
 from pipelines.tracking import completed_experiment_runs
 
 log = logging.getLogger(__name__)
@@ -86,11 +87,50 @@ def method_rows(condition: str, group: str) -> tuple[str, str]:
 
 
 def _sr_aot(rows: pd.DataFrame) -> tuple[str, str]:
+    """('SR% (k/n) [Wilson 95 % interval]', 'AOT mean ± SD over the successes')."""
     rows = rows[rows.applicable.astype(bool)]
     if not len(rows):
         return "-", "-"
     ok = rows[rows.success.astype(bool)]
-    return f"{100 * len(ok) / len(rows):.0f}% ({len(ok)}/{len(rows)})", (f"{ok.time_s.mean():.1f}" if len(ok) else "-")
+    aot = mean_sd(float(ok.time_s.mean()), float(ok.time_s.std(ddof=1)) if len(ok) > 1 else None, 1) if len(ok) else "-"
+    return rate_with_interval(len(ok), len(rows)), aot
+
+
+def _interval(rows: pd.DataFrame) -> tuple[float, float]:
+    rows = rows[rows.applicable.astype(bool)]
+    return wilson_interval(int(rows.success.astype(bool).sum()), len(rows))
+
+
+def summary_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per condition: the success rate over cases I + II together and over case III, each with its
+    Wilson 95 % interval, and the AOT over the successes (mean ± SD)."""
+    rows = []
+    group = frame.case.map(case_group)
+    for cond in dict.fromkeys(frame.condition):
+        sub = frame[(frame.condition == cond) & frame.applicable.astype(bool)]
+        if not len(sub):
+            continue
+        i_ii, iii = sub[group[sub.index].isin(("I", "II"))], sub[group[sub.index].eq("III")]
+        sr12, aot12 = _sr_aot(i_ii) if len(i_ii) else ("-", "-")
+        sr3, aot3 = _sr_aot(iii) if len(iii) else ("-", "-")
+        rows.append({"Method": condition_name(cond), "Cases I + II SR [95% CI]": sr12, "Cases I + II AOT (s)": aot12,
+                     "Case III SR [95% CI]": sr3, "Case III AOT (s)": aot3})
+    return pd.DataFrame(rows)
+
+
+def closed_loop_verdict(frame: pd.DataFrame, model: str = "cnn_multi", baseline: str = "push_servo") -> str:
+    """One sentence comparing the Wilson intervals of ``model`` and ``baseline`` over cases I + II."""
+    group = frame.case.map(case_group)
+    pick = {c: frame[(frame.condition == c) & group.isin(("I", "II"))] for c in (model, baseline)}
+    if any(not r.applicable.astype(bool).any() for r in pick.values()):
+        return ""
+    a, b = _interval(pick[model]), _interval(pick[baseline])
+    side = intervals_separate(a, b)
+    words = {1: "above", -1: "below", 0: "overlapping"}[side]
+    tail = ("the difference is beyond the episodes' noise" if side else
+            "the episodes cannot tell them apart (more episodes: navigation.episodes_per_case)")
+    return (f"Verdict (cases I + II, Wilson 95 % intervals): {condition_name(model)} [{100 * a[0]:.0f}-{100 * a[1]:.0f}] is {words} "
+            f"{condition_name(baseline)} [{100 * b[0]:.0f}-{100 * b[1]:.0f}]: {tail}.")
 
 
 def table1(frame: pd.DataFrame) -> pd.DataFrame:
@@ -156,8 +196,11 @@ def condition_name(cond: str) -> str:
 
 def write_study_tables(frame: pd.DataFrame, out_dir: Path, footnote: str = "") -> dict[str, pd.DataFrame]:
     """Table 1, the case III table and the recoveries table under ``out_dir`` (md / csv / tex)."""
-    out = {"table1": table1(frame), "case3": case3_table(frame), "recoveries": recoveries_table(frame)}
-    titles = {"table1": "Table 1: closed-loop navigation on the held-out phantoms (SR, AOT)",
+    out = {"table1": table1(frame), "case3": case3_table(frame), "recoveries": recoveries_table(frame), "summary": summary_table(frame)}
+    footnote = " ".join(x for x in (footnote, "SR: success rate, (successes / episodes) [Wilson 95 % interval]; AOT: mean ± SD of "
+                                    "the successful episodes' robot time.", closed_loop_verdict(frame)) if x)
+    titles = {"summary": "Closed loop on the held-out phantoms: cases I + II together and case III, with intervals",
+              "table1": "Table 1: closed-loop navigation on the held-out phantoms (SR, AOT)",
               "case3": "Case III: eye-hand collaborative servoing (obstacle and branch passing)",
               "recoveries": "Recoveries from wrong branches (cases I and II)"}
     for name, df in out.items():
