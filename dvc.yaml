@@ -178,6 +178,8 @@ stages:
       - perforation_gru
       - perforation_svm_force_only
       - perforation_force_ratio
+      - perforation_oracle_fp
+      - perforation_oracle_stiffness
     do:
       cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
       deps:
@@ -228,6 +230,8 @@ stages:
       - reports/metrics/perforation_gru.json
       - reports/metrics/perforation_svm_force_only.json
       - reports/metrics/perforation_force_ratio.json
+      - reports/metrics/perforation_oracle_fp.json
+      - reports/metrics/perforation_oracle_stiffness.json
       - reports/metrics/perforation_exploration.json
       - evaluate.py
       - pipelines/families/perforation

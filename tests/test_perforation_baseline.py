@@ -188,3 +188,77 @@ def test_rule_online_detector_gives_the_offline_rule_levels(fold, tmp_path):
     assert tuple(ExplorationStudy(det, ["S1"], 2, seed=1).conditions) == ("conventional", "detector")
     frame, _ = run_exploration(det, ["S1"], 2, seed=1)
     assert list(table2(frame)["System"]) == ["Conventional force feedback system", "The proposed system"]
+
+
+@pytest.fixture(scope="module")
+def two_test_fold(tmp_path_factory):
+    store = open_store(simulate_store(tmp_path_factory.mktemp("perf_oracle") / "p.h5", 6, 2, seed=5, progress=False, n_event_free=1))
+    ids = store.recording_ids
+    dm = PerforationDataModule(store, ids[:3], ids[3:4], ids[4:], RiskTaskSpec(train_step=4, val_step=3), FrontEndParams())
+    dm.setup()
+    return store, dm
+
+
+def _expected_levels(dm, refs):
+    X, _, rec, _ = dm.arrays("test", include_event_free=True)
+    ref = np.asarray(refs)[rec]
+    return (X[:, 0] >= 0.2 * ref).astype(int) + (X[:, 0] >= 0.4 * ref).astype(int)
+
+
+def test_f_p_oracle_scales_each_test_film_by_its_own_tear_force(two_test_fold):
+    store, dm = two_test_fold
+    man = store.manifest.set_index("recording_id")
+    test = dm.ids["test"]
+    assert len(dm.perforated_ids("test")) == 2 and len(dm.event_free_ids("test")) == 1
+    est = ForceRatioFoldEstimator(ForceRatioRule(0.2, 0.4, oracle="f_p"))
+    est.fit_fold(dm)
+    own = []
+    for rid in test:
+        if dm.recordings[rid].perforated:
+            own.append(float(man.loc[rid, "f_p"]))
+        else:   # the event-free film: its static force at its tear deflection (hand-computed)
+            s, x = float(man.loc[rid, "stiffness_scale"]), float(man.loc[rid, "x_perforation_mm"])
+            own.append(s * (FilmParams().k1_N_per_mm * x + FilmParams().k3_N_per_mm3 * x**3))
+    pred = est.predict_fold(dm)[0]["pred"]
+    np.testing.assert_array_equal(pred, _expected_levels(dm, own))
+    # a planted mismatch (the two perforated test films' f_p swapped) gives other levels: the test can fail
+    swapped = [own[1], own[0], *own[2:]]
+    assert not np.array_equal(pred, _expected_levels(dm, swapped))
+    # and the oracle reads only the test recording's own manifest row
+    real_row = dm.manifest_row
+    dm.manifest_row = lambda rid: real_row(test[1] if rid == test[0] else rid)
+    try:
+        mixed = ForceRatioFoldEstimator(ForceRatioRule(0.2, 0.4, oracle="stiffness"))
+        mixed.fit_fold(dm)
+        assert not np.array_equal(mixed.predict_fold(dm)[0]["pred"],
+                                  _expected_levels(dm, [mixed.rule.reference_for(stiffness_scale=float(man.loc[r, "stiffness_scale"])) for r in test]))
+    finally:
+        dm.manifest_row = real_row
+
+
+def test_stiffness_oracle_is_the_log_log_fit_of_the_training_films(two_test_fold, tmp_path):
+    store, dm = two_test_fold
+    man = store.manifest.set_index("recording_id")
+    est = ForceRatioFoldEstimator(ForceRatioRule(0.2, 0.4, oracle="stiffness"))
+    est.fit_fold(dm)
+    train = dm.perforated_ids("train")
+    b, a = np.polyfit(np.log(man.loc[train, "stiffness_scale"].astype(float)), np.log(man.loc[train, "f_p"].astype(float)), 1)
+    refs = [np.exp(a + b * np.log(float(man.loc[r, "stiffness_scale"]))) for r in dm.ids["test"]]
+    np.testing.assert_array_equal(est.predict_fold(dm)[0]["pred"], _expected_levels(dm, refs))
+    back = ForceRatioRule.load(est.rule.save(tmp_path / "oracle.json"))
+    assert back.oracle == "stiffness" and back.log_fit == pytest.approx((a, b))
+    with pytest.raises(ValueError, match="oracle"):
+        ForceRatioRule(oracle="nonesuch")
+
+
+def test_oracle_rows_are_labelled_never_best_and_give_the_headroom():
+    rule = _folds([0.70, 0.72, 0.74, 0.71], [0.5] * 4)
+    gru = _folds([0.71, 0.70, 0.76, 0.72], [0.5] * 4)
+    oracle = _folds([0.80, 0.79, 0.85, 0.81], [0.7] * 4)
+    df, note = comparison_frame([("gru", "gru", "smoother", gru), ("rule", "force_ratio", "smoother", rule),
+                                 ("oracle", "force_ratio_oracle_fp", "smoother", oracle)], "rule", oracles=["oracle"])
+    row = df.set_index("experiment").loc["oracle"]
+    assert row["model"].endswith("oracle (not deployable)") and row["best"] == ""
+    assert df.set_index("experiment").loc["gru", "best"] == "**best**"
+    d = 100 * (np.array([0.80, 0.79, 0.85, 0.81]) - np.array([0.70, 0.72, 0.74, 0.71]))
+    assert "Headroom of the ceiling oracle over the baseline" in note and f"pp): {d.mean():+.1f} ± {d.std(ddof=1):.1f} (paired t" in note

@@ -92,12 +92,13 @@ class PerforationDataModule(L.LightningDataModule):
         self.mean: np.ndarray | None = None
         self.std: np.ndarray | None = None
 
-    def _row(self, rid: str) -> dict:
+    def manifest_row(self, rid: str) -> dict:
+        """The store manifest's row of recording ``rid`` (column -> value)."""
         return self.store.manifest.set_index("recording_id").loc[rid].to_dict()
 
     def _raw(self, rid: str) -> tuple[np.ndarray, np.ndarray, int, float, bool]:
         """(force (T,), depth (T,), perforation index, f_p (N; NaN when event-free), perforated)."""
-        row = self._row(rid)
+        row = self.manifest_row(rid)
         n = int(row["perforation_index"])
         force, depth = self.store.read(rid, "force"), self.store.read(rid, "depth")
         if not 0 < n <= len(force):
@@ -119,7 +120,7 @@ class PerforationDataModule(L.LightningDataModule):
     def setup(self, stage: str | None = None) -> None:
         if self.recordings:
             return
-        fs = {float(self._row(r)["sample_rate_hz"]) for split in self.ids.values() for r in split}
+        fs = {float(self.manifest_row(r)["sample_rate_hz"]) for split in self.ids.values() for r in split}
         if len(fs) > 1:
             raise DataValidationError(str(self.store.path), f"recordings of one fold have different sample rates {sorted(fs)}", field="sample_rate_hz")
         base = replace(self.base_front_end, sample_rate_hz=fs.pop()) if fs else self.base_front_end

@@ -7,3 +7,4 @@ rule:
   _target_: models.perforation.force_ratio.ForceRatioRule
   alpha_1: ${dataset.label.alpha_1}
   alpha_2: ${dataset.label.alpha_2}
+  oracle: null    # null: the deployable rule | f_p: each test film's own f_p | stiffness: the f_p its true stiffness predicts (ceilings, not deployable)

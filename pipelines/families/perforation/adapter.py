@@ -18,6 +18,7 @@ from sklearn.metrics import balanced_accuracy_score
 from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
 from datasets.perforation.frontend import FEATURES, FrontEndParams
 from datasets.perforation.labels import EVENT_FREE
+from datasets.perforation.physics import FilmParams
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.perforation.force_ratio import ForceRatioRule
@@ -127,7 +128,12 @@ class SVMFoldEstimator:
 class ForceRatioFoldEstimator:
     """The force-ratio rule as a ``FoldEstimator``: f_p_ref is the mean f_p of the fold's training
     demonstrations with a perforation (validation and test f_p are never read); it predicts from the
-    f_hat column of the same features the classifiers see (smoothed offline, forward-filtered online)."""
+    f_hat column of the same features the classifiers see (smoothed offline, forward-filtered online).
+
+    With ``rule.oracle`` (a ceiling, "oracle (not deployable)"), each test demonstration's thresholds
+    scale with its own privileged state from the store manifest: its f_p (``f_p``; an event-free
+    film's would-be tear force, its static force at its tear deflection) or the f_p its true
+    ``stiffness_scale`` predicts through the log-log fit on the training films (``stiffness``)."""
 
     checkpoint_name = "best.json"
 
@@ -135,12 +141,36 @@ class ForceRatioFoldEstimator:
         self.rule = rule
 
     def fit_fold(self, dm: PerforationDataModule) -> None:
-        self.rule.fit([dm.recordings[rid].f_p for rid in dm.perforated_ids("train")])
+        train = dm.perforated_ids("train")
+        self.rule.fit([dm.recordings[rid].f_p for rid in train])
+        if self.rule.oracle == "stiffness":
+            self.rule.fit_stiffness([float(dm.manifest_row(r)["stiffness_scale"]) for r in train], [dm.recordings[r].f_p for r in train])
         self.rule.meta = _fold_meta(dm)
 
     def predict_fold(self, dm: PerforationDataModule) -> list[dict[str, Any]]:
         col = FEATURES.index("f_hat")
-        return _test_predictions(dm, lambda X: self.rule.predict_force(X[:, col]))
+        if self.rule.oracle is None:
+            return _test_predictions(dm, lambda X: self.rule.predict_force(X[:, col]))
+        refs = np.array([self._reference(dm, rid) for rid in dm.ids["test"]])
+        out = []
+        for online in (False, True) if dm.train_features == "smoother" else (False,):
+            X, y, rec, t = dm.arrays("test", online=online, include_event_free=True)
+            pred = np.zeros(len(y), np.int64)
+            for i in np.unique(rec):
+                sel = rec == i
+                pred[sel] = self.rule.predict_force_with(X[sel, col], refs[i])
+            out.append({"pred": pred, "y": y, "rec": rec, "t": t, "online": online})
+        return out
+
+    def _reference(self, dm: PerforationDataModule, rid: str) -> float:
+        """The privileged f_p reference (N) of test recording ``rid`` (its own manifest row only)."""
+        row = dm.manifest_row(rid)
+        if self.rule.oracle == "stiffness":
+            return self.rule.reference_for(stiffness_scale=_privileged(row, "stiffness_scale", rid))
+        if dm.recordings[rid].perforated:
+            return self.rule.reference_for(f_p=dm.recordings[rid].f_p)
+        film = FilmParams(stiffness_scale=_privileged(row, "stiffness_scale", rid), x_perforation_mm=_privileged(row, "x_perforation_mm", rid))
+        return self.rule.reference_for(f_p=film.static_force(film.x_perforation_mm))
 
     def save(self, path: str | Path) -> Path:
         return self.rule.save(path)
@@ -148,6 +178,15 @@ class ForceRatioFoldEstimator:
     @classmethod
     def load(cls, path: str | Path) -> "ForceRatioFoldEstimator":
         return cls(ForceRatioRule.load(path))
+
+
+def _privileged(row: dict, key: str, rid: str) -> float:
+    """A simulator-state column of the manifest that an oracle reads; a recording without it (a real
+    one) has no oracle."""
+    v = row.get(key)
+    if v is None or not float(v) == float(v):
+        raise KeyError(f"recording {rid}: no '{key}' in the store manifest; the oracle rows need the simulator's film state")
+    return float(v)
 
 
 class PerforationFamily(Family):

@@ -120,7 +120,7 @@ def _by_fold(folds: list[tuple[str, dict[str, float]]], key: str) -> dict[str, f
 
 
 def comparison_frame(experiments: list[tuple[str, str, str, list[tuple[str, dict[str, float]]]]], baseline: str | None,
-                     paper_level1_share: float | None = None) -> tuple[pd.DataFrame, str]:
+                     paper_level1_share: float | None = None, oracles: list[str] | tuple[str, ...] = ()) -> tuple[pd.DataFrame, str]:
     """The classifier comparison with the baseline's margin columns, the best row marked, and its footnote.
 
     ``experiments``: (experiment, model, trained-on features, [(fold, metrics)]). Each model's margin
@@ -128,12 +128,18 @@ def comparison_frame(experiments: list[tuple[str, str, str, list[tuple[str, dict
     feature kind: a model trained on smoothed features against the rule on smoothed features, one
     trained on forward-filter features against the rule's forward-filter ("online.") metrics. The
     best row (``best_row`` over the mean balanced accuracy of each row's own features) is marked in
-    the 'best' column."""
+    the 'best' column. ``oracles``: ceiling rows (privileged simulator state), labelled
+    "oracle (not deployable)", never the best row; the footnote gives each one's headroom over the
+    baseline (ceiling minus baseline, balanced accuracy)."""
     base = next((folds for name, _, _, folds in experiments if name == baseline), None)
     rows, primary = [], {}
     for name, model, features, folds in experiments:
         row = comparison_row(name, model, features, [m for _, m in folds])
-        primary[name] = float(np.mean([m["balanced_accuracy"] for _, m in folds if "balanced_accuracy" in m])) if folds else float("nan")
+        if name in oracles:
+            row["model"] = f"{model}: oracle (not deployable)"
+        score = float(np.mean([m["balanced_accuracy"] for _, m in folds if "balanced_accuracy" in m])) if folds else float("nan")
+        if name not in oracles:
+            primary[name] = score
         for key, label in MARGIN_METRICS:
             col = f"margin {label} vs {baseline} (pp)"
             if base is None or name == baseline:
@@ -160,6 +166,12 @@ def comparison_frame(experiments: list[tuple[str, str, str, list[tuple[str, dict
             notes.append(f"The baseline {baseline} has the best balanced accuracy: no classifier beats the force-ratio rule.")
         elif best is not None:
             notes.append(f"Best balanced accuracy: {best}.")
+        for name, _, _, folds in experiments:
+            if name in oracles and folds:
+                mg = paired_margin({f: 100 * v for f, v in _by_fold(folds, "balanced_accuracy").items()},
+                                   {f: 100 * v for f, v in _by_fold(base, "balanced_accuracy").items()})
+                notes.append(f"Headroom of the ceiling {name} over the baseline (oracle minus {baseline}, balanced accuracy, pp): "
+                             f"{mg.describe(1)}; a deployable model can gain at most about this much.")
     first = next((folds for _, _, _, folds in experiments if folds), [])
     if training_note(_with_total(first)):
         notes.append(training_note(_with_total(first)))
@@ -197,7 +209,8 @@ def perforation_tables_from_runs(cfg) -> pd.DataFrame:
         if subset not in (None, "None", "null", ""):
             model = f"{model} on {subset}"
         collected.append((name, model, run.data.params.get("dataset.features.train", "?"), folds))
-    df, footnote = comparison_frame(collected, cfg.dataset.get("baseline_experiment"), None if paper_share is None else float(paper_share))
+    df, footnote = comparison_frame(collected, cfg.dataset.get("baseline_experiment"), None if paper_share is None else float(paper_share),
+                                    list(cfg.dataset.get("oracle_experiments") or []))
     footnote += (" The GRU's levels are argmax(log p + offsets), the offsets chosen for the best balanced accuracy on each fold's "
                  "validation recordings. " + convergence_note({n: fold_convergence(f) for n, _, _, f in collected}))
     write_table(df, out / "model_comparison", title="Perforation-risk classifiers and the force-ratio rule, 4-fold cross-validation over demonstrations",
