@@ -17,6 +17,13 @@ at lambda = 0.9 in double precision):
   scaling it down, the standard bounded-covariance variant; RLS is exact whenever the bound does
   not bind.
 
+Excitation gating (``gate`` > 0; 0 is the paper's plain RLS): a sample whose scaled regressor
+norm |u / scale| is below ``gate`` leaves the weights and P unchanged, so the estimate holds its
+last well-excited value while the instrument is (nearly) still instead of fitting the sensor noise
+of a regressor close to zero with a wound-up P. This is conditional updating, the dead zone on
+excitation of adaptive control (Astrom and Wittenmark, Adaptive Control, 2nd ed., Sec. 11.2,
+"conditional updating"; Ioannou and Sun, Robust Adaptive Control, Sec. 8.5).
+
 ``RLSStream`` (one sample at a time, the online detector) and ``rls_batch`` (a whole recording)
 are one implementation.
 """
@@ -29,12 +36,15 @@ import numpy as np
 class RLSStream:
     """Two-parameter RLS in plain floats: ``update(u1, u2, d) -> (w1, w2)`` in original units."""
 
-    def __init__(self, lam: float = 0.9, p0: float = 1.0, scale: tuple[float, float] = (1.0, 1.0), trace_max: float = 1e4) -> None:
+    def __init__(self, lam: float = 0.9, p0: float = 1.0, scale: tuple[float, float] = (1.0, 1.0), trace_max: float = 1e4,
+                 gate: float = 0.0) -> None:
         if not 0.0 < lam <= 1.0:
             raise ValueError(f"forgetting factor must be in (0, 1], got {lam}")
         if min(scale) <= 0:
             raise ValueError(f"regressor scales must be positive, got {scale}")
-        self.lam, self.p0, self.trace_max = float(lam), float(p0), float(trace_max)
+        if gate < 0:
+            raise ValueError(f"excitation gate must be >= 0, got {gate}")
+        self.lam, self.p0, self.trace_max, self.gate2 = float(lam), float(p0), float(trace_max), float(gate) ** 2
         self.s1, self.s2 = float(scale[0]), float(scale[1])
         self.reset()
 
@@ -44,6 +54,8 @@ class RLSStream:
 
     def update(self, u1: float, u2: float, d: float) -> tuple[float, float]:
         x1, x2 = u1 / self.s1, u2 / self.s2
+        if x1 * x1 + x2 * x2 < self.gate2:   # not excited: hold the estimate (and P)
+            return self.w1 / self.s1, self.w2 / self.s2
         p11, p12, p22, lam = self.p11, self.p12, self.p22, self.lam
         g1 = p11 * x1 + p12 * x2
         g2 = p12 * x1 + p22 * x2
@@ -67,9 +79,10 @@ class RLSStream:
         return np.array([[self.p11, self.p12], [self.p12, self.p22]])
 
 
-def rls_batch(u: np.ndarray, d: np.ndarray, lam: float = 0.9, p0: float = 1.0, scale: tuple[float, float] = (1.0, 1.0), trace_max: float = 1e4) -> np.ndarray:
+def rls_batch(u: np.ndarray, d: np.ndarray, lam: float = 0.9, p0: float = 1.0, scale: tuple[float, float] = (1.0, 1.0), trace_max: float = 1e4,
+              gate: float = 0.0) -> np.ndarray:
     """Weights after every sample: u (T, 2), d (T,) -> (T, 2) in the units of d / u."""
-    stream = RLSStream(lam, p0, scale, trace_max)
+    stream = RLSStream(lam, p0, scale, trace_max, gate)
     out = np.empty((len(d), 2))
     update = stream.update
     for i, (a, b, t) in enumerate(zip(u[:, 0].tolist(), u[:, 1].tolist(), np.asarray(d, dtype=float).tolist(), strict=True)):

@@ -173,3 +173,25 @@ def test_kinematics_and_offsets_by_hand():
     # row 0: k dx + c fs (dv / fs) = 2 * 0.1 + 0.5 * 10 ; row k dv / fs + c fs (da / fs^2)
     np.testing.assert_allclose(d[0], [2 * 0.1 + 0.5 * 10.0, 2 * 10.0 / 100 + 0.5 * 1000.0 / 100])
     np.testing.assert_allclose(d[-1], [0.0, 0.0])
+
+
+def test_gated_rls_holds_its_estimate_without_excitation():
+    """Excitation gate: over a hold whose regressors are only noise the gated estimate keeps the value
+    of the last excited sample exactly, while the plain RLS (the reference, gate 0) keeps updating and
+    wanders off; with excitation both are the same RLS (identical weights)."""
+    rng = np.random.default_rng(7)
+    scale = (0.01, 0.1)
+    excited = rng.normal(size=(2_000, 2)) * np.array(scale)
+    still = rng.normal(size=(2_000, 2)) * np.array(scale) * 1e-3          # the instrument held: encoder / filter noise only
+    U = np.vstack([excited, still])
+    d = U @ np.array([1.2, 0.004]) + rng.normal(0, 2e-3, len(U)) * np.r_[np.zeros(2_000), np.ones(2_000)]   # force noise dominates
+    plain = rls_batch(U, d, 0.9, 1.0, scale, 1e4, gate=0.0)
+    gated = rls_batch(U, d, 0.9, 1.0, scale, 1e4, gate=0.05)
+    np.testing.assert_allclose(gated[:2_000], plain[:2_000])                  # excited: the same estimator
+    assert np.all(gated[2_000:] == gated[1_999])                               # held exactly
+    assert abs(gated[-1, 0] - 1.2) < 0.05 * 1.2
+    assert np.max(np.abs(plain[2_000:, 0] - plain[1_999, 0])) > 0.5            # the plain one fits the noise
+    stream = RLSStream(0.9, 1.0, scale, 1e4, gate=0.05)
+    assert np.allclose([stream.update(*u, t) for u, t in zip(U, d, strict=True)], gated)
+    with pytest.raises(ValueError, match="gate"):
+        RLSStream(gate=-1.0)

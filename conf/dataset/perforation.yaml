@@ -54,6 +54,11 @@ front_end:
   rls_scale: [0.01, 0.1] # regressor scales dx (mm), dx_dot (mm/s) (used when fit_scale is false)
   fit_scale: true        # RMS of the training regressors
   trace_max: 1.0e4       # bound on trace(P) against wind-up while the instrument is still
+  # RLS excitation gate on |u / rls_scale| (models/rls.py: conditional updating); 0 = the paper's plain RLS. Off: on the
+  # default store the gate did not raise the correlation of k_hat with the film stiffness (contact samples of the
+  # perforated films, smoothed features: -0.026 at 0, -0.027 at 0.1, 0.014 at 1.0, measured for the issue-21 note):
+  # k_hat follows the local slope of the stiffening film, s (k1 + 3 k3 x^2), which the depth drives more than s
+  rls_gate: 0.0
   velocity_cutoff_hz: 30
 
 features:

@@ -43,6 +43,7 @@ class FrontEndParams:
     p0: float = 1.0              # RLS P0 = p0 * I
     rls_scale: tuple[float, float] = (1.0, 1.0)
     trace_max: float = 1e4
+    rls_gate: float = 0.0        # RLS excitation gate on |u / rls_scale| (0: the paper's plain RLS; models/rls.py)
     velocity_cutoff_hz: float = 30.0
 
     def as_dict(self) -> dict[str, Any]:
@@ -136,7 +137,7 @@ class FrontEnd:
         f_hat = self.force_estimate(force_N, x, smooth)
         df = np.diff(f_hat, prepend=f_hat[:1])
         u = np.stack([np.diff(x, prepend=x[:1]), np.diff(v, prepend=0.0)], axis=1)
-        w = rls_batch(u, df, p.lam, p.p0, p.rls_scale, p.trace_max)
+        w = rls_batch(u, df, p.lam, p.p0, p.rls_scale, p.trace_max, p.rls_gate)
         return np.stack([f_hat, df, v, a, w[:, 0], w[:, 1]], axis=1)
 
 
@@ -151,7 +152,7 @@ class FrontEndStream:
     def reset(self) -> None:
         p = self.params
         self._kf = KalmanFilterStream(p.state_model())
-        self._rls = RLSStream(p.lam, p.p0, p.rls_scale, p.trace_max)
+        self._rls = RLSStream(p.lam, p.p0, p.rls_scale, p.trace_max, p.rls_gate)
         self._b = p.beta
         self._fs = p.sample_rate_hz
         c = p.c_bar * p.sample_rate_hz
