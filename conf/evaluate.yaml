@@ -16,6 +16,7 @@ seed: 0
 torch_threads: 1
 resume: true       # a study interrupted mid-way continues from its episode journal (false: start afresh)
 progress: true     # progress bar over a study's episodes
+workers: 2         # processes a closed-loop study runs its episodes in (forked; the records do not depend on it)
 name: ${dataset.name}_${mode}
 dataset:
   run_name: ${name}   # no model here: the dataset's run name (used by train.py) is this run's name
@@ -37,6 +38,6 @@ hydra:
     chdir: false
     config:
       override_dirname:   # the sweep job's part of paths.run_key: what does not change the computation is left out
-        exclude_keys: [paths.root, tracking.uri, tracking.artifact_location, trainer.enable_progress_bar, resume, progress]
+        exclude_keys: [paths.root, tracking.uri, tracking.artifact_location, trainer.enable_progress_bar, resume, progress, workers]
   run:
     dir: outputs/${name}/${now:%Y-%m-%d_%H-%M-%S}

@@ -42,7 +42,7 @@ log = logging.getLogger(__name__)
 
 JOURNAL_NAME = "episodes.partial.jsonl"
 # config keys that do not change what an episode computes (left out of the journal's fingerprint)
-RUN_KEYS = ("resume", "tracking", "progress")
+RUN_KEYS = ("resume", "tracking", "progress", "workers")
 
 
 @dataclass(frozen=True)
@@ -261,24 +261,58 @@ class EpisodeSet:
         return np.array([k.condition == condition for k in self.keys], dtype=bool)
 
 
-def run_episodes(study: ClosedLoopStudy, journal: EpisodeJournal | None = None, progress: bool = True) -> EpisodeSet:
-    """Run every planned episode not in ``journal`` (each new record is added to it at once)."""
+def run_episodes(study: ClosedLoopStudy, journal: EpisodeJournal | None = None, progress: bool = True, workers: int = 1) -> EpisodeSet:
+    """Run every planned episode not in ``journal`` (each new record is added to it at once).
+
+    ``workers`` > 1 runs episodes in that many forked processes (each inherits the study, its networks
+    and phantoms; an episode is a function of its key, so the records are those of one process, and
+    the journal is written here in completion order, so a killed run resumes the same way)."""
     keys = plan(study)
     planned = set(keys)
     done = {k: r for k, r in (journal.entries if journal else {}).items() if k in planned}
     policies = Policies(study)
     records, kept = dict(done), {}
     todo = [k for k in keys if k not in done]
-    bar = tqdm(todo, desc=f"{study.kind} episodes", total=len(keys), initial=len(keys) - len(todo), disable=not progress)
-    for key in bar:
-        ep = study.episode(key, policies[key.condition])
-        records[key] = normalise_record(ep.record)
+    bar = tqdm(desc=f"{study.kind} episodes", total=len(keys), initial=len(keys) - len(todo), disable=not progress)
+    for key, record, trace in _episode_results(study, policies, todo, int(workers)):
+        records[key] = normalise_record(record)
         if journal is not None:
             journal.add(key, records[key])
-        if study.keep_trace(key):
-            kept[key] = ep.trace
+        if trace is not None:
+            kept[key] = trace
+        bar.update(1)
     bar.close()
     return EpisodeSet(keys, records, Traces(study, policies, {k.cell: k for k in keys}, records, kept))
+
+
+_FORKED: tuple[ClosedLoopStudy, Policies] | None = None   # the study a forked worker inherits
+
+
+def _one_episode(study: ClosedLoopStudy, policies: Policies, key: EpisodeKey) -> tuple[EpisodeKey, dict[str, Any], Any]:
+    ep = study.episode(key, policies[key.condition])
+    return key, ep.record, (ep.trace if study.keep_trace(key) else None)
+
+
+def _forked_episode(key: EpisodeKey) -> tuple[EpisodeKey, dict[str, Any], Any]:
+    study, policies = _FORKED
+    return _one_episode(study, policies, key)
+
+
+def _episode_results(study: ClosedLoopStudy, policies: Policies, todo: list[EpisodeKey], workers: int):
+    """(key, record, trace or None) of every key of ``todo``: in this process, or in ``workers`` forked ones."""
+    if workers <= 1 or len(todo) < 2:
+        for key in todo:
+            yield _one_episode(study, policies, key)
+        return
+    import multiprocessing
+
+    global _FORKED
+    _FORKED = (study, policies)
+    try:
+        with multiprocessing.get_context("fork").Pool(min(workers, len(todo))) as pool:
+            yield from pool.imap_unordered(_forked_episode, todo)
+    finally:
+        _FORKED = None
 
 
 @dataclass
@@ -293,13 +327,13 @@ class StudyResult:
 
 
 def run_study(study: ClosedLoopStudy, cfg: DictConfig) -> StudyResult:
-    """Episodes (resumed from the journal unless ``cfg.resume`` is false) -> tables, plots, summary ->
+    """Episodes (resumed from the journal unless ``cfg.resume`` is false; in ``cfg.workers`` processes) -> tables, plots, summary ->
     ``cfg.paths.metrics_file`` -> mlflow (``cfg.tracking``, run name ``cfg.paths.run_key``)."""
     out = Path(cfg.paths.report_dir)
     out.mkdir(parents=True, exist_ok=True)
     container = OmegaConf.to_container(cfg, resolve=True)
     journal = EpisodeJournal(out / JOURNAL_NAME, study_fingerprint(container, study), resume=bool(cfg.get("resume", True)))
-    episodes = run_episodes(study, journal, progress=bool(cfg.get("progress", True)))
+    episodes = run_episodes(study, journal, progress=bool(cfg.get("progress", True)), workers=int(cfg.get("workers", 1)))
     frame = episodes.frame()
     tables = study.tables(frame, out)
     study.plots(frame, tables, episodes.traces, out)

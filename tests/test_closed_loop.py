@@ -110,6 +110,19 @@ def test_common_random_numbers_and_records():
     assert episodes.mask("shifted").sum() == 6
 
 
+def test_episodes_in_two_processes_give_the_records_and_traces_of_one(tmp_path):
+    one, two = run_episodes(ShiftStudy(), progress=False), run_episodes(ShiftStudy(), progress=False, workers=2)
+    pd.testing.assert_frame_equal(one.frame(), two.frame())          # plan order, whatever order they finished in
+    assert set(two.traces.kept) == set(one.traces.kept) and all(np.array_equal(two.traces.kept[k], v) for k, v in one.traces.kept.items())
+    # the journal a two-process run writes resumes like any other: nothing is rerun
+    from pipelines.closed_loop import EpisodeJournal
+    journal = EpisodeJournal(tmp_path / JOURNAL_NAME, "fp", resume=True)
+    run_episodes(ShiftStudy(), journal, progress=False, workers=2)
+    again = ShiftStudy()
+    run_episodes(again, EpisodeJournal(tmp_path / JOURNAL_NAME, "fp", resume=True), progress=False, workers=2)
+    assert again.ran == []
+
+
 def test_parent_and_nested_runs_per_condition(tmp_path, db):
     study = ShiftStudy()
     result = run_study(study, make_cfg(tmp_path, db))

@@ -124,3 +124,29 @@ def test_modules_learn_a_separable_toy_problem():
         loss.backward()
         opt.step()
     assert (f.predict_step({"window": w, "y": yf}, 0)["pred"] == yf).float().mean() > 0.95
+
+
+def test_validation_loss_is_the_class_weighted_loss_of_the_whole_epoch():
+    """val_loss = sum(w_y nll) / sum(w_y) over every validation window (sklearn's log_loss with the class
+    weights as sample weights), not a mean of per-batch means: most batches hold no rare window."""
+    import lightning as L
+    from sklearn.metrics import log_loss
+    from torch.utils.data import DataLoader
+
+    torch.manual_seed(0)
+    m = ForceModeModule(window=50, class_weight=[0.5, 25.0])
+    m.set_force_stats(0.1, 0.05)
+    g = torch.Generator().manual_seed(1)
+    x = 0.1 + 0.05 * torch.randn(1000, 50, generator=g)
+    y = torch.zeros(1000, dtype=torch.long)
+    y[[3, 7, 900]] = 1                                                   # the rare mode in 2 of 8 batches
+    batches = [{"window": x[i:i + 128], "y": y[i:i + 128]} for i in range(0, 1000, 128)]
+    trainer = L.Trainer(logger=False, enable_progress_bar=False, enable_model_summary=False, enable_checkpointing=False)
+    (res,) = trainer.validate(m, DataLoader(batches, batch_size=None), verbose=False)
+    with torch.no_grad():
+        p = torch.softmax(m(x), -1).numpy()
+    w = np.where(y.numpy() == 1, 25.0, 0.5)
+    assert res["val_loss"] == pytest.approx(log_loss(y.numpy(), p, sample_weight=w, labels=[0, 1]), rel=1e-4)
+    per_batch = np.mean([log_loss(b["y"].numpy(), p[i * 128:(i + 1) * 128], sample_weight=w[i * 128:(i + 1) * 128], labels=[0, 1])
+                         for i, b in enumerate(batches)])
+    assert abs(res["val_loss"] - per_batch) > 1e-3                     # the former mean of batch means differs

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 from torchmetrics.classification import MulticlassAccuracy, MulticlassRecall
+from torchmetrics import MeanMetric
 
 from models.decision_cut import best_balanced_cut
 from models.endovascular.networks import ActionNet, ForceModeNet
@@ -37,6 +38,19 @@ class _ClassifierModule(TaskModule):
         self.register_buffer("class_weight", torch.tensor(list(class_weight) if class_weight else [1.0] * self.n_classes, dtype=torch.float32))
         self.val_recall = MulticlassRecall(num_classes=self.n_classes, average="macro")
         self.val_acc = MulticlassAccuracy(num_classes=self.n_classes, average="micro")
+        self.val_weighted_loss = MeanMetric()
+
+    def validation_step(self, batch: dict, batch_idx: int) -> None:
+        """``val_loss``: the class-weighted cross-entropy of the whole validation epoch, sum(w_y nll) /
+        sum(w_y) over every window (a mean of per-batch weighted means, the default, lets the many
+        batches without a rare class outweigh the few with it: the force-mode network's validation
+        loss then rose from epoch 0 and early stopping kept a one-epoch model)."""
+        logits = self(batch[self.input_key])
+        y = batch["y"].long()
+        self.val_weighted_loss.update(nn.functional.cross_entropy(logits, y, reduction="none"), self.class_weight[y])
+        self.log("val_loss", self.val_weighted_loss, on_epoch=True, prog_bar=True, batch_size=len(y))
+        for name, metric in self.update_val_metrics(batch, logits).items():
+            self.log(name, metric, on_epoch=True, batch_size=len(y))
 
     def batch_loss(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         logits = self(batch[self.input_key])
