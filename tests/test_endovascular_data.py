@@ -122,7 +122,7 @@ def test_simulated_store_holds_consistent_demonstrations(tmp_path):
             assert np.array_equal(two.read(rid, ch), store.read(rid, ch)), (rid, ch)
 
 
-def _write_recording(root, rid, n_act=6, bad_mode=False):
+def _write_recording(root, rid, n_act=6, bad_mode=False, force_hz=90.0):
     d = root / rid
     (d / "frames").mkdir(parents=True)
     rng = np.random.default_rng(0)
@@ -131,13 +131,15 @@ def _write_recording(root, rid, n_act=6, bad_mode=False):
         cv2.circle(img, (24, 24), 8 + k, (40, 40, 40), -1)
         cv2.imwrite(str(d / "frames" / f"{k:03d}.png"), img)
     pd.DataFrame({"time": np.arange(n_act) * 0.25, "action": ["push", 1, 2, "pull_rotate", 4, "push"][:n_act]}).to_csv(d / "actions.csv", index=False)
-    t = np.arange(0, n_act * 0.25, 1 / 90)
+    t = np.arange(int(n_act * 0.25 * force_hz)) / force_hz
     mode = (t > 0.8).astype(int)
     if bad_mode:
         mode[3] = 2
     pd.DataFrame({"time": t, "force": 0.1 + 0.01 * rng.standard_normal(len(t)), "mode": mode}).to_csv(d / "force.csv", index=False)
+    pd.DataFrame({"x_px": [2, 24, 40], "y_px": [46, 24, 6]}).to_csv(d / "centreline.csv", index=False)
     return {"recording_id": rid, "phantom": "lab-A", "phantom_kind": "medical", "phantom_index": 0, "case": "I(a)", "style": "S1",
-            "frames": f"{rid}/frames", "actions": f"{rid}/actions.csv", "force": f"{rid}/force.csv"}
+            "frames": f"{rid}/frames", "actions": f"{rid}/actions.csv", "force": f"{rid}/force.csv",
+            "target_x_px": 40, "target_y_px": 6, "target_radius_px": 4, "centreline": f"{rid}/centreline.csv"}
 
 
 def test_importer_reads_frames_action_log_and_force(tmp_path):
@@ -151,9 +153,73 @@ def test_importer_reads_frames_action_log_and_force(tmp_path):
     assert np.allclose(f, src["force"].to_numpy(), atol=1e-6)
     assert list(store.read("r1", "force_mode")) == list(src["mode"])
     frames = store.read("r1", "frames")
-    assert frames.shape == (6, 32, 32) and set(np.unique(frames)) <= {0, 255}   # Canny contours
+    assert frames.shape == (6, 32, 32) and set(np.unique(frames)) <= {0, 128, 255}   # Canny contours, the centre line at 128
+    assert (frames == 128).any() and (frames == 255).any()
     assert store.manifest.iloc[0]["case"] == "I(a)"
     assert store.manifest.iloc[0]["abnormal_fraction"] == pytest.approx(src["mode"].mean())   # the validation strata
+
+
+def test_importer_preprocessing_is_the_simulators(tmp_path):
+    """A simulated raw camera frame imported with its phantom's target and centre line (in its pixels)
+    gives exactly the frame the simulator's preprocessing stores: Canny at raw_scale x the stored size,
+    the centre line and target drawn, max-pooled (not Canny at the stored size)."""
+    from datasets.endovascular.phantom import make_phantom
+    from datasets.endovascular.render import RenderConfig, View, preprocess, raw_frame
+
+    ph = make_phantom("medical", 0, 0)
+    cfg = RenderConfig.from_config({"view": "full", "size": [32, 32], "raw_scale": 4})
+    wire = np.stack([np.linspace(-5, 20, 12), np.zeros(12)], 1) + ph.route_centreline[0]
+    raw = raw_frame((ph, wire, ph.target), cfg)
+    expected = preprocess(raw, ph, ph.target, cfg)
+    d = tmp_path / "sim"
+    (d / "frames").mkdir(parents=True)
+    cv2.imwrite(str(d / "frames" / "000.png"), raw)
+    view = View(ph, *raw.shape, cfg.margin_mm)
+    line = view.px(ph.route_centreline)
+    pd.DataFrame({"x_px": line[:, 0], "y_px": line[:, 1]}).to_csv(d / "centreline.csv", index=False)
+    pd.DataFrame({"time": [0.0], "action": [0]}).to_csv(d / "actions.csv", index=False)
+    pd.DataFrame({"time": np.arange(90) / 90, "force": np.zeros(90), "mode": np.zeros(90, int)}).to_csv(d / "force.csv", index=False)
+    tx, ty = view.px(ph.target)[0]
+    pd.DataFrame([{"recording_id": "sim", "phantom": "medical-0", "phantom_kind": "medical", "phantom_index": 0, "case": "I(a)",
+                   "style": "steady", "frames": "sim/frames", "actions": "sim/actions.csv", "force": "sim/force.csv",
+                   "target_x_px": tx, "target_y_px": ty, "target_radius_px": cfg.target_radius_mm * view.scale,
+                   "centreline": "sim/centreline.csv"}]).to_csv(tmp_path / "index.csv", index=False)
+    out = open_store(import_endovascular(tmp_path / "index.csv", tmp_path / "imp.h5",
+                                         EndovascularImportConfig(frame_hw=(32, 32), canny=tuple(cfg.canny), raw_scale=4)))
+    got = out.read("sim", "frames")[0]
+    assert np.array_equal(got, expected)
+    # Canny at the stored size (the former importer) keeps far fewer contour pixels than the network was trained on
+    small = cv2.Canny(cv2.GaussianBlur(cv2.resize(raw, (32, 32), interpolation=cv2.INTER_AREA), (3, 3), 0), *cfg.canny)
+    assert (small == 255).sum() < 0.8 * (expected == 255).sum()
+
+
+def test_importer_refuses_a_recording_without_target_or_centre_line(tmp_path):
+    row = _write_recording(tmp_path, "r1")
+    for col in ("target_radius_px", "centreline"):
+        pd.DataFrame([{k: v for k, v in row.items() if k != col}]).to_csv(tmp_path / "index.csv", index=False)
+        with pytest.raises(DataValidationError, match=f"no '{col}'") as e:
+            import_endovascular(tmp_path / "index.csv", tmp_path / "imp.h5", EndovascularImportConfig(frame_hw=(32, 32)))
+        assert e.value.recording == "r1" and e.value.field == col and not (tmp_path / "imp.h5").exists()
+    grey = open_store(import_endovascular(tmp_path / "index.csv", tmp_path / "grey.h5",
+                                          EndovascularImportConfig(frame_hw=(32, 32), preprocess="grey")))
+    assert grey.read("r1", "frames").shape == (6, 32, 32)      # grey frames need no geometry
+
+
+def test_importer_resamples_a_steady_force_log_and_refuses_an_irregular_one(tmp_path):
+    row = _write_recording(tmp_path, "r1", force_hz=120.0)
+    pd.DataFrame([row]).to_csv(tmp_path / "index.csv", index=False)
+    store = open_store(import_endovascular(tmp_path / "index.csv", tmp_path / "imp.h5", EndovascularImportConfig(frame_hw=(32, 32))))
+    src = pd.read_csv(tmp_path / "r1" / "force.csv")
+    t = store.read("r1", "force_time_s")
+    assert np.allclose(np.diff(t), 1 / 90) and t[0] == src["time"].iloc[0]
+    assert np.allclose(store.read("r1", "force"), np.interp(t, src["time"], src["force"]), atol=1e-6)
+    last = np.searchsorted(src["time"].to_numpy(), t + 1e-12, side="right") - 1
+    assert np.array_equal(store.read("r1", "force_mode"), src["mode"].to_numpy()[last])
+    src.loc[40:, "time"] += 0.2                                  # a 0.2 s gap in the log
+    src.to_csv(tmp_path / "r1" / "force.csv", index=False)
+    with pytest.raises(DataValidationError, match="irregular force timing") as e:
+        import_endovascular(tmp_path / "index.csv", tmp_path / "imp2.h5", EndovascularImportConfig(frame_hw=(32, 32)))
+    assert e.value.field == "time" and "force.csv" in str(e.value)
 
 
 def test_importer_refuses_bad_mode_labels_naming_the_file(tmp_path):

@@ -230,18 +230,35 @@ def preprocess(raw: np.ndarray, ph: Phantom, target: np.ndarray, cfg: Mapping[st
     if c.view == "tip" and tip_xy is None:
         raise ValueError("render.preprocess: the tip view needs tip_xy")
     view = frame_view(ph, tip_xy if tip_xy is not None else np.zeros(2), h, w, c)
-    edges = cv2.Canny(cv2.GaussianBlur(raw, (5, 5), 0), c.canny[0], c.canny[1])
-    out = np.zeros_like(edges)
-    cv2.polylines(out, [view.px(ph.route_centreline)], False, CENTRELINE_GREY, max(1, c.raw_scale // 2))
-    out = np.maximum(out, edges)
+    out = contours_with_centreline(raw, c.canny, view.px(ph.route_centreline), c.raw_scale)
     target = np.asarray(target, float).reshape(2)
     if c.view == "full" or view.contains(target) or np.hypot(*(target - np.asarray(tip_xy, float))) <= c.target_radius_mm + 0.5 * c.tip_view_mm:
-        cv2.circle(out, tuple(int(v) for v in view.px(target)[0]), int(round(c.target_radius_mm * view.scale)), CONTOUR_GREY, max(1, c.raw_scale // 2))
+        draw_target(out, view.px(target)[0], c.target_radius_mm * view.scale, c.raw_scale)
     else:
         cv2.circle(out, tuple(int(v) for v in border_marker(view, target)), 3 * c.raw_scale // 2, CONTOUR_GREY, -1)
-    H, W = c.size
-    s = c.raw_scale
-    return np.ascontiguousarray(cv2.dilate(out[: H * s, : W * s], np.ones((s, s), np.uint8), anchor=(0, 0))[::s, ::s])   # s x s max-pool
+    return max_pool(out, c.raw_scale, c.size)
+
+
+def contours_with_centreline(raw: np.ndarray, canny: tuple[int, int], centreline_px: np.ndarray, raw_scale: int) -> np.ndarray:
+    """Canny contours (CONTOUR_GREY) of a raw grey frame (h, w) uint8 after a 5 x 5 Gaussian blur, over the
+    centre line polyline (n, 2) int px drawn at CENTRELINE_GREY, ``raw_scale // 2`` px wide (the paper's
+    preprocessing at the raw resolution; the simulator's and the importer's)."""
+    edges = cv2.Canny(cv2.GaussianBlur(raw, (5, 5), 0), int(canny[0]), int(canny[1]))
+    out = np.zeros_like(edges)
+    if len(centreline_px) > 1:
+        cv2.polylines(out, [np.asarray(centreline_px, np.int32)], False, CENTRELINE_GREY, max(1, raw_scale // 2))
+    return np.maximum(out, edges)
+
+
+def draw_target(out: np.ndarray, centre_px: np.ndarray, radius_px: float, raw_scale: int) -> None:
+    """The target area's circle (CONTOUR_GREY) on ``out`` in place."""
+    cv2.circle(out, tuple(int(v) for v in centre_px), int(round(radius_px)), CONTOUR_GREY, max(1, raw_scale // 2))
+
+
+def max_pool(out: np.ndarray, s: int, size: tuple[int, int]) -> np.ndarray:
+    """s x s max-pool of a raw-resolution frame to ``size`` (H, W) uint8 (thin contours survive)."""
+    H, W = size
+    return np.ascontiguousarray(cv2.dilate(out[: H * s, : W * s], np.ones((s, s), np.uint8), anchor=(0, 0))[::s, ::s])
 
 
 def border_marker(view: View, target: np.ndarray) -> np.ndarray:
