@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 from mlflow.tracking import MlflowClient
 
@@ -82,6 +83,8 @@ def test_train_and_evaluate_cli(tmp_path):
     assert (tables / "table1_alpha_from_runs.csv").exists() and (tables / "operating_curves.png").exists()
     matched = (tables / "matched_false_alarm_rate.md").read_text()
     assert "VALIDATION" in matched and "scleral_threshold_tuned_h500" in matched
+    equal = pd.read_csv(tables / "equal_test_false_alarm_rate.csv")
+    assert {"scleral_lstm_h500", "scleral_threshold_tuned_h500"} <= set(equal["experiment"]) and "deployed: beta_react" in equal.columns
 
     run_cli("evaluate.py", ["mode=checkpoint", f"checkpoint.path={ck}/scleral_lstm_h500/holdout/best.ckpt",
                             f"checkpoint.store={tmp_path}/data/scleral_smoke.h5"], tmp_path)

@@ -11,7 +11,7 @@ from datasets.scleral.datamodule import WarningTaskSpec
 from datasets.windows import WindowSpec
 from models.registry import NETS
 from models.scleral.baselines import InstantThresholdNet, KalmanForecastNet, LinearExtrapolationNet
-from pipelines.families.scleral.evaluation import EventScoring, cut_for_rate, evaluate_predictions, operating_curve
+from pipelines.families.scleral.evaluation import EventScoring, at_false_alarm_rate, cut_for_rate, evaluate_predictions, operating_curve
 from pipelines.families.scleral.matching import alarms_per_min
 from pipelines.families.scleral.tuning import best_f1_cut, tune_on_validation
 
@@ -124,6 +124,19 @@ def test_cut_for_rate_picks_the_most_sensitive_cut_within_the_budget():
     # below the cut with the most false alarms warnings merge into long runs: not an operating point
     merged = pd.DataFrame({"cut": [0.0, 0.1, 0.3, 0.5], "false_alarms_per_min": [0.2, 9.0, 3.0, 1.0]})
     assert cut_for_rate(merged, 2.0) == 0.5
+
+
+def test_at_false_alarm_rate_interpolates_the_test_curve_by_hand():
+    # a hand-built curve: the rising branch starts at cut 0.1 (9 / min); the merged cut 0.0 below it is ignored
+    curve = pd.DataFrame({"cut": [0.0, 0.1, 0.3, 0.5, 0.6, 0.7], "false_alarms_per_min": [0.2, 9.0, 3.0, 1.0, 1.0, 0.5],
+                          "beta": [1.0, 0.9, 0.7, 0.5, 0.3, 0.2], "beta_react": [1.0, 0.6, 0.4, 0.2, 0.1, 0.0],
+                          "warning_time_median_s": [0.5, 0.4, 0.3, 0.2, 0.2, 0.1]})
+    at = at_false_alarm_rate(curve, 2.0)
+    # between 1.0 / min (cuts 0.5 and 0.6 averaged: beta 0.4, beta_react 0.15) and 3.0 / min (0.7, 0.4), halfway
+    assert at["beta"] == pytest.approx((0.4 + 0.7) / 2) and at["beta_react"] == pytest.approx((0.15 + 0.4) / 2)
+    assert at["warning_time_median_s"] == pytest.approx(0.25) and at["false_alarms_per_min"] == 2.0
+    assert at_false_alarm_rate(curve, 9.0)["beta"] == pytest.approx(0.9)               # an end point itself
+    assert np.isnan(at_false_alarm_rate(curve, 0.1)["beta"]) and np.isnan(at_false_alarm_rate(curve, 12.0)["beta_react"])
 
 
 def test_alarms_per_min_counts_runs():

@@ -127,6 +127,21 @@ def rising_branch(curve: pd.DataFrame) -> pd.DataFrame:
     return c[c["cut"] >= peak]
 
 
+def at_false_alarm_rate(curve: pd.DataFrame, false_alarms_per_min: float,
+                        columns: tuple[str, ...] = ("beta", "beta_react", "warning_time_median_s")) -> dict[str, float]:
+    """``columns`` of a (test) operating curve interpolated linearly in the false-alarm rate at
+    ``false_alarms_per_min`` on its rising branch (cuts sharing a rate are averaged); NaN outside the
+    rates the branch reaches. With it predictors are compared at one common TEST false-alarm rate."""
+    c = rising_branch(curve)[["false_alarms_per_min", *columns]].dropna(subset=["false_alarms_per_min"])
+    g = c.groupby("false_alarms_per_min", sort=True).mean()
+    x = g.index.to_numpy(float)
+    out = {"false_alarms_per_min": float(false_alarms_per_min)}
+    inside = len(x) > 0 and x[0] <= false_alarms_per_min <= x[-1]
+    for col in columns:
+        out[col] = float(np.interp(false_alarms_per_min, x, g[col].to_numpy(float))) if inside else float("nan")
+    return out
+
+
 def cut_for_rate(curve: pd.DataFrame, false_alarms_per_min: float) -> float:
     """The most sensitive cut on the curve's rising branch (``rising_branch``) whose false-alarm rate
     is at most the target; the largest cut when no cut meets it."""

@@ -16,7 +16,7 @@ from datasets.store.reader import open_store
 from datasets.store.writer import atomic_write_text
 from models.checkpoint_io import load_lightning
 from models.scleral.warning_module import WarningModule
-from pipelines.families.scleral.evaluation import EventScoring, collect_predictions, evaluate_predictions, rising_branch
+from pipelines.families.scleral.evaluation import EventScoring, at_false_alarm_rate, collect_predictions, evaluate_predictions, rising_branch
 from pipelines.families.scleral.operating import MagnitudeCache, load_fold_predictions, operating_point
 from pipelines.families.scleral.plots import plot_operating_curves
 from pipelines.families.scleral.replay import CONDITIONS, replay_study
@@ -159,6 +159,25 @@ def write_operating_tables(df: pd.DataFrame, ops: dict, target: float, out: Path
                                       "the row reports TEST figures at that cut (the test false-alarm rate may differ); warning_share: share of test "
                                       "time warned; precision: per window. ** best beta_react of "
                                       "its group; margin: beta_react minus the strongest baseline's, paired over test users. " + " ".join(notes))
+    equal = []
+    for _, r in df.iterrows():
+        o = ops.get(r["experiment"])
+        if o is None:
+            continue
+        at = at_false_alarm_rate(o.curve, target)
+        equal.append({"experiment": r["experiment"], "model": r["model"], "horizon_ms": r["horizon_ms"], "protocol": r["protocol"],
+                      "beta": round(at["beta"], 3), "beta_react": round(at["beta_react"], 3),
+                      "warning_time_median_s": round(at["warning_time_median_s"], 3),
+                      "deployed: test false alarms / min": round(o.matched["false_alarms_per_min"], 2) if o.matched else float("nan"),
+                      "deployed: beta_react": round(o.matched["beta_react"], 3) if o.matched else float("nan")})
+    if equal:
+        paths += write_table(pd.DataFrame(equal), out / "equal_test_false_alarm_rate",
+                             title=f"Predictors at one TEST false-alarm rate ({target:g} /min), interpolated on each one's test curve",
+                             footnote=f"beta, beta_react and the median lead interpolated linearly in the false-alarm rate at {target:g} /min on each "
+                                      "predictor's pooled test operating curve (its rising branch): the operating points are equal, unlike the "
+                                      "matched table's, whose cuts are chosen on validation and whose test rates differ; NaN: the curve never "
+                                      "reaches that rate. 'deployed': the test figures at the validation-chosen cut (matched_false_alarm_rate), "
+                                      "the cut a deployment would use.")
     return paths
 
 
