@@ -20,7 +20,7 @@ from pipelines.families.scleral.evaluation import EventScoring, at_false_alarm_r
 from pipelines.families.scleral.operating import MagnitudeCache, load_fold_predictions, operating_point
 from pipelines.families.scleral.plots import plot_operating_curves
 from pipelines.families.scleral.replay import CONDITIONS, replay_study
-from pipelines.statistics import best_row, paired_margin
+from pipelines.statistics import best_row, paired_margin, wilson_interval
 from pipelines.tables import convergence_note, mean_sd, write_table
 from pipelines.tracking import FOLD_TAG, completed_experiment_runs, latest_parent_runs, named_experiment
 
@@ -149,7 +149,8 @@ def write_operating_tables(df: pd.DataFrame, ops: dict, target: float, out: Path
                      "beta": round(mt["beta"], 3), "beta_react": round(mt["beta_react"], 3),
                      "warning_time_median_s": round(mt["warning_time_median_s"], 3),
                      "false_alarms_per_min": round(mt["false_alarms_per_min"], 2), "warning_share": round(mt["warning_share"], 3),
-                     "precision": round(mt["precision"], 3), "_v": mt["beta_react"]})
+                     "precision": round(mt["precision"], 3), "beta_react 95% CI": _interval(mt["beta_react"], mt["n_events"]),
+                     "n_events": int(mt["n_events"]), "_v": mt["beta_react"]})
     if rows:
         table, notes = mark_and_margin(pd.DataFrame(rows), {e: o.matched_per_user for e, o in ops.items()}, "_v", "beta_react")
         paths += write_table(table, out / "matched_false_alarm_rate", title=f"Predictors at a common false-alarm rate ({target:g} /min)",
@@ -158,16 +159,19 @@ def write_operating_tables(df: pd.DataFrame, ops: dict, target: float, out: Path
                                       "(on the curve's rising branch, see evaluation.cut_for_rate); "
                                       "the row reports TEST figures at that cut (the test false-alarm rate may differ); warning_share: share of test "
                                       "time warned; precision: per window. ** best beta_react of "
-                                      "its group; margin: beta_react minus the strongest baseline's, paired over test users. " + " ".join(notes))
+                                      "its group; margin: beta_react minus the strongest baseline's, paired over test users; 95% CI: Wilson interval over "
+                                      "the n_events test events. " + " ".join(notes))
     equal = []
     for _, r in df.iterrows():
         o = ops.get(r["experiment"])
         if o is None:
             continue
         at = at_false_alarm_rate(o.curve, target)
+        at["n_events"] = int(o.curve["n_events"].max()) if "n_events" in o.curve else 0
         equal.append({"experiment": r["experiment"], "model": r["model"], "horizon_ms": r["horizon_ms"], "protocol": r["protocol"],
-                      "beta": round(at["beta"], 3), "beta_react": round(at["beta_react"], 3),
-                      "warning_time_median_s": round(at["warning_time_median_s"], 3),
+                      "beta": round(at["beta"], 3), "beta 95% CI": _interval(at["beta"], at["n_events"]),
+                      "beta_react": round(at["beta_react"], 3), "beta_react 95% CI": _interval(at["beta_react"], at["n_events"]),
+                      "warning_time_median_s": round(at["warning_time_median_s"], 3), "n_events": at["n_events"],
                       "deployed: test false alarms / min": round(o.matched["false_alarms_per_min"], 2) if o.matched else float("nan"),
                       "deployed: beta_react": round(o.matched["beta_react"], 3) if o.matched else float("nan")})
     if equal:
@@ -177,8 +181,16 @@ def write_operating_tables(df: pd.DataFrame, ops: dict, target: float, out: Path
                                       "predictor's pooled test operating curve (its rising branch): the operating points are equal, unlike the "
                                       "matched table's, whose cuts are chosen on validation and whose test rates differ; NaN: the curve never "
                                       "reaches that rate. 'deployed': the test figures at the validation-chosen cut (matched_false_alarm_rate), "
-                                      "the cut a deployment would use.")
+                                      "the cut a deployment would use. 95% CI: Wilson intervals over the n_events test events.")
     return paths
+
+
+def _interval(rate: float, n: float) -> str:
+    """'[lo-hi]' Wilson 95 % interval of an event share over ``n`` events ('-' when undefined)."""
+    if not (rate == rate) or not n:
+        return "-"
+    lo, hi = wilson_interval(min(max(float(rate), 0.0), 1.0) * float(n), int(n))
+    return f"[{lo:.3f}-{hi:.3f}]"
 
 
 def _ratio(m: dict, user: str) -> str:
