@@ -315,3 +315,16 @@ def test_sequence_plan_refuses_more_test_targets_per_cell_than_targets():
         sequence_plan(["Skin1"], [1], [75], [1.0], 1, [90], [1.0, 2.0, 3.0], 4)
     assert len(sequence_plan(["Skin1"], [1], [75], [1.0], 1, [90], [1.0, 2.0, 3.0], 3)) == 1 + 3
     assert len(sequence_plan(["Skin1"], [1], [75], [1.0], 1, [90], [1.0], 0)) == 1          # no test sequences (benchmarks)
+
+
+def test_preprocess_is_the_plain_formula_bit_for_bit():
+    """The in-place, contiguous preprocessing equals (frames / 255 - 0.5) * 2 on the permuted frames exactly,
+    resized or not, and leaves the caller's frames untouched."""
+    frames = torch.from_numpy(np.random.default_rng(0).integers(0, 256, (4, 24, 32, 3), dtype=np.uint8))
+    before = frames.clone()
+    ref = (frames.permute(0, 3, 1, 2).float() / 255.0 - 0.5) * 2.0
+    assert torch.equal(preprocess(frames, (24, 32)), ref)
+    small = torch.nn.functional.interpolate(frames.permute(0, 3, 1, 2).float() / 255.0, size=(12, 16), mode="bilinear",
+                                            align_corners=False, antialias=True)
+    assert torch.equal(preprocess(frames, (12, 16)), (small - 0.5) * 2.0)
+    assert torch.equal(frames, before)

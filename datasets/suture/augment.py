@@ -46,9 +46,11 @@ def augment(img: torch.Tensor, spec: AugmentSpec) -> torch.Tensor:
 
 def preprocess(frames: torch.Tensor, input_hw: tuple[int, int], spec: AugmentSpec | None = None) -> torch.Tensor:
     """(B, H, W, 3) uint8 -> (B, 3, h, w) float in [-1, 1]; augmented when ``spec`` is given and enabled."""
-    x = frames.permute(0, 3, 1, 2).float() / 255.0
+    # contiguous NCHW first, then in place: the same arithmetic as (x / 255 - 0.5) * 2 on the permuted view,
+    # bit for bit, at a third of the cost (elementwise ops on the permuted strides dominated a cached batch)
+    x = frames.permute(0, 3, 1, 2).contiguous().float().div_(255.0)
     if spec is not None and spec.enabled:
         x = torch.stack([augment(im, spec) for im in x])
     if tuple(x.shape[-2:]) != tuple(input_hw):
         x = torch.nn.functional.interpolate(x, size=tuple(input_hw), mode="bilinear", align_corners=False, antialias=True)
-    return (x - 0.5) * 2.0
+    return x.sub_(0.5).mul_(2.0)
