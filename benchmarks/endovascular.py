@@ -5,7 +5,9 @@
    planner drives the wire in a designed and a medical phantom; goal >= 10x (ratio = factor / 10).
    The detail gives physics steps per second and the coarse (the default chain's, 8 + 3 capsules at
    1/180 s) and fine resolutions' factors.
-2. The per-decision cost of the CNN policy (render + preprocess of the tip view + the action network's
+2. The real-time factor with the CNN policy in the loop (render + network before every action), at the
+   chain's coarse resolution, against the same phantoms driven without it; goal >= 10x.
+3. The per-decision cost of the CNN policy (render + preprocess of the tip view + the action network's
    forward pass at 64 x 64, one thread) against the physics of one action (a push: 0.25 s robot time); skipped
    when models.endovascular is absent.
 """
@@ -93,6 +95,41 @@ def policy_cost(reps: int) -> dict[str, float] | None:
     return {"decide_ms": decide_ms, "push_ms": push_ms}
 
 
+def real_time_factor_with_cnn(resolution: str, n_actions: int) -> dict[str, float] | None:
+    """Robot seconds per wall second with the CNN policy in the loop: every decision renders the 64 x 64 tip
+    view and runs the action network (random weights: the cost, not the skill, one thread), then the
+    phantom executes the chosen action; the same phantoms as ``real_time_factor``."""
+    try:
+        from models.endovascular.networks import ActionNet
+    except ImportError:
+        return None
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        torch.manual_seed(0)
+        net = ActionNet((64, 64)).eval()
+        cfg, render = PhysicsConfig.from_config(RESOLUTIONS[resolution]), RenderConfig(size=(64, 64), view="tip")
+        robot_s = wall = 0.0
+        for kind, case in (("designed_1", "II(b)"), ("medical", "I(a)")):
+            ph = make_phantom(kind, 0, 0)
+            sim = GuidewireSim(ph, cfg, 0)
+            sim.reset(make_scenario(ph, case, np.random.default_rng(0)).start)
+            rng = np.random.default_rng(0)
+            t0 = time.perf_counter()
+            for _ in range(n_actions):
+                if sim.reached_target():
+                    break
+                img = observe(sim, render, rng)
+                with torch.inference_mode():
+                    action = int(net(torch.from_numpy(img).float().div(255.0)[None, None]).argmax())
+                sim.apply(action)
+            wall += time.perf_counter() - t0
+            robot_s += sim.time_s
+    finally:
+        torch.set_num_threads(before)
+    return {"rtf": robot_s / wall}
+
+
 def rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
     n = 40 if quick else 200
     d = real_time_factor("default", n)
@@ -101,6 +138,11 @@ def rows(tmp: Path, quick: bool) -> list[tuple[str, float, str, str]]:
     out = [("guidewire phantom real-time factor / 10x (default resolution)", d["rtf"] / 10.0, ">= 1 (higher is faster)",
             f"{d['rtf']:.1f}x real time, {d['steps_per_s']:.0f} steps/s, {d['ms_per_action']:.1f} ms per action (12+4 capsules, "
             f"1/270 s, 1 core); coarse (8+3, 1/180 s, the default chain's): {c['rtf']:.1f}x; fine (24+6, 1/450 s): {f['rtf']:.1f}x")]
+    loop = real_time_factor_with_cnn("coarse", n)
+    if loop is not None:
+        out.append(("guidewire phantom real-time factor with the CNN policy in the loop / 10x (coarse, the chain's)", loop["rtf"] / 10.0,
+                    ">= 1 (higher is faster)", f"{loop['rtf']:.1f}x real time with a render + ActionNet decision before every action "
+                    f"(without the policy, the expert's: {c['rtf']:.1f}x; 1 core, 1 torch thread)"))
     p = policy_cost(10 if quick else 50)
     if p is not None:
         out.append(("CNN policy decision / physics of one push", p["decide_ms"] / p["push_ms"], "the policy's share (lower is cheaper)",
