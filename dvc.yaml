@@ -62,38 +62,54 @@ stages:
       - reports/metrics/scleral_lstm_h250.json
       - reports/metrics/scleral_rnn_h500.json
 
-  train:
-    foreach:
-      - scleral_kalman_h500
-      - scleral_threshold_h500
-      - scleral_threshold_tuned_h500
-      - scleral_extrapolation_h500
-      - scleral_threshold_tuned_h250
-      - scleral_extrapolation_h250
-    do:
-      cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
-      deps:
-        - data/scleral_${size}.h5
-        - train.py
-        - datasets
-        - models
-        - pipelines
-        - conf/train.yaml
-        - conf/dataset
-        - conf/datamodule
-        - conf/model
-        - conf/protocol
-        - conf/trainer
-        - conf/callbacks
-        - conf/experiment/base
-        - conf/experiment/${item}.yaml
-      params:
-        - size
-      outs:
-        - checkpoints/${item}
-        - reports/${item}
-      metrics:
-        - reports/metrics/${item}.json
+  # The trivial baselines (and the Kalman forecaster), two experiments at a time on the 2 cores (torch on one thread each;
+  # xargs -P 2: the stage fails when one of them does).
+  train_scleral_baselines:
+    cmd: >-
+      sh -c 'printf "%s\n" scleral_kalman_h500 scleral_threshold_h500 scleral_threshold_tuned_h500 scleral_extrapolation_h500 scleral_threshold_tuned_h250 scleral_extrapolation_h250 |
+      xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
+    deps:
+      - data/scleral_${size}.h5
+      - train.py
+      - datasets
+      - models
+      - pipelines
+      - conf/train.yaml
+      - conf/dataset
+      - conf/datamodule
+      - conf/model
+      - conf/protocol
+      - conf/trainer
+      - conf/callbacks
+      - conf/experiment/base
+      - conf/experiment/scleral_kalman_h500.yaml
+      - conf/experiment/scleral_threshold_h500.yaml
+      - conf/experiment/scleral_threshold_tuned_h500.yaml
+      - conf/experiment/scleral_extrapolation_h500.yaml
+      - conf/experiment/scleral_threshold_tuned_h250.yaml
+      - conf/experiment/scleral_extrapolation_h250.yaml
+    params:
+      - size
+    outs:
+      - checkpoints/scleral_kalman_h500
+      - reports/scleral_kalman_h500
+      - checkpoints/scleral_threshold_h500
+      - reports/scleral_threshold_h500
+      - checkpoints/scleral_threshold_tuned_h500
+      - reports/scleral_threshold_tuned_h500
+      - checkpoints/scleral_extrapolation_h500
+      - reports/scleral_extrapolation_h500
+      - checkpoints/scleral_threshold_tuned_h250
+      - reports/scleral_threshold_tuned_h250
+      - checkpoints/scleral_extrapolation_h250
+      - reports/scleral_extrapolation_h250
+    metrics:
+      - reports/metrics/scleral_kalman_h500.json
+      - reports/metrics/scleral_threshold_h500.json
+      - reports/metrics/scleral_threshold_tuned_h500.json
+      - reports/metrics/scleral_extrapolation_h500.json
+      - reports/metrics/scleral_threshold_tuned_h250.json
+      - reports/metrics/scleral_extrapolation_h250.json
 
   replay:
     cmd: python evaluate.py mode=replay size=${size} replay.reps=${replay_reps} replay.users=[${replay_users}]
@@ -171,39 +187,58 @@ stages:
       - data/perforation_${size}.h5
       - data/perforation_${size}.manifest.csv
 
+  # Table I, the online detector, the GRU, the force-only SVM, the force-ratio rule and its oracle ceilings, two experiments
+  # at a time on the 2 cores (xargs -P 2: the stage fails when one of them does).
   train_perforation:
-    foreach:
-      - perforation_table1
-      - perforation_online
-      - perforation_gru
-      - perforation_svm_force_only
-      - perforation_force_ratio
-      - perforation_oracle_fp
-      - perforation_oracle_stiffness
-    do:
-      cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
-      deps:
-        - data/perforation_${size}.h5
-        - train.py
-        - datasets
-        - models
-        - pipelines
-        - conf/train.yaml
-        - conf/dataset
-        - conf/datamodule
-        - conf/model
-        - conf/protocol
-        - conf/trainer
-        - conf/callbacks
-        - conf/experiment/base
-        - conf/experiment/${item}.yaml
-      params:
-        - size
-      outs:
-        - checkpoints/${item}
-        - reports/${item}
-      metrics:
-        - reports/metrics/${item}.json
+    cmd: >-
+      sh -c 'printf "%s\n" perforation_table1 perforation_online perforation_gru perforation_svm_force_only perforation_force_ratio perforation_oracle_fp perforation_oracle_stiffness |
+      xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
+    deps:
+      - data/perforation_${size}.h5
+      - train.py
+      - datasets
+      - models
+      - pipelines
+      - conf/train.yaml
+      - conf/dataset
+      - conf/datamodule
+      - conf/model
+      - conf/protocol
+      - conf/trainer
+      - conf/callbacks
+      - conf/experiment/base
+      - conf/experiment/perforation_table1.yaml
+      - conf/experiment/perforation_online.yaml
+      - conf/experiment/perforation_gru.yaml
+      - conf/experiment/perforation_svm_force_only.yaml
+      - conf/experiment/perforation_force_ratio.yaml
+      - conf/experiment/perforation_oracle_fp.yaml
+      - conf/experiment/perforation_oracle_stiffness.yaml
+    params:
+      - size
+    outs:
+      - checkpoints/perforation_table1
+      - reports/perforation_table1
+      - checkpoints/perforation_online
+      - reports/perforation_online
+      - checkpoints/perforation_gru
+      - reports/perforation_gru
+      - checkpoints/perforation_svm_force_only
+      - reports/perforation_svm_force_only
+      - checkpoints/perforation_force_ratio
+      - reports/perforation_force_ratio
+      - checkpoints/perforation_oracle_fp
+      - reports/perforation_oracle_fp
+      - checkpoints/perforation_oracle_stiffness
+      - reports/perforation_oracle_stiffness
+    metrics:
+      - reports/metrics/perforation_table1.json
+      - reports/metrics/perforation_online.json
+      - reports/metrics/perforation_gru.json
+      - reports/metrics/perforation_svm_force_only.json
+      - reports/metrics/perforation_force_ratio.json
+      - reports/metrics/perforation_oracle_fp.json
+      - reports/metrics/perforation_oracle_stiffness.json
 
   exploration:
     cmd: python evaluate.py dataset=perforation mode=exploration size=${size}
