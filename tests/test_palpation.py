@@ -138,6 +138,30 @@ def test_feature_cache_encodes_once(store, tmp_path):
     assert first[seqs[0].rec_id].shape == (24, 512)
 
 
+def test_feature_cache_fills_shared_with_another_process(store, tmp_path):
+    """A recording whose lock another filler holds is not encoded here: it is read once the other has
+    written it, the rest are encoded (no recording encoded twice, the same features as one filler)."""
+    import threading
+
+    spec = SequenceSpec(6.0)
+    seqs = [load_sequence(store, r, spec) for r in store.recording_ids[:3]]
+    other = FeatureCache(tmp_path / "shared", "resnet18", "none", 32, store, 6.0)
+    mine = FeatureCache(tmp_path / "shared", "resnet18", "none", 32, store, 6.0)
+    result = {}
+    with other._claim(seqs[0].rec_id) as held:
+        assert held
+        worker = threading.Thread(target=lambda: result.update(mine.fill(seqs, progress=False)))
+        worker.start()
+        while not all(mine.path(s.rec_id).exists() for s in seqs[1:]):
+            worker.join(0.05)
+        other.features(seqs[0])                    # the other filler writes its recording, then lets go
+    worker.join(30)
+    assert not worker.is_alive() and mine.misses == 2 and other.misses == 1
+    alone = FeatureCache(tmp_path / "alone", "resnet18", "none", 32, store, 6.0).fill(seqs, progress=False)
+    for s in seqs:
+        np.testing.assert_array_equal(result[s.rec_id], alone[s.rec_id])
+
+
 def test_datamodule_refuses_an_absent_input(store, tmp_path):
     import json
     import shutil

@@ -4,9 +4,13 @@ the tool kinematics (when logged), the tissue's Young's modulus and the force ta
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import logging
 import os
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -150,10 +154,46 @@ class FeatureCache:
         return feats
 
     def fill(self, seqs: list[Sequence], progress: bool = True) -> dict[str, np.ndarray]:
+        """The features of every sequence, encoding the missing ones. Processes filling the same cache at
+        once share the work: each encodes a recording only under its lock (``.<rec>.npy.lock``, taken
+        without waiting), skips the ones another process holds and reads them once written."""
         todo = [s for s in seqs if not self.path(s.rec_id).exists()]
-        out = {}
-        for s in tqdm(seqs, desc=f"features {self.backbone_name}", disable=not progress or not todo):
-            out[s.rec_id] = self.features(s)
-        if todo:
-            log.info("feature cache %s: %d recordings encoded, %d reused", self.dir, len(todo), len(seqs) - len(todo))
+        encoded = 0
+        bar = tqdm(total=len(todo), desc=f"features {self.backbone_name}", disable=not progress or not todo)
+        while todo:
+            waiting = []
+            for s in todo:
+                if self.path(s.rec_id).exists():
+                    bar.update(1)
+                    continue
+                with self._claim(s.rec_id) as mine:
+                    if mine and not self.path(s.rec_id).exists():
+                        self.features(s)
+                        encoded += 1
+                if self.path(s.rec_id).exists():
+                    bar.update(1)
+                else:
+                    waiting.append(s)   # another process is encoding it
+            if waiting and len(waiting) == len(todo):
+                time.sleep(0.2)
+            todo = waiting
+        bar.close()
+        out = {s.rec_id: self.features(s) for s in seqs}
+        if encoded:
+            log.info("feature cache %s: %d recordings encoded here, %d reused", self.dir, encoded, len(seqs) - encoded)
         return out
+
+    @contextmanager
+    def _claim(self, rec_id: str) -> Iterator[bool]:
+        """Whether this process holds the recording's encoding lock (non-blocking ``flock``)."""
+        self.dir.mkdir(parents=True, exist_ok=True)
+        with open(self.dir / f".{rec_id}.npy.lock", "w") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                yield False
+                return
+            try:
+                yield True
+            finally:
+                fcntl.flock(fh, fcntl.LOCK_UN)
