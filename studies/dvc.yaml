@@ -62,3 +62,24 @@ stages:
     outs:
       - studies/runs/scleral_kfold
       - studies/reports/scleral_kfold
+  # Palpation Table II's backbones without offline ImageNet weights (random, seeded, frozen, at 32 px) beside the
+  # default model and the baselines (experiment=palpation_table2_backbones, ~8 min on one core); tables from mlflow
+  palpation_backbones:
+    wdir: ..
+    cmd: >-
+      python train.py experiment=palpation_table2_backbones size=${size} trainer.enable_progress_bar=false
+      paths.checkpoint_dir=studies/runs/palpation_backbones/checkpoints paths.report_dir=studies/runs/palpation_backbones/reports
+      paths.metrics_file=studies/runs/palpation_backbones/reports/metrics.json
+      && python evaluate.py dataset=palpation mode=tables size=${size} name=palpation_table2_backbones
+      paths.report_dir=studies/reports/palpation_backbones
+    deps:
+      - data/palpation_${size}.h5
+      - train.py
+      - evaluate.py
+      - datasets
+      - models
+      - pipelines
+      - conf
+    outs:
+      - studies/runs/palpation_backbones
+      - studies/reports/palpation_backbones

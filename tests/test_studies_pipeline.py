@@ -30,5 +30,5 @@ def test_no_experiment_in_both_pipelines():
     stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"].values()
     main = " ".join(cmd for cmd, _ in _commands("dvc.yaml").values())
     main += " " + " ".join(str(x) for st in stages for x in st.get("foreach", []))
-    for exp in ("suture_table2_imagenet", "scleral_kfold_lstm_h500", "scleral_kfold_threshold_tuned_h500"):
+    for exp in ("suture_table2_imagenet", "scleral_kfold_lstm_h500", "scleral_kfold_threshold_tuned_h500", "palpation_table2_backbones"):
         assert exp not in main, exp

@@ -3,12 +3,7 @@
 # 100 % of every fold's training recordings.
 experiment: palpation_table2
 fractions: [0.25, 0.5, 1.0]
-overrides:   # the two rows only (the other variants of the table are not needed here)
-  - "~protocol.variants.Dense-BiLSTM"
-  - "~protocol.variants.Res-BiLSTM"
-  - "~protocol.variants.Mobile-BiLSTM"
-  - "~protocol.variants.DenseNet"
-  - "~protocol.variants.Dense-LSTM"
+overrides:   # the rows of the study only (the other variants of the table are not needed here)
   - "~protocol.variants.Mean"
   - "~protocol.variants.Ridge-Grey8"
   # the same network without the video (Table III's no_video): how the video's share moves with the recordings

@@ -1,7 +1,7 @@
 # @package _global_
 # Table II: architectures (backbone x temporal model), 5-fold balanced CV, with the trivial
-# baselines run by the same folds and metrics. The CPU default runs a documented subset of light
-# backbones at 32 x 32; `size=paper` with the paper's nine (see README).
+# baselines run by the same folds and metrics: the default model (Lite0-BiLSTM, ImageNet) here; the random-init
+# backbones at 32 x 32 in palpation_table2_backbones (studies pipeline); `size=paper` with the paper's nine (see README).
 defaults:
   - base/palpation
   - override /protocol: variants
@@ -13,13 +13,10 @@ tables:
   reference_rule: preregistered  # or best_on_test: the paper's choice (highest mean test R² of Fz), labelled so
 protocol:
   variants:
-    # ImageNet weights offline (the default model); the others have no offline weights: random, seeded, frozen, at 32 px
+    # ImageNet weights offline (the default model). The backbones without offline weights (random, seeded, frozen, at 32 px:
+    # Dense-BiLSTM, Res-BiLSTM, Mobile-BiLSTM, DenseNet, Dense-LSTM) are experiment palpation_table2_backbones, in the
+    # studies pipeline (studies/dvc.yaml): about 7 of make repro's 30 minutes on 2 cores
     Lite0-BiLSTM: {overrides: [model.backbone=efficientnet_lite0, model.weights=imagenet, model.temporal=bilstm]}
-    Dense-BiLSTM: {overrides: [model.backbone=densenet201, model.weights=none, model.input_size=32, model.temporal=bilstm]}
-    Res-BiLSTM: {overrides: [model.backbone=resnet18, model.weights=none, model.input_size=32, model.temporal=bilstm]}
-    Mobile-BiLSTM: {overrides: [model.backbone=mobilenet_v3_small, model.weights=none, model.input_size=32, model.temporal=bilstm]}
-    DenseNet: {overrides: [model.backbone=densenet201, model.weights=none, model.input_size=32, model.temporal=none]}
-    Dense-LSTM: {overrides: [model.backbone=densenet201, model.weights=none, model.input_size=32, model.temporal=lstm]}
     # trivial baselines (models/palpation/baselines.py): same folds, same metric code
     Mean: {overrides: [model.estimator.kind=mean, model.inputs.video=false, model.inputs.imu=false, model.inputs.modulus=false]}
     Ridge-IMU: {overrides: [model.estimator.kind=ridge_imu, model.inputs.video=false]}
