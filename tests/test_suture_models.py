@@ -154,4 +154,9 @@ def test_table2_verdict_follows_the_sign_of_the_margin():
     for v in (90, 65, 55, 30):
         m[f"rmse_proposed.v{v}"] = m[f"rmse_ridge_position.v{v}"] + 0.1
     _, verdict = table2([m], [90, 65, 55, 30])
-    assert "does not beat the strongest baseline" in verdict and "margin -0.1000 N" in verdict
+    assert "loses to the strongest baseline" in verdict and "margin -0.1000 N" in verdict
+    # a positive mean margin within the spread over the views is a tie, not a win
+    for k, v in zip((90, 65, 55, 30), (-0.2, 0.3, -0.25, 0.2), strict=True):
+        m[f"rmse_proposed.v{k}"] = m[f"rmse_ridge_position.v{k}"] + v
+    _, verdict = table2([m], [90, 65, 55, 30])
+    assert "ties (no significant difference with) the strongest baseline" in verdict

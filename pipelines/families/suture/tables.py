@@ -156,7 +156,9 @@ def table2(folds: list[dict[str, float]], table_views: list[int]) -> tuple[pd.Da
         if mg is None or mg.n == 0:
             verdict = f"The best row is {LABELS[best]}."
         else:
-            outcome = "beats" if mg.diff > 0 else "does not beat"
+            # a verdict needs the paired test: a positive mean margin within the spread over views is a tie
+            significant = (mg.p == mg.p and mg.p < 0.05) or (mg.sd == 0 and mg.diff != 0)   # every view agrees
+            outcome = ("beats" if mg.diff > 0 else "loses to") if significant else "ties (no significant difference with)"
             verdict = (f"The best row is {LABELS[best]}; on the test views the proposed network {outcome} the strongest baseline "
                        f"({LABELS[base]}): margin {mg.describe(4, ' N')} in RMSE per test view (positive: the proposed network is better).")
     return pd.DataFrame(rows), chosen + " " + verdict
