@@ -21,8 +21,8 @@ Excitation gating (``gate`` > 0; 0 is the paper's plain RLS): a sample whose sca
 norm |u / scale| is below ``gate`` leaves the weights and P unchanged, so the estimate holds its
 last well-excited value while the instrument is (nearly) still instead of fitting the sensor noise
 of a regressor close to zero with a wound-up P. This is conditional updating, the dead zone on
-excitation of adaptive control (Astrom and Wittenmark, Adaptive Control, 2nd ed., Sec. 11.2,
-"conditional updating"; Ioannou and Sun, Robust Adaptive Control, Sec. 8.5).
+excitation of adaptive control (Astrom and Wittenmark, Adaptive Control, on
+"conditional updating"; Ioannou and Sun, Robust Adaptive Control, on dead zones).
 
 ``RLSStream`` (one sample at a time, the online detector) and ``rls_batch`` (a whole recording)
 are one implementation.
