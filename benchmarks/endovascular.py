@@ -15,6 +15,8 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -61,54 +63,60 @@ def real_time_factor(resolution: str, n_actions: int) -> dict[str, float]:
     return {"rtf": robot_s / wall, "steps_per_s": steps / wall, "ms_per_action": 1000 * wall / max(actions, 1)}
 
 
-def policy_cost(reps: int) -> dict[str, float] | None:
-    """Milliseconds of one CNN decision (render + network) and of one push's physics."""
+TIP_VIEW = RenderConfig(size=(64, 64), view="tip")
+
+
+@contextmanager
+def _cnn_policy() -> Iterator[Callable[[GuidewireSim, np.random.Generator], int] | None]:
+    """One CNN decision (render the 64 x 64 tip view + ActionNet, random weights: the cost, not the skill)
+    as a function of (sim, rng) -> action, on one torch thread while inside; None when models.endovascular is absent."""
     try:
         from models.endovascular.networks import ActionNet
     except ImportError:
-        return None
+        yield None
+        return
     before = torch.get_num_threads()
     torch.set_num_threads(1)
+    torch.manual_seed(0)
+    net = ActionNet((64, 64)).eval()
+
+    def decide(sim: GuidewireSim, rng: np.random.Generator) -> int:
+        img = observe(sim, TIP_VIEW, rng)
+        with torch.inference_mode():
+            return int(net(torch.from_numpy(img).float().div(255.0)[None, None]).argmax())
+
     try:
-        ph = make_phantom("designed_1", 0, 0)
-        sim = GuidewireSim(ph, None, 0)
-        net = ActionNet((64, 64)).eval()
+        yield decide
+    finally:
+        torch.set_num_threads(before)
+
+
+def policy_cost(reps: int) -> dict[str, float] | None:
+    """Milliseconds of one CNN decision (render + network) and of one push's physics."""
+    with _cnn_policy() as decide:
+        if decide is None:
+            return None
+        sim = GuidewireSim(make_phantom("designed_1", 0, 0), None, 0)
         rng = np.random.default_rng(0)
-        cfg = RenderConfig(size=(64, 64), view="tip")
-
-        def decide() -> None:
-            img = observe(sim, cfg, rng)
-            with torch.inference_mode():
-                net(torch.from_numpy(img).float().div(255.0)[None, None])
-
-        decide()
+        decide(sim, rng)
         t0 = time.perf_counter()
         for _ in range(reps):
-            decide()
+            decide(sim, rng)
         decide_ms = 1000 * (time.perf_counter() - t0) / reps
         t0 = time.perf_counter()
         for _ in range(reps):
             sim.apply(0)
         push_ms = 1000 * (time.perf_counter() - t0) / reps
-    finally:
-        torch.set_num_threads(before)
     return {"decide_ms": decide_ms, "push_ms": push_ms}
 
 
 def real_time_factor_with_cnn(resolution: str, n_actions: int) -> dict[str, float] | None:
-    """Robot seconds per wall second with the CNN policy in the loop: every decision renders the 64 x 64 tip
-    view and runs the action network (random weights: the cost, not the skill, one thread), then the
-    phantom executes the chosen action; the same phantoms as ``real_time_factor``."""
-    try:
-        from models.endovascular.networks import ActionNet
-    except ImportError:
-        return None
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        torch.manual_seed(0)
-        net = ActionNet((64, 64)).eval()
-        cfg, render = PhysicsConfig.from_config(RESOLUTIONS[resolution]), RenderConfig(size=(64, 64), view="tip")
+    """Robot seconds per wall second with the CNN policy in the loop: every decision renders the tip view and
+    runs the action network, then the phantom executes the chosen action; the same phantoms as ``real_time_factor``."""
+    cfg = PhysicsConfig.from_config(RESOLUTIONS[resolution])
+    with _cnn_policy() as decide:
+        if decide is None:
+            return None
         robot_s = wall = 0.0
         for kind, case in (("designed_1", "II(b)"), ("medical", "I(a)")):
             ph = make_phantom(kind, 0, 0)
@@ -119,14 +127,9 @@ def real_time_factor_with_cnn(resolution: str, n_actions: int) -> dict[str, floa
             for _ in range(n_actions):
                 if sim.reached_target():
                     break
-                img = observe(sim, render, rng)
-                with torch.inference_mode():
-                    action = int(net(torch.from_numpy(img).float().div(255.0)[None, None]).argmax())
-                sim.apply(action)
+                sim.apply(decide(sim, rng))
             wall += time.perf_counter() - t0
             robot_s += sim.time_s
-    finally:
-        torch.set_num_threads(before)
     return {"rtf": robot_s / wall}
 
 

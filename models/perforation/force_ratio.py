@@ -54,7 +54,8 @@ class ForceRatioRule:
         mean (the deployable rule), its own ``f_p`` (the f_p oracle) or the one its true stiffness
         predicts (the stiffness oracle)."""
         if self.oracle is None:
-            return self.thresholds_N[0] / self.alpha_1
+            self.thresholds_N   # raises when not fitted
+            return float(self.f_p_ref)
         if self.oracle == "f_p":
             if f_p is None or not f_p > 0:
                 raise ValueError(f"the f_p oracle needs the demonstration's own force at perforation, got {f_p}")
@@ -66,8 +67,8 @@ class ForceRatioRule:
         a, b = self.log_fit
         return float(np.exp(a + b * np.log(stiffness_scale)))
 
-    def predict_force_with(self, f_hat: np.ndarray, f_ref: float) -> np.ndarray:
-        """(N,) int levels of (N,) estimated forces against alpha_1 / alpha_2 x ``f_ref`` (N)."""
+    def predict_force_with(self, f_hat: np.ndarray, f_ref: float | np.ndarray) -> np.ndarray:
+        """(N,) int levels of (N,) estimated forces against alpha_1 / alpha_2 x ``f_ref`` (N; one value or one per sample)."""
         f = np.asarray(f_hat, dtype=float)
         return (f >= self.alpha_1 * f_ref).astype(np.int64) + (f >= self.alpha_2 * f_ref).astype(np.int64)
 
@@ -87,9 +88,8 @@ class ForceRatioRule:
 
     def predict_force(self, f_hat: np.ndarray) -> np.ndarray:
         """(N,) int levels of the (N,) estimated forces (N)."""
-        lo, hi = self.thresholds_N
-        f = np.asarray(f_hat, dtype=float)
-        return (f >= lo).astype(np.int64) + (f >= hi).astype(np.int64)
+        self.thresholds_N   # raises when not fitted
+        return self.predict_force_with(f_hat, self.f_p_ref)
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)

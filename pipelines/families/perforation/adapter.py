@@ -62,13 +62,14 @@ def prediction_frame(preds: list[dict[str, Any]], rec_ids: list[str], t_offset: 
                          "y": cat["y"].astype(int), "pred": cat["pred"].astype(int)})
 
 
-def _test_predictions(dm: PerforationDataModule, predict: Callable[[np.ndarray], np.ndarray]) -> list[dict[str, Any]]:
-    """Predictions of every test sample (event-free recordings included, y = ``EVENT_FREE``): offline
-    features, and (when training used smoothed features) forward-filter ("online") features too."""
+def _test_predictions(dm: PerforationDataModule, predict: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> list[dict[str, Any]]:
+    """Predictions ``predict(X, rec)`` of every test sample (event-free recordings included, y =
+    ``EVENT_FREE``; ``rec`` the sample's index into ``dm.ids["test"]``): offline features, and (when
+    training used smoothed features) forward-filter ("online") features too."""
     out = []
     for online in (False, True) if dm.train_features == "smoother" else (False,):
         X, y, rec, t = dm.arrays("test", online=online, include_event_free=True)
-        out.append({"pred": predict(X), "y": y, "rec": rec, "t": t, "online": online})
+        out.append({"pred": predict(X, rec), "y": y, "rec": rec, "t": t, "online": online})
     return out
 
 
@@ -115,7 +116,7 @@ class SVMFoldEstimator:
         self.svm.meta = {**_fold_meta(dm), "grid": scores}
 
     def predict_fold(self, dm: PerforationDataModule) -> list[dict[str, Any]]:
-        return _test_predictions(dm, self.svm.predict)
+        return _test_predictions(dm, lambda X, _: self.svm.predict(X))
 
     def save(self, path: str | Path) -> Path:
         return self.svm.save(path)
@@ -150,17 +151,9 @@ class ForceRatioFoldEstimator:
     def predict_fold(self, dm: PerforationDataModule) -> list[dict[str, Any]]:
         col = FEATURES.index("f_hat")
         if self.rule.oracle is None:
-            return _test_predictions(dm, lambda X: self.rule.predict_force(X[:, col]))
+            return _test_predictions(dm, lambda X, _: self.rule.predict_force(X[:, col]))
         refs = np.array([self._reference(dm, rid) for rid in dm.ids["test"]])
-        out = []
-        for online in (False, True) if dm.train_features == "smoother" else (False,):
-            X, y, rec, t = dm.arrays("test", online=online, include_event_free=True)
-            pred = np.zeros(len(y), np.int64)
-            for i in np.unique(rec):
-                sel = rec == i
-                pred[sel] = self.rule.predict_force_with(X[sel, col], refs[i])
-            out.append({"pred": pred, "y": y, "rec": rec, "t": t, "online": online})
-        return out
+        return _test_predictions(dm, lambda X, rec: self.rule.predict_force_with(X[:, col], refs[rec]))
 
     def _reference(self, dm: PerforationDataModule, rid: str) -> float:
         """The privileged f_p reference (N) of test recording ``rid`` (its own manifest row only)."""
