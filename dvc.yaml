@@ -2,7 +2,7 @@
 # Perforation: simulate_perforation -> train_perforation -> exploration (Table II) -> perforation_tables (Table I)
 # Palpation: simulate_palpation -> train_palpation (Tables II-IV, features cached in data/feature_cache) -> palpation_tables
 # Suture: simulate_suture -> train_suture (Tables 1 and 2, traces) -> suture_tables
-# Endovascular: simulate_endovascular -> train_endovascular (offline accuracy) -> endovascular_navigation (closed loop: Table 1, case III) -> endovascular_tables
+# Endovascular: simulate_endovascular -> train_endovascular (offline accuracy) -> endovascular_dagger (BC + DAgger rounds) -> endovascular_navigation (closed loop: Table 1, case III) -> endovascular_tables
 stages:
   simulate:
     cmd: python -m datasets.simulate dataset=scleral size=${size}
@@ -470,10 +470,41 @@ stages:
       metrics:
         - reports/metrics/${item}.json
 
+  endovascular_dagger:
+    cmd: python evaluate.py dataset=endovascular mode=dagger size=${size} progress=false
+    deps:
+      - data/endovascular_${size}.h5
+      - checkpoints/endovascular_table1
+      - reports/endovascular_table1
+      - evaluate.py
+      - train.py
+      - datasets
+      - models
+      - pipelines
+      - conf/evaluate.yaml
+      - conf/train.yaml
+      - conf/studies/endovascular.yaml
+      - conf/dataset/endovascular.yaml
+      - conf/datamodule
+      - conf/model
+      - conf/trainer
+      - conf/callbacks
+      - conf/experiment/base
+      - conf/experiment/endovascular_table1.yaml
+    params:
+      - size
+    outs:
+      - checkpoints/endovascular_dagger:
+          persist: true      # the rounds' work folder: a killed run resumes at its last finished round
+      - reports/endovascular_dagger
+    metrics:
+      - reports/metrics/endovascular_dagger.json
+
   endovascular_navigation:
     cmd: python evaluate.py dataset=endovascular mode=navigation size=${size} progress=false
     deps:
       - checkpoints/endovascular_table1
+      - checkpoints/endovascular_dagger
       - evaluate.py
       - datasets
       - models
@@ -493,6 +524,7 @@ stages:
     deps:
       - reports/metrics/endovascular_table1.json
       - reports/metrics/endovascular_navigation.json
+      - reports/metrics/endovascular_dagger.json
       - evaluate.py
       - pipelines/families/endovascular
       - pipelines/tables.py

@@ -118,6 +118,47 @@ def test_no_augmented_copy_of_a_test_phantom_sample_is_in_training(store):
     assert np.abs(lp[:, None, :] - test_copies.reshape(len(test_copies), -1)[None]).mean(-1).min() < 0.05
 
 
+def test_dagger_states_join_the_training_pool_only_and_no_test_phantom_state_enters_it(store):
+    """DAgger's aggregate (``AggregatedActionData``): the training pool is 15x (training images +
+    the labelled learner states), augmented like them; validation / test images are the parent's;
+    every pool item comes from a training recording or a DAgger state, none is within the noise of
+    any augmented copy of a test image; images of another size are refused."""
+    from datasets.endovascular.datamodule import AggregatedActionData, Demonstration
+
+    dm = _dm(store)
+    rng = np.random.default_rng(5)
+    def states(base: int, stripe: int, name: str) -> list[Demonstration]:   # learner states of a phantom like the training (dark) or test (bright) ones
+        out = []
+        for e in range(3):
+            img = np.clip(base + rng.integers(-10, 10, (4, HW, HW)), 0, 255).astype(np.uint8)
+            img[:, 4:6, :] = stripe
+            out.append(Demonstration(f"{name}-e{e}", img, rng.integers(0, 5, 4), np.zeros(0, np.float32), np.zeros(0, np.int64)))
+        return out
+
+    extra = states(40, 255, "dagger-round_1")
+    data = AggregatedActionData(dm, extra)
+    pool = data.split("train")
+    n_train = sum(len(store.read(r, "action")) for r in dm.action_ids["train"])
+    assert len(pool) == 15 * (n_train + 12) and data.split("test") is dm.images["test"] and data.split("val") is dm.images["val"]
+    items = pool.__getitems__(np.arange(len(pool)))
+    names = dm.all_ids + [d.rid for d in extra]
+    sources = {names[i] for i in items["rec"].numpy()}
+    assert sources <= set(dm.ids["train"]) | {d.rid for d in extra} and {d.rid for d in extra} <= sources
+    assert np.array_equal(np.sort(np.unique(pool.labels[-12:])), np.unique(np.concatenate([d.actions for d in extra])))
+    test_imgs = np.concatenate([store.read(r, "frames") for r in dm.ids["test"]])
+    test_copies = np.stack([pool_item(test_imgs, i, dm.augment, dm.seed)[0] for i in range(len(test_imgs) * dm.augment.factor)])
+    def distance(items) -> float:   # the smallest mean absolute difference of a pool item to an augmented test image
+        flat = items["image"][:, 0].numpy().reshape(len(items["image"]), -1)
+        return float(np.abs(flat[:, None, :] - (test_copies.astype(np.float32) / 255.0).reshape(len(test_copies), -1)[None]).mean(-1).min())
+
+    assert distance(items) > 0.2
+    leaky = AggregatedActionData(dm, states(200, 90, "dagger-leak")).split("train")   # states from a test phantom are caught
+    assert distance(leaky.__getitems__(np.arange(len(leaky) - 15 * 12, len(leaky)))) < 0.1
+    bad = AggregatedActionData(dm, [Demonstration("dagger-x", np.zeros((2, HW + 1, HW), np.uint8), np.zeros(2, np.int64), np.zeros(0), np.zeros(0))])
+    with pytest.raises(ValueError, match="dagger-x"):
+        bad.split("train")
+
+
 def test_failed_demonstrations_train_the_force_recogniser_but_not_the_action_network(tmp_path):
     failed = "IIa-designed_1-0-r1"
     st = open_store(write_tiny_store(tmp_path / "failed.h5", failed=(failed,)))
@@ -244,6 +285,17 @@ def test_smoke_chain_trains_runs_the_navigation_study_and_writes_the_tables(tmp_
     for variant, fold in (("case_I", "holdout"), ("case_II", "holdout"), ("multi", "out_0"), ("multi", "out_1")):
         folder = tmp_path / "checkpoints/endovascular_table1" / variant / fold
         assert (folder / "action/best.ckpt").exists() and (folder / "force/best.ckpt").exists() and (folder / "force_threshold/best.json").exists()
+    run("evaluate.py", "dataset=endovascular", "mode=dagger", "progress=false", "dagger.train_overrides=[trainer.max_epochs=1]")
+    assert (tmp_path / "checkpoints/endovascular_dagger/multi/out_0/action/best.ckpt").exists()
+    assert (tmp_path / "reports/endovascular_dagger/dagger_curve.md").exists() and (tmp_path / "reports/endovascular_dagger/dagger_curve.png").exists()
+    # the rollouts ran on training phantoms only: none of the fold's validation or test phantoms
+    folds = {f["name"]: f for f in json.loads((tmp_path / "reports/endovascular_table1/folds.json").read_text())}
+    manifest = pd.read_csv(tmp_path / "data/endovascular_smoke.manifest.csv")
+    held = set(manifest[manifest.recording_id.isin(folds["multi/out_0"]["test"] + folds["multi/out_0"]["val"])].phantom)
+    with np.load(tmp_path / "checkpoints/endovascular_dagger/multi/out_0/rounds/round_1/states.npz") as z:
+        visited = {str(p).removesuffix("p") for p in z["phantom"]}
+        assert len(z["labels"]) == len(z["images"]) > 0
+    assert visited and not visited & {str(p).removesuffix("p") for p in held}
     run("evaluate.py", "dataset=endovascular", "mode=navigation", "progress=false")
     out = tmp_path / "reports/endovascular_navigation"
     episodes = pd.read_csv(out / "episodes.csv")

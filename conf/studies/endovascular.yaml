@@ -1,18 +1,22 @@
 # @package _global_
 # evaluate.py settings of the endovascular family:
 #   mode=navigation  the closed-loop navigation study (Table 1, case III, recoveries, Fig. 8 / 9 / 10 style plots)
+#   mode=dagger      DAgger rounds from the behaviour-cloned networks (pipelines/families/endovascular/dagger.py): the
+#                    BC + DAgger action network the navigation study's cnn_multi_dagger condition runs, the curve per round
 #   mode=tables      the offline accuracy table from mlflow and the study tables again from the study's episodes
 navigation:
   experiment: endovascular_table1                       # the training experiment whose checkpoints drive the CNN conditions
   checkpoint_root: ${paths.root}/checkpoints/${navigation.experiment}
+  dagger_checkpoint: ${dagger.checkpoint_root}/${navigation.training_data.multi}/action/best.ckpt   # cnn_multi_dagger's action network (mode=dagger)
   test_index: 0                                         # the phantom instance (of every kind) the folds below hold out: the test phantoms
   training_data:                                        # <variant>/<fold> of the training experiment's checkpoints (all hold out instance 0)
     case: {I: case_I/holdout, II: case_II/holdout}      # "case data": the tested case group's own demonstrations (none for III: not run)
     multi: multi/out_${navigation.test_index}           # "multi-data" (the leave-one-phantom-out fold of the test phantoms)
-  # cnn_case / cnn_multi: eye-hand servoing on case / multi-data networks; cnn_multi_threshold: the force threshold in place of the
+  # cnn_case / cnn_multi: eye-hand servoing on case / multi-data networks (behaviour cloning); cnn_multi_dagger: the multi-data
+  # action network after DAgger (mode=dagger) with the same force CNN; cnn_multi_threshold: the force threshold in place of the
   # force CNN; push_servo: always push + the force CNN's avoiding (the trivial baseline of the action CNN); yang_<case>: Yang's
   # fixed sequence from <case>'s start; random; expert: the demonstrator in the loop (upper bound)
-  conditions: [cnn_case, cnn_multi, cnn_multi_threshold, push_servo, "yang_I(a)", "yang_I(b)", "yang_II(a)", "yang_II(b)", random, expert]
+  conditions: [cnn_case, cnn_multi, cnn_multi_dagger, cnn_multi_threshold, push_servo, "yang_I(a)", "yang_I(b)", "yang_II(a)", "yang_II(b)", random, expert]
   cases: ["I(a)", "I(b)", "II(a)", "II(b)", "II(c)", "III(a)", "III(b)"]
   episodes_per_case: 4                                  # per case and condition (the paper: 50; 200 for case III); see by_size
   time_limit_s: 100.0                                   # success: the target reached within 100 s of robot time (the paper)
@@ -34,7 +38,7 @@ navigation:
   by_size:                                              # settings of a size on top of the above
     # smoke: the smoke store's cases, short limits (seconds)
     smoke: {episodes_per_case: 1, cases: ["I(a)", "II(a)", "III(b)"], time_limit_s: 20.0, max_actions: 60,
-            conditions: [cnn_case, cnn_multi, cnn_multi_threshold, push_servo, "yang_I(a)", random, expert]}
+            conditions: [cnn_case, cnn_multi, cnn_multi_dagger, cnn_multi_threshold, push_servo, "yang_I(a)", random, expert]}
     # default (the 6-minute CPU budget of the whole endovascular chain): 3 episodes per case for the CNN conditions and the
     # always-push baseline (the test phantoms in turn: case II's 3 designed kinds each once), fewer for the cheap or slow
     # references (episodes_of); an episode costs about 5 ms of physics per action at the coarse resolution (+ 1.5 ms
@@ -43,9 +47,25 @@ navigation:
     default:
       episodes_per_case: 3
       episodes_of: {expert: 2, "yang_I(a)": 2, "yang_I(b)": 2, "yang_II(a)": 2, "yang_II(b)": 2, random: 1}
-      conditions: [cnn_case, cnn_multi, cnn_multi_threshold, push_servo, "yang_I(a)", "yang_I(b)", "yang_II(a)", "yang_II(b)", random, expert]
+      conditions: [cnn_case, cnn_multi, cnn_multi_dagger, cnn_multi_threshold, push_servo, "yang_I(a)", "yang_I(b)", "yang_II(a)", "yang_II(b)", random, expert]
       only_cases: {cnn_multi_threshold: ["III(a)", "III(b)"], random: ["I(b)", "II(b)", "III(b)"]}
     # paper: the paper's 50 tests per case (200 for case III: run with navigation.episodes_per_case=200 navigation.cases=[...])
     paper: {episodes_per_case: 50}
+dagger:
+  experiment: ${navigation.experiment}                  # the training experiment whose behaviour-cloned networks DAgger starts from
+  training_data: ${navigation.training_data.multi}      # their <variant>/<fold>: rollouts on its training phantoms, success on its validation ones
+  bc_checkpoint_root: ${navigation.checkpoint_root}
+  checkpoint_root: ${paths.root}/checkpoints/endovascular_dagger   # <training_data>/action/best.ckpt: the selected round; rounds/: the work folder
+  rounds: 3                                             # DAgger rounds after behaviour cloning (round 0)
+  beta: {start: 0.5, decay: 0.5}                        # the expert's action executed with probability start * decay^(i-1) in round i
+  episodes_per_case: 2                                  # mixture rollouts per case and round on the training phantoms
+  val_episodes_per_case: 2                              # closed-loop episodes per case on the validation phantoms (the curve, the selection)
+  cases: ${navigation.cases}
+  expert_style: steady                                  # the memoryless labeller's operator style (its slips are off)
+  init: warm                                            # warm: each round fine-tunes the previous round's network; scratch: afresh
+  train_overrides: []                                   # overrides of the training experiment's config for the rounds' fits (e.g. [trainer.max_epochs=60])
+  seed: 500
+  by_size:
+    smoke: {rounds: 1, episodes_per_case: 1, val_episodes_per_case: 1, cases: ["I(a)", "II(a)", "III(b)"]}
 tables:
   navigation_episodes: ${paths.root}/reports/endovascular_navigation/episodes.csv

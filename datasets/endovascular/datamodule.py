@@ -307,6 +307,33 @@ class ActionData(_TaskData):
         return self._loader("test", False, self.parent.eval_batch_size, 0)
 
 
+class AggregatedActionData(ActionData):
+    """The action network's data with ``extra`` demonstrations (DAgger's expert-labelled learner
+    states) joined to the training recordings: one training pool (augmented as the training images
+    are), the parent's validation and test images unchanged. ``extra`` must come from the training
+    phantoms only (the caller's check); their images are (N, h, w) uint8 at the parent's ``input_hw``."""
+
+    def __init__(self, parent: EndovascularDataModule, extra: list[Demonstration]) -> None:
+        super().__init__(parent)
+        self.extra = list(extra)
+        self._train: _Images | None = None
+
+    def split(self, name: str) -> _Images:
+        if name != "train":
+            return self.parent.images[name]
+        if self._train is None:
+            p = self.parent
+            p.setup()
+            bad = [d.rid for d in self.extra if d.images.shape[1:] != p.input_hw or len(d.images) != len(d.actions)]
+            if bad:
+                raise ValueError(f"aggregated demonstrations {bad[:3]} are not (N, {p.input_hw[0]}, {p.input_hw[1]}) images with one label each")
+            base = [p.demos[r] for r in p.action_ids["train"]]
+            index = {rid: i for i, rid in enumerate(p.all_ids)}
+            index.update({d.rid: len(index) + k for k, d in enumerate(self.extra)})
+            self._train = _Images(base + self.extra, index, p.augment if p.augment.enabled else None, p.seed)
+        return self._train
+
+
 class ForceData(_TaskData):
     """The force-mode recogniser's windows."""
 

@@ -133,8 +133,19 @@ class ExpertPlanner:
         return ahead_of[0] if ahead_of else 0.0        # ... else the next one within the look-ahead
 
     # ------------------------------------------------------------------ decisions
-    def act(self, sim) -> int:
-        """The next action index for the state of ``sim`` (a GuidewireSim)."""
+    def label(self, sim, events_from: int, last_tip: np.ndarray | None) -> int:
+        """The memoryless expert's action for the current state of ``sim``: the decision state cleared
+        (no queued avoid, no recovery in progress, no rotation count), what was felt limited to the last
+        action (the physics events from sample ``events_from`` on, the tip's advance from ``last_tip``
+        (2,) mm: what the force-mode recogniser and the image see too), and no slips. DAgger's labeller:
+        it labels any state, also one off the expert's own path."""
+        self.reset()
+        self._seen_events = int(events_from)
+        self._last_tip = None if last_tip is None else np.asarray(last_tip, float).copy()
+        return self.act(sim, slips=False)
+
+    def act(self, sim, slips: bool = True) -> int:
+        """The next action index for the state of ``sim`` (a GuidewireSim); ``slips``: the style's stray actions."""
         ph = sim.phantom
         self._prepare(ph)
         ev = sim.event_history()
@@ -146,7 +157,7 @@ class ExpertPlanner:
             felt = False                               # the tip moves on past what it brushes: no obstacle to avoid
         if self._queue:
             return self._queue.pop(0)
-        if self.style.slip > 0 and self.rng.random() < self.style.slip:
+        if slips and self.style.slip > 0 and self.rng.random() < self.style.slip:
             return int(self.rng.choice([PUSH, ROTATE]))
         base = sim.wire_xy()[-(int(sim.p.tip_bodies) + 1)]
         if felt and not self._recovering and self._felt < self.style.react_after:

@@ -193,10 +193,11 @@ class EndovascularFamily(Family):
 
     @property
     def reports(self) -> dict[str, Callable[[DictConfig], Any]]:
+        from pipelines.families.endovascular.dagger import dagger_stage
         from pipelines.families.endovascular.navigation import navigation_study
         from pipelines.families.endovascular.tables import endovascular_tables_from_runs
 
-        return {"navigation": navigation_study, "tables": endovascular_tables_from_runs}
+        return {"dagger": dagger_stage, "navigation": navigation_study, "tables": endovascular_tables_from_runs}
 
 
 def _actions() -> tuple:

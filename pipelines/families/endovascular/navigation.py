@@ -14,7 +14,8 @@ physics steps), not the wall time of the computation.
 Conditions (``navigation.conditions``):
   ``cnn_case``            eye-hand servoing, networks trained on the tested case group's data (case I
                           data for case I tests, case II for II, case III for III);
-  ``cnn_multi``           the same with networks trained on multi-data;
+  ``cnn_multi``           the same with networks trained on multi-data (behaviour cloning, BC);
+  ``cnn_multi_dagger``    the multi-data action network after DAgger (``mode=dagger``), the same force-mode CNN;
   ``cnn_multi_threshold`` the multi-data action network with the force-threshold baseline in place
                           of the force-mode CNN (the paper's argument: a threshold is not enough);
   ``push_servo``          the trivial baseline of the action network: always push, with the same
@@ -52,14 +53,23 @@ from pipelines.statistics import wilson_interval
 
 log = logging.getLogger(__name__)
 
-CNN_CONDITIONS = ("cnn_case", "cnn_multi", "cnn_multi_threshold", "push_servo")
+CNN_CONDITIONS = ("cnn_case", "cnn_multi", "cnn_multi_dagger", "cnn_multi_threshold", "push_servo")
+MULTI_CONDITIONS = ("cnn_multi", "cnn_multi_dagger", "cnn_multi_threshold", "push_servo")   # the multi-data fold's networks
+
+
+def simulator_code_digests() -> list[str]:
+    """Digests of the simulator's code (datasets/endovascular: physics, rendering, planner): episodes
+    of other physics are not resumed."""
+    code = sorted(Path(sim_api.__file__).resolve().parents[3].joinpath("datasets", "endovascular").glob("*.py"))
+    return [file_digest(p) for p in code]
 
 
 def condition_label(condition: str) -> str:
     """Human name of a condition for tables and plots."""
     if condition.startswith("yang_"):
         return f"Yang's method (fixed sequence, case {condition[5:]} data)"
-    return {"cnn_case": "Ours (CNN servoing, case data)", "cnn_multi": "Ours (CNN servoing, multi-data)",
+    return {"cnn_case": "Ours (CNN servoing, case data, BC)", "cnn_multi": "Ours (CNN servoing, multi-data, BC)",
+            "cnn_multi_dagger": "Ours (CNN servoing, multi-data, BC + DAgger)",
             "cnn_multi_threshold": "CNN actions + force threshold (multi-data)", "random": "Random policy",
             "push_servo": "Always push + force-mode CNN avoid (multi-data)",
             "expert": "Expert planner (upper bound)"}.get(condition, condition)
@@ -77,7 +87,8 @@ class NavigationStudy(ClosedLoopStudy):
     def __init__(self, conditions: list[str], cases: list[str], reps: int, seed: int, phantoms: dict[str, list[Any]],
                  build_policy, settings: sim_api.SimSettings, time_limit_s: float = 100.0, max_actions: int = 400,
                  checkpoints: list[Path] | None = None, params: dict[str, Any] | None = None, plot_cfg: dict[str, Any] | None = None,
-                 footnote: str = "", only_cases: dict[str, list[str]] | None = None, max_reps: dict[str, int] | None = None) -> None:
+                 footnote: str = "", only_cases: dict[str, list[str]] | None = None, max_reps: dict[str, int] | None = None,
+                 keep_all_traces: bool = False) -> None:
         unknown = [c for c in cases if c not in phantoms]
         if unknown:
             raise KeyError(f"no test phantom for case(s) {unknown}")
@@ -88,6 +99,7 @@ class NavigationStudy(ClosedLoopStudy):
         self.checkpoints, self._params, self.plot_cfg, self.footnote = list(checkpoints or []), params or {}, plot_cfg or {}, footnote
         self.only_cases = {str(k): [str(c) for c in v] for k, v in (only_cases or {}).items()}
         self.max_reps = {str(k): int(v) for k, v in (max_reps or {}).items()}   # condition -> its episodes per case (fewer than reps)
+        self.keep_all_traces = bool(keep_all_traces)   # every episode's trace returned (DAgger reads its policy data)
 
     # -- episodes ----------------------------------------------------------------------------------
     def seed(self, subject: str, rep: int) -> int:
@@ -150,13 +162,14 @@ class NavigationStudy(ClosedLoopStudy):
                  "sample_hz": self.settings.sample_hz, "decisions": decisions, "tip_track": np.asarray(sim.tip_track()),
                  "events": np.asarray(sim.event_history(), bool) if hasattr(sim, "event_history") else np.zeros(0, bool),
                  "decision_times": np.asarray(times, float)}
+        if hasattr(policy, "episode_data"):     # what a policy collected (DAgger: the visited states and the expert's labels)
+            trace["policy_data"] = policy.episode_data()
         return Episode(record, trace)
 
     def fingerprint(self) -> list[str]:
         """Digests of the networks' checkpoints and of the phantom's code (physics, rendering, planner):
         a journal of episodes run with other physics is not resumed."""
-        code = sorted(Path(sim_api.__file__).resolve().parents[3].joinpath("datasets", "endovascular").glob("*.py"))
-        return [file_digest(p) for p in self.checkpoints] + [file_digest(p) for p in code]
+        return [file_digest(p) for p in self.checkpoints] + simulator_code_digests()
 
     # -- reports -------------------------------------------------------------------------------
     def tables(self, frame: pd.DataFrame, out_dir: Path) -> dict[str, pd.DataFrame]:
@@ -209,6 +222,8 @@ class NavigationStudy(ClosedLoopStudy):
         return self._params
 
     def keep_trace(self, key: EpisodeKey) -> bool:
+        if self.keep_all_traces:
+            return True
         return key.subject == str(self.plot_cfg.get("case", "")) and key.condition in (str(self.plot_cfg.get("condition", "cnn_multi")), "expert")
 
 
@@ -250,14 +265,16 @@ def _rates(rows: pd.DataFrame) -> dict[str, float]:
 
 # ------------------------------------------------------------------------------------------- building
 
-def load_networks(nc: DictConfig, variant: str, force: str) -> Networks:
+def load_networks(nc: DictConfig, variant: str, force: str, action_ckpt: Path | None = None) -> Networks:
     """The trained networks of one training set (``variant`` = '<variant>/<fold>' of the training
-    experiment): the action module and the force mode (``force``: cnn | threshold | none)."""
+    experiment): the action module (``action_ckpt`` in place of the variant's, e.g. DAgger's) and the
+    force mode (``force``: cnn | threshold | none)."""
     from models.endovascular.baselines import ThresholdForceMode
     from models.endovascular.module import ActionModule, ForceModeModule
 
     root = Path(str(nc.checkpoint_root)) / variant
-    action_ckpt = require_checkpoint(root / "action" / "best.ckpt", "action network checkpoint")
+    if action_ckpt is None:
+        action_ckpt = require_checkpoint(root / "action" / "best.ckpt", "action network checkpoint")
     action = load_lightning(ActionModule, action_ckpt)
     mode, window = None, int(nc.get("window", 50))
     if force == "cnn":
@@ -280,7 +297,7 @@ def check_held_out(cfg: DictConfig, nc: DictConfig, conditions: list[str], phant
     variants = set()
     if "cnn_case" in conditions:
         variants |= {str(v) for v in nc.training_data.case.values()}
-    if {"cnn_multi", "cnn_multi_threshold", "push_servo"} & set(conditions):
+    if set(MULTI_CONDITIONS) & set(conditions):
         variants.add(str(nc.training_data.multi))
     if not variants:
         return
@@ -305,16 +322,23 @@ def checkpoint_files(nc: DictConfig, conditions: list[str]) -> list[Path]:
     variants = set()
     if "cnn_case" in conditions:
         variants |= set(nc.training_data.case.values())
-    if {"cnn_multi", "cnn_multi_threshold", "push_servo"} & set(conditions):
+    if set(MULTI_CONDITIONS) & set(conditions):
         variants.add(str(nc.training_data.multi))
-    files = []
+    files = [_dagger_checkpoint(nc)] if "cnn_multi_dagger" in conditions else []
     for v in sorted(variants):
         files += [root / v / "action" / "best.ckpt"]
         if v == str(nc.training_data.multi) and "cnn_multi_threshold" in conditions:
             files.append(root / v / "force_threshold" / "best.json")
-        if {"cnn_case", "cnn_multi", "push_servo"} & set(conditions):
+        if {"cnn_case", "cnn_multi", "cnn_multi_dagger", "push_servo"} & set(conditions):
             files.append(root / v / "force" / "best.ckpt")
     return [require_checkpoint(f) for f in files]
+
+
+def _dagger_checkpoint(nc: DictConfig) -> Path:
+    path = Path(str(nc.dagger_checkpoint))
+    if not path.exists():
+        raise FileNotFoundError(f"DAgger's action network {path} not found; run it first: python evaluate.py dataset=endovascular mode=dagger")
+    return path
 
 
 def policy_builder(nc: DictConfig, settings: sim_api.SimSettings):
@@ -330,6 +354,9 @@ def policy_builder(nc: DictConfig, settings: sim_api.SimSettings):
             return ServoPolicy(nets, actions, avoid, by_case_group=True, max_rotations=spin)
         if condition == "cnn_multi":
             return ServoPolicy({"multi": load_networks(nc, str(nc.training_data.multi), "cnn")}, actions, avoid, by_case_group=False, max_rotations=spin)
+        if condition == "cnn_multi_dagger":
+            nets = load_networks(nc, str(nc.training_data.multi), "cnn", action_ckpt=_dagger_checkpoint(nc))
+            return ServoPolicy({"multi": nets}, actions, avoid, by_case_group=False, max_rotations=spin)
         if condition == "push_servo":  # the trivial baseline of the action network: always push, the same force-mode CNN avoids
             nets = load_networks(nc, str(nc.training_data.multi), "cnn")
             nets.constant_action = sim_api.push_action()

@@ -173,3 +173,53 @@ class ExpertPolicy:
 
     def act(self, ep: EpisodeState) -> int:
         return int(self.planner.act(ep.sim))
+
+
+class DaggerPolicy:
+    """DAgger's mixture policy of one round (Ross, Gordon and Bagnell 2011): at every decision the
+    learner (a ``ServoPolicy``: the action network through the eye-hand servoing) proposes its action
+    and the memoryless expert (``ExpertPlanner.label``: privileged simulator state, never seen by the
+    learner) labels the state; the expert's action is executed with probability ``beta``, the
+    learner's otherwise. Every visited state is kept: the learner's input image (H, W) uint8, as the
+    action network is trained on it, and the expert's label. ``episode_data()`` gives them."""
+
+    def __init__(self, learner: ServoPolicy, make_labeller: Callable[[np.random.Generator], Any], beta: float) -> None:
+        if not 0.0 <= float(beta) <= 1.0:
+            raise ValueError(f"dagger beta must be in [0, 1], got {beta}")
+        self.learner, self.make_labeller, self.beta = learner, make_labeller, float(beta)
+
+    def applies(self, case: str) -> bool:
+        return self.learner.applies(case)
+
+    def reset(self, ep: EpisodeState) -> None:
+        self.learner.reset(ep)
+        self.labeller = self.make_labeller(np.random.default_rng(ep.rng.integers(2**31)))
+        self.mix_rng = np.random.default_rng(ep.rng.integers(2**31))
+        self.images: list[np.ndarray] = []
+        self.labels: list[int] = []
+        self.executed_expert: list[bool] = []
+        self._events_from, self._last_tip = 0, None
+
+    def act(self, ep: EpisodeState) -> int:
+        sim = ep.sim
+        image = ep.observe()
+        proposed = self.learner.servo.decide(image, sim.force_history())
+        expert = int(self.labeller.label(sim, self._events_from, self._last_tip))
+        use_expert = bool(self.mix_rng.random() < self.beta)
+        self.images.append(np.asarray(image, np.uint8))
+        self.labels.append(expert)
+        self.executed_expert.append(use_expert)
+        self._events_from, self._last_tip = len(sim.event_history()), np.asarray(sim.tip_xy(), float).copy()
+        return expert if use_expert else int(proposed)
+
+    @property
+    def n_avoid(self) -> int:
+        return self.learner.n_avoid
+
+    def decisions(self) -> list[tuple[int, int]]:
+        return self.learner.decisions()
+
+    def episode_data(self) -> dict[str, np.ndarray]:
+        """images (n, H, W) uint8, expert labels (n,), whether the expert's action was executed (n,)."""
+        images = np.stack(self.images) if self.images else np.zeros((0, 1, 1), np.uint8)
+        return {"images": images, "labels": np.asarray(self.labels, np.int64), "executed_expert": np.asarray(self.executed_expert, bool)}

@@ -22,8 +22,8 @@ import numpy as np
 import pandas as pd
 
 from datasets.endovascular.datamodule import case_group
-from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
 from pipelines.statistics import intervals_separate, rate_with_interval, wilson_interval
+from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
 from pipelines.tracking import completed_experiment_runs
 
 log = logging.getLogger(__name__)
@@ -80,7 +80,9 @@ def method_rows(condition: str, group: str) -> tuple[str, str]:
     """(Method, Training data) of a condition in Table 1 for test group I or II."""
     if condition.startswith("yang_"):
         return "Yang's method (fixed sequence)", f"Case {condition[5:]} data"
-    return {"cnn_case": ("Our method (CNN servoing)", f"Case {group} data" if group else "Case data"), "cnn_multi": ("Our method (CNN servoing)", "Multi-data"),
+    return {"cnn_case": ("Our method (CNN servoing, BC)", f"Case {group} data" if group else "Case data"),
+            "cnn_multi": ("Our method (CNN servoing, BC)", "Multi-data"),
+            "cnn_multi_dagger": ("Our method (CNN servoing, BC + DAgger)", "Multi-data + DAgger states"),
             "cnn_multi_threshold": ("CNN actions + force threshold", "Multi-data"), "random": ("Random policy", "-"),
             "push_servo": ("Always push + force-mode CNN avoid (trivial)", "Multi-data"),
             "expert": ("Expert planner (upper bound)", "demonstrator")}.get(condition, (condition, "-"))
@@ -198,7 +200,7 @@ def write_study_tables(frame: pd.DataFrame, out_dir: Path, footnote: str = "") -
     """Table 1, the case III table and the recoveries table under ``out_dir`` (md / csv / tex)."""
     out = {"table1": table1(frame), "case3": case3_table(frame), "recoveries": recoveries_table(frame), "summary": summary_table(frame)}
     footnote = " ".join(x for x in (footnote, "SR: success rate, (successes / episodes) [Wilson 95 % interval]; AOT: mean ± SD of "
-                                    "the successful episodes' robot time.", closed_loop_verdict(frame)) if x)
+                                    "the successful episodes' robot time.", *(closed_loop_verdict(frame, m) for m in ("cnn_multi", "cnn_multi_dagger"))) if x)
     titles = {"summary": "Closed loop on the held-out phantoms: cases I + II together and case III, with intervals",
               "table1": "Table 1: closed-loop navigation on the held-out phantoms (SR, AOT)",
               "case3": "Case III: eye-hand collaborative servoing (obstacle and branch passing)",
