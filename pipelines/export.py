@@ -168,13 +168,37 @@ def export_dir(cfg: DictConfig, checkpoint: Path) -> Path:
     return Path(d) if d else checkpoint.parent / "export"
 
 
+class CheckpointKindError(ValueError):
+    """A checkpoint that the family's exporter cannot read (another family's or model's)."""
+
+
+def _checkpoint_kind(path: Path) -> str:
+    """What a checkpoint file seems to hold, for the message: a Lightning checkpoint's hyper-parameter
+    names, or the file type."""
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:  # noqa: BLE001 - not a torch file (a scikit-learn or JSON model): its suffix says what it is
+        return f"a '{path.suffix}' file"
+    if isinstance(ck, dict) and isinstance(ck.get("hyper_parameters"), dict):
+        names = sorted(ck["hyper_parameters"])
+        return f"a Lightning checkpoint with hyper-parameters {', '.join(names[:8])}{', ...' if len(names) > 8 else ''}"
+    return "a torch file without Lightning hyper-parameters"
+
+
 def run_export(cfg: DictConfig) -> list[dict[str, Any]]:
     """The ``mode=export`` report: every predictor of ``checkpoint.path`` exported; their manifests."""
     checkpoint = Path(str(cfg.checkpoint.path))
     if not checkpoint.exists():
         raise FileNotFoundError(f"checkpoint.path: '{checkpoint}' does not exist")
     family = str(cfg.dataset.family)
-    specs = family_exporter(family).export_specs(checkpoint, cfg)
+    try:
+        specs = family_exporter(family).export_specs(checkpoint, cfg)
+    except (RuntimeError, TypeError, KeyError, AttributeError) as exc:
+        # a checkpoint of another family or model (its state dict or hyper-parameters do not fit): say which file and what it holds
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise CheckpointKindError(f"checkpoint.path '{checkpoint}' is not a checkpoint the {family} exporter reads "
+                                  f"({_checkpoint_kind(checkpoint)}; {type(exc).__name__}: {first}); give dataset=<its family> "
+                                  f"or the best checkpoint of a {family} experiment (checkpoints/<experiment>/<fold>/...)") from exc
     out_dir = export_dir(cfg, checkpoint)
     opset = int(cfg.get("export", {}).get("opset", 17))
     manifests = [export_spec(s, out_dir, checkpoint, opset, family) for s in specs]

@@ -157,7 +157,7 @@ def run_stages(cfg: DictConfig, stages: list[Stage], dm: Any, fold_seed: int, ru
             if isinstance(model, FoldEstimator):
                 model, preds, files = _run_estimator(model, sdm, folder, resume)
             else:
-                model, preds, files, fit = _run_lightning(cfg, model, sdm, run_id, folder, resume, prefix, stage_run)
+                model, preds, files, fit = fit_lightning_stage(cfg, model, sdm, run_id, folder, resume, prefix, stage_run)
                 if fit.get("convergence") is not None:
                     out.convergence[stage.name] = fit["convergence"]
                 if fit.get("decision"):
@@ -188,7 +188,7 @@ def _run_estimator(model: FoldEstimator, dm: Any, folder: Path, resume: bool) ->
     return model, model.predict_fold(dm), [path]
 
 
-def _run_lightning(cfg: DictConfig, module: L.LightningModule, dm: Any, run_id: str, folder: Path, resume: bool,
+def fit_lightning_stage(cfg: DictConfig, module: L.LightningModule, dm: Any, run_id: str, folder: Path, resume: bool,
                    prefix: str, stage_run: str | None = None) -> tuple[Any, list, list[Path], dict[str, Any]]:
     """Fit with checkpoints in ``folder`` (resuming: a finished stage is loaded from its marker's
     checkpoint, an interrupted one continues from ``last.ckpt``), reload the best, tune its decision

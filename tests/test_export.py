@@ -180,6 +180,19 @@ def test_exporter_errors_name_the_problem(tmp_path):
         run_export(OmegaConf.create({"checkpoint": {"path": str(rule)}, "dataset": {"family": "perforation"}}))
 
 
+def test_a_checkpoint_of_another_family_is_refused_with_a_located_message(tmp_path):
+    """A scleral network's checkpoint given to the perforation and palpation exporters: no raw torch
+    error, a message naming the file, the family and what the file holds."""
+    module = _warning_module(1)
+    ckpt = tmp_path / "best.ckpt"
+    torch.save({"state_dict": module.state_dict(), "hyper_parameters": dict(module.hparams), "pytorch-lightning_version": "2.6.6"}, ckpt)
+    for family in ("perforation", "palpation"):
+        cfg = OmegaConf.create({"checkpoint": {"path": str(ckpt)}, "dataset": {"family": family}, "export": {"dir": str(tmp_path / "out"), "opset": 17}})
+        with pytest.raises(ValueError, match=f"'{ckpt}' is not a checkpoint the {family} exporter reads .*Lightning checkpoint with hyper-parameters"):
+            run_export(cfg)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())   # nothing half-written
+
+
 def test_evaluate_mode_export_cli(tmp_path):
     """The entry point on a Lightning checkpoint of a fresh scleral module (hyper-parameters and state dict)."""
     module = _warning_module(1)

@@ -19,5 +19,13 @@ def test_tables_for_a_custom_scleral_experiment_by_name(tmp_path, smoke_store):
     table = (tmp_path / "reports/my_interrogator_lab/model_comparison.md").read_text()
     assert "my_interrogator_lab" in table and "beta_react" in table
     assert not (tmp_path / "reports/my_interrogator_lab/table1_alpha_from_runs.md").exists()   # replay tables are not this experiment's
+    # without the store (another machine, a cleaned data folder) the comparison table still comes from mlflow;
+    # the operating-point tables, which score the saved predictions against the store's force, are left out
+    (tmp_path / "reports/my_interrogator_lab/model_comparison.md").unlink()
+    missing = ["size=smoke", f"dataset.store={tmp_path}/no_such_store.h5", *tmp_overrides(tmp_path)]
+    again = tables_from_runs(compose_cfg("evaluate", ["mode=tables", "name=my_interrogator_lab", *missing]))
+    assert again.drop(columns=[c for c in again.columns if "margin" in c.lower()]).equals(
+        comparison.drop(columns=[c for c in comparison.columns if "margin" in c.lower()]))
+    assert (tmp_path / "reports/my_interrogator_lab/model_comparison.md").exists()
     with pytest.raises(ValueError, match="no completed experiment 'nope'.*my_interrogator_lab"):
         tables_from_runs(compose_cfg("evaluate", ["mode=tables", "name=nope", *common]))

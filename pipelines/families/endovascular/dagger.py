@@ -29,6 +29,7 @@ import json
 import logging
 import os
 import shutil
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -106,6 +107,15 @@ def scene_phantoms(manifest: pd.DataFrame, ids: list[str], cases: list[str], see
     return {c: p for c, p in out.items() if p}
 
 
+def _loop_modules() -> list[Any]:
+    """The modules whose code decides the rounds (a change starts DAgger afresh)."""
+    import pipelines.dagger
+    import pipelines.families.endovascular.policies
+    import pipelines.families.endovascular.servoing
+
+    return [pipelines.dagger, pipelines.families.endovascular.policies, pipelines.families.endovascular.servoing, sys.modules[__name__]]
+
+
 def _without(phantoms: dict[str, list[Any]], ids: set[str]) -> dict[str, list[Any]]:
     """``phantoms`` less those whose id is in ``ids`` (cases left with none dropped)."""
     out = {c: [p for p in ps if str(p.id) not in ids] for c, ps in phantoms.items()}
@@ -153,7 +163,7 @@ class EndovascularDagger:
         keep = {k: v for k, v in OmegaConf.to_container(self.dc, resolve=True).items() if k not in ("by_size", "workers", "progress")}
         return config_hash({"dagger": keep, "bc": file_digest(self.initial), "force": file_digest(self.force_ckpt),
                             "avoid": [self.avoid.pull_back_mm, self.avoid.rotate_deg], "max_rotations": self.max_rotations,
-                            "code": simulator_code_digests()})
+                            "code": simulator_code_digests() + [file_digest(Path(m.__file__)) for m in _loop_modules()]})
 
     # -- policies --------------------------------------------------------------------------------
     def _learner(self, action_ckpt: Path) -> ServoPolicy:
@@ -215,7 +225,7 @@ class EndovascularDagger:
     def train(self, datasets: list[Path], init: Path, round_: int, folder: Path) -> tuple[Path, dict[str, float]]:
         """The action network on the training demonstrations + the labelled states of ``datasets``."""
         from models.endovascular.module import ActionModule
-        from pipelines.stages import _run_lightning
+        from pipelines.stages import fit_lightning_stage
 
         dm = self.datamodule()
         extra = []
@@ -232,7 +242,11 @@ class EndovascularDagger:
         if str(self.dc.init) not in ("warm", "scratch"):
             raise ValueError(f"dagger.init must be warm or scratch, got {self.dc.init!r}")
         run_id = self._round_run(round_)
-        module, preds, files, fit = _run_lightning(self.tcfg, module, data, run_id, folder, True, "", None)
+        try:
+            module, preds, files, fit = fit_lightning_stage(self.tcfg, module, data, run_id, folder, True, "", None)
+        except BaseException:
+            self.tracker.fail(run_id)
+            raise
         test_acc = float("nan")
         if preds:
             y = np.concatenate([p["y"].numpy() for p in preds])
@@ -242,6 +256,8 @@ class EndovascularDagger:
         out = {"n_train_images": float(len(data.split("train").labels)), "test_action_accuracy": test_acc}
         if rec is not None:
             out.update({"best_epoch": float(rec.best_epoch), "still_improving": float(rec.still_improving)})
+        self.tracker.log_metrics(run_id, out)
+        self.tracker.complete(run_id)
         return Path(files[0]), out
 
     def evaluate(self, learner: Path, round_: int) -> dict[str, float]:

@@ -43,13 +43,21 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     cfg, only = named_experiment(cfg)   # name=<experiment>: that one experiment, whatever its name
     tracker, experiments = completed_experiment_runs(cfg)
     baselines = set(cfg.dataset.get("report_baselines") or [])
-    store = open_store(cfg.dataset.store)
-    spec = WarningTaskSpec.for_store(cfg.dataset, store)  # the store's sample rate
-    scoring = EventScoring.from_config(cfg.dataset.events, spec.sample_rate_hz)
     op_cfg = cfg.dataset.operating_point
     target = float(op_cfg.false_alarms_per_min)
-    mags = MagnitudeCache(store)
-    store_ids = set(store.manifest["recording_id"].astype(str))
+    # the comparison table comes from mlflow alone; the operating-point tables score the saved predictions
+    # against the store's force, so without the store they are left out (said), not the whole report
+    store_path = Path(str(cfg.dataset.store))
+    store = open_store(store_path) if store_path.exists() else None
+    if store is None:
+        log.warning("%s not found: the operating-point tables are left out (they score the folds' predictions against the store's "
+                    "force); the comparison table is written. Make the store with: python -m datasets.simulate dataset=%s size=%s",
+                    store_path, cfg.dataset.name, cfg.size)
+    else:
+        spec = WarningTaskSpec.for_store(cfg.dataset, store)  # the store's sample rate
+        scoring = EventScoring.from_config(cfg.dataset.events, spec.sample_rate_hz)
+        mags = MagnitudeCache(store)
+        store_ids = set(store.manifest["recording_id"].astype(str))
     rows, ops = [], {}
     for exp in experiments:
         run = exp.parent
@@ -67,6 +75,8 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
         row["tuned"] = ", ".join(f"{k}={v:.4g}" for k, v in sorted(tuned.items())) or "-"
         rows.append(row)
         fold_names = [str(f.data.tags.get(FOLD_TAG)) for f in exp.folds]
+        if store is None:
+            continue
         folds = load_fold_predictions(Path(cfg.paths.root) / "reports" / exp.name, fold_names, store_ids) if fold_names else []
         if folds:
             ops[exp.name] = operating_point(folds, spec, scoring, mags, store.manifest, target, int(op_cfg.n_cuts))
