@@ -33,6 +33,8 @@ log = logging.getLogger(__name__)
 IDENTITY_ATTR = "surgforce.identity"   # study user attribute: the search it was created for (search space, fixed overrides, direction)
 RETRY_ATTR = "surgforce.retry_of"      # trial user attribute: the interrupted trial whose parameters it runs again
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)   # the trials that count towards n_trials
+DUPLICATE_ATTR = "surgforce.duplicate_of"   # trial user attribute: the finished trial whose parameters the sampler proposed again
+MAX_REDRAWS = 100
 _MISSING = object()
 
 
@@ -121,6 +123,39 @@ def open_study(storage: str, name: str, direction: str, sampler: optuna.samplers
                          f"stored {({k: stored.get(k) for k in diff})}, now {({k: ident[k] for k in diff})}); "
                          "give hydra.sweeper.optuna_config.study_name a new name or delete the study")
     return study
+
+
+def launch_sampler(sampler_cfg: Any, study: optuna.Study) -> optuna.samplers.BaseSampler | None:
+    """The sampler of this launch from its config (``_target_`` and arguments; None: Optuna's default).
+    A seeded sampler is re-seeded from (its seed, the trials already in the study): every launch seeded
+    alike would replay the first launch's random start-up draws when a study is resumed."""
+    from hydra.utils import instantiate
+
+    from datasets.seeding import named_seed
+
+    if sampler_cfg is None:
+        return None
+    conf = OmegaConf.to_container(sampler_cfg, resolve=True) if OmegaConf.is_config(sampler_cfg) else dict(sampler_cfg)
+    if conf.get("seed") is not None and len(study.trials):
+        conf["seed"] = named_seed(int(conf["seed"]), f"launch-after-{len(study.trials)}")
+    return instantiate(conf)
+
+
+def ask_new(study: optuna.Study, space: Mapping[str, BaseDistribution]) -> optuna.Trial:
+    """``study.ask(space)``, never repeating a finished trial's parameters: a proposal equal to a
+    COMPLETE or PRUNED trial's (whatever the sampler) is marked FAIL with ``DUPLICATE_ATTR`` (it does not
+    count towards n_trials) and drawn again; a re-queued interrupted trial (``RETRY_ATTR``) is kept."""
+    done = {json.dumps(t.params, sort_keys=True, default=str): t.number for t in study.get_trials(deepcopy=False, states=FINISHED)}
+    for _ in range(MAX_REDRAWS):
+        trial = study.ask(space)
+        key = json.dumps(trial.params, sort_keys=True, default=str)
+        if RETRY_ATTR in trial.user_attrs or key not in done or not space:
+            return trial
+        trial.set_user_attr(DUPLICATE_ATTR, done[key])
+        study.tell(trial, state=TrialState.FAIL)
+        log.info("trial %d repeated finished trial %d's parameters: drawn again", trial.number, done[key])
+    raise RuntimeError(f"the sampler proposed finished trials' parameters {MAX_REDRAWS} times in a row: "
+                       "the search space is exhausted (every combination was tried); stop the study or widen the space")
 
 
 def finished(study: optuna.Study) -> int:

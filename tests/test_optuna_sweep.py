@@ -73,6 +73,43 @@ def test_a_stored_study_of_another_search_is_refused_and_interrupted_trials_run_
     assert S.finished(again) == 1
 
 
+def test_a_resumed_study_never_repeats_a_finished_trials_parameters(tmp_path):
+    """Three launches of one study with the same seeded random sampler config (what a chunked sweep
+    does: n_trials=4, then 6, then 8): without re-seeding, launch 2's first draws are launch 1's. With
+    ``launch_sampler`` + ``ask_new`` every finished trial's parameters are distinct; a sampler that can
+    only repeat (a one-point space already tried) is refused with a message."""
+    url = f"sqlite:///{tmp_path}/optuna/r.db"
+    space = {"x": FloatDistribution(0.0, 1.0), "k": CategoricalDistribution([1, 2, 3])}
+    sampler = {"_target_": "optuna.samplers.RandomSampler", "seed": 7}
+    ident = S.study_identity(space, [], "minimize")
+
+    def launch(n: int) -> None:
+        study = S.open_study(url, "r", "minimize", None, ident)
+        study.sampler = S.launch_sampler(sampler, study)
+        while S.finished(study) < n:
+            t = S.ask_new(study, space)
+            study.tell(t, t.params["x"])
+
+    for n in (4, 6, 8):
+        launch(n)
+    study = optuna.load_study(study_name="r", storage=url)
+    params = [json.dumps(t.params, sort_keys=True) for t in study.get_trials(states=S.FINISHED)]
+    assert len(params) == 8 and len(set(params)) == 8
+    # the defect it fixes: the same seed every launch replays the first draws
+    naive = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=7))
+    again = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=7))
+    assert naive.ask(space).params == again.ask(space).params
+    # a proposal equal to a finished trial is marked FAIL and drawn again; an exhausted space is an error
+    tiny = {"k": CategoricalDistribution([1])}
+    one = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    first = S.ask_new(one, tiny)
+    one.tell(first, 1.0)
+    with pytest.raises(RuntimeError, match="search space is exhausted"):
+        S.ask_new(one, tiny)
+    fails = one.get_trials(states=(TrialState.FAIL,))
+    assert fails and all(t.user_attrs[S.DUPLICATE_ATTR] == first.number for t in fails) and S.finished(one) == 1
+
+
 def test_reported_value_follows_the_study_direction_and_prunes():
     """A study that maximises gets -val_loss (a pruner reads 'worse' from the direction); one that minimises
     gets val_loss; the k-th fit reports at k * max_epochs + epoch; a ThresholdPruner prunes past its bound."""

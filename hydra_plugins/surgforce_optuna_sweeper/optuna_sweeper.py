@@ -43,7 +43,6 @@ class OptunaSweeper(Sweeper):
 
     def sweep(self, arguments: list[str]) -> Any:
         import optuna
-        from hydra.utils import instantiate
 
         from pipelines import sweep as S
         from pipelines.tracking import Tracker, redact_credentials
@@ -61,8 +60,10 @@ class OptunaSweeper(Sweeper):
             log.warning("no search space (hydra.sweeper.optuna_config.params is empty): every trial runs the same config")
         S.check_search_keys(cfg, space)
         exclude = list(OmegaConf.select(cfg, "hydra.job.config.override_dirname.exclude_keys", default=[]) or [])
-        sampler = instantiate(oc.sampler) if oc.get("sampler") else None
-        study = S.open_study(storage, name, direction, sampler, S.study_identity(space, fixed, direction, exclude))
+        study = S.open_study(storage, name, direction, None, S.study_identity(space, fixed, direction, exclude))
+        sampler = S.launch_sampler(oc.get("sampler"), study)
+        if sampler is not None:
+            study.sampler = sampler
         remaining = max(0, n_trials - S.finished(study))
         S.requeue_interrupted(study, remaining)
         tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
@@ -80,7 +81,7 @@ class OptunaSweeper(Sweeper):
             log.info("optuna study '%s' (%s)%s: %d finished, %d to run; mlflow study run %s", name, redact_credentials(storage),
                      " resumed" if resumed else "", S.finished(study), remaining, study_run)
             while remaining > 0:
-                trials = [study.ask(space) for _ in range(min(n_jobs, remaining))]
+                trials = [S.ask_new(study, space) for _ in range(min(n_jobs, remaining))]
                 batch = [S.trial_overrides(t, fixed, TrialRef(storage, name, t.number, study_run)) for t in trials]
                 returns = self.launcher.launch(batch, initial_job_idx=trials[0].number)
                 failure: BaseException | None = None
