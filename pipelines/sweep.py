@@ -158,6 +158,15 @@ def ask_new(study: optuna.Study, space: Mapping[str, BaseDistribution]) -> optun
                        "the search space is exhausted (every combination was tried); stop the study or widen the space")
 
 
+def constant_objective(study: optuna.Study) -> float | None:
+    """The one value every completed trial returned, when there are at least two and they are all
+    equal (an objective that cannot tell the trials apart, e.g. a validation split without the class
+    its metric needs); else None."""
+    values = {float(t.value) for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)) if t.value is not None}
+    n = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+    return values.pop() if n >= 2 and len(values) == 1 else None
+
+
 def finished(study: optuna.Study) -> int:
     """Trials that count towards ``n_trials``: completed and pruned ones (a failed trial runs again)."""
     return len(study.get_trials(deepcopy=False, states=FINISHED))

@@ -110,6 +110,19 @@ def test_a_resumed_study_never_repeats_a_finished_trials_parameters(tmp_path):
     assert fails and all(t.user_attrs[S.DUPLICATE_ATTR] == first.number for t in fails) and S.finished(one) == 1
 
 
+def test_an_objective_equal_in_every_trial_is_recognised():
+    study = optuna.create_study()
+    for v in (0.0, 0.0, 0.0):
+        study.enqueue_trial({"x": v})
+    for _ in range(3):
+        t = study.ask({"x": FloatDistribution(0.0, 1.0)})
+        study.tell(t, 0.0)
+    assert S.constant_objective(study) == 0.0
+    t = study.ask({"x": FloatDistribution(0.0, 1.0)})
+    study.tell(t, 0.5)
+    assert S.constant_objective(study) is None and S.constant_objective(optuna.create_study()) is None
+
+
 def test_reported_value_follows_the_study_direction_and_prunes():
     """A study that maximises gets -val_loss (a pruner reads 'worse' from the direction); one that minimises
     gets val_loss; the k-th fit reports at k * max_epochs + epoch; a ThresholdPruner prunes past its bound."""

@@ -100,6 +100,11 @@ class OptunaSweeper(Sweeper):
                 remaining -= len(trials)
                 S.log_study_progress(tracker, study_run, study, n_trials)
             best = S.log_study_progress(tracker, study_run, study, n_trials)
+            same = S.constant_objective(study)
+            if same is not None:
+                log.warning("every completed trial of study '%s' returned %s = %g: the objective does not tell the trials apart "
+                            "(a validation split without the class the metric needs, e.g. at size=smoke?); the best trial is arbitrary",
+                            name, cfg.optimize_metric, same)
             status = "FINISHED"
             log.info("best trial: %s", best)
             return best
