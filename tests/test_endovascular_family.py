@@ -285,7 +285,7 @@ def test_smoke_chain_trains_runs_the_navigation_study_and_writes_the_tables(tmp_
     for variant, fold in (("case_I", "holdout"), ("case_II", "holdout"), ("multi", "out_0"), ("multi", "out_1")):
         folder = tmp_path / "checkpoints/endovascular_table1" / variant / fold
         assert (folder / "action/best.ckpt").exists() and (folder / "force/best.ckpt").exists() and (folder / "force_threshold/best.json").exists()
-    run("evaluate.py", "dataset=endovascular", "mode=dagger", "progress=false", "dagger.train_overrides=[trainer.max_epochs=1]")
+    run("evaluate.py", "dataset=endovascular", "mode=dagger", "progress=false", "dagger.train_overrides=['trainer.max_epochs=1']")
     assert (tmp_path / "checkpoints/endovascular_dagger/multi/out_0/action/best.ckpt").exists()
     assert (tmp_path / "reports/endovascular_dagger/dagger_curve.md").exists() and (tmp_path / "reports/endovascular_dagger/dagger_curve.png").exists()
     # the rollouts ran on training phantoms only: none of the fold's validation or test phantoms

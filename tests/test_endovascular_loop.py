@@ -168,8 +168,9 @@ def test_tables_in_the_papers_shape_from_a_hand_built_frame():
     assert c3["Case III(b) SR"] == f"50% (1/2) {_wilson(1, 2)}" and c3["Case III AOT (s)"] == "55.0" and c3["avoiding attempts (range)"] == "3-6"
     rec = recoveries_table(frame)
     row = rec[rec["Method"].str.contains("Multi-data")].iloc[0]
-    assert row["entered a wrong branch"] == 2 and row["recovered (reached the target)"] == "1 of 2"
-    assert row["recovered from the start"] == "1 of 1"
+    # counts with the Wilson 95 % interval: 1 of 2 -> [9-91] %, 1 of 1 -> [21-100] % (statsmodels' values, tested below)
+    assert row["entered a wrong branch"] == 2 and row["recovered (reached the target) [95% CI]"] == "50% (1/2) [9-91]"
+    assert row["recovered from the start [95% CI]"] == "100% (1/1) [21-100]"
     # cases I + II pooled with intervals, and the verdict compares intervals, not point values
     summ = summary_table(frame).set_index("Method")
     assert summ.loc["Our method (CNN servoing), Multi-data", "Cases I + II SR [95% CI]"] == f"80% (4/5) {_wilson(4, 5)}"

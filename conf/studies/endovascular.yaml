@@ -39,14 +39,14 @@ navigation:
     # smoke: the smoke store's cases, short limits (seconds)
     smoke: {episodes_per_case: 1, cases: ["I(a)", "II(a)", "III(b)"], time_limit_s: 20.0, max_actions: 60,
             conditions: [cnn_case, cnn_multi, cnn_multi_dagger, cnn_multi_threshold, push_servo, "yang_I(a)", random, expert]}
-    # default (the 6-minute CPU budget of the whole endovascular chain): 3 episodes per case for the CNN conditions and the
-    # always-push baseline (the test phantoms in turn: case II's 3 designed kinds each once), fewer for the cheap or slow
-    # references (episodes_of); an episode costs about 5 ms of physics per action at the coarse resolution (+ 1.5 ms
-    # rendering and ~1 ms for the two networks), a failed one 430-640 actions (100 s of robot time); Yang's sequences from the
-    # (a) and (b) starts (each tested on (a) and (b): the paper's rows); the random policy, which reaches no target, once on one case per group
+    # default: 10 episodes per case for every CNN condition, always-push and the expert (the verdict needs intervals that can
+    # separate: 3 per case could not), the test phantoms in turn (case II's 3 designed kinds); Yang's sequences (replayed, an
+    # oracle generated on the test phantom) twice per case, the random policy, which reaches no target, once on one case per
+    # group. An episode costs about 5 ms of physics per action at the coarse resolution (+ 1.5 ms rendering and ~1 ms for the
+    # two networks); a failed one runs 430-640 actions (100 s of robot time), a success 80-200
     default:
-      episodes_per_case: 3
-      episodes_of: {expert: 2, "yang_I(a)": 2, "yang_I(b)": 2, "yang_II(a)": 2, "yang_II(b)": 2, random: 1}
+      episodes_per_case: 10
+      episodes_of: {"yang_I(a)": 2, "yang_I(b)": 2, "yang_II(a)": 2, "yang_II(b)": 2, random: 1}
       conditions: [cnn_case, cnn_multi, cnn_multi_dagger, cnn_multi_threshold, push_servo, "yang_I(a)", "yang_I(b)", "yang_II(a)", "yang_II(b)", random, expert]
       only_cases: {cnn_multi_threshold: ["III(a)", "III(b)"], random: ["I(b)", "II(b)", "III(b)"]}
     # paper: the paper's 50 tests per case (200 for case III: run with navigation.episodes_per_case=200 navigation.cases=[...])
@@ -63,7 +63,7 @@ dagger:
   cases: ${navigation.cases}
   expert_style: steady                                  # the memoryless labeller's operator style (its slips are off)
   init: warm                                            # warm: each round fine-tunes the previous round's network; scratch: afresh
-  train_overrides: []                                   # overrides of the training experiment's config for the rounds' fits (e.g. [trainer.max_epochs=60])
+  train_overrides: []                                   # overrides of the training experiment's config for the rounds' fits (e.g. "dagger.train_overrides=['trainer.max_epochs=60']")
   seed: 500
   by_size:
     smoke: {rounds: 1, episodes_per_case: 1, val_episodes_per_case: 1, cases: ["I(a)", "II(a)", "III(b)"]}

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from pipelines.plots import plt, save_figure
+from pipelines.statistics import rate_with_interval
 
 
 def _draw_phantom(ax, phantom: Any) -> None:
@@ -77,15 +78,15 @@ def plot_force_traces(traces: dict[str, dict], labels: dict[str, str], path: str
 
 def plot_operating_times(rows: pd.DataFrame, conditions: list[str], label: Callable[[str], str], path: str | Path,
                          time_limit_s: float = 100.0) -> Path:
-    """Histogram of the operating times of the successful episodes per condition, with SR and AOT."""
+    """Histogram of the operating times of the successful episodes per condition, with SR (its Wilson
+    95 % interval) and AOT."""
     fig, ax = plt.subplots(figsize=(7, 3.6))
     bins = np.linspace(0, time_limit_s, 21)
     for c in conditions:
         r = rows[rows.condition == c]
         ok = r[r.success.astype(bool)]
-        sr = len(ok) / len(r) if len(r) else float("nan")
         aot = ok.time_s.mean() if len(ok) else float("nan")
-        ax.hist(ok.time_s, bins=bins, histtype="step", lw=1.4, label=f"{label(c)}: SR {100 * sr:.1f} %, AOT {aot:.1f} s")
+        ax.hist(ok.time_s, bins=bins, histtype="step", lw=1.4, label=f"{label(c)}: SR {rate_with_interval(len(ok), len(r))}, AOT {aot:.1f} s")
     ax.set_xlabel("operating time (s, robot time)")
     ax.set_ylabel("successful episodes")
     ax.set_title("Case III (obstacle and branch passing): distribution of operating times", fontsize=9)

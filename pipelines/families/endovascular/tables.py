@@ -185,9 +185,9 @@ def recoveries_table(frame: pd.DataFrame) -> pd.DataFrame:
         wrong = sub[sub.entered_wrong_branch.astype(bool)]
         start = sub[sub.started_in_wrong_branch.astype(bool)]
         rows.append({"Method": condition_name(cond), "episodes (I + II)": len(sub), "entered a wrong branch": len(wrong),
-                     "recovered (reached the target)": f"{int(wrong.success.astype(bool).sum())} of {len(wrong)}",
+                     "recovered (reached the target) [95% CI]": rate_with_interval(int(wrong.success.astype(bool).sum()), len(wrong)),
                      "started in a wrong branch (II(c))": len(start),
-                     "recovered from the start": f"{int(start.success.astype(bool).sum())} of {len(start)}"})
+                     "recovered from the start [95% CI]": rate_with_interval(int(start.success.astype(bool).sum()), len(start))})
     return pd.DataFrame(rows)
 
 
