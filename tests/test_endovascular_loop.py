@@ -173,8 +173,8 @@ def test_tables_in_the_papers_shape_from_a_hand_built_frame():
     assert row["recovered from the start [95% CI]"] == "100% (1/1) [21-100]"
     # cases I + II pooled with intervals, and the verdict compares intervals, not point values
     summ = summary_table(frame).set_index("Method")
-    assert summ.loc["Our method (CNN servoing), Multi-data", "Cases I + II SR [95% CI]"] == f"80% (4/5) {_wilson(4, 5)}"
-    assert summ.loc["Our method (CNN servoing), Multi-data", "Case III SR [95% CI]"] == f"50% (1/2) {_wilson(1, 2)}"
+    assert summ.loc["Our method (CNN servoing, BC), Multi-data", "Cases I + II SR [95% CI]"] == f"80% (4/5) {_wilson(4, 5)}"
+    assert summ.loc["Our method (CNN servoing, BC), Multi-data", "Case III SR [95% CI]"] == f"50% (1/2) {_wilson(1, 2)}"
     many = pd.DataFrame([_row("cnn_multi", "I(a)", True, 20.0)] * 30 + [_row("push_servo", "I(a)", k < 5, 30.0) for k in range(30)])
     assert "is above" in closed_loop_verdict(many) and "beyond the episodes' noise" in closed_loop_verdict(many)
     few = pd.DataFrame([_row("cnn_multi", "I(a)", True, 20.0)] * 3 + [_row("push_servo", "I(a)", k < 1, 30.0) for k in range(3)])
