@@ -36,7 +36,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from datasets.store.writer import atomic_write_text
-from pipelines.tracking import KIND_TAG, Tracker, config_hash
+from pipelines.tracking import COMMIT_TAG, KIND_TAG, SIZE_TAG, Tracker, config_hash, git_commit
 
 log = logging.getLogger(__name__)
 
@@ -353,7 +353,9 @@ def log_study(study: ClosedLoopStudy, cfg: DictConfig, container: dict[str, Any]
               summary: dict[str, float], exclude: Path | None = None) -> str:
     """Parent run (kind ``study.kind``, the study's params, summary and artifacts), one nested run per condition."""
     tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
-    tags = {"surgforce.experiment": str(cfg.name)}
+    tags = {"surgforce.experiment": str(cfg.name), COMMIT_TAG: git_commit()}
+    if cfg.get("size") is not None:
+        tags[SIZE_TAG] = str(cfg.size)
     family = OmegaConf.select(cfg, "dataset.family")
     if family is not None:
         tags = {"surgforce.family": str(family), **tags}

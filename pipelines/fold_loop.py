@@ -30,7 +30,7 @@ from pipelines.overrides import apply_overrides
 from pipelines.protocols import Fold, build_folds
 from pipelines.stages import run_stages
 from pipelines.tables import aggregate, write_table
-from pipelines.tracking import Tracker, config_hash
+from pipelines.tracking import COMMIT_TAG, SIZE_TAG, Tracker, config_hash, git_commit
 from pipelines.trial import pruned_reason, trial_run_tags
 
 log = logging.getLogger(__name__)
@@ -175,7 +175,7 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
     chash = experiment_hash(cfg)
     tags = {"surgforce.family": cfg.dataset.family, "surgforce.model": cfg.model.name, "surgforce.experiment": cfg.name,
-            "surgforce.protocol": cfg.protocol.name, "surgforce.size": cfg.size}
+            "surgforce.protocol": cfg.protocol.name, SIZE_TAG: cfg.size, COMMIT_TAG: git_commit()}
     tags["surgforce.run_key"] = str(cfg.paths.run_key)   # the experiment name, or <name>/<overrides> for a sweep job
     tags.update(trial_run_tags(cfg))   # an Optuna trial: nested under the study's run
     parent, resumed = tracker.parent_run(str(cfg.paths.run_key), chash, tags, resume=bool(cfg.resume))

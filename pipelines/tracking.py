@@ -30,6 +30,8 @@ from omegaconf import DictConfig, OmegaConf
 
 PARENT_TAG = "mlflow.parentRunId"
 HASH_TAG = "surgforce.config_hash"
+SIZE_TAG = "surgforce.size"              # a parent run: the data size it ran at (tables select their size)
+COMMIT_TAG = "surgforce.commit"          # a parent run: the git commit of the code (``-dirty`` with uncommitted changes)
 FOLD_TAG = "surgforce.fold"
 COMPLETE_TAG = "surgforce.complete"
 KIND_TAG = "surgforce.kind"
@@ -39,6 +41,20 @@ STORAGE_TAG = "surgforce.study_storage"  # a study run: its optuna storage URL
 STOPPED_TAG = "surgforce.pruned"         # a run stopped on purpose (a pruned trial): why; its status is KILLED
 
 log = logging.getLogger(__name__)
+
+
+def git_commit() -> str:
+    """The code's git commit (``<sha>-dirty`` with uncommitted changes to tracked files), 'unknown'
+    outside a git checkout: tagged on parent runs, so a table names the code that made it."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return f"{sha}-dirty" if dirty else sha
 
 
 def config_hash(config: dict[str, Any]) -> str:
@@ -237,8 +253,9 @@ class Tracker:
 
 
 # -- queries of completed runs (what the tables of every family read) -------------------------
-def latest_parent_runs(tracker: Tracker, names: list[str] | None, kind: str = "parent") -> dict[str, object]:
-    """The latest completed parent run of each experiment name (all names when ``names`` is None).
+def latest_parent_runs(tracker: Tracker, names: list[str] | None, kind: str = "parent", size: str | None = None) -> dict[str, object]:
+    """The latest completed parent run of each experiment name (all names when ``names`` is None),
+    of data size ``size`` when given (its ``surgforce.size`` tag; a run without the tag counts).
     Only a run of the experiment itself counts: a sweep's job or an Optuna trial (its run key is
     ``<name>/<overrides>``) is a variation of the recipe, not its result, and never fills a table."""
     runs = tracker.client.search_runs(
@@ -250,9 +267,23 @@ def latest_parent_runs(tracker: Tracker, names: list[str] | None, kind: str = "p
         name = run.data.tags.get("surgforce.experiment", run.info.run_name)
         if run.data.tags.get("surgforce.run_key", name) != name:
             continue
+        if size is not None and run.data.tags.get(SIZE_TAG, size) != str(size):
+            continue
         if (names is None or name in names) and name not in latest:
             latest[name] = run
     return latest
+
+
+def other_sizes(tracker: Tracker, names: list[str] | None, size: str) -> dict[str, list[str]]:
+    """experiment -> the sizes of its completed runs other than ``size`` (for a message)."""
+    out: dict[str, set[str]] = {}
+    for run in tracker.client.search_runs([tracker.experiment_id], filter_string=f"tags.`{KIND_TAG}` = 'parent' and tags.`{COMPLETE_TAG}` = '1'",
+                                          max_results=5000):
+        name = run.data.tags.get("surgforce.experiment", run.info.run_name)
+        other = run.data.tags.get(SIZE_TAG)
+        if other and other != str(size) and (names is None or name in names) and run.data.tags.get("surgforce.run_key", name) == name:
+            out.setdefault(name, set()).add(other)
+    return {k: sorted(v) for k, v in out.items()}
 
 
 def completed_experiments(cfg: DictConfig) -> tuple[Tracker, list[str] | None, dict[str, object]]:
@@ -260,8 +291,15 @@ def completed_experiments(cfg: DictConfig) -> tuple[Tracker, list[str] | None, d
     None for all) and the latest completed parent run of each; an error when there is none."""
     tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
     names = list(cfg.tables.experiments) if cfg.tables.get("experiments") else None
-    parents = latest_parent_runs(tracker, names)
+    size = str(cfg.size) if cfg.get("size") is not None else None
+    parents = latest_parent_runs(tracker, names, size=size)
     if not parents:
+        others = other_sizes(tracker, names, size) if size is not None else {}
+        if others:
+            sizes = sorted({s for v in others.values() for s in v})
+            raise RuntimeError(f"no completed experiment run of size '{size}' in mlflow experiment '{cfg.tracking.experiment}' at "
+                               f"{cfg.tracking.uri}; there are runs of size {', '.join(sizes)} ({', '.join(sorted(others))}): "
+                               f"give size={sizes[0]} for their tables, or train at size={size}")
         raise RuntimeError(f"no completed experiment runs in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; run train.py first")
     return tracker, names, parents
 
@@ -282,6 +320,29 @@ class ExperimentRuns:
     folds: list
 
 
+def provenance_note(experiments: list[ExperimentRuns]) -> str:
+    """One sentence naming every experiment's parent run id, data size and code commit (a table's footnote)."""
+    parts = [f"{e.name} run {e.parent.info.run_id} (size {e.parent.data.tags.get(SIZE_TAG, '?')}, "
+             f"commit {e.parent.data.tags.get(COMMIT_TAG, '?')[:12]})" for e in experiments]
+    return ("Runs: " + "; ".join(parts) + ".") if parts else ""
+
+
+def write_provenance(experiments: list[ExperimentRuns], out_dir: str | Path) -> Path:
+    """``<out_dir>/provenance.md``: the runs a folder's tables were built from (experiment, run id,
+    size, commit, config hash, completed folds)."""
+    import pandas as pd
+
+    from datasets.store.writer import atomic_write_text
+
+    rows = [{"experiment": e.name, "run id": e.parent.info.run_id, "size": e.parent.data.tags.get(SIZE_TAG, "?"),
+             "commit": e.parent.data.tags.get(COMMIT_TAG, "?"), "config hash": e.parent.data.tags.get(HASH_TAG, "?"),
+             "folds": len(e.folds)} for e in experiments]
+    path = Path(out_dir) / "provenance.md"
+    text = "### The runs these tables were built from\n\n" + (pd.DataFrame(rows).to_markdown(index=False) if rows else "(none)") + "\n"
+    atomic_write_text(path, text)
+    return path
+
+
 def completed_experiment_runs(cfg: DictConfig) -> tuple[Tracker, list[ExperimentRuns]]:
     """The experiments of ``cfg.tables.experiments`` (all, by name, when null) that have a completed
     parent run, in table order; a listed experiment without one is left out with a warning."""
@@ -289,7 +350,10 @@ def completed_experiment_runs(cfg: DictConfig) -> tuple[Tracker, list[Experiment
     out = []
     for name in names or sorted(parents):
         if name not in parents:
-            log.warning("experiment %s has no completed run in %s; left out of the tables", name, cfg.tracking.uri)
+            others = other_sizes(tracker, [name], str(cfg.size)).get(name) if cfg.get("size") is not None else None
+            log.warning("experiment %s has no completed run%s in %s; left out of the tables%s", name,
+                        f" of size {cfg.size}" if cfg.get("size") is not None else "", cfg.tracking.uri,
+                        f" (it has runs of size {', '.join(others)})" if others else "")
             continue
         out.append(ExperimentRuns(name, parents[name], completed_children(tracker, parents[name].info.run_id)))
     return tracker, out

@@ -27,5 +27,13 @@ def test_tables_for_a_custom_scleral_experiment_by_name(tmp_path, smoke_store):
     assert again.drop(columns=[c for c in again.columns if "margin" in c.lower()]).equals(
         comparison.drop(columns=[c for c in comparison.columns if "margin" in c.lower()]))
     assert (tmp_path / "reports/my_interrogator_lab/model_comparison.md").exists()
+    # the tables name the runs they read (run id, size, commit) ...
+    run_id = (tmp_path / "reports/my_interrogator_lab/provenance.md").read_text()
+    assert "my_interrogator_lab" in run_id and "| smoke " in run_id
+    assert "Runs: my_interrogator_lab run " in table and "size smoke" in table
+    # ... and never fill a table of another size: a smoke run is not the default-size result
+    other = [s.replace("size=smoke", "size=default") for s in common]
+    with pytest.raises(RuntimeError, match="no completed experiment run of size 'default'.*runs of size smoke"):
+        tables_from_runs(compose_cfg("evaluate", ["mode=tables", "name=my_interrogator_lab", *other]))
     with pytest.raises(ValueError, match="no completed experiment 'nope'.*my_interrogator_lab"):
         tables_from_runs(compose_cfg("evaluate", ["mode=tables", "name=nope", *common]))

@@ -52,7 +52,7 @@ from pipelines.families.endovascular.servoing import AvoidSpec
 from pipelines.fold_loop import with_overrides
 from pipelines.statistics import rate_with_interval, wilson_interval
 from pipelines.tables import write_table
-from pipelines.tracking import KIND_TAG, Tracker, config_hash
+from pipelines.tracking import COMMIT_TAG, KIND_TAG, SIZE_TAG, Tracker, config_hash, git_commit
 
 log = logging.getLogger(__name__)
 
@@ -291,7 +291,8 @@ def dagger_stage(cfg: DictConfig) -> dict[str, float]:
     work = Path(str(dc.checkpoint_root)) / str(dc.training_data) / "rounds"
     fingerprint = hooks.fingerprint()
     tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
-    tags = {"surgforce.family": "endovascular", "surgforce.experiment": str(cfg.name), "surgforce.run_key": str(cfg.name)}
+    tags = {"surgforce.family": "endovascular", "surgforce.experiment": str(cfg.name), "surgforce.run_key": str(cfg.name),
+            SIZE_TAG: str(cfg.size), COMMIT_TAG: git_commit()}
     parent, _ = tracker.parent_run(str(cfg.name), fingerprint, tags, resume=bool(cfg.get("resume", True)))
     tracker.set_tags(parent, {KIND_TAG: "dagger"})
     tracker.log_params(parent, {"dagger": OmegaConf.to_container(dc, resolve=True)})

@@ -24,7 +24,7 @@ import pandas as pd
 from datasets.endovascular.datamodule import case_group
 from pipelines.statistics import intervals_separate, rate_with_interval, wilson_interval
 from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs
+from pipelines.tracking import completed_experiment_runs, write_provenance
 
 log = logging.getLogger(__name__)
 
@@ -216,7 +216,7 @@ def endovascular_tables_from_runs(cfg) -> list[Path]:
     navigation study's episodes (``tables.navigation_episodes``), under ``paths.report_dir``."""
     tracker, experiments = completed_experiment_runs(cfg)
     out = Path(cfg.paths.report_dir)
-    paths: list[Path] = []
+    paths: list[Path] = [write_provenance(experiments, out)]
     for exp in experiments:
         results = [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics)) for c in exp.folds]
         paths += write_offline_table(results, out / exp.name, exp.name)

@@ -20,7 +20,7 @@ from datasets.palpation.tissue import TISSUES
 from pipelines.fold_loop import SKIPPED_TAG  # tag (reason) of a fold run the fold loop skipped; locally <fold>/skipped.txt
 from pipelines.statistics import best_row, mark, paired_margin, paired_vs_reference, rm_anova
 from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs, named_experiment
+from pipelines.tracking import completed_experiment_runs, named_experiment, write_provenance
 
 log = logging.getLogger(__name__)
 
@@ -399,7 +399,7 @@ def palpation_tables_from_runs(cfg) -> list[Path]:
     cfg, only = named_experiment(cfg)
     out = Path(cfg.paths.report_dir)
     tracker, experiments = completed_experiment_runs(cfg)
-    paths: list[Path] = []
+    paths: list[Path] = [write_provenance(experiments, out)]
     for exp in experiments:
         name = exp.name
         runs = []

@@ -15,7 +15,7 @@ from pipelines.metrics.classification import confusion_from_metrics
 from pipelines.plots import plot_confusion
 from pipelines.statistics import best_row, paired_margin
 from pipelines.tables import aggregate, convergence_note, fold_convergence, mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs, named_experiment
+from pipelines.tracking import completed_experiment_runs, named_experiment, provenance_note, write_provenance
 
 LEVELS = (0, 1, 2)
 LEVEL_NAMES = ["level 0", "level 1", "level 2"]
@@ -191,6 +191,7 @@ def perforation_tables_from_runs(cfg) -> pd.DataFrame:
     cfg, only = named_experiment(cfg)
     _, experiments = completed_experiment_runs(cfg)
     out = Path(cfg.paths.report_dir)
+    write_provenance(experiments, out)
     collected = []
     paper_share = cfg.dataset.get("paper_level1_share")
     for exp in experiments:
@@ -212,7 +213,8 @@ def perforation_tables_from_runs(cfg) -> pd.DataFrame:
     df, footnote = comparison_frame(collected, cfg.dataset.get("baseline_experiment"), None if paper_share is None else float(paper_share),
                                     list(cfg.dataset.get("oracle_experiments") or []))
     footnote += (" The GRU's levels are argmax(log p + offsets), the offsets chosen for the best balanced accuracy on each fold's "
-                 "validation recordings. " + convergence_note({n: fold_convergence(f) for n, _, _, f in collected}))
+                 "validation recordings. " + convergence_note({n: fold_convergence(f) for n, _, _, f in collected}) + " "
+                 + provenance_note(experiments))
     write_table(df, out / "model_comparison", title="Perforation-risk classifiers and the force-ratio rule, 4-fold cross-validation over demonstrations",
                 footnote=footnote.strip())
     return df

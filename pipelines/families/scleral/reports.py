@@ -22,7 +22,7 @@ from pipelines.families.scleral.plots import plot_operating_curves
 from pipelines.families.scleral.replay import CONDITIONS, replay_study
 from pipelines.statistics import best_row, paired_margin, wilson_interval
 from pipelines.tables import convergence_note, mean_sd, write_table
-from pipelines.tracking import FOLD_TAG, completed_experiment_runs, latest_parent_runs, named_experiment
+from pipelines.tracking import FOLD_TAG, completed_experiment_runs, latest_parent_runs, named_experiment, provenance_note, write_provenance
 
 log = logging.getLogger(__name__)
 
@@ -87,6 +87,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     if df.empty:
         log.warning("no completed experiments: no tables written")
         return df
+    write_provenance(experiments, out)
     comparison, notes = mark_and_margin(df, {e: {u: v for u, v in o.f1_per_user.items()} for e, o in ops.items()}, "_f1", "f1")
     write_table(comparison, out / "model_comparison", title="Early-warning models and trivial baselines (mean ± SD over folds, test recordings)",
                 footnote="beta: events warned strictly before the onset within the common look-back "
@@ -96,10 +97,10 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
                          "(level, noise, fit span) chosen on each fold's validation recordings. ** best F1 of its horizon / protocol group. "
                          "Networks' probability cut (tuned: cut) chosen on the same validation recordings by the same F1 search. "
                          "Margin: F1 of the model minus the strongest baseline of its group, paired over test users. " + " ".join(notes)
-                         + " " + convergence_note({e.name: dict(e.parent.data.metrics) for e in experiments}))
+                         + " " + convergence_note({e.name: dict(e.parent.data.metrics) for e in experiments}) + " " + provenance_note(experiments))
     if ops:
         write_operating_tables(df, ops, target, out, cfg)
-    replays = latest_parent_runs(tracker, None, kind="replay") if only is None else {}
+    replays = latest_parent_runs(tracker, None, kind="replay", size=str(cfg.size)) if only is None else {}
     if replays:
         run = sorted(replays.values(), key=lambda r: r.info.start_time)[-1]
         by_cond = {c.data.tags.get("surgforce.fold"): c.data.metrics for c in tracker.child_runs(run.info.run_id)}

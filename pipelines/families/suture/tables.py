@@ -28,7 +28,7 @@ from pipelines.families.suture.metrics import BASELINES, LABELS, pooled_rmse
 from pipelines.families.suture.plots import plot_error_vs_view
 from pipelines.statistics import best_row, paired_margin
 from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs, named_experiment
+from pipelines.tracking import completed_experiment_runs, named_experiment, write_provenance
 
 log = logging.getLogger(__name__)
 
@@ -208,7 +208,7 @@ def suture_tables_from_runs(cfg) -> list[Path]:
     cfg, named = named_experiment(cfg)
     tracker, experiments = completed_experiment_runs(cfg)
     out = Path(cfg.paths.report_dir)
-    paths: list[Path] = []
+    paths: list[Path] = [write_provenance(experiments, out)]
     for exp in experiments:
         results = [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics)) for c in exp.folds]
         written = write_experiment_tables(exp.name, results, out if named else out / exp.name, list(cfg.dataset.get("table_views", [90, 65, 55, 30])))
