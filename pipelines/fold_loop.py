@@ -71,6 +71,22 @@ def experiment_hash(cfg: DictConfig) -> str:
     return config_hash(data)
 
 
+FOLD_METRICS_FILE = "fold_metrics.json"   # a completed fold's result metrics (its run also holds the training curves)
+
+
+def completed_fold_metrics(run, fold_dir: Path) -> dict[str, float]:
+    """The result metrics of a fold completed by an earlier attempt: as it wrote them (``fold_metrics.json``
+    in its report folder, else the same dict among its run's artifacts); only without either the run's
+    metrics, less the training curves Lightning logged into it (epoch, losses, validation metrics per
+    epoch), so a resumed experiment aggregates the keys of an uninterrupted one."""
+    local = Path(fold_dir) / FOLD_METRICS_FILE
+    if local.exists():
+        return {k: float(v) for k, v in json.loads(local.read_text()).items()}
+    metrics = dict(run.data.metrics)
+    curves = {"epoch", "train_loss", "val_loss", "step"}
+    return {k: v for k, v in metrics.items() if k not in curves and not k.startswith(("val_", "train_", "lr-"))}
+
+
 def fold_seed(seed: int, fold_name: str) -> int:
     """The random seed of one fold: from the experiment seed and the fold's name without its variant
     prefix, so a fold's result depends neither on the folds run before it (a resumed run, a skipped
@@ -204,9 +220,13 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
                 done = None
             if done is not None:
                 log.info("fold %s already complete in run %s: skipped", fold.name, done.info.run_id)
-                results.append(FoldResult(fold.name, dict(done.data.metrics)))
+                results.append(FoldResult(fold.name, completed_fold_metrics(done, report_dir / fold.name)))
                 continue
             run_id = tracker.nested_run(parent, fold.name, {"surgforce.variant": fold.variant} if fold.variant else None)
+            if resumed:
+                stale = tracker.close_interrupted(parent, fold.name, run_id)
+                if stale:
+                    log.info("fold %s: the interrupted run(s) %s marked KILLED", fold.name, ", ".join(stale))
             tracker.log_dict(run_id, fold.as_dict(), "fold.json")
             if fold.overrides:
                 tracker.log_params(run_id, {"variant": fold.variant, "overrides": list(fold.overrides)})
@@ -223,6 +243,8 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
                 raise
             tracker.log_metrics(run_id, res.metrics)
             tracker.log_artifacts(run_id, res.artifacts)
+            atomic_write_text(report_dir / fold.name / FOLD_METRICS_FILE, json.dumps(res.metrics, indent=1, sort_keys=True))
+            tracker.log_dict(run_id, res.metrics, FOLD_METRICS_FILE)
             tracker.complete(run_id)
             results.append(res)
     except BaseException as exc:

@@ -207,6 +207,17 @@ class Tracker:
                 return run
         return None
 
+    def close_interrupted(self, parent_id: str, fold: str, replaced_by: str) -> list[str]:
+        """Earlier runs of ``fold`` under ``parent_id`` left RUNNING (a SIGKILL ends a process before it
+        can mark its runs) are set KILLED, tagged as replaced by the resumed run ``replaced_by``; their
+        ids. Their stage runs are taken over by the resumed fold (``stage_run``)."""
+        stale = [r for r in self.child_runs(parent_id) if r.info.run_id != replaced_by and r.data.tags.get(FOLD_TAG) == fold
+                 and r.data.tags.get(KIND_TAG) == "fold" and r.data.tags.get(COMPLETE_TAG) != "1" and r.info.status == "RUNNING"]
+        for r in stale:
+            self.client.set_tag(r.info.run_id, STOPPED_TAG, f"interrupted; resumed in run {replaced_by}")
+            self.client.set_terminated(r.info.run_id, status="KILLED")
+        return [r.info.run_id for r in stale]
+
     def complete(self, run_id: str) -> None:
         self.client.set_tag(run_id, COMPLETE_TAG, "1")
         self.client.set_terminated(run_id, status="FINISHED")

@@ -117,6 +117,49 @@ def test_resume_skips_completed_folds(tmp_path, monkeypatch):
     assert first["n_test_recordings.mean"] > 0
 
 
+def test_a_sigkilled_fold_run_is_marked_killed_and_the_resumed_metrics_have_the_uninterrupted_keys(tmp_path, monkeypatch):
+    """A SIGKILL ends the process before it marks its runs: simulated by a crash in fold 1 whose run is
+    left RUNNING (``Tracker.fail`` does nothing). The resumed experiment marks that run KILLED beside
+    the one that completes the fold, and its metrics file has exactly the keys (and fold 0's values)
+    of an uninterrupted run: not the training curves Lightning logged into fold 0's run."""
+    import json
+
+    from pipelines.tracking import Tracker
+
+    def cfg_for(root):
+        return compose_cfg("train", ["experiment=scleral_lstm_h500", "protocol=kfold_trial", "protocol.n_splits=2", "size=smoke",
+                                     "trainer.max_epochs=1", "trainer.enable_progress_bar=false", *tmp_overrides(root)])
+
+    whole = fold_loop.run_experiment(cfg_for(tmp_path / "whole"))
+    real, calls = fold_loop.run_fold, []
+
+    def killed(cfg_, family, store, fold, *a, **k):
+        calls.append(fold.name)
+        if fold.name == "fold1" and calls.count("fold1") == 1:
+            raise KeyboardInterrupt("SIGKILL")
+        return real(cfg_, family, store, fold, *a, **k)
+
+    monkeypatch.setattr(fold_loop, "run_fold", killed)
+    with monkeypatch.context() as m:
+        m.setattr(Tracker, "fail", lambda self, run_id, stopped=None: None)   # a killed process marks nothing
+        with pytest.raises(KeyboardInterrupt):
+            fold_loop.run_experiment(cfg_for(tmp_path / "killed"))
+    resumed = fold_loop.run_experiment(cfg_for(tmp_path / "killed"))
+    assert calls == ["fold0", "fold1", "fold1"]
+    assert sorted(resumed) == sorted(whole)
+    files = {n: json.loads((tmp_path / n / "reports/metrics/scleral_lstm_h500.json").read_text()) for n in ("whole", "killed")}
+    assert sorted(files["killed"]) == sorted(files["whole"])
+    client = MlflowClient(f"sqlite:///{tmp_path}/killed/mlflow.db")
+    exp = client.get_experiment_by_name("surgforce-scleral")
+    (parent,) = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")
+    folds = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parent.info.run_id}' and tags.`surgforce.kind` = 'fold'")
+    by_fold = {}
+    for f in folds:
+        by_fold.setdefault(f.data.tags["surgforce.fold"], []).append(f.info.status)
+    assert sorted(by_fold["fold0"]) == ["FINISHED"] and sorted(by_fold["fold1"]) == ["FINISHED", "KILLED"]
+    assert not any(f.info.status == "RUNNING" for f in folds) and parent.info.status == "FINISHED"
+
+
 def test_same_seed_same_metrics(tmp_path):
     def run(sub):
         cfg = compose_cfg("train", ["experiment=scleral_lstm_h500", "size=smoke", "trainer.max_epochs=2", "resume=false",
