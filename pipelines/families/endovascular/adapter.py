@@ -15,10 +15,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from datasets.endovascular.augment import AugmentSpec
-from datasets.endovascular.datamodule import EndovascularDataModule, ForceData, ForceWindowSpec, case_group
+from datasets.endovascular.datamodule import EndovascularDataModule, ForceData, build_datamodule, case_group
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.endovascular.baselines import ThresholdForceMode
@@ -32,10 +31,6 @@ from pipelines.stages import Stage, StageOutputs
 STAGES = ("action", "force", "force_threshold")
 STAGE_PREFIX = {"action": ("action.", "majority."), "force": ("force.",), "force_threshold": ("threshold.",)}
 FORCE_MODES = ("normal", "abnormal")
-
-
-def _plain(node: Any) -> Any:
-    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
 
 
 def _np(v: Any) -> np.ndarray:
@@ -71,19 +66,6 @@ class ThresholdFoldEstimator:
     @classmethod
     def load(cls, path: str | Path) -> "ThresholdFoldEstimator":
         return cls(ThresholdForceMode.load(path))
-
-
-def build_datamodule(cfg: DictConfig, store: RecordingStore, train: list[str], val: list[str], test: list[str]) -> EndovascularDataModule:
-    """The fold datamodule from ``cfg.datamodule`` (conf/datamodule/endovascular.yaml) and ``cfg.model``."""
-    d, m = cfg.datamodule, cfg.model
-    aug = AugmentSpec(**_plain(d.augment)) if d.get("augment") is not None else AugmentSpec()
-    force = ForceWindowSpec(int(m.force.window), int(d.force_train_step), int(d.force_eval_step))
-    cases = _plain(d.get("train_cases"))
-    return EndovascularDataModule(store, train, val, test, tuple(int(v) for v in m.action.input_hw), aug, force, cases,
-                                  int(d.batch_size), int(d.eval_batch_size), int(d.samples_per_epoch), int(d.force_batch_size),
-                                  int(d.force_windows_per_epoch), int(m.action.n_actions), int(cfg.seed),
-                                  force_balanced_sampling=bool(d.get("force_balanced_sampling", False)),
-                                  action_successful_only=bool(d.get("action_successful_only", True)))
 
 
 class EndovascularFamily(Family):

@@ -38,7 +38,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
-from datasets.endovascular.datamodule import AggregatedActionData, Demonstration, case_group, resize_frames
+from datasets.endovascular.datamodule import AggregatedActionData, Demonstration, build_datamodule, case_group, resize_frames
 from datasets.seeding import indexed_seed, named_seed
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
@@ -216,8 +216,6 @@ class EndovascularDagger:
 
     def datamodule(self):
         if self._dm is None:
-            from pipelines.families.endovascular.adapter import build_datamodule
-
             self._dm = build_datamodule(self.tcfg, self.store, self.split["train"], self.split["val"], self.split["test"])
             self._dm.setup()
         return self._dm
