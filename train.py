@@ -16,12 +16,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from datasets.store.errors import user_errors_without_traceback
-from pipelines.fold_loop import check_objective, objective, run_experiment
-from pipelines.launch_ranks import global_rank
 from pipelines.overrides import rewrite_list_overrides
-from pipelines.trainer import set_torch_threads
-from pipelines.trial import trial_pruning
 
 log = logging.getLogger("train")
 
@@ -31,6 +26,14 @@ CONF_DIR = Path(__file__).resolve().parent / "conf"
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 def main(cfg: DictConfig) -> float:
     """Returns the metric a sweeper optimises (``cfg.optimize_metric``, set per dataset)."""
+    # the pipeline (torch, Lightning, mlflow) is imported here, when a job runs: ``--cfg job``, ``--help``
+    # and a refused override answer without it
+    from datasets.store.errors import user_errors_without_traceback
+    from pipelines.fold_loop import check_objective, objective, run_experiment
+    from pipelines.launch_ranks import global_rank
+    from pipelines.trainer import set_torch_threads
+    from pipelines.trial import trial_pruning
+
     with user_errors_without_traceback(log, f"experiment {cfg.get('name')}"):
         set_torch_threads(cfg.get("torch_threads"))
         check_objective(str(cfg.optimize_metric))

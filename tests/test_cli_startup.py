@@ -1,0 +1,35 @@
+"""CLI start-up: ``train.py`` / ``evaluate.py`` answer ``--cfg job`` without importing torch,
+Lightning or mlflow (the pipeline is imported when a job runs), checked in a fresh interpreter."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import ROOT
+
+PROBE = """
+import contextlib, io, json, runpy, sys
+sys.argv = {argv!r}
+out = io.StringIO()
+try:
+    with contextlib.redirect_stdout(out):
+        runpy.run_path(sys.argv[0], run_name="__main__")
+except SystemExit:
+    pass
+print(json.dumps({{"heavy": [m for m in ("torch", "lightning", "mlflow") if m in sys.modules], "printed": len(out.getvalue())}}))
+"""
+
+
+@pytest.mark.parametrize("argv", [["train.py", "experiment=scleral_lstm_h500", "--cfg", "job"],
+                                  ["evaluate.py", "dataset=endovascular", "mode=navigation", "--cfg", "job"]])
+def test_cfg_job_does_not_import_the_pipeline(argv):
+    proc = subprocess.run([sys.executable, "-c", PROBE.format(argv=argv)], cwd=ROOT, capture_output=True, text=True, timeout=120,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["printed"] > 100 and result["heavy"] == [], result   # the config was printed; no torch / Lightning / mlflow
