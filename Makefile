@@ -36,8 +36,11 @@ gpu-check: venv
 lint: venv
 	$(VENV)/bin/ruff check .
 
+# The local mlflow UI on the SQLite store; PORT= another port (default 5001: the tracking server of `make server` has 5000).
+# exec: make's child is the mlflow process itself, so one SIGTERM (or Ctrl-C) ends it and its workers.
+PORT ?= 5001
 ui: venv
-	$(VENV)/bin/mlflow ui --backend-store-uri sqlite:///mlflow.db --port 5000
+	exec $(VENV)/bin/mlflow ui --backend-store-uri sqlite:///mlflow.db --port $(PORT) --workers 1
 
 # A tracking server for a team: PostgreSQL backend store + served artifacts under .server/ (pipelines/tracking_server.py);
 # SERVER_ARGS: more mlflow server options, e.g. SERVER_ARGS="--allowed-hosts mlflow.lab,mlflow.lab:5000" for clients using a host name.
