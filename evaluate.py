@@ -31,8 +31,10 @@ CONF_DIR = Path(__file__).resolve().parent / "conf"
 def main(cfg: DictConfig) -> None:
     from datasets.store.errors import user_errors_without_traceback
     from pipelines.families.base import load_family
+    from pipelines.quiet import quiet_logs
     from pipelines.trainer import set_torch_threads
 
+    quiet_logs()
     with user_errors_without_traceback(log, f"evaluate mode={cfg.mode}"):
         set_torch_threads(cfg.get("torch_threads"))
         if cfg.mode == "export":   # every family's, through its pipelines/families/<family>/export.py

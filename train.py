@@ -31,9 +31,11 @@ def main(cfg: DictConfig) -> float:
     from datasets.store.errors import user_errors_without_traceback
     from pipelines.fold_loop import check_objective, objective, run_experiment
     from pipelines.launch_ranks import global_rank
+    from pipelines.quiet import quiet_logs
     from pipelines.trainer import set_torch_threads
     from pipelines.trial import trial_pruning
 
+    quiet_logs()
     with user_errors_without_traceback(log, f"experiment {cfg.get('name')}"):
         set_torch_threads(cfg.get("torch_threads"))
         check_objective(str(cfg.optimize_metric))
@@ -41,8 +43,10 @@ def main(cfg: DictConfig) -> float:
             metrics = run_experiment(cfg)
         if global_rank() > 0:   # a follower rank of a distributed launch: rank 0 tracks and reports
             return float("nan")
-        log.info("%s: %s", cfg.name, {k: round(v, 4) for k, v in metrics.items() if k.endswith(".mean") and "." not in k[:-5]})
-        return objective(metrics, cfg.optimize_metric)
+        value = objective(metrics, cfg.optimize_metric)
+        log.info("%s: %s = %.4g; %d metrics in %s", cfg.name, cfg.optimize_metric, value, len(metrics), cfg.paths.metrics_file)
+        log.debug("%s: %s", cfg.name, {k: round(v, 4) for k, v in metrics.items() if k.endswith(".mean") and "." not in k[:-5]})
+        return value
 
 
 if __name__ == "__main__":

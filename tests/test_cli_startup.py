@@ -33,3 +33,23 @@ def test_cfg_job_does_not_import_the_pipeline(argv):
     assert proc.returncode == 0, proc.stderr[-2000:]
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert result["printed"] > 100 and result["heavy"] == [], result   # the config was printed; no torch / Lightning / mlflow
+
+
+QUIET = """
+import logging, warnings
+from pipelines.quiet import quiet_logs
+quiet_logs()
+warnings.warn("`isinstance(treespec, LeafSpec)` is deprecated", UserWarning)
+warnings.warn("a warning a user must see", UserWarning)
+print(logging.getLogger("lightning.pytorch.utilities.rank_zero").level)
+"""
+
+
+@pytest.mark.parametrize("verbose", ["0", "1"])
+def test_known_harmless_warnings_and_the_lightning_banner_are_filtered_for_users(verbose):
+    proc = subprocess.run([sys.executable, "-W", "default", "-c", QUIET], cwd=ROOT, capture_output=True, text=True, timeout=120,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT), SURGFORCE_VERBOSE=verbose))
+    assert proc.returncode == 0, proc.stderr
+    assert "a warning a user must see" in proc.stderr
+    assert ("LeafSpec" in proc.stderr) == (verbose == "1")
+    assert int(proc.stdout.strip()) == (30 if verbose == "0" else 0)   # WARNING; left NOTSET when verbose
