@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -30,6 +31,13 @@ def fit_callbacks(factory: Callable[[str, str], Callback | None]) -> Iterator[No
         _FIT_CALLBACKS.remove(factory)
 
 
+def progress_bar(trainer_cfg: DictConfig) -> bool:
+    """``trainer.enable_progress_bar``; null (the default): only when stderr is a terminal (a bar
+    redrawn into a redirected log is noise)."""
+    value = trainer_cfg.get("enable_progress_bar")
+    return sys.stderr.isatty() if value is None else bool(value)
+
+
 def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ckpt_dir: Path,
                   has_val: bool) -> tuple[L.Trainer, ModelCheckpoint, ConvergenceCallback]:
     """Trainer with checkpointing (best on the monitored metric, plus ``last.ckpt`` for resuming),
@@ -46,7 +54,8 @@ def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ck
     if patience > 0:
         callbacks.append(EarlyStopping(monitor=monitor, mode=callbacks_cfg.mode, patience=patience))
     callbacks += [cb for cb in (f(monitor, str(callbacks_cfg.mode)) for f in _FIT_CALLBACKS) if cb is not None]
-    trainer = instantiate(trainer_cfg, logger=logger, callbacks=callbacks, default_root_dir=str(ckpt_dir))
+    trainer = instantiate(trainer_cfg, logger=logger, callbacks=callbacks, default_root_dir=str(ckpt_dir),
+                          enable_progress_bar=progress_bar(trainer_cfg))
     return trainer, ckpt, convergence
 
 
@@ -56,7 +65,7 @@ def build_predict_trainer(trainer_cfg: DictConfig) -> L.Trainer:
     accelerator = trainer_cfg.get("accelerator", "cpu")
     return L.Trainer(
         accelerator="cpu" if accelerator == "auto" else accelerator, devices=1, logger=False,
-        enable_progress_bar=bool(trainer_cfg.get("enable_progress_bar", True)), enable_model_summary=False,
+        enable_progress_bar=progress_bar(trainer_cfg), enable_model_summary=False,
         enable_checkpointing=False,
     )
 

@@ -53,3 +53,16 @@ def test_known_harmless_warnings_and_the_lightning_banner_are_filtered_for_users
     assert "a warning a user must see" in proc.stderr
     assert ("LeafSpec" in proc.stderr) == (verbose == "1")
     assert int(proc.stdout.strip()) == (30 if verbose == "0" else 0)   # WARNING; left NOTSET when verbose
+
+
+def test_progress_bars_only_on_a_terminal_unless_forced(monkeypatch):
+    from omegaconf import OmegaConf
+
+    from pipelines.trainer import progress_bar
+
+    auto = OmegaConf.create({"enable_progress_bar": None})
+    for tty in (True, False):
+        monkeypatch.setattr(sys.stderr, "isatty", lambda tty=tty: tty)
+        assert progress_bar(auto) is tty
+        assert progress_bar(OmegaConf.create({"enable_progress_bar": True})) is True
+        assert progress_bar(OmegaConf.create({"enable_progress_bar": False})) is False

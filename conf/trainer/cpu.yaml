@@ -7,6 +7,6 @@ min_steps: null        # early stopping never ends a fit before this many optimi
 min_epochs: null
 deterministic: true
 log_every_n_steps: 10
-enable_progress_bar: true
+enable_progress_bar: null   # null: a progress bar when stderr is a terminal, none in a redirected log (true / false force it)
 enable_model_summary: false
 gradient_clip_val: 1.0

@@ -153,13 +153,14 @@ class FeatureCache:
         os.replace(tmp, p)
         return feats
 
-    def fill(self, seqs: list[Sequence], progress: bool = True) -> dict[str, np.ndarray]:
+    def fill(self, seqs: list[Sequence], progress: bool | None = True) -> dict[str, np.ndarray]:
         """The features of every sequence, encoding the missing ones. Processes filling the same cache at
         once share the work: each encodes a recording only under its lock (``.<rec>.npy.lock``, taken
         without waiting), skips the ones another process holds and reads them once written."""
         todo = [s for s in seqs if not self.path(s.rec_id).exists()]
         encoded = 0
-        bar = tqdm(total=len(todo), desc=f"features {self.backbone_name}", disable=not progress or not todo)
+        # progress None: tqdm's own choice (a bar on a terminal, none in a redirected log)
+        bar = tqdm(total=len(todo), desc=f"features {self.backbone_name}", disable=True if not todo else (None if progress is None else not progress))
         while todo:
             waiting = []
             for s in todo:
