@@ -8,7 +8,7 @@ Round 0 is the behaviour-cloned learner (trained on the expert's demonstrations)
   3. train pi_hat_i on the demonstrations and D_1 ... D_i (aggregated; ``train``);
   4. evaluate pi_hat_i on the *validation* scenes (``evaluate``: the success rate with its interval).
 The learner returned is the round of highest validation success (the latest round on a tie: it saw
-the most on-policy states); the test scenes are never touched here.
+the most on-policy states); the test scenes never host a rollout and never select anything.
 
 ``beta_i = start * decay ** (i - 1)`` (Ross et al.: beta_1 = 1 and p^(i-1); here round 0 is already
 the pure-expert round, so ``start`` < 1 mixes in the learner from the first DAgger round).
@@ -98,16 +98,22 @@ def _save_rounds(work: Path, rounds: list[RoundResult], fingerprint: str) -> Non
     atomic_write_text(Path(work) / ROUNDS_FILE, json.dumps({"fingerprint": fingerprint, "rounds": [asdict(r) for r in rounds]}, indent=1))
 
 
-def checkpoint_of(work: Path, result: RoundResult) -> Path:
-    p = Path(result.checkpoint)
-    return p if p.is_absolute() else Path(work) / p
+INITIAL = "initial"   # round 0's checkpoint field: the behaviour-cloned learner given to run_dagger (the checkout may move)
+
+
+def checkpoint_of(work: Path, result: RoundResult, initial: Path) -> Path:
+    """The learner checkpoint of ``result``: round 0's is ``initial``, a later round's is relative to ``work``."""
+    if result.round == 0 or result.checkpoint == INITIAL:
+        return Path(initial)
+    return Path(work) / result.checkpoint
 
 
 def run_dagger(hooks: DaggerHooks, initial: Path, rounds: int, schedule: BetaSchedule, work: Path, fingerprint: str,
                resume: bool = True, on_round: Callable[[RoundResult], None] | None = None) -> list[RoundResult]:
     """Rounds 0 (``initial``: the behaviour-cloned learner) to ``rounds``; ``on_round`` is called with
     each newly finished round (e.g. to log the curve). A work folder of another ``fingerprint``
-    (configuration, initial checkpoint) or ``resume=False`` starts afresh."""
+    (configuration, initial checkpoint; not the number of rounds: more rounds extend a finished run)
+    or ``resume=False`` starts afresh."""
     work = Path(work)
     done = load_rounds(work) if resume else []
     state = work / ROUNDS_FILE
@@ -121,21 +127,21 @@ def run_dagger(hooks: DaggerHooks, initial: Path, rounds: int, schedule: BetaSch
         log.info("DAgger resumed: rounds 0..%d done in %s", done[-1].round, work)
     results = done[: int(rounds) + 1]
     if not results:
-        results.append(RoundResult(0, float("nan"), str(Path(initial).resolve()), 0, 0, hooks.evaluate(Path(initial), 0)))
+        results.append(RoundResult(0, float("nan"), INITIAL, 0, 0, hooks.evaluate(Path(initial), 0)))
         _save_rounds(work, results, fingerprint)
         if on_round:
             on_round(results[-1])
     for r in range(len(results), int(rounds) + 1):
         beta = schedule.beta(r)
         folder = work / f"round_{r}"
-        data = folder / "states.npz"
-        if data.exists():
-            stats = json.loads((folder / "states.json").read_text())
+        data, stats_file = folder / "states.npz", folder / "states.json"
+        if stats_file.exists() and data.exists():   # the stats are written last: both there = the round's collection finished
+            stats = json.loads(stats_file.read_text())
         else:
-            stats = hooks.collect(checkpoint_of(work, results[-1]), beta, r, data)
-            atomic_write_text(folder / "states.json", json.dumps(stats))
+            stats = hooks.collect(checkpoint_of(work, results[-1], initial), beta, r, data)
+            atomic_write_text(stats_file, json.dumps(stats))
         datasets = [work / f"round_{k}" / "states.npz" for k in range(1, r + 1)]
-        ckpt, fit = hooks.train(datasets, checkpoint_of(work, results[-1]), r, folder / "fit")
+        ckpt, fit = hooks.train(datasets, checkpoint_of(work, results[-1], initial), r, folder / "fit")
         metrics = {**{f"rollout_{k}": float(v) for k, v in stats.items()}, **fit, **hooks.evaluate(ckpt, r)}
         n_agg = results[-1].n_aggregated + int(stats.get("n_states", 0))
         results.append(RoundResult(r, beta, str(ckpt.resolve().relative_to(work.resolve())), int(stats.get("n_states", 0)), n_agg, metrics))

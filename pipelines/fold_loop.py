@@ -76,15 +76,19 @@ FOLD_METRICS_FILE = "fold_metrics.json"   # a completed fold's result metrics (i
 
 def completed_fold_metrics(run, fold_dir: Path) -> dict[str, float]:
     """The result metrics of a fold completed by an earlier attempt: as it wrote them (``fold_metrics.json``
-    in its report folder, else the same dict among its run's artifacts); only without either the run's
-    metrics, less the training curves Lightning logged into it (epoch, losses, validation metrics per
-    epoch), so a resumed experiment aggregates the keys of an uninterrupted one."""
+    in its report folder); without the file (a run of an older version, another machine) the run's
+    metrics less the training curves Lightning logged into it (epoch, losses and validation metrics per
+    epoch, also under a stage's prefix, e.g. ``action-train_loss``), so a resumed experiment aggregates
+    the keys of an uninterrupted one."""
     local = Path(fold_dir) / FOLD_METRICS_FILE
     if local.exists():
         return {k: float(v) for k, v in json.loads(local.read_text()).items()}
-    metrics = dict(run.data.metrics)
-    curves = {"epoch", "train_loss", "val_loss", "step"}
-    return {k: v for k, v in metrics.items() if k not in curves and not k.startswith(("val_", "train_", "lr-"))}
+
+    def curve(key: str) -> bool:
+        name = key.rsplit("-", 1)[-1] if "-" in key and "/" not in key else key
+        return name in ("epoch", "train_loss", "val_loss", "step") or name.startswith(("val_", "train_", "lr"))
+
+    return {k: v for k, v in run.data.metrics.items() if not curve(k)}
 
 
 def fold_seed(seed: int, fold_name: str) -> int:

@@ -142,10 +142,12 @@ def launch_sampler(sampler_cfg: Any, study: optuna.Study) -> optuna.samplers.Bas
 
 
 def ask_new(study: optuna.Study, space: Mapping[str, BaseDistribution]) -> optuna.Trial:
-    """``study.ask(space)``, never repeating a finished trial's parameters: a proposal equal to a
-    COMPLETE or PRUNED trial's (whatever the sampler) is marked FAIL with ``DUPLICATE_ATTR`` (it does not
+    """``study.ask(space)``, never repeating a finished or running trial's parameters: a proposal equal to a
+    COMPLETE, PRUNED or RUNNING trial's (whatever the sampler) is marked FAIL with ``DUPLICATE_ATTR`` (it does not
     count towards n_trials) and drawn again; a re-queued interrupted trial (``RETRY_ATTR``) is kept."""
-    done = {json.dumps(t.params, sort_keys=True, default=str): t.number for t in study.get_trials(deepcopy=False, states=FINISHED)}
+    # finished trials, and those running now (asked earlier in this batch of parallel jobs)
+    done = {json.dumps(t.params, sort_keys=True, default=str): t.number
+            for t in study.get_trials(deepcopy=False, states=(*FINISHED, TrialState.RUNNING))}
     for _ in range(MAX_REDRAWS):
         trial = study.ask(space)
         key = json.dumps(trial.params, sort_keys=True, default=str)

@@ -71,6 +71,22 @@ def test_rounds_aggregate_every_earlier_data_set_and_resume_after_a_kill(tmp_pat
     assert rows(resumed) == rows(whole)
     # round 2's data set was kept from the killed attempt: collected once, trained twice
     assert hooks.calls.count(("collect", 2)) == 1 and hooks.calls.count(("train", 2)) == 2 and hooks.calls.count(("collect", 1)) == 1
+    # more rounds extend a finished run (round 4 only is new); round 0's checkpoint is the initial one
+    # wherever it lies now (the checkout may move)
+    more = Hooks()
+    moved = tmp_path / "moved_bc.ckpt"
+    moved.write_text("1")
+    assert json.loads((tmp_path / "b/rounds.json").read_text())["rounds"][0]["checkpoint"] == "initial"
+    longer = run_dagger(more, moved, 4, BetaSchedule(0.5, 0.5), tmp_path / "b", "fp")
+    assert [r.round for r in longer] == [0, 1, 2, 3, 4] and more.calls == [("collect", 4), ("train", 4)]
+    assert rows(longer[:4]) == rows(whole)
+    # a collection killed between its states and its stats (written last) is done again
+    redo = Hooks(crash_in=1)
+    with pytest.raises(RuntimeError, match="killed"):
+        run_dagger(redo, bc, 1, BetaSchedule(0.5, 0.5), tmp_path / "c", "fp")
+    (tmp_path / "c/round_1/states.json").unlink()
+    run_dagger(redo, bc, 1, BetaSchedule(0.5, 0.5), tmp_path / "c", "fp")
+    assert redo.calls.count(("collect", 1)) == 2
     # another configuration starts afresh; resume=False too
     again = Hooks()
     run_dagger(again, bc, 1, BetaSchedule(0.5, 0.5), tmp_path / "b", "other")

@@ -7,7 +7,7 @@
 navigation:
   experiment: endovascular_table1                       # the training experiment whose checkpoints drive the CNN conditions
   checkpoint_root: ${paths.root}/checkpoints/${navigation.experiment}
-  dagger_checkpoint: ${dagger.checkpoint_root}/${navigation.training_data.multi}/action/best.ckpt   # cnn_multi_dagger's action network (mode=dagger)
+  dagger_checkpoint: ${dagger.checkpoint_root}/${dagger.training_data}/action/best.ckpt   # cnn_multi_dagger's action network (mode=dagger)
   test_index: 0                                         # the phantom instance (of every kind) the folds below hold out: the test phantoms
   training_data:                                        # <variant>/<fold> of the training experiment's checkpoints (all hold out instance 0)
     case: {I: case_I/holdout, II: case_II/holdout}      # "case data": the tested case group's own demonstrations (none for III: not run)

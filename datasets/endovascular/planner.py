@@ -138,7 +138,9 @@ class ExpertPlanner:
         (no queued avoid, no recovery in progress, no rotation count), what was felt limited to the last
         action (the physics events from sample ``events_from`` on, the tip's advance from ``last_tip``
         (2,) mm: what the force-mode recogniser and the image see too), and no slips. DAgger's labeller:
-        it labels any state, also one off the expert's own path."""
+        it labels any state, also one off the expert's own path. With a style that pushes on after first
+        feeling a block (``react_after`` >= 1, e.g. steady) the label of a felt block is PUSH: the avoiding
+        manoeuvre is the servoing's (the force-mode recogniser's), never the action network's."""
         self.reset()
         self._seen_events = int(events_from)
         self._last_tip = None if last_tip is None else np.asarray(last_tip, float).copy()

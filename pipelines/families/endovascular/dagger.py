@@ -116,9 +116,14 @@ def _loop_modules() -> list[Any]:
     return [pipelines.dagger, pipelines.families.endovascular.policies, pipelines.families.endovascular.servoing, sys.modules[__name__]]
 
 
+def _tree(phantom: Any) -> str:
+    """A phantom's vessel tree: its id without the plaque suffix ('medical-2p' and 'medical-2' share one)."""
+    return str(phantom.id).removesuffix("p")
+
+
 def _without(phantoms: dict[str, list[Any]], ids: set[str]) -> dict[str, list[Any]]:
-    """``phantoms`` less those whose id is in ``ids`` (cases left with none dropped)."""
-    out = {c: [p for p in ps if str(p.id) not in ids] for c, ps in phantoms.items()}
+    """``phantoms`` less those whose vessel tree (``_tree``) or id is in ``ids`` (cases left with none dropped)."""
+    out = {c: [p for p in ps if str(p.id) not in ids and _tree(p) not in ids] for c, ps in phantoms.items()}
     return {c: ps for c, ps in out.items() if ps}
 
 
@@ -140,8 +145,8 @@ class EndovascularDagger:
         self.val_phantoms = _without(scene_phantoms(man, self.split["val"], self.cases, seed), test_ids)
         held = test_ids | {str(p.id) for ps in self.val_phantoms.values() for p in ps}
         # a phantom that hosts validation recordings too (a recording-level validation split: the smoke size) is validation only
-        self.train_phantoms = _without(scene_phantoms(man, self.split["train"], self.cases, seed), held - test_ids)
-        leaked = sorted({str(p.id) for ps in self.train_phantoms.values() for p in ps} & test_ids)
+        self.train_phantoms = _without(scene_phantoms(man, self.split["train"], self.cases, seed), {i.removesuffix("p") for i in held - test_ids})
+        leaked = sorted({_tree(p) for ps in self.train_phantoms.values() for p in ps} & {i.removesuffix("p") for i in test_ids})
         if leaked:
             raise ValueError(f"DAgger rollouts would run on the test phantoms {leaked} (fold {self.fold} trained on them); "
                              f"use the fold that holds out phantom index {nc.test_index}")
@@ -160,8 +165,15 @@ class EndovascularDagger:
         return require_checkpoint(self.bc_root / "action" / "best.ckpt", "action network checkpoint")
 
     def fingerprint(self) -> str:
-        keep = {k: v for k, v in OmegaConf.to_container(self.dc, resolve=True).items() if k not in ("by_size", "workers", "progress")}
-        return config_hash({"dagger": keep, "bc": file_digest(self.initial), "force": file_digest(self.force_ckpt),
+        """What the rounds depend on: the DAgger settings (not the number of rounds: more rounds extend a
+        finished run), the episodes' limits and scenes, the simulator and its code, the networks, the
+        training config of the fits."""
+        keep = {k: v for k, v in OmegaConf.to_container(self.dc, resolve=True).items() if k not in ("by_size", "workers", "progress", "rounds")}
+        nav = {k: OmegaConf.select(self.nc, k) for k in ("time_limit_s", "max_actions", "test_index")}
+        train = {k: OmegaConf.to_container(self.tcfg[k], resolve=True) for k in ("trainer", "callbacks", "datamodule", "model") if k in self.tcfg}
+        sim = {"physics": repr(self.settings.physics), "robot": repr(self.settings.robot), "render": self.settings.render}
+        return config_hash({"dagger": keep, "navigation": nav, "train": train, "sim": sim, "seed": OmegaConf.select(self.tcfg, "seed"),
+                            "bc": file_digest(self.initial), "force": file_digest(self.force_ckpt),
                             "avoid": [self.avoid.pull_back_mm, self.avoid.rotate_deg], "max_rotations": self.max_rotations,
                             "code": simulator_code_digests() + [file_digest(Path(m.__file__)) for m in _loop_modules()]})
 
@@ -184,8 +196,10 @@ class EndovascularDagger:
         """Mixture rollouts on the training phantoms (seeded by the round); every visited state's image
         (at the action network's input size) and expert label into ``out`` (npz, atomically)."""
         policy = DaggerPolicy(self._learner(learner), lambda rng: sim_api.make_planner(str(self.dc.expert_style), rng), beta)
-        study = self._study(self.train_phantoms, int(self.dc.episodes_per_case), indexed_seed(int(self.dc.seed), (101, round_)),
-                            lambda c: policy, keep=True)
+        # the case's phantoms in turn, continued from round to round: every training phantom hosts rollouts
+        k = (round_ - 1) * int(self.dc.episodes_per_case)
+        turned = {c: ps[k % len(ps):] + ps[:k % len(ps)] for c, ps in self.train_phantoms.items()}
+        study = self._study(turned, int(self.dc.episodes_per_case), indexed_seed(int(self.dc.seed), (101, round_)), lambda c: policy, keep=True)
         eps = run_episodes(study, None, progress=bool(self.cfg.get("progress", True)), workers=int(self.cfg.get("workers", 1)))
         hw = self._input_hw(learner)
         images, labels, episode, expert_exec, phantom = [], [], [], [], []
@@ -199,6 +213,9 @@ class EndovascularDagger:
             episode.append(np.full(len(data["labels"]), k))
             phantom.append(np.full(len(data["labels"]), eps.records[key]["phantom"]))
         frame = eps.frame()
+        if not images:   # every episode ended before its first decision (a start in the target area)
+            images, labels, episode, expert_exec, phantom = [np.zeros((0, *hw), np.uint8)], [np.zeros(0, np.int64)], [np.zeros(0, np.int64)], \
+                [np.zeros(0, bool)], [np.zeros(0, str)]
         arrays = {"images": np.concatenate(images), "labels": np.concatenate(labels), "episode": np.concatenate(episode),
                   "executed_expert": np.concatenate(expert_exec), "phantom": np.concatenate(phantom).astype(str),
                   "case": frame.case.to_numpy().astype(str), "success": frame.success.to_numpy().astype(bool)}
@@ -206,8 +223,9 @@ class EndovascularDagger:
         tmp = out.with_name(f".{out.stem}.tmp-{os.getpid()}.npz")
         np.savez_compressed(tmp, **arrays)
         os.replace(tmp, out)
-        return {"n_states": float(len(arrays["labels"])), "n_episodes": float(len(frame)), "success_rate": float(frame.success.mean()),
-                "expert_share": float(arrays["executed_expert"].mean())}
+        n = len(arrays["labels"])
+        return {"n_states": float(n), "n_episodes": float(len(frame)), "success_rate": float(frame.success.mean()),
+                "expert_share": float(arrays["executed_expert"].mean()) if n else float("nan")}
 
     def _input_hw(self, ckpt: Path) -> tuple[int, int]:
         from models.endovascular.module import ActionModule
@@ -260,8 +278,9 @@ class EndovascularDagger:
 
     def evaluate(self, learner: Path, round_: int) -> dict[str, float]:
         """The learner's closed-loop success on the validation phantoms (the same seeds every round)."""
-        study = self._study(self.val_phantoms, int(self.dc.val_episodes_per_case), indexed_seed(int(self.dc.seed), (7, 1)),
-                            lambda c: self._learner(learner), keep=False)
+        # at least one episode on each validation phantom of a case (the same seeds every round)
+        reps = max([int(self.dc.val_episodes_per_case)] + [len(ps) for ps in self.val_phantoms.values()])
+        study = self._study(self.val_phantoms, reps, indexed_seed(int(self.dc.seed), (7, 1)), lambda c: self._learner(learner), keep=False)
         frame = run_episodes(study, None, progress=bool(self.cfg.get("progress", True)), workers=int(self.cfg.get("workers", 1))).frame()
         frame = frame[frame.applicable.astype(bool)]
         k, n = int(frame.success.sum()), len(frame)
@@ -291,7 +310,13 @@ def dagger_stage(cfg: DictConfig) -> dict[str, float]:
     tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
     tags = {"surgforce.family": "endovascular", "surgforce.experiment": str(cfg.name), "surgforce.run_key": str(cfg.name),
             SIZE_TAG: str(cfg.size), COMMIT_TAG: git_commit()}
-    parent, _ = tracker.parent_run(str(cfg.name), fingerprint, tags, resume=bool(cfg.get("resume", True)))
+    stale = tracker.client.search_runs([tracker.experiment_id], filter_string=f"tags.`{KIND_TAG}` = 'dagger' and tags.`surgforce.run_key` = '{cfg.name}' "
+                                       "and attributes.status = 'RUNNING'")
+    for run in stale:   # a killed earlier attempt (a SIGKILL marks nothing): its parent and round runs
+        for r in [run, *tracker.child_runs(run.info.run_id)]:
+            if r.info.status == "RUNNING":
+                tracker.client.set_terminated(r.info.run_id, status="KILLED")
+    parent, _ = tracker.parent_run(str(cfg.name), fingerprint, tags, resume=False)
     tracker.set_tags(parent, {KIND_TAG: "dagger"})
     tracker.log_params(parent, {"dagger": OmegaConf.to_container(dc, resolve=True)})
     hooks.tracker, hooks.parent = tracker, parent
@@ -301,13 +326,22 @@ def dagger_stage(cfg: DictConfig) -> dict[str, float]:
                                      **{k: v for k, v in r.metrics.items() if k != "val_success_rate"}}, step=r.round)
 
     try:
+        logged: set[int] = set()
+
+        def on_round(r: RoundResult) -> None:
+            log_round(r)
+            logged.add(r.round)
+
         results = run_dagger(hooks, hooks.initial, int(dc.rounds), BetaSchedule(float(dc.beta.start), float(dc.beta.decay)), work,
-                             fingerprint, resume=bool(cfg.get("resume", True)), on_round=log_round)
+                             fingerprint, resume=bool(cfg.get("resume", True)), on_round=on_round)
+        for r in results:   # rounds of an earlier attempt: this run's curve is complete too
+            if r.round not in logged:
+                log_round(r)
         chosen = select_round(results)
         target = dagger_checkpoint(cfg)
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = target.with_name(f".{target.name}.tmp")
-        shutil.copyfile(checkpoint_of(work, chosen), tmp)
+        shutil.copyfile(checkpoint_of(work, chosen, hooks.initial), tmp)
         os.replace(tmp, target)
         paths = write_curve(results, chosen, out_dir, dc)
         summary = {"selected_round": float(chosen.round), "rounds": float(len(results) - 1),
@@ -340,8 +374,7 @@ def write_curve(results: list[RoundResult], chosen: RoundResult, out_dir: Path, 
     df = pd.DataFrame([{"Round": r["round"], "beta": "-" if r["round"] == 0 else f"{r['beta']:.3f}",
                         "States collected": r["n_states"], "Aggregated states": r["n_aggregated"],
                         "Rollout success (mixture)": "-" if r["round"] == 0 else pct(r, "rollout_success_rate"),
-                        "Validation SR [95% CI]": rate_with_interval(int(r.get("val_n_success", round(r["val_success_rate"] * r["val_n_episodes"]))),
-                                                                     int(r["val_n_episodes"])),
+                        "Validation SR [95% CI]": rate_with_interval(int(r.get("val_n_success", 0)), int(r.get("val_n_episodes", 0))),
                         "Validation SR I + II": pct(r, "val_success_rate_I_II"),
                         "Test action accuracy (offline)": "-" if r["round"] == 0 else f"{r.get('test_action_accuracy', float('nan')):.3f}",
                         "selected": "yes" if r["round"] == chosen.round else ""} for r in rows])
@@ -349,7 +382,8 @@ def write_curve(results: list[RoundResult], chosen: RoundResult, out_dir: Path, 
             f"beta_i = {float(dc.beta.start):g} x {float(dc.beta.decay):g}^(i-1)), labels by the memoryless expert ({dc.expert_style}); "
             f"the learner retrained ({dc.init} start) on the demonstrations + all rounds' states; success on the validation phantoms "
             f"({int(dc.val_episodes_per_case)} episodes per case, the same seeds every round); round 0 = behaviour cloning. The round of "
-            f"highest validation success is kept (the latest on a tie). Test phantoms are never used here.")
+            f"highest validation success is kept (the latest on a tie). The test phantoms host no rollout and select nothing; "
+            f"the offline test accuracy is reported only.")
     paths = write_table(df, out_dir / "dagger_curve", title="DAgger: validation success per round", footnote=foot)
     atomic_write_text(out_dir / "dagger_curve_raw.csv", pd.DataFrame(rows).to_csv(index=False))
     fig, ax = plt.subplots(figsize=(5, 3.2))
