@@ -136,7 +136,9 @@ def test_torchrun_two_processes_on_loopback_track_one_experiment(tmp_path):
     cmd = [str(Path(sys.executable).with_name("torchrun")), "--nnodes=1", "--nproc_per_node=2", "--master_addr=127.0.0.1", f"--master_port={port}",
            "train.py", "trainer=ddp_torchrun", "experiment=scleral_lstm_h500", "size=smoke", "trainer.max_epochs=1", "trainer.enable_progress_bar=false",
            f"paths.root={tmp_path}", f"tracking.uri=sqlite:///{tmp_path}/mlflow.db", f"hydra.run.dir={tmp_path}/out"]
-    proc = subprocess.run(cmd, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1"), capture_output=True, text=True, timeout=600)
+    # SURGFORCE_VERBOSE=1: Lightning's banner (quieted for users) says how many processes DDP started
+    proc = subprocess.run(cmd, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1", SURGFORCE_VERBOSE="1"),
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "Starting with 2 processes" in proc.stdout + proc.stderr          # Lightning ran DDP over torchrun's two ranks
     client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")

@@ -34,7 +34,7 @@ def test_palpation_table4_through_mlflow(tmp_path):
     assert all("-T150-" in r for r in out["test"]) and not any("-T150-" in r for r in out["train"] + out["val"])
     assert (tmp_path / "reports/palpation_table4/table4_unseen_tissue_three_axis.md").exists()
 
-    run_cli("evaluate.py", ["dataset=palpation", "mode=tables", "tables.experiments=[palpation_table4]"], tmp_path)
+    run_cli("evaluate.py", ["dataset=palpation", "mode=tables", "size=smoke", "tables.experiments=[palpation_table4]"], tmp_path)
     table = (tmp_path / "reports/palpation_tables/palpation_table4/table4_unseen_tissue_three_axis.md").read_text()
     for row in ("Fz baseline", "Fz unseen tissue", "Fz unseen tissue, ridge on IMU", "Fz combined", "Fy combined", "Fx combined"):
         assert row in table, row

@@ -60,7 +60,7 @@ def test_tiny_family_trains_in_two_stages_and_evaluates(trained):
         pred = pd.read_csv(tmp_path / "reports/tiny_two_stage" / fold / "predictions.csv")
         assert pred["y"].notna().all()
     # evaluate.py finds the family by name, with no studies file of its own
-    proc = run("evaluate.py", ["mode=tables"], tmp_path)
+    proc = run("evaluate.py", ["mode=tables", "size=smoke"], tmp_path)
     assert proc.returncode == 0, proc.stderr[-4000:]
     table = pd.read_csv(tmp_path / "reports/tiny_tables/tiny_comparison.csv")
     assert table["experiment"].tolist() == ["tiny_two_stage"] and table["folds"].tolist() == [3]

@@ -64,7 +64,7 @@ def test_suture_table1_through_mlflow(tmp_path):
     metrics = json.loads((tmp_path / "reports/metrics/suture_table1.json").read_text())
     assert "val/rmse_proposed.mean" in metrics and "rmse_proposed.mean" in metrics
 
-    run_cli("evaluate.py", ["dataset=suture", "mode=tables"], tmp_path)
+    run_cli("evaluate.py", ["dataset=suture", "mode=tables", "size=smoke"], tmp_path)
     t2 = (tmp_path / "reports/suture_tables/suture_table1/table2_methods_views.md").read_text()
     for row in ("Proposed network", "Comparison network 3", "Training-mean force (baseline)", "90°", "All views"):
         assert row in t2, row
@@ -73,7 +73,7 @@ def test_suture_table1_through_mlflow(tmp_path):
 
     # the tables of any completed suture experiment, by name, into its own report folder
     (report / "table2_methods_views.md").unlink()
-    run_cli("evaluate.py", ["dataset=suture", "mode=tables", "name=suture_table1"], tmp_path)
+    run_cli("evaluate.py", ["dataset=suture", "mode=tables", "size=smoke", "name=suture_table1"], tmp_path)
     assert (report / "table2_methods_views.md").read_text() == t2
     proc = subprocess.run([sys.executable, "evaluate.py", "dataset=suture", "mode=tables", "name=suture_nothing", f"paths.root={tmp_path}",
                            f"tracking.uri=sqlite:///{tmp_path}/mlflow.db", f"hydra.run.dir={tmp_path}/outputs"],
