@@ -28,7 +28,7 @@ stages:
   train_scleral_networks:
     cmd: >-
       sh -c 'python train.py experiment=scleral_lstm_h500 size=${size} trainer.enable_progress_bar=false ${train_overrides} & lstm=$!;
-      for e in scleral_lstm_h250 scleral_rnn_h500; do
+      for e in scleral_lstm_h250 scleral_rnn_h500 scleral_oracle_h500; do
       python train.py experiment=$e size=${size} trainer.enable_progress_bar=false ${train_overrides} || { kill $lstm; exit 1; }; done;
       wait $lstm'
     deps:
@@ -48,6 +48,7 @@ stages:
       - conf/experiment/scleral_lstm_h500.yaml
       - conf/experiment/scleral_lstm_h250.yaml
       - conf/experiment/scleral_rnn_h500.yaml
+      - conf/experiment/scleral_oracle_h500.yaml
     params:
       - size
     outs:
@@ -57,10 +58,13 @@ stages:
       - reports/scleral_lstm_h250
       - checkpoints/scleral_rnn_h500
       - reports/scleral_rnn_h500
+      - checkpoints/scleral_oracle_h500
+      - reports/scleral_oracle_h500
     metrics:
       - reports/metrics/scleral_lstm_h500.json
       - reports/metrics/scleral_lstm_h250.json
       - reports/metrics/scleral_rnn_h500.json
+      - reports/metrics/scleral_oracle_h500.json
 
   # The trivial baselines (and the Kalman forecaster), two experiments at a time on the 2 cores (torch on one thread each;
   # xargs -P 2: the stage fails when one of them does).

@@ -4,9 +4,14 @@ family: scleral
 run_name: ${dataset.name}_${model.name}_h${dataset.label.horizon_ms}
 optimize_metric: val/f1.mean   # what train.py returns to a sweeper, on the validation recordings (beta alone rewards an always-on warning)
 # experiments evaluate.py mode=tables puts in its tables, in order
-report_experiments: [scleral_lstm_h500, scleral_threshold_tuned_h500, scleral_extrapolation_h500, scleral_kalman_h500, scleral_rnn_h500, scleral_threshold_h500, scleral_lstm_h250, scleral_threshold_tuned_h250, scleral_extrapolation_h250]
+report_experiments: [scleral_oracle_h500, scleral_lstm_h500, scleral_threshold_tuned_h500, scleral_extrapolation_h500, scleral_kalman_h500, scleral_rnn_h500, scleral_threshold_h500, scleral_lstm_h250, scleral_threshold_tuned_h250, scleral_extrapolation_h250]
 # models that are trivial baselines (rows the model comparison measures each model's margin against)
 report_baselines: [threshold_tuned, extrapolation, kalman, threshold]
+# ceilings (privileged simulator state, not deployable): shown as 'oracle (not deployable)', never the best row or a baseline;
+# the footnote gives each one's headroom over the strongest baseline
+oracle_experiments: [scleral_oracle_h500]
+# simulator channels added to the model's input (datasets/scleral/datamodule.py PRIVILEGED_CHANNELS): only an oracle sets them
+privileged_channels: []
 store: ${paths.data_dir}/scleral_${size}.h5
 simulate_if_missing: true
 # The sample rate comes from the store (each recording's rate_hz: 200 Hz simulated, the log's own when
@@ -22,7 +27,7 @@ simulate:
 # Trials per user; paper: 50 training trials by one user, five validation users.
 sizes:
   smoke: {train_trials: 6, test_trials: 1}
-  default: {train_trials: 24, test_trials: 4}
+  default: {train_trials: 24, test_trials: 18}   # 18 x 5 test users: >= 200 unsafe events for intervals on beta
   paper: {train_trials: 50, test_trials: 20}
 
 label:

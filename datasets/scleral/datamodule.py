@@ -25,13 +25,17 @@ from datasets.windows import WindowSet, WindowSpec, identity_collate, window_end
 log = logging.getLogger(__name__)
 
 FEATURES = ("Fx", "Fy", "|F|")
+# Privileged simulator channels an oracle (a ceiling, not deployable) may add to its input, with their
+# widths: ``dataset.privileged_channels``. A recording without them (a real one) has no oracle.
+PRIVILEGED_CHANNELS = {"sim_state": 5}
 
 
 @dataclass(frozen=True)
 class WarningTaskSpec:
     """Sampling of the task in samples of the store's stream (built from ms / Hz in the config and
     the store's sample rate): ``history`` (steps x stride samples), ``horizon``, ``train_step`` and
-    ``eval_step`` in samples; ``threshold_mN`` in mN; ``fraction`` of the horizon."""
+    ``eval_step`` in samples; ``threshold_mN`` in mN; ``fraction`` of the horizon; ``privileged``:
+    simulator channels appended to the force features (an oracle's; empty for every deployable model)."""
 
     sample_rate_hz: float
     history: WindowSpec
@@ -40,16 +44,24 @@ class WarningTaskSpec:
     fraction: float
     train_step: int
     eval_step: int
+    privileged: tuple[str, ...] = ()
+
+    @property
+    def n_features(self) -> int:
+        """Input channels per history step: Fx, Fy, |F| and the privileged channels' widths."""
+        return len(FEATURES) + sum(PRIVILEGED_CHANNELS[c] for c in self.privileged)
 
     def as_dict(self) -> dict:
         d = asdict(self)
         d["history"] = {"history": self.history.history, "stride": self.history.stride}
+        d["privileged"] = list(self.privileged)
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "WarningTaskSpec":
         d = dict(d)
         d["history"] = WindowSpec(**d["history"])
+        d["privileged"] = tuple(d.get("privileged") or ())
         return cls(**d)
 
     @classmethod
@@ -66,6 +78,10 @@ class WarningTaskSpec:
         if not same_rate(fs / stride, float(w.input_rate_hz), 0.02):
             log.warning("window.input_rate_hz=%g is not a whole fraction of the %g Hz stream: the history is sampled every %d samples (%.4g Hz)",
                         float(w.input_rate_hz), fs, stride, fs / stride)
+        privileged = tuple(str(c) for c in (dataset_cfg.get("privileged_channels") or ()))
+        unknown = [c for c in privileged if c not in PRIVILEGED_CHANNELS]
+        if unknown:
+            raise ValueError(f"dataset.privileged_channels: {unknown} unknown; valid: {sorted(PRIVILEGED_CHANNELS)}")
         history = int(round(ms_to_samples(w.history_ms, fs) / stride))
         horizon = ms_to_samples(lab.horizon_ms, fs)
         if history < 1 or horizon < 1:
@@ -79,12 +95,20 @@ class WarningTaskSpec:
             fraction=float(lab.fraction),
             train_step=max(1, ms_to_samples(w.train_step_ms, fs)),
             eval_step=max(1, int(round(fs / float(w.eval_rate_hz)))),
+            privileged=privileged,
         )
 
     @classmethod
     def for_store(cls, dataset_cfg: Any, store: RecordingStore) -> "WarningTaskSpec":
         """The spec at the store's sample rate (``task_sample_rate``: a contradicting config is refused)."""
         return cls.from_config(dataset_cfg, task_sample_rate(dataset_cfg, store))
+
+
+def refuse_oracle(spec: WarningTaskSpec, source: object, action: str) -> None:
+    """Refuse to ``action`` a predictor whose inputs include privileged simulator state (an oracle)."""
+    if spec.privileged:
+        raise ValueError(f"{source} is an oracle (its input includes the simulator's privileged {', '.join(spec.privileged)}, "
+                         f"not deployable): it cannot {action}; use a deployable model's checkpoint")
 
 
 def scleral_features(force_mN: np.ndarray) -> np.ndarray:
@@ -117,9 +141,21 @@ class ScleralWarningDataModule(L.LightningDataModule):
         self.mean: np.ndarray | None = None
         self.std: np.ndarray | None = None
 
+    def features(self, rec_id: str) -> np.ndarray:
+        """(T, n_features) float32: Fx, Fy, |F| (mN), then the spec's privileged simulator channels
+        of the same recording (an oracle's input); a recording without one is refused."""
+        feats = scleral_features(self.store.read(rec_id, "force"))
+        extra = []
+        for ch in self.spec.privileged:
+            if not self.store.has_channel(rec_id, ch):
+                raise DataValidationError(str(self.store.path), f"the oracle reads the simulator's privileged channel '{ch}'; this "
+                                          "recording has none (a real recording has no oracle)", recording=rec_id, field=ch)
+            extra.append(np.asarray(self.store.read(rec_id, ch), dtype=np.float32).reshape(len(feats), -1))
+        return np.concatenate([feats, *extra], axis=1) if extra else feats
+
     def _loader(self, step: int):
         def load(rid: str):
-            feats = scleral_features(self.store.read(rid, "force"))
+            feats = self.features(rid)
             labels, _ = warning_labels(feats[:, 2], self.spec.threshold_mN, self.spec.horizon, self.spec.fraction)
             ends = window_ends(len(feats), self.spec.history, self.spec.horizon, step)
             return feats, labels.astype(np.float32), ends

@@ -323,6 +323,7 @@ class VesselFollowingTrial:
         if cautious or correcting:
             self.lapse_left = 0.0
         drift = u.lapse_speed_mm_s if self.lapse_left > 0 else 0.0
+        lapse_now = self.lapse_left if drift else 0.0  # lapse time left at this sample (s), recorded as hidden state
         self.lapse_left -= dt
 
         # pivot misalignment: a leaky integral of a smooth (OU) hand velocity, so it is smooth too;
@@ -382,7 +383,8 @@ class VesselFollowingTrial:
         shifts = shifts + self._temp[k] * p.thermal_pm_per_degc * self._mismatch + self._fbg_noise[k]
         meas = self._w_meas @ shifts.reshape(6)
         self._last_fmag = math.hypot(meas[0], meas[1])
-        self._rows.append((k * dt, fx, fy, self.depth, shifts))
+        self._rows.append((k * dt, fx, fy, self.depth, shifts,
+                           (lapse_now, drift * self.lapse_dx, drift * self.lapse_dy, self.ex, self.ey)))
         self.k += 1
         if (self.phase == "retract" and self.phase_t >= self.plan.retract_s) or self.k >= self.n_max:
             self.done = True
@@ -435,17 +437,21 @@ class VesselFollowingTrial:
 
     def record(self) -> dict[str, np.ndarray]:
         """Arrays of the trial so far: time (T,) s, force (T, 2) mN (Eq. 5-7 of fbg), fbg (T, 2, 3) pm,
-        force_true (T, 2) mN, depth (T,) mm."""
+        force_true (T, 2) mN, depth (T,) mm, and the hidden state the user's behaviour drives,
+        sim_state (T, 5): lapse time left (s, 0 outside a lapse), lapse drift velocity x, y (mm/s)
+        and pivot misalignment x, y (mm) after the sample (privileged: only an oracle may read it)."""
         t = np.array([r[0] for r in self._rows])
         ftrue = np.array([[r[1], r[2]] for r in self._rows])
         depth = np.array([r[3] for r in self._rows])
         fbg = np.stack([r[4] for r in self._rows])
+        state = np.array([r[5] for r in self._rows])
         return {
             "time": t,
             "force": force_from_shifts(fbg, self.cal).astype(np.float32),
             "fbg": fbg.astype(np.float32),
             "force_true": ftrue.astype(np.float32),
             "depth": depth.astype(np.float32),
+            "sim_state": state.astype(np.float32),
         }
 
 

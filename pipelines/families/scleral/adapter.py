@@ -10,7 +10,7 @@ import numpy as np
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from datasets.scleral.datamodule import FEATURES, ScleralWarningDataModule, WarningTaskSpec
+from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.scleral.warning_module import WarningModule
@@ -37,7 +37,7 @@ def net_kwargs_of(cfg: DictConfig, spec: WarningTaskSpec) -> dict[str, Any]:
 def build_module(cfg: DictConfig, spec: WarningTaskSpec, net_kwargs: dict[str, Any] | None = None) -> WarningModule:
     """The configured network inside a ``WarningModule`` (``net_kwargs``: default the configured ones)."""
     kwargs = net_kwargs_of(cfg, spec) if net_kwargs is None else net_kwargs
-    return instantiate(cfg.model.module, net_kwargs=kwargs, n_features=len(FEATURES), task=spec.as_dict())
+    return instantiate(cfg.model.module, net_kwargs=kwargs, n_features=spec.n_features, task=spec.as_dict())
 
 
 class ScleralFamily(Family):

@@ -9,7 +9,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
-from datasets.scleral.datamodule import WarningTaskSpec
+from datasets.scleral.datamodule import WarningTaskSpec, refuse_oracle
 from models.checkpoint_io import load_lightning
 from models.scleral.export import StreamingStep
 from models.scleral.warning_module import WarningModule
@@ -20,6 +20,7 @@ def streaming_spec(module: WarningModule, seed: int = 0) -> ExportSpec:
     """The step graph of ``module`` with an example state of real shape (a window of forces drawn
     around the training statistics)."""
     spec = WarningTaskSpec.from_dict(module.hparams.task)
+    refuse_oracle(spec, "the checkpoint", "be exported")
     raw = bool(getattr(module.net, "uses_raw_input", False))   # e.g. the threshold baselines: no standardisation
     mean, std = module.feat_mean.detach().float(), module.feat_std.detach().float()
     step = StreamingStep(module.net.eval(), mean * 0 if raw else mean, std * 0 + 1 if raw else std, spec.history.history, spec.history.stride).eval()

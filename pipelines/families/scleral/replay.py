@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
-from datasets.scleral.datamodule import WarningTaskSpec
+from datasets.scleral.datamodule import WarningTaskSpec, refuse_oracle
 from datasets.scleral.fbg import FBGCalibration, calibration_validation
 from datasets.scleral.generate import trial_seed
 from datasets.scleral.labels import force_magnitude
@@ -70,6 +70,7 @@ def load_predictor(ckpt: str | Path, emit_rate_hz: float | None = None, stream_r
     rate is refused (its windows and horizon are counted in samples)."""
     module = load_lightning(WarningModule, ckpt)
     spec = WarningTaskSpec.from_dict(module.hparams.task)
+    refuse_oracle(spec, ckpt, "stream in the closed loop")
     if stream_rate_hz is not None and not same_rate(spec.sample_rate_hz, stream_rate_hz):
         raise ValueError(f"checkpoint {ckpt} was trained on a {spec.sample_rate_hz:g} Hz stream, the replay's simulated tool samples at "
                          f"{float(stream_rate_hz):g} Hz: replay a checkpoint trained at {float(stream_rate_hz):g} Hz")

@@ -43,6 +43,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     cfg, only = named_experiment(cfg)   # name=<experiment>: that one experiment, whatever its name
     tracker, experiments = completed_experiment_runs(cfg)
     baselines = set(cfg.dataset.get("report_baselines") or [])
+    oracles = frozenset(str(e) for e in (cfg.dataset.get("oracle_experiments") or []))
     op_cfg = cfg.dataset.operating_point
     target = float(op_cfg.false_alarms_per_min)
     # the comparison table comes from mlflow alone; the operating-point tables score the saved predictions
@@ -88,7 +89,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
         log.warning("no completed experiments: no tables written")
         return df
     write_provenance(experiments, out)
-    comparison, notes = mark_and_margin(df, {e: {u: v for u, v in o.f1_per_user.items()} for e, o in ops.items()}, "_f1", "f1")
+    comparison, notes = mark_and_margin(df, {e: {u: v for u, v in o.f1_per_user.items()} for e, o in ops.items()}, "_f1", "f1", oracles)
     write_table(comparison, out / "model_comparison", title="Early-warning models and trivial baselines (mean ± SD over folds, test recordings)",
                 footnote="beta: events warned strictly before the onset within the common look-back "
                          f"({cfg.dataset.events.lookback_ms:g} ms, every row alike); beta_react: warned at lead >= "
@@ -99,7 +100,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
                          "Margin: F1 of the model minus the strongest baseline of its group, paired over test users. " + " ".join(notes)
                          + " " + convergence_note({e.name: dict(e.parent.data.metrics) for e in experiments}) + " " + provenance_note(experiments))
     if ops:
-        write_operating_tables(df, ops, target, out, cfg)
+        write_operating_tables(df, ops, target, out, cfg, oracles)
     replays = latest_parent_runs(tracker, None, kind="replay", size=str(cfg.size)) if only is None else {}
     if replays:
         run = sorted(replays.values(), key=lambda r: r.info.start_time)[-1]
@@ -117,16 +118,22 @@ def _group(row) -> tuple[str, str]:
     return str(row["horizon_ms"]), str(row["protocol"])
 
 
-def mark_and_margin(df: pd.DataFrame, per_user: dict[str, dict[str, float]], value_col: str, label: str) -> tuple[pd.DataFrame, list[str]]:
+def mark_and_margin(df: pd.DataFrame, per_user: dict[str, dict[str, float]], value_col: str, label: str,
+                    oracles: frozenset[str] | set[str] = frozenset()) -> tuple[pd.DataFrame, list[str]]:
     """Mark the best row (``value_col``, higher better) of each (horizon, protocol) group with **, and
     give each non-baseline row its margin over the group's strongest baseline, paired over the
-    ``per_user`` units (experiment -> user -> value). Returns the table and footnote sentences."""
+    ``per_user`` units (experiment -> user -> value). ``oracles``: ceiling rows (privileged simulator
+    state): labelled "oracle (not deployable)", never the best row nor a baseline; their margin is the
+    headroom, said in the footnote. Returns the table and footnote sentences."""
     out = df.copy()
     out["margin_vs_best_baseline"] = "-"
+    is_oracle = out["experiment"].isin(oracles)
+    out.loc[is_oracle, "model"] = out.loc[is_oracle, "model"].astype(str) + ": oracle (not deployable)"
     notes = []
     for key, grp in out.groupby(out.apply(_group, axis=1)):
-        best = best_row(dict(zip(grp["experiment"], grp[value_col], strict=True)))
-        base = grp[grp["baseline"]]
+        deployable = grp[~grp["experiment"].isin(oracles)]
+        best = best_row(dict(zip(deployable["experiment"], deployable[value_col], strict=True)))
+        base = grp[grp["baseline"] & ~grp["experiment"].isin(oracles)]
         strongest = best_row(dict(zip(base["experiment"], base[value_col], strict=True))) if len(base) else None
         for i in grp.index:
             exp = out.at[i, "experiment"]
@@ -134,7 +141,11 @@ def mark_and_margin(df: pd.DataFrame, per_user: dict[str, dict[str, float]], val
                 out.at[i, "experiment"] = f"**{exp}**"
             if strongest is not None and not out.at[i, "baseline"]:
                 mg = paired_margin(per_user.get(exp, {}), per_user.get(strongest, {}))
-                out.at[i, "margin_vs_best_baseline"] = f"{mg.describe(3)} vs {strongest}"
+                out.at[i, "margin_vs_best_baseline"] = f"{'headroom ' if exp in oracles else ''}{mg.describe(3)} vs {strongest}"
+                if exp in oracles:
+                    notes.append(f"Horizon {key[0]} ms / {key[1]}: headroom of the ceiling {exp} over the strongest baseline {strongest} "
+                                 f"({label}, oracle minus baseline): {mg.describe(3)}; a deployable predictor can gain at most about this much "
+                                 "(a learned ceiling: the same network knowing the simulator's hidden lapse and misalignment).")
         if best is not None and strongest is not None and best == strongest:
             notes.append(f"Horizon {key[0]} ms / {key[1]}: the baseline {strongest} has the best {label}; no model beats it.")
         if strongest is None and (~grp["baseline"]).any():
@@ -144,8 +155,10 @@ def mark_and_margin(df: pd.DataFrame, per_user: dict[str, dict[str, float]], val
     return out.drop(columns=[value_col]), notes
 
 
-def write_operating_tables(df: pd.DataFrame, ops: dict, target: float, out: Path, cfg: DictConfig) -> list[Path]:
-    """The operating-curve plot (all predictors), the curves as CSV and the matched false-alarm-rate table."""
+def write_operating_tables(df: pd.DataFrame, ops: dict, target: float, out: Path, cfg: DictConfig,
+                           oracles: frozenset[str] = frozenset()) -> list[Path]:
+    """The operating-curve plot (all predictors), the curves as CSV, the matched false-alarm-rate table and
+    the table at one test false-alarm rate (``oracles``: ceiling rows, labelled, never the best)."""
     paths = [plot_operating_curves({e: rising_branch(o.curve) for e, o in ops.items()}, out / "operating_curves.png", target)]
     curves = pd.concat([o.curve.assign(experiment=e) for e, o in ops.items()], ignore_index=True)
     atomic_write_text(out / "operating_curves.csv", curves.to_csv(index=False))
@@ -163,7 +176,7 @@ def write_operating_tables(df: pd.DataFrame, ops: dict, target: float, out: Path
                      "precision": round(mt["precision"], 3), "beta_react 95% CI": _interval(mt["beta_react"], mt["n_events"]),
                      "n_events": int(mt["n_events"]), "_v": mt["beta_react"]})
     if rows:
-        table, notes = mark_and_margin(pd.DataFrame(rows), {e: o.matched_per_user for e, o in ops.items()}, "_v", "beta_react")
+        table, notes = mark_and_margin(pd.DataFrame(rows), {e: o.matched_per_user for e, o in ops.items()}, "_v", "beta_react", oracles)
         paths += write_table(table, out / "matched_false_alarm_rate", title=f"Predictors at a common false-alarm rate ({target:g} /min)",
                              footnote=f"Per fold the decision threshold (cut: probability for a network, |F| level in mN for a baseline) is the "
                                       f"most sensitive one whose false-alarm rate on the fold's VALIDATION recordings is at most {target:g} /min "
@@ -179,7 +192,8 @@ def write_operating_tables(df: pd.DataFrame, ops: dict, target: float, out: Path
             continue
         at = at_false_alarm_rate(o.curve, target)
         at["n_events"] = int(o.curve["n_events"].max()) if "n_events" in o.curve else 0
-        equal.append({"experiment": r["experiment"], "model": r["model"], "horizon_ms": r["horizon_ms"], "protocol": r["protocol"],
+        model = f"{r['model']}: oracle (not deployable)" if r["experiment"] in oracles else r["model"]
+        equal.append({"experiment": r["experiment"], "model": model, "horizon_ms": r["horizon_ms"], "protocol": r["protocol"],
                       "beta": round(at["beta"], 3), "beta 95% CI": _interval(at["beta"], at["n_events"]),
                       "beta_react": round(at["beta_react"], 3), "beta_react 95% CI": _interval(at["beta_react"], at["n_events"]),
                       "warning_time_median_s": round(at["warning_time_median_s"], 3), "n_events": at["n_events"],
