@@ -140,6 +140,7 @@ stages:
   tables:
     cmd: python evaluate.py mode=tables size=${size}
     deps:
+      - reports/metrics/scleral_oracle_h500.json
       - reports/metrics/scleral_lstm_h500.json
       - reports/metrics/scleral_lstm_h250.json
       - reports/metrics/scleral_rnn_h500.json
@@ -159,6 +160,7 @@ stages:
       - reports/scleral_threshold_tuned_h250
       - reports/scleral_extrapolation_h500
       - reports/scleral_extrapolation_h250
+      - reports/scleral_oracle_h500
       - data/scleral_${size}.h5
       - evaluate.py
       - pipelines/families/scleral
@@ -195,7 +197,7 @@ stages:
   # at a time on the 2 cores (xargs -P 2: the stage fails when one of them does).
   train_perforation:
     cmd: >-
-      sh -c 'printf "%s\n" perforation_table1 perforation_online perforation_gru perforation_svm_force_only perforation_force_ratio perforation_oracle_fp perforation_oracle_stiffness |
+      sh -c 'printf "%s\n" perforation_table1 perforation_svm_contact_depth perforation_online perforation_gru perforation_svm_force_only perforation_force_ratio perforation_oracle_fp perforation_oracle_stiffness |
       xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
     deps:
       - data/perforation_${size}.h5
@@ -212,6 +214,7 @@ stages:
       - conf/callbacks
       - conf/experiment/base
       - conf/experiment/perforation_table1.yaml
+      - conf/experiment/perforation_svm_contact_depth.yaml
       - conf/experiment/perforation_online.yaml
       - conf/experiment/perforation_gru.yaml
       - conf/experiment/perforation_svm_force_only.yaml
@@ -223,6 +226,8 @@ stages:
     outs:
       - checkpoints/perforation_table1
       - reports/perforation_table1
+      - checkpoints/perforation_svm_contact_depth
+      - reports/perforation_svm_contact_depth
       - checkpoints/perforation_online
       - reports/perforation_online
       - checkpoints/perforation_gru
@@ -237,6 +242,7 @@ stages:
       - reports/perforation_oracle_stiffness
     metrics:
       - reports/metrics/perforation_table1.json
+      - reports/metrics/perforation_svm_contact_depth.json
       - reports/metrics/perforation_online.json
       - reports/metrics/perforation_gru.json
       - reports/metrics/perforation_svm_force_only.json
@@ -265,6 +271,7 @@ stages:
     cmd: python evaluate.py dataset=perforation mode=tables size=${size}
     deps:
       - reports/metrics/perforation_table1.json
+      - reports/metrics/perforation_svm_contact_depth.json
       - reports/metrics/perforation_online.json
       - reports/metrics/perforation_gru.json
       - reports/metrics/perforation_svm_force_only.json

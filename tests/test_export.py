@@ -100,7 +100,7 @@ def test_perforation_gru_matches_eager_on_any_batch(tmp_path):
 @pytest.fixture(scope="module")
 def svm():
     rng = np.random.default_rng(0)
-    X = rng.normal(size=(400, 6)) * [1.0, 3.0, 0.5, 10.0, 0.2, 1.0] + [2.0, 0, 0, 0, 1.0, 0]
+    X = rng.normal(size=(400, 7)) * [1.0, 3.0, 0.5, 10.0, 0.2, 1.0, 2.0] + [2.0, 0, 0, 0, 1.0, 0, 3.0]   # the front end's 7 columns
     z = X[:, 0] + 0.3 * X[:, 1] + 0.2 * rng.normal(size=400)
     y = (z > 1.5).astype(int) + (z > 3.0)
     return RiskSVM(C=3.0, columns=[0, 1, 4]).fit(X, y), X
@@ -111,9 +111,9 @@ def test_svm_export_reproduces_scikit_learn(svm, tmp_path):
 
     model, X = svm
     manifest, ts, ort = _export(svm_spec(model), tmp_path)
-    assert manifest["columns_used"] == [0, 1, 4] and manifest["inputs"][0] == {"name": "features", "dtype": "float64", "shape": ["batch", 6]}
+    assert manifest["columns_used"] == [0, 1, 4] and manifest["inputs"][0] == {"name": "features", "dtype": "float64", "shape": ["batch", 7]}
     rng = np.random.default_rng(5)
-    for Xq in (X, rng.normal(X.mean(0), 2 * X.std(0), size=(500, 6)), X[:1]):
+    for Xq in (X, rng.normal(X.mean(0), 2 * X.std(0), size=(500, 7)), X[:1]):
         want = model.predict(Xq)                         # scikit-learn's SVC.predict
         model.svc.decision_function_shape = "ovo"     # the fitted SVC's own one-vs-one values
         dec = model.svc.decision_function(model.scaler.transform(Xq[:, [0, 1, 4]]))

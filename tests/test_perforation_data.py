@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
-from datasets.perforation.frontend import FrontEndParams
+from datasets.perforation.frontend import FEATURES, FrontEndParams
 from datasets.perforation.generate import simulate_demonstration, simulate_store
 from datasets.perforation.importer import DropDetection, PerforationImportConfig, detect_perforation, import_demonstrations
 from datasets.perforation.labels import pre_perforation, risk_levels
@@ -162,7 +162,7 @@ def test_datamodule_keeps_pre_perforation_samples_and_fits_on_train(small_store)
     for rid in ids:
         assert len(dm.recordings[rid].levels) == man.loc[rid, "perforation_index"]
     X, y, rec, t = dm.arrays("train")
-    assert X.shape[1] == 6 and len(X) == sum((int(man.loc[r, "perforation_index"]) + 3) // 4 for r in ids[:3])
+    assert X.shape[1] == len(FEATURES) == 7 and len(X) == sum((int(man.loc[r, "perforation_index"]) + 3) // 4 for r in ids[:3])
     assert set(np.unique(y)) == {0, 1, 2}
     # the impedance prior comes from the training demonstrations only
     dm2 = PerforationDataModule(store, ids[1:], [], ids[:1], RiskTaskSpec(), FrontEndParams())

@@ -58,10 +58,13 @@ def _store(path, states: dict[str, np.ndarray | None]):
 def test_the_oracle_windows_read_the_test_recordings_own_state_and_a_planted_swap_shows(tmp_path):
     rng = np.random.default_rng(1)
     sa, sb = rng.normal(size=(400, 5)).astype(np.float32), rng.normal(size=(400, 5)).astype(np.float32)
-    spec = WarningTaskSpec.for_store(dataset_cfg(), _store(tmp_path / "own.h5", {"a": sa, "b": sb}))
-    assert spec.privileged == ("sim_state",) and spec.n_features == 8
+    own = _store(tmp_path / "own.h5", {"a": sa, "b": sb})
+    spec = WarningTaskSpec.for_store(dataset_cfg(), own)
+    assert spec.privileged == ("sim_lapse",) and spec.n_features == 6   # the lapse columns of sim_state
+    full = WarningTaskSpec.for_store(dataset_cfg("dataset.privileged_channels=[sim_state]"), own)
+    assert full.n_features == 8
 
-    def test_windows(store):
+    def test_windows(store, spec=spec):
         dm = ScleralWarningDataModule(store, [], [], ["a", "b"], spec)
         dm.setup()
         batch = dm.sets["test"].__getitems__(range(len(dm.sets["test"])))
@@ -76,7 +79,11 @@ def test_the_oracle_windows_read_the_test_recordings_own_state_and_a_planted_swa
         force = store.read(rid, "force")[rows]
         np.testing.assert_allclose(batch["x"][k, :, :2].numpy(), force, rtol=1e-6)
         np.testing.assert_allclose(batch["x"][k, :, 2].numpy(), np.hypot(force[:, 0], force[:, 1]), rtol=1e-5)
-        np.testing.assert_array_equal(batch["x"][k, :, 3:].numpy(), store.read(rid, "sim_state")[rows])
+        np.testing.assert_array_equal(batch["x"][k, :, 3:].numpy(), store.read(rid, "sim_state")[rows][:, :3])
+    _, fbatch = test_windows(own, full)
+    k = len(fbatch["t"]) // 2
+    rows = int(fbatch["t"][k]) + offsets
+    np.testing.assert_array_equal(fbatch["x"][k, :, 3:].numpy(), own.read(["a", "b"][int(fbatch["rec"][k])], "sim_state")[rows])
     # planted mismatch: recording a carries b's state -> its windows differ from a's own state
     planted, pbatch = test_windows(_store(tmp_path / "swap.h5", {"a": sb, "b": sb}))
     in_a = pbatch["rec"].numpy() == 0
@@ -90,7 +97,7 @@ def test_a_store_without_the_state_and_unknown_channels_are_refused(tmp_path):
     dm = ScleralWarningDataModule(store, [], [], ["a"], spec)
     with pytest.raises(DataValidationError, match=r"recording 'a'.*field 'sim_state'.*no oracle"):
         dm.setup()
-    with pytest.raises(ValueError, match=r"unknown.*valid: \['sim_state'\]"):
+    with pytest.raises(ValueError, match=r"unknown.*valid: \[.*'sim_state'\]"):
         WarningTaskSpec.for_store(dataset_cfg("dataset.privileged_channels=[pivot]"), store)
     # a deployable model's spec reads force only, and an old checkpoint's task dict (no 'privileged') loads
     plain = WarningTaskSpec.for_store(compose_cfg("train", ["experiment=scleral_lstm_h500"]).dataset, store)
@@ -100,7 +107,7 @@ def test_a_store_without_the_state_and_unknown_channels_are_refused(tmp_path):
     assert WarningTaskSpec.from_dict(old) == plain
     assert WarningTaskSpec.from_dict(spec.as_dict()) == spec
     refuse_oracle(plain, "x", "stream")  # no error
-    with pytest.raises(ValueError, match="oracle.*sim_state.*cannot stream"):
+    with pytest.raises(ValueError, match="oracle.*sim_lapse.*cannot stream"):
         refuse_oracle(spec, "x", "stream")
 
 

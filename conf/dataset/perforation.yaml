@@ -7,7 +7,7 @@ store: ${paths.data_dir}/perforation_${size}.h5
 simulate_if_missing: true
 sample_rate_hz: 1000
 # experiments evaluate.py mode=tables puts in its tables, in order
-report_experiments: [perforation_table1, perforation_online, perforation_gru, perforation_svm_force_only, perforation_force_ratio, perforation_oracle_stiffness, perforation_oracle_fp]
+report_experiments: [perforation_table1, perforation_svm_contact_depth, perforation_online, perforation_gru, perforation_svm_force_only, perforation_force_ratio, perforation_oracle_stiffness, perforation_oracle_fp]
 # ceilings (privileged simulator state, not deployable): shown as 'oracle (not deployable)', never the best row or a baseline
 oracle_experiments: [perforation_oracle_fp, perforation_oracle_stiffness]
 # the trivial baseline every model's margin is measured against (paired over folds) in the comparison table
@@ -34,7 +34,7 @@ simulate:
 # smoke has none: with 4 + 1 recordings a fold's single validation recording could be the event-free one.
 sizes:
   smoke: {demonstrations: 4, pushes: 2, event_free: 0}
-  default: {demonstrations: 12, pushes: 4, event_free: 4}   # 16 recordings, 4 of them event-free
+  default: {demonstrations: 40, pushes: 4, event_free: 8}   # 48 recordings: 40 perforating test demonstrations over the folds (12 gave 4 folds of 3)
   paper: {demonstrations: 8, pushes: 4, event_free: 0}      # the paper's 8 demonstrations, as it had them
 
 label:
@@ -53,6 +53,9 @@ front_end:
   p0: 1.0                # RLS P0 = I
   rls_scale: [0.01, 0.1] # regressor scales dx (mm), dx_dot (mm/s) (used when fit_scale is false)
   fit_scale: true        # RMS of the training regressors
+  # contact depth x_c = depth beyond the film's rest plane (feature x_c, ours: models that name it in model.features)
+  rest_plane_mm: 0.0     # used when fit_rest_plane is false
+  fit_rest_plane: true   # the depth-axis intercept of the training demonstrations' loading samples below contact_force_N
   trace_max: 1.0e4       # bound on trace(P) against wind-up while the instrument is still
   # RLS excitation gate on |u / rls_scale| (models/rls.py: conditional updating); 0 = the paper's plain RLS. Off: on the
   # default store the gate did not raise the correlation of k_hat with the film stiffness (contact samples of the

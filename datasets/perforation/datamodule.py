@@ -55,7 +55,7 @@ class RiskTaskSpec:
 @dataclass
 class RecordingFeatures:
     """One recording's pre-perforation part (the whole trace when it never perforates): features
-    (T, 6) offline (smoother) and online (forward filter), levels (T,) from the smoothed force
+    (T, 7: ``FEATURES``) offline (smoother) and online (forward filter), levels (T,) from the smoothed force
     (``EVENT_FREE`` everywhere, and f_p NaN, for an event-free recording)."""
 
     features: np.ndarray
@@ -74,6 +74,7 @@ class PerforationDataModule(L.LightningDataModule):
         self, store: RecordingStore, train_ids: list[str], val_ids: list[str], test_ids: list[str], spec: RiskTaskSpec,
         front_end: FrontEndParams, fit_impedance: bool = True, fit_scale: bool = True, contact_force_N: float = 0.3,
         batch_size: int = 512, eval_batch_size: int = 8192, num_workers: int = 0, train_features: str = "smoother",
+        fit_rest_plane: bool = True,
     ) -> None:
         super().__init__()
         if train_features not in ("smoother", "filter"):
@@ -85,6 +86,7 @@ class PerforationDataModule(L.LightningDataModule):
         self.ids = {"train": list(train_ids), "val": list(val_ids), "test": list(test_ids)}
         self.base_front_end = front_end
         self.fit_impedance, self.fit_scale, self.contact_force_N = fit_impedance, fit_scale, contact_force_N
+        self.fit_rest_plane = fit_rest_plane
         self.batch_size, self.eval_batch_size, self.num_workers = batch_size, eval_batch_size, num_workers
         self.front_end: FrontEndParams | None = None
         self.recordings: dict[str, RecordingFeatures] = {}
@@ -128,7 +130,7 @@ class PerforationDataModule(L.LightningDataModule):
         fit_on = self.ids["train"] or self.ids["test"]
         pre = [(raws[r][0][: raws[r][2]], raws[r][1][: raws[r][2]]) for r in fit_on]
         if self.ids["train"]:
-            self.front_end = fit_front_end(base, pre, self.contact_force_N, self.fit_impedance, self.fit_scale)
+            self.front_end = fit_front_end(base, pre, self.contact_force_N, self.fit_impedance, self.fit_scale, self.fit_rest_plane)
         else:
             self.front_end = base
         fe = FrontEnd(self.front_end)
@@ -167,7 +169,7 @@ class PerforationDataModule(L.LightningDataModule):
 
     def arrays(self, split: str, online: bool = False, step: int | None = None,
                include_event_free: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(X (N, 6), y (N,), recording index into ``ids[split]`` (N,), sample index (N,)) of every
+        """(X (N, 7: ``FEATURES``), y (N,), recording index into ``ids[split]`` (N,), sample index (N,)) of every
         ``step``-th sample of the recordings with a perforation, and with ``include_event_free`` of
         the event-free ones too (y = ``EVENT_FREE``)."""
         if step is None:

@@ -25,9 +25,14 @@ from datasets.windows import WindowSet, WindowSpec, identity_collate, window_end
 log = logging.getLogger(__name__)
 
 FEATURES = ("Fx", "Fy", "|F|")
-# Privileged simulator channels an oracle (a ceiling, not deployable) may add to its input, with their
-# widths: ``dataset.privileged_channels``. A recording without them (a real one) has no oracle.
-PRIVILEGED_CHANNELS = {"sim_state": 5}
+# Privileged simulator inputs an oracle (a ceiling, not deployable) may add to its input
+# (``dataset.privileged_channels``): name -> (store channel, its columns). sim_state's columns: lapse time
+# left (s), lapse drift vx, vy (mm/s), pivot misalignment ex, ey (mm). A real recording has none.
+PRIVILEGED_CHANNELS = {
+    "sim_state": ("sim_state", (0, 1, 2, 3, 4)),
+    "sim_lapse": ("sim_state", (0, 1, 2)),
+    "sim_misalignment": ("sim_state", (3, 4)),
+}
 
 
 @dataclass(frozen=True)
@@ -49,7 +54,7 @@ class WarningTaskSpec:
     @property
     def n_features(self) -> int:
         """Input channels per history step: Fx, Fy, |F| and the privileged channels' widths."""
-        return len(FEATURES) + sum(PRIVILEGED_CHANNELS[c] for c in self.privileged)
+        return len(FEATURES) + sum(len(PRIVILEGED_CHANNELS[c][1]) for c in self.privileged)
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -146,11 +151,12 @@ class ScleralWarningDataModule(L.LightningDataModule):
         of the same recording (an oracle's input); a recording without one is refused."""
         feats = scleral_features(self.store.read(rec_id, "force"))
         extra = []
-        for ch in self.spec.privileged:
+        for name in self.spec.privileged:
+            ch, cols = PRIVILEGED_CHANNELS[name]
             if not self.store.has_channel(rec_id, ch):
                 raise DataValidationError(str(self.store.path), f"the oracle reads the simulator's privileged channel '{ch}'; this "
                                           "recording has none (a real recording has no oracle)", recording=rec_id, field=ch)
-            extra.append(np.asarray(self.store.read(rec_id, ch), dtype=np.float32).reshape(len(feats), -1))
+            extra.append(np.asarray(self.store.read(rec_id, ch), dtype=np.float32).reshape(len(feats), -1)[:, list(cols)])
         return np.concatenate([feats, *extra], axis=1) if extra else feats
 
     def _loader(self, step: int):

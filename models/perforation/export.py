@@ -10,11 +10,12 @@ from torch import nn
 class RiskClassifierGraph(nn.Module):
     """The neural risk classifier on raw front-end feature histories.
 
-    Input ``features`` (B, L, 6) float32 raw [f_hat N, df_hat N/s, v mm/s, a mm/s^2, k_hat, c_hat]
-    (L = the task's history, one row every ``history_stride`` samples, oldest first). Outputs
-    ``logits`` (B, n_classes) and ``prob`` (B, n_classes) (softmax); the level is the argmax.
-    ``net``: the checkpoint's network (a plain ``nn.Module``), fed features standardised by
-    ``mean`` / ``std`` (6,) of the training fold."""
+    Input ``features`` (B, L, F) float32 raw, the F feature columns the network reads (by default the
+    paper's six [f_hat N, df_hat N/s, v mm/s, a mm/s^2, k_hat, c_hat]; x_c mm when its config names it;
+    the manifest's feature_names) (L = the task's history, one row every ``history_stride`` samples,
+    oldest first). Outputs ``logits`` (B, n_classes) and ``prob`` (B, n_classes) (softmax); the level
+    is the argmax. ``net``: the checkpoint's network (a plain ``nn.Module``), fed features
+    standardised by ``mean`` / ``std`` (F,) of the training fold."""
 
     def __init__(self, net: nn.Module, mean: torch.Tensor, std: torch.Tensor) -> None:
         super().__init__()

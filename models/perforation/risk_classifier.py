@@ -23,13 +23,19 @@ def risk_gru(input_size: int, hidden_size: int = 32, fc_sizes=(32,), n_classes: 
 
 
 class RiskClassifierModule(TaskModule):
-    """Batch dict: x (B, L, 6) raw features, y (B,) levels. Output: logits (B, n_classes).
-    Cross-entropy with ``class_weight``; features standardised by buffers fit on the training fold."""
+    """Batch dict: x (B, L, F) raw front-end features, y (B,) levels. Output: logits (B, n_classes).
+    ``columns``: the n_features columns of x the network reads (None: the first n_features, as in a
+    checkpoint written before the front end grew columns). Cross-entropy with ``class_weight``;
+    features standardised by buffers fit on the training fold."""
 
     def __init__(self, net: str, net_kwargs: dict[str, Any], n_features: int, n_classes: int = 3, class_weight: list[float] | None = None,
-                 lr: float = 1e-3, weight_decay: float = 0.0, task: dict[str, Any] | None = None, front_end: dict[str, Any] | None = None) -> None:
+                 lr: float = 1e-3, weight_decay: float = 0.0, task: dict[str, Any] | None = None, front_end: dict[str, Any] | None = None,
+                 columns: list[int] | None = None) -> None:
         super().__init__()
         self.save_hyperparameters()
+        self.columns = list(range(n_features)) if columns is None else [int(c) for c in columns]
+        if len(self.columns) != n_features:
+            raise ValueError(f"columns {self.columns} name {len(self.columns)} features, n_features is {n_features}")
         self.net: nn.Module = NETS.build(net, input_size=n_features, n_classes=n_classes, **dict(net_kwargs))
         self.add_normalizer("feat", n_features)
         self.register_buffer("class_weight", torch.tensor(class_weight or [1.0] * n_classes, dtype=torch.float32))
@@ -41,7 +47,14 @@ class RiskClassifierModule(TaskModule):
         """Feature statistics (n_features,) of the training fold."""
         self.set_normalizer_stats("feat", mean, std)
 
+    def select(self, x: torch.Tensor) -> torch.Tensor:
+        """(..., F) front-end rows -> (..., n_features) the columns this network reads."""
+        return x[..., self.columns]
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, L, F) raw front-end rows (or (B, L, n_features) already selected) -> logits."""
+        if x.shape[-1] != len(self.columns):
+            x = self.select(x)
         return self.net(self.normalize("feat", x))
 
     def _loss(self, logits: torch.Tensor, y: torch.Tensor) -> torch.Tensor:

@@ -26,7 +26,7 @@ log = logging.getLogger(__name__)
 
 
 class RiskSVM:
-    """Standardiser + ``sklearn.svm.SVC`` on (N, 6) features (or the ``columns`` of them), with the
+    """Standardiser + ``sklearn.svm.SVC`` on (N, F) front-end features (or the ``columns`` of them), with the
     compiled single-sample path.
     ``meta`` carries what the online detector needs besides the SVM (front-end parameters, task)."""
 
@@ -114,6 +114,8 @@ class RiskSVM:
         obj = cls(st["C"], st["gamma"], st["class_weight"], st["cache_size_mb"], st["max_iter"], st["columns"])
         obj.meta, obj.fit_seconds = st["meta"], float(st["fit_seconds"])
         obj.scaler, obj.svc = d["scaler"], d["svc"]
+        if obj.columns is None and obj.scaler is not None:   # saved before the front end grew columns: its first ones
+            obj.columns = list(range(int(obj.scaler.n_features_in_)))
         if obj.svc is not None:
             obj.compiled = CompiledRBFDecision.from_svc(obj.svc, obj.scaler.mean_, obj.scaler.scale_)
         return obj

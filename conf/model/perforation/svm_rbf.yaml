@@ -10,7 +10,8 @@ window: {history: 1, stride: 1}   # one feature vector per sample
 # null: the paper's C / gamma above. A grid, e.g. {C: [1, 10, 100], gamma: [scale, 0.5]}, is searched on the fold's
 # validation demonstrations (balanced accuracy), never on its test demonstrations.
 grid: null
-# null: all front-end features (f_hat, df_hat, v, a, k_hat, c_hat); a subset of them for an ablation
+# null: the paper's six front-end features (f_hat, df_hat, v, a, k_hat, c_hat); a list of names from those and x_c
+# (contact depth beyond the rest plane, ours) for an ablation or an extension (datasets/perforation/frontend.py)
 features: null
 estimator:
   _target_: models.perforation.risk_svm.RiskSVM

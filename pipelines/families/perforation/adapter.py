@@ -16,7 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 from sklearn.metrics import balanced_accuracy_score
 
 from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
-from datasets.perforation.frontend import FEATURES, FrontEndParams
+from datasets.perforation.frontend import FEATURES, FrontEndParams, feature_columns
 from datasets.perforation.labels import EVENT_FREE
 from datasets.perforation.physics import FilmParams
 from datasets.store.reader import RecordingStore
@@ -47,6 +47,7 @@ def front_end_params(cfg: DictConfig) -> FrontEndParams:
     fe = OmegaConf.to_container(cfg.dataset.front_end, resolve=True)
     fe.pop("fit_impedance", None)
     fe.pop("fit_scale", None)
+    fe.pop("fit_rest_plane", None)
     fe.pop("contact_force_N", None)
     return FrontEndParams.from_dict({**fe, "sample_rate_hz": float(cfg.dataset.sample_rate_hz)})
 
@@ -182,6 +183,12 @@ def _privileged(row: dict, key: str, rid: str) -> float:
     return float(v)
 
 
+def model_columns(model_cfg: DictConfig) -> list[int]:
+    """Front-end columns a classifier uses: those ``model.features`` names, else the paper's six."""
+    names = model_cfg.get("features")
+    return feature_columns(None if names is None else [str(f) for f in names])
+
+
 class PerforationFamily(Family):
     """What the fold loop and evaluate.py need of the perforation family."""
 
@@ -200,18 +207,15 @@ class PerforationFamily(Family):
         if m.get("estimator") is not None:
             grid = OmegaConf.to_container(m.grid, resolve=True) if m.get("grid") else None
             svm = instantiate(m.estimator)
-            if m.get("features"):
-                unknown = [f for f in m.features if f not in FEATURES]
-                if unknown:
-                    raise KeyError(f"unknown feature '{unknown[0]}' in model.features; valid: {', '.join(FEATURES)}")
-                svm.columns = [FEATURES.index(f) for f in m.features]
+            svm.columns = model_columns(m)
             return SVMFoldEstimator(svm, grid)
         if m.get("rule") is not None:
             return ForceRatioFoldEstimator(instantiate(m.rule))
         if m.get("module") is not None:
-            module = instantiate(m.module, n_features=len(FEATURES), n_classes=3, task=dm.spec.as_dict(), front_end=dm.front_end.as_dict())
+            cols = model_columns(m)
+            module = instantiate(m.module, n_features=len(cols), columns=cols, n_classes=3, task=dm.spec.as_dict(), front_end=dm.front_end.as_dict())
             if dm.mean is not None:
-                module.set_normalizer(dm.mean, dm.std)
+                module.set_normalizer(dm.mean[cols], dm.std[cols])
             return module
         raise KeyError(f"model '{m.name}' of the perforation family has none of 'estimator' (scikit-learn), 'rule' (force ratio) "
                        "or 'module' (Lightning)")

@@ -28,7 +28,7 @@ def _feature_rows(rng: np.random.Generator, n: int, mean: np.ndarray, std: np.nd
 
 
 def svm_spec(svm: RiskSVM, seed: int = 0, batch: int = 1) -> ExportSpec:
-    """The SVM's compiled decision map on (N, 6) raw features (float64)."""
+    """The SVM's compiled decision map on (N, 7) raw front-end rows (float64; it reads ``columns_used``)."""
     if svm.compiled is None:
         raise ValueError("the SVM is not fitted")
     graph = RBFDecisionGraph(svm.compiled, svm.columns).eval()
@@ -46,7 +46,7 @@ def svm_spec(svm: RiskSVM, seed: int = 0, batch: int = 1) -> ExportSpec:
 
 
 def gru_spec(module: RiskClassifierModule, seed: int = 0, batch: int = 1) -> ExportSpec:
-    """The neural classifier on (B, L, 6) raw feature histories (float32)."""
+    """The neural classifier on (B, L, F) raw histories of its own feature columns (float32; ``feature_names``)."""
     mean, std = module.feat_mean.detach().float(), module.feat_std.detach().float()
     graph = RiskClassifierGraph(module.net.eval(), mean, std).eval()
     task = dict(module.hparams.task or {})
@@ -57,7 +57,7 @@ def gru_spec(module: RiskClassifierModule, seed: int = 0, batch: int = 1) -> Exp
         name="risk_classifier", module=graph, inputs={"features": x}, outputs=["logits", "prob"],
         dynamic_axes={"features": {0: "batch"}, "logits": {0: "batch"}, "prob": {0: "batch"}},
         manifest=_meta_entries({"task": task, "front_end": module.hparams.front_end}) | {
-            "feature_names": list(FEATURES), "history": L, "history_stride": int(task.get("history_stride", 1)), "levels": LEVELS,
+            "feature_names": [FEATURES[c] for c in module.columns], "history": L, "history_stride": int(task.get("history_stride", 1)), "levels": LEVELS,
             "normalisation": {"inside_graph": True, "mean": mean.tolist(), "std": std.tolist()},
             "class_offsets": [float(v) for v in getattr(module, "class_offsets", torch.zeros(len(LEVELS))).tolist()],
             "note": "features: the last `history` front-end rows every `history_stride` samples, oldest first; "

@@ -17,7 +17,7 @@ from models.perforation.risk_svm import RiskSVM
 
 
 class RuleOnFeatures:
-    """The force-ratio rule on a (6,) feature vector: thresholds on its f_hat entry."""
+    """The force-ratio rule on a front-end row (``FEATURES``, 7 values): thresholds on its f_hat entry."""
 
     def __init__(self, rule: ForceRatioRule) -> None:
         self.rule = rule

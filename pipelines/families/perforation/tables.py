@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from datasets.perforation.frontend import PAPER_FEATURES
 from pipelines.families.perforation.false_alarms import false_alarm_note, pooled_false_alarms
 from pipelines.metrics.classification import confusion_from_metrics
 from pipelines.plots import plot_confusion
@@ -209,6 +210,8 @@ def perforation_tables_from_runs(cfg) -> pd.DataFrame:
         subset = run.data.params.get("model.features")
         if subset not in (None, "None", "null", ""):
             model = f"{model} on {subset}"
+        elif not any(k.startswith("model.rule") for k in run.data.params):   # a classifier on the default features (a rule reads f_hat)
+            model = f"{model} on the paper's {', '.join(PAPER_FEATURES)}"
         collected.append((name, model, run.data.params.get("dataset.features.train", "?"), folds))
     df, footnote = comparison_frame(collected, cfg.dataset.get("baseline_experiment"), None if paper_share is None else float(paper_share),
                                     list(cfg.dataset.get("oracle_experiments") or []))

@@ -143,9 +143,13 @@ def mark_and_margin(df: pd.DataFrame, per_user: dict[str, dict[str, float]], val
                 mg = paired_margin(per_user.get(exp, {}), per_user.get(strongest, {}))
                 out.at[i, "margin_vs_best_baseline"] = f"{'headroom ' if exp in oracles else ''}{mg.describe(3)} vs {strongest}"
                 if exp in oracles:
+                    bound = ("a deployable predictor trained on these trials can gain at most about this much" if mg.diff > 0 else
+                             "the learned ceiling does not beat the baseline on this metric: trained on these trials, even the network "
+                             "that knows the hidden state gains nothing here, and the row bounds nothing (a learned ceiling is limited by "
+                             "its training data as any model is)")
                     notes.append(f"Horizon {key[0]} ms / {key[1]}: headroom of the ceiling {exp} over the strongest baseline {strongest} "
-                                 f"({label}, oracle minus baseline): {mg.describe(3)}; a deployable predictor can gain at most about this much "
-                                 "(a learned ceiling: the same network knowing the simulator's hidden lapse and misalignment).")
+                                 f"({label}, oracle minus baseline): {mg.describe(3)}; {bound} (a learned ceiling: the same network "
+                                 "given the simulator's hidden state, dataset.privileged_channels).")
         if best is not None and strongest is not None and best == strongest:
             notes.append(f"Horizon {key[0]} ms / {key[1]}: the baseline {strongest} has the best {label}; no model beats it.")
         if strongest is None and (~grp["baseline"]).any():
