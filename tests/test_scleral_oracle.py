@@ -22,14 +22,14 @@ def dataset_cfg(*overrides: str):
 
 def test_the_hidden_state_is_the_lapse_and_misalignment_the_force_comes_from():
     user = USERS["U3"]
-    trial = VesselFollowingTrial(user, seed=11)
+    trial = VesselFollowingTrial(user, seed=13)   # a vessel out to the periphery: the creep acts
     lapse, mis = [], []
     while not trial.done:
         trial.step(False)
-        mis.append((trial.ex, trial.ey))
+        mis.append((trial.ex, trial.ey, trial.cx, trial.cy))
     rec = trial.record()
     state = rec["sim_state"]
-    assert state.shape == (len(rec["time"]), 5)
+    assert state.shape == (len(rec["time"]), 7)
     speed = np.hypot(state[:, 1], state[:, 2])
     in_lapse = state[:, 0] > 0
     assert in_lapse.any() and (~in_lapse).any()
@@ -39,8 +39,9 @@ def test_the_hidden_state_is_the_lapse_and_misalignment_the_force_comes_from():
     # the time left falls by one sample per sample inside a lapse
     run = np.flatnonzero(in_lapse[:-1] & in_lapse[1:])
     np.testing.assert_allclose(state[run, 0] - state[run + 1, 0], 1 / 200, atol=1e-5)
-    # the misalignment columns are the trial's own pivot misalignment after each sample
+    # the misalignment and creep columns are the trial's own pivot misalignment after each sample
     np.testing.assert_allclose(state[:, 3:], np.array(mis, dtype=np.float32), atol=1e-6)
+    assert np.abs(state[:, 5:]).max() > 0   # the paper's behaviour creeps
 
 
 def _store(path, states: dict[str, np.ndarray | None]):
@@ -57,12 +58,12 @@ def _store(path, states: dict[str, np.ndarray | None]):
 
 def test_the_oracle_windows_read_the_test_recordings_own_state_and_a_planted_swap_shows(tmp_path):
     rng = np.random.default_rng(1)
-    sa, sb = rng.normal(size=(400, 5)).astype(np.float32), rng.normal(size=(400, 5)).astype(np.float32)
+    sa, sb = rng.normal(size=(400, 7)).astype(np.float32), rng.normal(size=(400, 7)).astype(np.float32)
     own = _store(tmp_path / "own.h5", {"a": sa, "b": sb})
     spec = WarningTaskSpec.for_store(dataset_cfg(), own)
     assert spec.privileged == ("sim_lapse",) and spec.n_features == 6   # the lapse columns of sim_state
     full = WarningTaskSpec.for_store(dataset_cfg("dataset.privileged_channels=[sim_state]"), own)
-    assert full.n_features == 8
+    assert full.n_features == 10
 
     def test_windows(store, spec=spec):
         dm = ScleralWarningDataModule(store, [], [], ["a", "b"], spec)

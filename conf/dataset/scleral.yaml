@@ -23,6 +23,12 @@ simulate:
   seed: 0
   train_user: U0
   test_users: [U1, U2, U3, U4, U5]
+  # how misoperations arise (datasets/scleral/simulator.py Behaviour): "paper" = lapse hazard rising with
+  # fatigue and speed + slow pivot creep towards peripheral targets; "memoryless" = the former
+  # constant-hazard lapses only (the 2026-12-22 and earlier figures). Fields beside the preset override it,
+  # e.g. dataset.simulate.behaviour.fatigue_per_min=0. A changed behaviour needs a fresh store (dvc repro).
+  behaviour:
+    preset: paper
 
 # Trials per user; paper: 50 training trials by one user, five validation users.
 sizes:

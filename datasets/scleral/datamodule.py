@@ -27,11 +27,13 @@ log = logging.getLogger(__name__)
 FEATURES = ("Fx", "Fy", "|F|")
 # Privileged simulator inputs an oracle (a ceiling, not deployable) may add to its input
 # (``dataset.privileged_channels``): name -> (store channel, its columns). sim_state's columns: lapse time
-# left (s), lapse drift vx, vy (mm/s), pivot misalignment ex, ey (mm). A real recording has none.
+# left (s), lapse drift vx, vy (mm/s), pivot misalignment ex, ey (mm), its slow creep part cx, cy (mm).
+# A real recording has none.
 PRIVILEGED_CHANNELS = {
-    "sim_state": ("sim_state", (0, 1, 2, 3, 4)),
+    "sim_state": ("sim_state", (0, 1, 2, 3, 4, 5, 6)),
     "sim_lapse": ("sim_state", (0, 1, 2)),
     "sim_misalignment": ("sim_state", (3, 4)),
+    "sim_creep": ("sim_state", (5, 6)),
 }
 
 

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import json
+from dataclasses import asdict
 from pathlib import Path
 
 from omegaconf import DictConfig
 from tqdm import tqdm
 
 from datasets.scleral.schema import SCLERAL_SCHEMA
-from datasets.scleral.simulator import USERS, EyePhysics, run_trial
+from datasets.scleral.simulator import BEHAVIOURS, USERS, Behaviour, EyePhysics, behaviour_from_config, run_trial
 from datasets.seeding import indexed_seed
 from datasets.store.writer import StoreWriter
 
@@ -28,13 +30,16 @@ def simulate_store(
     seed: int = 0,
     physics: EyePhysics | None = None,
     progress: bool = True,
+    behaviour: Behaviour | None = None,
 ) -> Path:
-    """Simulate open-loop (condition C0) trials of the training user and the validation users."""
+    """Simulate open-loop (condition C0) trials of the training user and the validation users
+    (``behaviour``: how misoperations arise, default the ``paper`` preset)."""
+    behaviour = behaviour or BEHAVIOURS["paper"]
     plan = [(train_user, i) for i in range(train_trials)] + [(u, i) for u in test_users for i in range(test_trials)]
     with StoreWriter(path, SCLERAL_SCHEMA) as writer:
         for user, i in tqdm(plan, desc="simulate scleral trials", disable=not progress):
             profile = USERS[user]
-            arrays = run_trial(profile, trial_seed(seed, user, i), physics=physics)
+            arrays = run_trial(profile, trial_seed(seed, user, i), physics=physics, behaviour=behaviour)
             meta = {
                 "user": user,
                 "trial": i,
@@ -44,6 +49,7 @@ def simulate_store(
                 "source": "simulator",
                 "seed": trial_seed(seed, user, i),
                 "duration_s": float(arrays["time"][-1]),
+                "behaviour": json.dumps(asdict(behaviour), sort_keys=True),
             }
             rate = meta["sample_rate_hz"]
             writer.add(f"{user}-T{i:03d}", arrays, meta, rates={k: rate for k in arrays})
@@ -57,4 +63,5 @@ def simulate_from_config(cfg: DictConfig, progress: bool = True) -> Path:
         cfg.dataset.store, train_user=cfg.dataset.simulate.train_user, train_trials=int(size.train_trials),
         test_users=list(cfg.dataset.simulate.test_users), test_trials=int(size.test_trials),
         seed=int(cfg.dataset.simulate.seed), progress=progress,
+        behaviour=behaviour_from_config(cfg.dataset.simulate.get("behaviour")),
     )

@@ -13,8 +13,9 @@ SCLERAL_SCHEMA = register_schema(
             ChannelSpec("fbg", (2, 3), unit="pm", required=False),  # raw wavelength shifts, segment x fibre
             ChannelSpec("force_true", (2,), unit="mN", required=False),  # simulator ground truth
             ChannelSpec("depth", (), unit="mm", required=False),  # insertion depth of the tool
-            # simulator only, privileged (the oracle's): lapse time left s, lapse drift vx, vy mm/s, misalignment x, y mm
-            ChannelSpec("sim_state", (5,), unit="s | mm/s | mm/s | mm | mm", required=False),
+            # simulator only, privileged (the oracle's): lapse time left s, lapse drift vx, vy mm/s,
+            # misalignment x, y mm, its slow creep part x, y mm
+            ChannelSpec("sim_state", (7,), unit="s | mm/s | mm/s | mm | mm | mm | mm", required=False),
         ),
         manifest_columns=("user", "trial", "condition", "sample_rate_hz", "source"),
         description="Scleral force of vessel-following trials; one recording per trial.",

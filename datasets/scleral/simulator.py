@@ -6,7 +6,10 @@ Causal chain (no label is painted into the input):
    out to the periphery and back, retract (2 s).
 2. A user (``UserProfile``) moves the tool: progress speed along the vessel with fluctuations,
    a pivot misalignment at the sclerotomy port (Ornstein-Uhlenbeck), occasional lapses in which
-   the misalignment drifts, physiological tremor (8-12 Hz).
+   the misalignment drifts, physiological tremor (8-12 Hz). How misoperations arise (``Behaviour``):
+   the lapse hazard grows with fatigue and with a fast move, and the pivot creeps slowly while the
+   eye is held rotated towards a peripheral target (poor kinesthetic feedback), so force builds up
+   over the outward stroke; ``Behaviour()`` (preset ``memoryless``) is the former constant-hazard user.
 3. Scleral force = the force that rotates the eye in its socket (stiffness and damping; peripheral
    vessel points need more rotation) + the port's reaction to the misalignment (stiffness and
    damping). Forces above ~160 mN arise where a lapse or a fast move meets a peripheral target.
@@ -63,6 +66,69 @@ USERS: dict[str, UserProfile] = {
     "U4": UserProfile("U4", "novice", 1.1, 0.50, 0.75, 1.4, 0.26, 1.9, 1.1, 0.035, 195, 0.55, peak_scale=1.05),
     "U5": UserProfile("U5", "intermediate", 0.9, 0.30, 0.55, 1.1, 0.18, 1.5, 0.9, 0.018, 170, 0.40, peak_scale=1.08),
 }
+
+
+@dataclass(frozen=True)
+class Behaviour:
+    """How the user's misoperations arise, the factors the paper names ("physiological hand tremor,
+    fatigue, poor kinesthetic feedback, ... could potentially lead to surgeon's misoperations";
+    "mis-operations caused by the deficiency of skills or fatigue"; the cautious user reacts by
+    "reducing manipulation speed ... moving the tool toward the tissue recovery direction").
+
+    - ``fatigue_per_min``: the lapse hazard grows by this fraction per minute of task time (adjust
+      and follow phases), hazard x (1 + fatigue_per_min x t / 60);
+    - ``speed_exponent``: hazard x (v / v_user) ** speed_exponent, v the current progress speed along
+      the vessel: a fast move invites a lapse (0: speed does not matter);
+    - ``creep_mm_s_per_deg``, ``creep_free_deg``, ``creep_tau_s``: poor kinesthetic feedback. While
+      the eye is held rotated beyond ``creep_free_deg`` (a peripheral vessel point), the pivot creeps
+      in the rotation direction at ``creep_mm_s_per_deg`` per degree of excess (mm/s per deg), a
+      leaky state (time constant ``creep_tau_s`` s) that the user re-centres only when cautious or
+      correcting: a slow drift that builds force up over seconds, where a lapse's drift is abrupt;
+    - ``hazard_scale``: the lapse hazard x this, so that the trials' unsafe-event rate stays the
+      users' (``tests/test_scleral_behaviour.py`` checks the rates against the paper's).
+
+    All zero (``BEHAVIOURS["memoryless"]``): the former user, memoryless lapses only.
+    """
+
+    fatigue_per_min: float = 0.0
+    speed_exponent: float = 0.0
+    creep_mm_s_per_deg: float = 0.0
+    creep_free_deg: float = 4.0
+    creep_tau_s: float = 4.0
+    hazard_scale: float = 1.0
+
+    def hazard_factor(self, active_s: float, speed_ratio: float) -> float:
+        """Multiplier of the user's lapse hazard after ``active_s`` s of task at ``speed_ratio`` x
+        the user's own progress speed."""
+        f = self.hazard_scale * (1.0 + self.fatigue_per_min * active_s / 60.0)
+        if self.speed_exponent:
+            f *= max(speed_ratio, 0.0) ** self.speed_exponent
+        return f
+
+
+# named sets of mechanisms (``dataset.simulate.behaviour.preset``); fields given beside the preset override it
+BEHAVIOURS: dict[str, Behaviour] = {
+    "memoryless": Behaviour(),
+    "paper": Behaviour(fatigue_per_min=1.0, speed_exponent=2.0, creep_mm_s_per_deg=0.10, creep_free_deg=3.0,
+                       creep_tau_s=4.0, hazard_scale=0.45),
+}
+
+
+def behaviour_from_config(cfg) -> Behaviour:
+    """``Behaviour`` of a ``{preset: name, <field>: value, ...}`` mapping (None: the ``paper`` preset)."""
+    if cfg is None:
+        return BEHAVIOURS["paper"]
+    d = dict(cfg)
+    preset = d.pop("preset", "paper")
+    if preset not in BEHAVIOURS:
+        raise ValueError(f"dataset.simulate.behaviour.preset: unknown {preset!r}; valid: {sorted(BEHAVIOURS)}")
+    fields = set(Behaviour.__dataclass_fields__)
+    unknown = sorted(set(d) - fields)
+    if unknown:
+        raise ValueError(f"dataset.simulate.behaviour: unknown fields {unknown}; valid: {sorted(fields)}")
+    from dataclasses import replace
+
+    return replace(BEHAVIOURS[preset], **{k: float(v) for k, v in d.items()})
 
 
 @dataclass(frozen=True)
@@ -231,8 +297,10 @@ class VesselFollowingTrial:
         calibration: FBGCalibration | None = None,
         max_duration_s: float = 120.0,
         response: AlarmResponse | None = None,
+        behaviour: Behaviour | None = None,
     ) -> None:
         self.user = user
+        self.behaviour = behaviour or BEHAVIOURS["paper"]
         self.response = response or AlarmResponse()
         self._alarm_rng = np.random.default_rng([seed, 0xA1A])  # own stream: the trial's draws do not depend on the alarms
         self._heard_prev = False
@@ -259,7 +327,9 @@ class VesselFollowingTrial:
         self.k = 0
         self.s = 0.0  # progress along the vessel, 0 -> 1 out, 1 -> 2 back
         self.v = user.speed_mm_s
-        self.ex = self.ey = 0.0  # pivot misalignment at the port (mm)
+        self.ex = self.ey = 0.0  # pivot misalignment at the port (mm), creep included
+        self.cx = self.cy = 0.0  # the slow creep part of it (mm, ``Behaviour``)
+        self.active_s = 0.0  # task time so far (adjust + follow, s): fatigue
         self.hx = self.hy = 0.0  # hand velocity driving the misalignment (mm/s)
         self.thx, self.thy = 0.0, 0.0  # eye rotation (deg)
         self.lapse_left = 0.0
@@ -311,7 +381,11 @@ class VesselFollowingTrial:
 
         # lapses: the pivot drifts, mostly in the direction the eye is being rotated
         active = self.phase in ("adjust", "follow")
-        if active and self.lapse_left <= 0 and self._u[k, 0] < u.lapse_rate_hz * dt:
+        b = self.behaviour
+        if active:
+            self.active_s += dt
+        hazard = u.lapse_rate_hz * b.hazard_factor(self.active_s, v_eff / u.speed_mm_s if self.phase == "follow" else 1.0)
+        if active and self.lapse_left <= 0 and self._u[k, 0] < hazard * dt:
             self.lapse_left = u.lapse_dur_s * (0.5 + self._u[k, 1])
             tx, ty = self._target()
             norm = math.hypot(tx, ty)
@@ -337,8 +411,12 @@ class VesselFollowingTrial:
         if cautious or correcting:
             self.hx *= 1.0 - dt / 0.1
             self.hy *= 1.0 - dt / 0.1
-        dex = self.hx + drift * self.lapse_dx - self.ex / tau_e
-        dey = self.hy + drift * self.lapse_dy - self.ey / tau_e
+        # creep (Behaviour): beyond creep_free_deg of eye rotation the pivot creeps outwards, slowly
+        dcx, dcy = self._creep_velocity(cautious or correcting)
+        self.cx += dcx * dt
+        self.cy += dcy * dt
+        dex = self.hx + drift * self.lapse_dx - (self.ex - self.cx) / tau_e + dcx
+        dey = self.hy + drift * self.lapse_dy - (self.ey - self.cy) / tau_e + dcy
         self.ex += dex * dt
         self.ey += dey * dt
 
@@ -384,7 +462,7 @@ class VesselFollowingTrial:
         meas = self._w_meas @ shifts.reshape(6)
         self._last_fmag = math.hypot(meas[0], meas[1])
         self._rows.append((k * dt, fx, fy, self.depth, shifts,
-                           (lapse_now, drift * self.lapse_dx, drift * self.lapse_dy, self.ex, self.ey)))
+                           (lapse_now, drift * self.lapse_dx, drift * self.lapse_dy, self.ex, self.ey, self.cx, self.cy)))
         self.k += 1
         if (self.phase == "retract" and self.phase_t >= self.plan.retract_s) or self.k >= self.n_max:
             self.done = True
@@ -418,6 +496,19 @@ class VesselFollowingTrial:
             self.alarms_heeded += int(self._heeding)
         return heard and self._heeding
 
+    def _creep_velocity(self, recentring: bool) -> tuple[float, float]:
+        """d(creep)/dt (mm/s): outwards at creep_mm_s_per_deg per degree of eye rotation beyond
+        creep_free_deg, leaking with creep_tau_s, re-centred in 0.2 s while cautious or correcting."""
+        b = self.behaviour
+        if b.creep_mm_s_per_deg == 0.0 and self.cx == 0.0 and self.cy == 0.0:
+            return 0.0, 0.0
+        if recentring:
+            return -self.cx / 0.2, -self.cy / 0.2
+        rot = math.hypot(self.thx, self.thy)
+        push = b.creep_mm_s_per_deg * max(0.0, rot - b.creep_free_deg)
+        ux, uy = (self.thx / rot, self.thy / rot) if rot > 1e-9 else (0.0, 0.0)
+        return push * ux - self.cx / b.creep_tau_s, push * uy - self.cy / b.creep_tau_s
+
     def _target(self) -> tuple[float, float]:
         pl = self.plan
         if self.phase in ("insert",):
@@ -438,8 +529,9 @@ class VesselFollowingTrial:
     def record(self) -> dict[str, np.ndarray]:
         """Arrays of the trial so far: time (T,) s, force (T, 2) mN (Eq. 5-7 of fbg), fbg (T, 2, 3) pm,
         force_true (T, 2) mN, depth (T,) mm, and the hidden state the user's behaviour drives,
-        sim_state (T, 5): lapse time left (s, 0 outside a lapse), lapse drift velocity x, y (mm/s)
-        and pivot misalignment x, y (mm) after the sample (privileged: only an oracle may read it)."""
+        sim_state (T, 7): lapse time left (s, 0 outside a lapse), lapse drift velocity x, y (mm/s),
+        pivot misalignment x, y (mm) and its slow creep part x, y (mm, ``Behaviour``) after the sample
+        (privileged: only an oracle may read it)."""
         t = np.array([r[0] for r in self._rows])
         ftrue = np.array([[r[1], r[2]] for r in self._rows])
         depth = np.array([r[3] for r in self._rows])

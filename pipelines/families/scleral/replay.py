@@ -31,7 +31,7 @@ from datasets.scleral.fbg import FBGCalibration, calibration_validation
 from datasets.scleral.generate import trial_seed
 from datasets.scleral.labels import force_magnitude
 from datasets.scleral.rates import ms_to_samples, same_rate
-from datasets.scleral.simulator import USERS, AlarmResponse, EyePhysics, VesselFollowingTrial
+from datasets.scleral.simulator import USERS, AlarmResponse, Behaviour, EyePhysics, VesselFollowingTrial, behaviour_from_config
 from datasets.store.reader import open_store
 from datasets.store.writer import atomic_write_text
 from models.checkpoint_io import load_lightning
@@ -135,9 +135,11 @@ class ReplayStudy(ClosedLoopStudy):
     def __init__(self, users: list[str], reps: int, checkpoints: dict[str, str], threshold_mN: float, lookback_ms: float,
                  merge_gap_ms: float, reaction_ms: float, seed: int = 100, calibration: FBGCalibration | None = None,
                  params: dict[str, Any] | None = None, response: AlarmResponse | None = None,
-                 matched_levels_mN: dict[str, float] | None = None, matched_on: dict[str, str] | None = None) -> None:
+                 matched_levels_mN: dict[str, float] | None = None, matched_on: dict[str, str] | None = None,
+                 behaviour: Behaviour | None = None) -> None:
         """``matched_levels_mN``: condition -> level (mN) of the rate-matched thresholds; ``matched_on``:
-        condition -> the recordings its rate was matched on (for the footnotes)."""
+        condition -> the recordings its rate was matched on (for the footnotes); ``behaviour``: how the
+        users' misoperations arise (the data set's, default the ``paper`` preset)."""
         unknown = [u for u in users if u not in USERS]
         if unknown:
             raise KeyError(f"unknown users {unknown}; valid: {sorted(USERS)}")
@@ -157,6 +159,7 @@ class ReplayStudy(ClosedLoopStudy):
         self.matched_on = dict(matched_on or {})
         self.conditions = tuple(c for c in CONDITIONS if c != "C1m" or "C1m" in self.matched_levels_mN)
         self._params = params or {}
+        self.behaviour = behaviour
 
     # -- episodes ------------------------------------------------------------------------------
     def seed(self, subject: str, rep: int) -> int:
@@ -173,7 +176,7 @@ class ReplayStudy(ClosedLoopStudy):
 
     def episode(self, key: EpisodeKey, policy: WarningPolicy) -> Episode:
         rec_warn = RecordingWarning(policy.source())
-        trial = VesselFollowingTrial(USERS[key.subject], key.seed, response=self.response)
+        trial = VesselFollowingTrial(USERS[key.subject], key.seed, response=self.response, behaviour=self.behaviour)
         warning = False
         while not trial.done:
             warning = rec_warn(trial.step(warning))
@@ -381,8 +384,10 @@ def replay_study(cfg: DictConfig) -> dict[str, float]:
         list(rc.users), int(rc.reps), dict(rc.checkpoints), float(cfg.dataset.label.threshold_mN), float(ev.lookback_ms),
         float(ev.merge_gap_ms), float(ev.reaction_ms), seed=int(rc.seed), calibration=FBGCalibration.from_config(cfg.dataset.calibration),
         params={"replay": container["replay"], "dataset.label": container["dataset"]["label"], "dataset.events": container["dataset"]["events"],
+                "dataset.simulate.behaviour": container["dataset"]["simulate"].get("behaviour"),
                 "matched": rates},
         response=AlarmResponse(**container["replay"].get("response", {})), matched_levels_mN=matched, matched_on=matched_on,
+        behaviour=behaviour_from_config(cfg.dataset.simulate.get("behaviour")),
     )
     summary = run_study(study, cfg).summary
     log.info("replay: alpha %s, ordering ok for %d/%d users",
