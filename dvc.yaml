@@ -60,11 +60,15 @@ stages:
       - reports/scleral_rnn_h500
       - checkpoints/scleral_oracle_h500
       - reports/scleral_oracle_h500
-    metrics:
       - reports/metrics/scleral_lstm_h500.json
       - reports/metrics/scleral_lstm_h250.json
       - reports/metrics/scleral_rnn_h500.json
       - reports/metrics/scleral_oracle_h500.json
+    metrics:
+      - reports/metrics/headline/scleral_lstm_h500.json
+      - reports/metrics/headline/scleral_lstm_h250.json
+      - reports/metrics/headline/scleral_rnn_h500.json
+      - reports/metrics/headline/scleral_oracle_h500.json
 
   # The trivial baselines (and the Kalman forecaster), two experiments at a time on the 2 cores (torch on one thread each;
   # xargs -P 2: the stage fails when one of them does).
@@ -107,13 +111,19 @@ stages:
       - reports/scleral_threshold_tuned_h250
       - checkpoints/scleral_extrapolation_h250
       - reports/scleral_extrapolation_h250
-    metrics:
       - reports/metrics/scleral_kalman_h500.json
       - reports/metrics/scleral_threshold_h500.json
       - reports/metrics/scleral_threshold_tuned_h500.json
       - reports/metrics/scleral_extrapolation_h500.json
       - reports/metrics/scleral_threshold_tuned_h250.json
       - reports/metrics/scleral_extrapolation_h250.json
+    metrics:
+      - reports/metrics/headline/scleral_kalman_h500.json
+      - reports/metrics/headline/scleral_threshold_h500.json
+      - reports/metrics/headline/scleral_threshold_tuned_h500.json
+      - reports/metrics/headline/scleral_extrapolation_h500.json
+      - reports/metrics/headline/scleral_threshold_tuned_h250.json
+      - reports/metrics/headline/scleral_extrapolation_h250.json
 
   replay:
     cmd: python evaluate.py mode=replay size=${size} replay.reps=${replay_reps} replay.users=[${replay_users}]
@@ -134,8 +144,9 @@ stages:
       - replay_users
     outs:
       - reports/scleral_replay
-    metrics:
       - reports/metrics/scleral_replay.json
+    metrics:
+      - reports/metrics/headline/scleral_replay.json
 
   tables:
     cmd: python evaluate.py mode=tables size=${size}
@@ -240,7 +251,6 @@ stages:
       - reports/perforation_oracle_fp
       - checkpoints/perforation_oracle_stiffness
       - reports/perforation_oracle_stiffness
-    metrics:
       - reports/metrics/perforation_table1.json
       - reports/metrics/perforation_svm_contact_depth.json
       - reports/metrics/perforation_online.json
@@ -249,6 +259,15 @@ stages:
       - reports/metrics/perforation_force_ratio.json
       - reports/metrics/perforation_oracle_fp.json
       - reports/metrics/perforation_oracle_stiffness.json
+    metrics:
+      - reports/metrics/headline/perforation_table1.json
+      - reports/metrics/headline/perforation_svm_contact_depth.json
+      - reports/metrics/headline/perforation_online.json
+      - reports/metrics/headline/perforation_gru.json
+      - reports/metrics/headline/perforation_svm_force_only.json
+      - reports/metrics/headline/perforation_force_ratio.json
+      - reports/metrics/headline/perforation_oracle_fp.json
+      - reports/metrics/headline/perforation_oracle_stiffness.json
 
   exploration:
     cmd: python evaluate.py dataset=perforation mode=exploration size=${size}
@@ -264,8 +283,9 @@ stages:
       - conf/dataset/perforation.yaml
     outs:
       - reports/perforation_exploration
-    metrics:
       - reports/metrics/perforation_exploration.json
+    metrics:
+      - reports/metrics/headline/perforation_exploration.json
 
   perforation_tables:
     cmd: python evaluate.py dataset=perforation mode=tables size=${size}
@@ -344,10 +364,13 @@ stages:
       - reports/palpation_table3
       - checkpoints/palpation_table4
       - reports/palpation_table4
-    metrics:
       - reports/metrics/palpation_table2.json
       - reports/metrics/palpation_table3.json
       - reports/metrics/palpation_table4.json
+    metrics:
+      - reports/metrics/headline/palpation_table2.json
+      - reports/metrics/headline/palpation_table3.json
+      - reports/metrics/headline/palpation_table4.json
 
   palpation_tables:
     cmd: python evaluate.py dataset=palpation mode=tables size=${size}
@@ -508,8 +531,9 @@ stages:
       - checkpoints/endovascular_dagger:
           persist: true      # the rounds' work folder: a killed run resumes at its last finished round
       - reports/endovascular_dagger
-    metrics:
       - reports/metrics/endovascular_dagger.json
+    metrics:
+      - reports/metrics/headline/endovascular_dagger.json
 
   endovascular_navigation:
     cmd: python evaluate.py dataset=endovascular mode=navigation size=${size} progress=false
@@ -527,8 +551,9 @@ stages:
       - size
     outs:
       - reports/endovascular_navigation
-    metrics:
       - reports/metrics/endovascular_navigation.json
+    metrics:
+      - reports/metrics/headline/endovascular_navigation.json
 
   endovascular_tables:
     cmd: python evaluate.py dataset=endovascular mode=tables size=${size}

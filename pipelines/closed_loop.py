@@ -36,6 +36,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from datasets.store.writer import atomic_write_text
+from pipelines.metrics_files import write_metrics
 from pipelines.tracking import COMMIT_TAG, KIND_TAG, SIZE_TAG, Tracker, config_hash, git_commit
 
 log = logging.getLogger(__name__)
@@ -74,6 +75,9 @@ class ClosedLoopStudy(ABC):
 
     kind: str = "closed_loop"  # value of the mlflow kind tag of the parent run
     conditions: Sequence[str] = ()
+    # the summary keys of the headline metrics file DVC shows (names or globs, pipelines/metrics_files.py);
+    # empty: every key when at most 20
+    headline_metrics: Sequence[str] = ()
     subjects: Sequence[str] = ()
     reps: int = 1
 
@@ -338,7 +342,7 @@ def run_study(study: ClosedLoopStudy, cfg: DictConfig) -> StudyResult:
     tables = study.tables(frame, out)
     study.plots(frame, tables, episodes.traces, out)
     summary = study.summary(frame, tables)
-    atomic_write_text(Path(cfg.paths.metrics_file), json.dumps(summary, indent=1, sort_keys=True))
+    write_metrics(cfg.paths.metrics_file, summary, study.headline_metrics)
     run_id = log_study(study, cfg, container, episodes, frame, summary, exclude=journal.path)
     journal.remove()
     return StudyResult(frame, tables, summary, run_id, episodes)

@@ -26,6 +26,7 @@ from datasets.seeding import named_seed
 from datasets.store.writer import atomic_write_text
 from pipelines.families.base import Family, check_model_family, load_family
 from pipelines.launch_ranks import global_rank, share_plan
+from pipelines.metrics_files import write_metrics
 from pipelines.overrides import apply_overrides
 from pipelines.protocols import Fold, build_folds
 from pipelines.stages import run_stages
@@ -264,9 +265,15 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     paths += family.experiment_tables(cfg, [(r.name, r.metrics) for r in results], report_dir)
     tracker.log_metrics(parent, agg)
     tracker.log_artifacts(parent, paths + [report_dir / "folds.json"], "tables")
-    atomic_write_text(Path(cfg.paths.metrics_file), json.dumps({k: round(v, 6) for k, v in agg.items()}, indent=1, sort_keys=True))
+    write_metrics(cfg.paths.metrics_file, agg, headline_keys(cfg, family.main_metrics), digits=6)
     tracker.complete(parent)
     return agg
+
+
+def headline_keys(cfg: DictConfig, main_metrics: tuple[str, ...]) -> list[str]:
+    """The headline of an experiment's metrics: the validation objective, the folds that ended while
+    improving, the means of the family's main metrics (the table's columns)."""
+    return [str(cfg.optimize_metric), "convergence.folds_still_improving", *(f"{m}.mean" for m in main_metrics)]
 
 
 def check_objective(key: str) -> None:

@@ -86,5 +86,17 @@ def test_dvc_repro_push_pull_and_experiments(tmp_path):
     assert "reps2" in rows, list(rows)
     data = rows["reps2"]["data"]
     assert data["params"]["params.yaml"]["data"]["replay_reps"] == 2
-    replay = data["metrics"]["reports/metrics/scleral_replay.json"]["data"]
+    replay = data["metrics"]["reports/metrics/headline/scleral_replay.json"]["data"]
     assert replay, "dvc exp show lists no replay metrics for the experiment"
+    # DVC's metrics are the headline files (at most 20 finite values each, those of the full files), so
+    # `dvc metrics diff` fits a terminal; the per-cell values stay in the full files (plain outputs)
+    declared = [m for st in yaml.safe_load((repo / "dvc.yaml").read_text())["stages"].values() for m in st.get("metrics", [])]
+    assert declared and all(m.startswith("reports/metrics/headline/") for m in declared), declared
+    for m in declared:
+        head = json.loads((repo / m).read_text())
+        full = json.loads((repo / m.replace("headline/", "")).read_text())
+        assert 0 < len(head) <= 20 and all(full[k] == v for k, v in head.items()), m
+        assert len(full) >= len(head)
+    diff = sh([dvc, "metrics", "diff"], repo, env).stdout.splitlines()   # the experiment's workspace against HEAD
+    assert any("headline/scleral_replay.json" in ln for ln in diff), diff
+    assert max(map(len, diff)) < 160, diff

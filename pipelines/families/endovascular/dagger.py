@@ -50,6 +50,7 @@ from pipelines.families.endovascular.navigation import NavigationStudy, simulato
 from pipelines.families.endovascular.policies import DaggerPolicy, Networks, ServoPolicy, force_mode_fn
 from pipelines.families.endovascular.servoing import AvoidSpec
 from pipelines.fold_loop import with_overrides
+from pipelines.metrics_files import write_metrics
 from pipelines.statistics import rate_with_interval, wilson_interval
 from pipelines.tables import write_table
 from pipelines.tracking import COMMIT_TAG, KIND_TAG, SIZE_TAG, Tracker, config_hash, git_commit
@@ -347,7 +348,7 @@ def dagger_stage(cfg: DictConfig) -> dict[str, float]:
         summary = {"selected_round": float(chosen.round), "rounds": float(len(results) - 1),
                    "bc_val_success_rate": results[0].val_success, "selected_val_success_rate": chosen.val_success,
                    "n_aggregated": float(results[-1].n_aggregated)}
-        atomic_write_text(Path(str(cfg.paths.metrics_file)), json.dumps(summary, indent=1, sort_keys=True))
+        write_metrics(str(cfg.paths.metrics_file), summary)
         tracker.log_metrics(parent, summary)
         tracker.log_artifacts(parent, paths)
         tracker.complete(parent)

@@ -84,6 +84,11 @@ class NavigationStudy(ClosedLoopStudy):
 
     kind = "navigation"
 
+    @property
+    def headline_metrics(self) -> list[str]:
+        """Success rate and average operating time per condition, over all cases (the Table 1 columns)."""
+        return [f"{k}.{_safe(c)}" for c in self.conditions for k in ("success_rate", "aot_s")]
+
     def __init__(self, conditions: list[str], cases: list[str], reps: int, seed: int, phantoms: dict[str, list[Any]],
                  build_policy, settings: sim_api.SimSettings, time_limit_s: float = 100.0, max_actions: int = 400,
                  checkpoints: list[Path] | None = None, params: dict[str, Any] | None = None, plot_cfg: dict[str, Any] | None = None,

@@ -131,6 +131,7 @@ class ReplayStudy(ClosedLoopStudy):
 
     kind = "replay"
     conditions = CONDITIONS
+    headline_metrics = ("alpha.*", "beta.*", "beta_react.*", "alpha_order_users_ok", "calibration_rmse_mN")
 
     def __init__(self, users: list[str], reps: int, checkpoints: dict[str, str], threshold_mN: float, lookback_ms: float,
                  merge_gap_ms: float, reaction_ms: float, seed: int = 100, calibration: FBGCalibration | None = None,
