@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from statsmodels.stats.proportion import proportion_confint
 import pytest
+from statsmodels.stats.proportion import proportion_confint
 
 from datasets.endovascular.actions import ACTIONS, PULL, PUSH, ROTATE
 from pipelines.closed_loop import run_episodes

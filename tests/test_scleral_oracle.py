@@ -23,7 +23,7 @@ def dataset_cfg(*overrides: str):
 def test_the_hidden_state_is_the_lapse_and_misalignment_the_force_comes_from():
     user = USERS["U3"]
     trial = VesselFollowingTrial(user, seed=13)   # a vessel out to the periphery: the creep acts
-    lapse, mis = [], []
+    mis = []
     while not trial.done:
         trial.step(False)
         mis.append((trial.ex, trial.ey, trial.cx, trial.cy))

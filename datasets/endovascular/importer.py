@@ -178,7 +178,7 @@ def import_endovascular(index_csv: str | Path, out_path: str | Path, cfg: Endova
                 raise DataValidationError(str(fpath), "force time is not strictly increasing", rid, "time")
             t_force, force, mode = _force_at_rate(t_force, force, mode, float(cfg.force_rate_hz), fpath, rid)
             geometry = _geometry(row, base, index_csv, rid) if cfg.preprocess == "canny" else None
-            raw = decode_source_frames(base / row["frames"], rid, lambda img: _frame(img, cfg, geometry))
+            raw = decode_source_frames(base / row["frames"], rid, lambda img, geometry=geometry: _frame(img, cfg, geometry))
             if len(raw) == len(actions):
                 frames = np.stack(raw)
             else:

@@ -15,8 +15,8 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 from torch import nn
-from torchmetrics.classification import MulticlassAccuracy, MulticlassRecall
 from torchmetrics import MeanMetric
+from torchmetrics.classification import MulticlassAccuracy, MulticlassRecall
 
 from models.decision_cut import best_balanced_cut
 from models.endovascular.networks import ActionNet, ForceModeNet

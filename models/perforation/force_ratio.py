@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 
-
 ORACLES = ("f_p", "stiffness")
 
 
@@ -54,7 +53,7 @@ class ForceRatioRule:
         mean (the deployable rule), its own ``f_p`` (the f_p oracle) or the one its true stiffness
         predicts (the stiffness oracle)."""
         if self.oracle is None:
-            self.thresholds_N   # raises when not fitted
+            _ = self.thresholds_N   # raises when not fitted
             return float(self.f_p_ref)
         if self.oracle == "f_p":
             if f_p is None or not f_p > 0:
@@ -88,7 +87,7 @@ class ForceRatioRule:
 
     def predict_force(self, f_hat: np.ndarray) -> np.ndarray:
         """(N,) int levels of the (N,) estimated forces (N)."""
-        self.thresholds_N   # raises when not fitted
+        _ = self.thresholds_N   # raises when not fitted
         return self.predict_force_with(f_hat, self.f_p_ref)
 
     def save(self, path: str | Path) -> Path:
