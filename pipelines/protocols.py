@@ -40,11 +40,12 @@ def _split_validation(manifest: pd.DataFrame, train_ids: list[str], group_col: s
     """Hold out ``val_fraction`` of the training groups (at least one when > 0) for validation.
 
     ``stratify_col``: the held-out groups cover its strata in proportion (largest remainders, at least
-    one group of every stratum, never every group of one); a group's
-    stratum is the column's maximum over its recordings, and a numeric column stratifies on > 0
-    (e.g. ``abnormal_fraction``: whether a demonstration holds any abnormal force, so that a
-    classifier of a rare event can be selected and its cut tuned on validation). A stratum of one
-    group, or more strata than validation groups: a plain random draw, with a warning."""
+    one group of every stratum, never every group of one); a group's stratum is
+    the column's maximum over its recordings, and a numeric column stratifies on > 0, or on > v when
+    given as ``"<column>><v>"`` (e.g. ``abnormal_fraction``: whether a demonstration holds any abnormal
+    force; ``peak_force_mN>160``: whether a trial crosses the unsafe level; so that a classifier of a
+    rare event can be selected and its cut tuned on validation). A stratum of one group, or more
+    strata than validation groups: a plain random draw, with a warning."""
     if val_fraction <= 0:
         return sorted(train_ids), []
     sub = manifest[manifest["recording_id"].isin(train_ids)]
@@ -78,10 +79,18 @@ def _split_validation(manifest: pd.DataFrame, train_ids: list[str], group_col: s
 
 def _group_strata(sub: pd.DataFrame, group_col: str, stratify_col: str, groups: np.ndarray) -> np.ndarray:
     """The stratum of each of ``groups`` (sorted): the maximum of ``stratify_col`` over the group's recordings,
-    ``> 0`` for a numeric column."""
-    _require(sub, stratify_col)
-    col = sub[stratify_col]
-    values = (col > 0) if pd.api.types.is_numeric_dtype(col) and not pd.api.types.is_bool_dtype(col) else col
+    ``> 0`` for a numeric column (``> v`` for ``"<column>><v>"``)."""
+    name, _, above = stratify_col.partition(">")
+    name = name.strip()
+    try:
+        level = float(above) if above.strip() else 0.0
+    except ValueError:
+        raise ValueError(f"val_stratify_col '{stratify_col}': the level after '>' must be a number") from None
+    _require(sub, name)
+    col = sub[name]
+    if above.strip() and not (pd.api.types.is_numeric_dtype(col) and not pd.api.types.is_bool_dtype(col)):
+        raise ValueError(f"val_stratify_col '{stratify_col}': column '{name}' is not numeric")
+    values = (col > level) if pd.api.types.is_numeric_dtype(col) and not pd.api.types.is_bool_dtype(col) else col
     per_group = values.groupby(sub[group_col].astype(str)).max()
     return per_group.loc[list(groups)].astype(str).to_numpy()
 

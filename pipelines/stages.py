@@ -213,7 +213,8 @@ def fit_lightning_stage(cfg: DictConfig, module: L.LightningModule, dm: Any, run
                 logger = [logger, MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=stage_run)]
             has_val = _has_val(dm)
             if has_val and not getattr(module, "validation_usable", lambda d: True)(dm):
-                log.warning("%s: the validation split cannot select this model (e.g. one class only): it monitors its training loss", folder)
+                log.warning("%s: the validation split cannot select this model (e.g. one class only): it monitors its training "
+                            "loss and keeps its default decision", folder)
                 has_val = False
             trainer, ckpt, convergence = build_trainer(cfg.trainer, cfg.callbacks, logger, folder, has_val=has_val)
             last = folder / "last.ckpt"
@@ -221,7 +222,7 @@ def fit_lightning_stage(cfg: DictConfig, module: L.LightningModule, dm: Any, run
                         ckpt_path=str(last) if (resume and last.exists()) else None, weights_only=True)
             best = Path(ckpt.best_model_path) if ckpt.best_model_path else last
             module = load_lightning(type(module), best)
-            decision = _tune_decision(module, dm, best)
+            decision = _tune_decision(module, dm, best) if has_val else {}   # an unusable split tunes nothing
             record = convergence.record
             if record is not None:
                 record.save(folder)

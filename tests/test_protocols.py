@@ -148,3 +148,25 @@ def test_stratified_validation_falls_back_to_a_random_draw(caplog):
         (fold,) = build_folds(man, {"name": "holdout", "group_col": "g", "train_groups": [0], "val_fraction": 0.4,
                                     "val_stratify_col": "flag"}, 0)
     assert "cannot be stratified" in caplog.text and len(fold.val) == 2
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_level_stratifies_a_few_trials_on_whether_they_cross_it(seed):
+    """``"<column>><level>"``: the strata are above / not above the level (8 trials, 20 %: 2 held out,
+    one of each; a plain draw often takes two of one kind)."""
+    peaks = [150.0, 210.0, 186.0, 127.0, 204.0, 119.0, 158.0, 240.0]
+    rows = [{"recording_id": f"U0-T{i}", "user": "U0", "peak_force_mN": p} for i, p in enumerate(peaks)]
+    rows += [{"recording_id": f"U1-T{i}", "user": "U1", "peak_force_mN": 200.0} for i in range(2)]
+    man = pd.DataFrame(rows)
+    base = {"name": "holdout", "group_col": "user", "train_groups": ["U0"], "val_fraction": 0.2}
+    (fold,) = build_folds(man, {**base, "val_stratify_col": "peak_force_mN>160"}, seed)
+    peak = man.set_index("recording_id")["peak_force_mN"]
+    assert len(fold.val) == 2 and (peak[list(fold.val)] > 160).sum() == 1, fold
+    assert sorted(fold.train + fold.val) == [f"U0-T{i}" for i in range(8)]
+    # on > 0 (no level) every trial is in one stratum: a plain draw of the same size
+    (same,) = build_folds(man, {**base, "val_stratify_col": "peak_force_mN"}, seed)
+    assert same == build_folds(man, base, seed)[0]
+    with pytest.raises(ValueError, match="level after '>' must be a number"):
+        build_folds(man, {**base, "val_stratify_col": "peak_force_mN>high"}, seed)
+    with pytest.raises(KeyError, match="no column 'peak'"):
+        build_folds(man, {**base, "val_stratify_col": "peak>160"}, seed)

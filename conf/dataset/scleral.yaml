@@ -32,7 +32,7 @@ simulate:
 
 # Trials per user; paper: 50 training trials by one user, five validation users.
 sizes:
-  smoke: {train_trials: 6, test_trials: 1}
+  smoke: {train_trials: 8, test_trials: 1}   # 8: 2 validation trials, one that crosses the unsafe level and one that does not
   default: {train_trials: 24, test_trials: 22}   # 22 x 5 test users: >= 200 unsafe events for intervals on beta (18 gave 176)
   paper: {train_trials: 50, test_trials: 20}
 

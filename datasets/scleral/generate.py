@@ -9,6 +9,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 from tqdm import tqdm
 
+from datasets.scleral.labels import peak_force_mN
 from datasets.scleral.schema import SCLERAL_SCHEMA
 from datasets.scleral.simulator import BEHAVIOURS, USERS, Behaviour, EyePhysics, behaviour_from_config, run_trial
 from datasets.seeding import indexed_seed
@@ -49,6 +50,7 @@ def simulate_store(
                 "source": "simulator",
                 "seed": trial_seed(seed, user, i),
                 "duration_s": float(arrays["time"][-1]),
+                "peak_force_mN": peak_force_mN(arrays["force"]),
                 "behaviour": json.dumps(asdict(behaviour), sort_keys=True),
             }
             rate = meta["sample_rate_hz"]

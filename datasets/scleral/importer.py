@@ -32,6 +32,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from datasets.scleral.fbg import FBGCalibration, force_from_shifts
+from datasets.scleral.labels import peak_force_mN
 from datasets.scleral.rates import check_clock, same_rate
 from datasets.scleral.schema import SCLERAL_SCHEMA
 from datasets.store.errors import DataValidationError
@@ -172,7 +173,8 @@ def import_text_recordings(files: str | Path | Sequence[str | Path], out_path: s
             elif not same_rate(rate, first[0]):
                 raise DataValidationError(str(f), f"sampled at {rate:g} Hz, '{first[1]}' at {first[0]:g} Hz: one store holds one sample rate "
                                           "(import each rate into its own store with importer.files / importer.exclude)", rid, "time")
-            meta.update({"sample_rate_hz": rate, "source": str(f), "duration_s": float(arrays["time"][-1])})
+            meta.update({"sample_rate_hz": rate, "source": str(f), "duration_s": float(arrays["time"][-1]),
+                         "peak_force_mN": peak_force_mN(arrays["force"])})
             writer.add(rid, arrays, meta, rates={k: rate for k in arrays})
     return Path(out_path)
 

@@ -10,6 +10,12 @@ def force_magnitude(force_mN: np.ndarray) -> np.ndarray:
     return np.hypot(force_mN[:, 0], force_mN[:, 1])
 
 
+def peak_force_mN(force_mN: np.ndarray) -> float:
+    """The largest |F| (mN) of a recording's (T, 2) force: the manifest's ``peak_force_mN``, on which
+    the validation split is stratified (a trial that crosses the unsafe level or not)."""
+    return float(force_magnitude(force_mN).max()) if len(force_mN) else 0.0
+
+
 def future_exceed_fraction(magnitude: np.ndarray, threshold: float, horizon: int) -> np.ndarray:
     """Fraction of the samples in (t, t + horizon] above ``threshold``; NaN where the window runs
     past the end. (T,) -> (T,)."""

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -126,8 +126,6 @@ def behaviour_from_config(cfg) -> Behaviour:
     unknown = sorted(set(d) - fields)
     if unknown:
         raise ValueError(f"dataset.simulate.behaviour: unknown fields {unknown}; valid: {sorted(fields)}")
-    from dataclasses import replace
-
     return replace(BEHAVIOURS[preset], **{k: float(v) for k, v in d.items()})
 
 

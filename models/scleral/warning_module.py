@@ -72,6 +72,12 @@ class WarningModule(TaskModule):
         self.val_auroc.update(torch.sigmoid(logits), batch["y"].long())
         return {"val_auroc": self.val_auroc}
 
+    def validation_usable(self, dm: Any) -> bool:
+        """Both classes among the validation windows (without a dangerous window the F1, the AUROC and
+        the tuned cut are undefined and the best checkpoint is arbitrary)."""
+        labels = [b["y"] for b in dm.val_dataloader()]
+        return bool(labels) and len(torch.unique(torch.cat(labels))) >= 2
+
     def tune_decision(self, dm: Any) -> dict[str, float]:
         """The probability cut with the best window F1 on the validation windows (``best_f1_cut``, the
         code that tunes the force baselines' alarm level); a baseline keeps its own level (cut 0.5)."""

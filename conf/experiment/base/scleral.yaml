@@ -17,3 +17,8 @@ model:
   lr: 1.0e-3
 trainer:
   max_epochs: 40
+protocol:
+  # validation trials of both kinds, those that cross the unsafe level and those that do not (at
+  # least one of each at every size: the smoke split of 6 trials had none that crossed it, so its
+  # F1 and the tuned cut were undefined); peak_force_mN is a manifest column of the store
+  val_stratify_col: peak_force_mN>${dataset.label.threshold_mN}
