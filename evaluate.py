@@ -30,6 +30,11 @@ CONF_DIR = Path(__file__).resolve().parent / "conf"
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
 def main(cfg: DictConfig) -> None:
     from datasets.store.errors import user_errors_without_traceback
+    from pipelines.config_checks import check_size
+
+    with user_errors_without_traceback(log, f"evaluate mode={cfg.mode}"):
+        if cfg.mode != "export":
+            check_size(cfg)   # before the imports below (seconds)
     from pipelines.families.base import load_family
     from pipelines.quiet import quiet_logs
     from pipelines.trainer import set_torch_threads

@@ -29,6 +29,10 @@ def main(cfg: DictConfig) -> float:
     # the pipeline (torch, Lightning, mlflow) is imported here, when a job runs: ``--cfg job``, ``--help``
     # and a refused override answer without it
     from datasets.store.errors import user_errors_without_traceback
+    from pipelines.config_checks import check_size
+
+    with user_errors_without_traceback(log, f"experiment {cfg.get('name')}"):
+        check_size(cfg)   # before the imports below (seconds)
     from pipelines.fold_loop import check_objective, objective, run_experiment
     from pipelines.launch_ranks import global_rank
     from pipelines.quiet import quiet_logs

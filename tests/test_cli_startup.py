@@ -21,7 +21,8 @@ try:
         runpy.run_path(sys.argv[0], run_name="__main__")
 except SystemExit:
     pass
-print(json.dumps({{"heavy": [m for m in ("torch", "lightning", "mlflow") if m in sys.modules], "printed": len(out.getvalue())}}))
+print(json.dumps({{"heavy": [m for m in ("torch", "lightning", "mlflow") if m in sys.modules], "printed": len(out.getvalue()),
+                  "text": out.getvalue()[-3000:]}}))
 """
 
 
@@ -33,6 +34,18 @@ def test_cfg_job_does_not_import_the_pipeline(argv):
     assert proc.returncode == 0, proc.stderr[-2000:]
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert result["printed"] > 100 and result["heavy"] == [], result   # the config was printed; no torch / Lightning / mlflow
+
+
+@pytest.mark.parametrize("argv", [["train.py", "size=huge"], ["evaluate.py", "dataset=perforation", "mode=tables", "size=huge"]])
+def test_an_unknown_size_is_refused_with_the_valid_ones_before_the_pipeline_is_imported(argv, tmp_path):
+    argv = [*argv, f"paths.root={tmp_path}", f"hydra.run.dir={tmp_path}/outputs"]
+    proc = subprocess.run([sys.executable, "-c", PROBE.format(argv=argv)], cwd=ROOT, capture_output=True, text=True, timeout=120,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    text = result["text"] + proc.stderr
+    assert "size=huge is not a size of the" in text and "valid: smoke, default, paper" in text, text
+    assert result["heavy"] == [], result
 
 
 QUIET = """
