@@ -85,6 +85,8 @@ class GuidewireSim:
         self._tip_geoms = set(self._geoms[-self.p.tip_bodies:].tolist())
         self._shaft_geoms = self._geoms[: self.p.shaft_bodies]
         self._plaque_geoms = {g for g in range(m.ngeom) if m.geom_contype[g] == 4}
+        self._is_tip = np.isin(np.arange(m.ngeom), list(self._tip_geoms))        # (ngeom,) lookups of the contact geoms
+        self._is_plaque = np.isin(np.arange(m.ngeom), list(self._plaque_geoms))
         self._last_len = float(2 * m.geom_size[self._geoms[-1], 1])
         self._dt = float(m.opt.timestep)
         self._window = max(2, int(round(self.p.block_window_s * self.p.sample_hz)))
@@ -173,21 +175,23 @@ class GuidewireSim:
         tip = self.tip_xy()
         self._trail.append((tip, self._nominal))
         tip_contact, plaque_f = False, 0.0
-        for i in range(d.ncon):
-            c = d.contact[i]
-            g = {int(c.geom1), int(c.geom2)}
-            if g & self._tip_geoms:
-                tip_contact = True
-            if (g & self._plaque_geoms) and (g & self._tip_geoms):
-                mujoco.mj_contactForce(self.model, d, i, self._cf)
+        if d.ncon:
+            # the contacts' geoms as arrays (one call, not a struct per contact); plaque forces only for
+            # the tip's contacts with a plaque
+            g1, g2 = d.contact.geom1[: d.ncon], d.contact.geom2[: d.ncon]
+            at_tip = self._is_tip[g1] | self._is_tip[g2]
+            tip_contact = bool(at_tip.any())
+            for i in np.flatnonzero(at_tip & (self._is_plaque[g1] | self._is_plaque[g2])):
+                mujoco.mj_contactForce(self.model, d, int(i), self._cf)
                 plaque_f += abs(float(self._cf[0]))
         stalled = False
         if pushing and len(self._trail) > self._window:
             (p0, c0), (p1, c1) = self._trail[0], self._trail[-1]
             cmd = (c1 - c0) / MM
-            _, _, tan = self.phantom.locate(p1[None])
-            adv = max(0.0, float(np.dot(p1 - p0, tan[0])))   # signed: a tip driven backwards does not advance
-            stalled = cmd > 0.2 and adv < self.p.block_ratio * cmd
+            if cmd > 0.2:   # else not stalled, whatever the tip did (the lumen's tangent is not needed)
+                _, _, tan = self.phantom.locate(p1[None])
+                adv = max(0.0, float(np.dot(p1 - p0, tan[0])))   # signed: a tip driven backwards does not advance
+                stalled = adv < self.p.block_ratio * cmd
         return {"blocked": bool(stalled and tip_contact), "buckled": self._buckled(stalled),
                 "plaque": bool(pushing and plaque_f > self.p.plaque_force_n)}
 
@@ -195,25 +199,26 @@ class GuidewireSim:
         """Whether a shaft capsule inside the phantom stands off the axis of every lumen its midpoint
         lies in (at a junction: of both vessels) by more than ``buckle_tilt_deg`` while the wire folds
         there (a neighbour turns by more than ``buckle_fold_deg``) or the robot pushes without the tip
-        advancing."""
+        advancing. The lumen axes are looked up only for the capsules that can decide it (all inside
+        ones when stalled, else the inside ones at a fold): the same answer at a fraction of the cost."""
         nodes = self.data.xpos[self._bodies[: self.p.shaft_bodies + 1], :2] / MM
         mid = 0.5 * (nodes[:-1] + nodes[1:])
         inside = mid[:, 0] > 0.0
         if not inside.any():
             return False
         seg = nodes[1:] - nodes[:-1]
-        off = np.zeros(len(seg), bool)
-        off[inside] = self.phantom.axis_alignment(mid[inside], seg[inside]) < self._cos_buckle
-        if not off.any():
-            return False
         if stalled:
-            return True
-        u = seg / np.maximum(np.linalg.norm(seg, axis=1, keepdims=True), 1e-12)
-        turn = np.einsum("ij,ij->i", u[:-1], u[1:]) < self._cos_fold       # (n-1,) fold between segments i, i+1
-        fold = np.zeros(len(seg), bool)
-        fold[:-1] |= turn
-        fold[1:] |= turn
-        return bool(np.any(off & fold))
+            ask = inside
+        else:
+            u = seg / np.maximum(np.linalg.norm(seg, axis=1, keepdims=True), 1e-12)
+            turn = np.einsum("ij,ij->i", u[:-1], u[1:]) < self._cos_fold       # (n-1,) fold between segments i, i+1
+            fold = np.zeros(len(seg), bool)
+            fold[:-1] |= turn
+            fold[1:] |= turn
+            ask = inside & fold
+            if not ask.any():
+                return False
+        return bool(np.any(self.phantom.axis_alignment(mid[ask], seg[ask]) < self._cos_buckle))
 
     # ------------------------------------------------------------------ state
     def wire_xyz(self) -> np.ndarray:
