@@ -21,7 +21,7 @@ repro: venv
 	$(VENV)/bin/dvc repro
 
 test: venv
-	$(VENV)/bin/python -m pytest -q
+	$(VENV)/bin/python -m pytest -q --durations=15   # the 15 slowest tests listed at the end (where the suite's time goes)
 
 test-fast: venv
 	$(VENV)/bin/python -m pytest -q -m "not slow"

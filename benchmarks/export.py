@@ -78,7 +78,7 @@ def _specs(quick: bool) -> list[tuple[str, ExportSpec, int, Callable[[], object]
     rng = np.random.default_rng(0)
     X = rng.normal(size=(4000 if not quick else 600, 6))
     z = X[:, 0] + 0.5 * X[:, 1] + 0.8 * rng.normal(size=len(X))
-    svm = RiskSVM(C=10.0).fit(X, (z > 0.5).astype(int) + (z > 1.5))
+    svm = RiskSVM(C=10.0, columns=list(range(6))).fit(X, (z > 0.5).astype(int) + (z > 1.5))   # the paper's six features (the default)
     x1 = X[:1]
     n = 200 if quick else 2000
     return [
