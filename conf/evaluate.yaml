@@ -15,7 +15,7 @@ seed: 0
 # null = one per core
 torch_threads: 1
 resume: true       # a study interrupted mid-way continues from its episode journal (false: start afresh)
-progress: true     # progress bar over a study's episodes
+progress: null     # progress bar over a study's episodes: null = when stderr is a terminal (never in a redirected log), true / false
 workers: 2         # processes a closed-loop study runs its episodes in (forked; the records do not depend on it)
 name: ${dataset.name}_${mode}
 dataset:

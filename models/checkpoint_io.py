@@ -11,6 +11,10 @@ Three safe formats, one per kind of model:
   arbitrary global in the pickle stream is refused by torch's restricted unpickler).
 
 Each refusal is a ``CheckpointRefusedError`` (a ``ValueError``) naming the file.
+
+Every archive is byte-stable: the same model gives the same bytes on every run and machine (no write
+times, no memory addresses; skops files through ``canonical_skops``), so a rerun of a DVC stage leaves
+its output hashes, and ``dvc.lock``, unchanged.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from typing import Any
 import numpy as np
 
 JSON_KEY = "__json__"
+ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)   # the entries' time in a byte-stable archive (zip's earliest)
 _ARRAY, _ITEMS = "__array__", "__items__"
 
 
@@ -77,6 +82,56 @@ def _hashable(key: Any) -> Any:
     return tuple(key) if isinstance(key, list) else key
 
 
+def restamp_zip(path: str | Path, rename: dict[str, str] | None = None, replace: dict[str, bytes] | None = None) -> Path:
+    """Rewrite the zip archive ``path`` in place (a temporary file, then a rename) with every entry's
+    time set to ``ZIP_EPOCH`` and fixed permissions, its order and compression kept (``ZipFile.writestr``
+    of a name, as skops uses it, stamps the time of writing). ``rename``: old -> new entry names; ``replace``: an entry's
+    new content (by its new name)."""
+    path = Path(path)
+    rename, replace = rename or {}, replace or {}
+    with zipfile.ZipFile(path) as src:
+        entries = [(info, src.read(info.filename)) for info in src.infolist()]
+    tmp = path.with_name(f".{path.name}.restamp-{os.getpid()}")
+    with zipfile.ZipFile(tmp, "w") as dst:
+        for info, data in entries:
+            name = rename.get(info.filename, info.filename)
+            stable = zipfile.ZipInfo(name, date_time=ZIP_EPOCH)
+            stable.compress_type, stable.external_attr = info.compress_type, 0o644 << 16
+            dst.writestr(stable, replace.get(name, data))
+    os.replace(tmp, path)
+    return path
+
+
+def canonical_skops(path: str | Path) -> Path:
+    """Make a ``skops.io`` file byte-stable in place: skops names its array entries and ``__id__``
+    fields by the objects' memory addresses (``id(obj)``) or a random uuid; they are renumbered in
+    order of appearance (the same objects share a number, as they shared an address), the entries
+    renamed, and the archive restamped (``restamp_zip``). It loads exactly as before."""
+    path = Path(path)
+    with zipfile.ZipFile(path) as z:
+        schema, names = json.loads(z.read("schema.json")), set(z.namelist())
+    ids: dict[int, int] = {}
+    files: dict[str, str] = {}
+
+    def walk(node: Any) -> Any:
+        if isinstance(node, dict):
+            out = {}
+            for key, value in node.items():
+                if key == "__id__" and isinstance(value, int):
+                    out[key] = ids.setdefault(value, len(ids) + 1)
+                elif key == "file" and isinstance(value, str) and value in names:
+                    out[key] = files.setdefault(value, f"{len(files) + 1}{Path(value).suffix}")
+                else:
+                    out[key] = walk(value)
+            return out
+        if isinstance(node, list):
+            return [walk(v) for v in node]
+        return node
+
+    stable = walk(schema)
+    return restamp_zip(path, rename=files, replace={"schema.json": json.dumps(stable, indent=2).encode()})
+
+
 def save_npz_json(path: str | Path, document: dict[str, Any]) -> Path:
     """Write ``document`` (see ``pack``) to ``path`` (an ``.npz``) atomically (a temporary file in the
     same folder, then a rename)."""
@@ -87,7 +142,7 @@ def save_npz_json(path: str | Path, document: dict[str, Any]) -> Path:
     arrays[JSON_KEY] = np.frombuffer(json.dumps(tree).encode(), dtype=np.uint8)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     with open(tmp, "wb") as f:    # a file object: np.savez would append ".npz" to a name
-        np.savez(f, **arrays)
+        np.savez(f, **arrays)   # zipfile.open stamps 1980-01-01: the same arrays, the same bytes
     os.replace(tmp, path)
     return path
 

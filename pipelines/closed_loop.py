@@ -265,7 +265,7 @@ class EpisodeSet:
         return np.array([k.condition == condition for k in self.keys], dtype=bool)
 
 
-def run_episodes(study: ClosedLoopStudy, journal: EpisodeJournal | None = None, progress: bool = True, workers: int = 1) -> EpisodeSet:
+def run_episodes(study: ClosedLoopStudy, journal: EpisodeJournal | None = None, progress: bool | None = None, workers: int = 1) -> EpisodeSet:
     """Run every planned episode not in ``journal`` (each new record is added to it at once).
 
     ``workers`` > 1 runs episodes in that many forked processes (each inherits the study, its networks
@@ -277,7 +277,7 @@ def run_episodes(study: ClosedLoopStudy, journal: EpisodeJournal | None = None, 
     policies = Policies(study)
     records, kept = dict(done), {}
     todo = [k for k in keys if k not in done]
-    bar = tqdm(desc=f"{study.kind} episodes", total=len(keys), initial=len(keys) - len(todo), disable=not progress)
+    bar = tqdm(desc=f"{study.kind} episodes", total=len(keys), initial=len(keys) - len(todo), disable=None if progress is None else not progress)   # None: a bar on a terminal only
     for key, record, trace in _episode_results(study, policies, todo, int(workers)):
         records[key] = normalise_record(record)
         if journal is not None:
@@ -337,7 +337,7 @@ def run_study(study: ClosedLoopStudy, cfg: DictConfig) -> StudyResult:
     out.mkdir(parents=True, exist_ok=True)
     container = OmegaConf.to_container(cfg, resolve=True)
     journal = EpisodeJournal(out / JOURNAL_NAME, study_fingerprint(container, study), resume=bool(cfg.get("resume", True)))
-    episodes = run_episodes(study, journal, progress=bool(cfg.get("progress", True)), workers=int(cfg.get("workers", 1)))
+    episodes = run_episodes(study, journal, progress=cfg.get("progress"), workers=int(cfg.get("workers", 1)))
     frame = episodes.frame()
     tables = study.tables(frame, out)
     study.plots(frame, tables, episodes.traces, out)

@@ -25,6 +25,7 @@ from tqdm import tqdm
 from datasets.seeding import named_seed
 from datasets.store.writer import atomic_write_text
 from pipelines.families.base import Family, check_model_family, load_family
+from pipelines.job_key import run_label
 from pipelines.launch_ranks import global_rank, share_plan
 from pipelines.metrics_files import write_metrics
 from pipelines.overrides import apply_overrides
@@ -136,7 +137,13 @@ def validation_metrics(cfg: DictConfig, family: Family, store, fold: Fold, seed:
     L.seed_everything(seed, workers=True, verbose=False)
     dm = family.datamodule(vcfg, store, replace(fold, test=fold.val))
     dm.setup("fit")
-    outputs = run_stages(vcfg, family.stages(vcfg, dm), dm, seed, run_id, ckpt_dir, resume=True)
+    stages_log = logging.getLogger(run_stages.__module__)
+    level = stages_log.level
+    stages_log.setLevel(logging.WARNING)   # the stages just fitted are reloaded: not "already fitted" news
+    try:
+        outputs = run_stages(vcfg, family.stages(vcfg, dm), dm, seed, run_id, ckpt_dir, resume=True)
+    finally:
+        stages_log.setLevel(level)
     metrics, _ = family.evaluate_fold(vcfg, dm, outputs, out_dir)
     return {VAL_PREFIX + k: v for k, v in metrics.items()}
 
@@ -199,7 +206,7 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
             "surgforce.protocol": cfg.protocol.name, SIZE_TAG: cfg.size, COMMIT_TAG: git_commit()}
     tags["surgforce.run_key"] = str(cfg.paths.run_key)   # the experiment name, or <name>/<overrides> for a sweep job
     tags.update(trial_run_tags(cfg))   # an Optuna trial: nested under the study's run
-    parent, resumed = tracker.parent_run(str(cfg.paths.run_key), chash, tags, resume=bool(cfg.resume))
+    parent, resumed = tracker.parent_run(run_label(str(cfg.paths.run_key)), chash, tags, resume=bool(cfg.resume))
     report_dir, ckpt_root = Path(cfg.paths.report_dir), Path(cfg.paths.checkpoint_dir)
     report_dir.mkdir(parents=True, exist_ok=True)
     completed = {f.name: tracker.completed_fold(parent, f.name) for f in folds}
@@ -216,7 +223,7 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
     log.info("experiment %s: %d folds, parent run %s%s", cfg.name, len(folds), parent, " (resumed)" if resumed else "")
     results: list[FoldResult] = []
     try:
-        for fold in tqdm(folds, desc=f"{cfg.name} folds", disable=len(folds) < 2):
+        for fold in tqdm(folds, desc=f"{cfg.name} folds", disable=True if len(folds) < 2 else None):   # None: on a terminal only
             done = completed[fold.name]
             fold_cfg = with_overrides(cfg, fold.overrides)
             if done is not None and not fold_done(done, family, fold_cfg, store, fold):

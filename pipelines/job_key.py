@@ -44,5 +44,46 @@ def job_key(name: str, overrides: str | None = None) -> str:
     return f"{name}/{safe}"
 
 
+def split_overrides(overrides: str) -> list[str]:
+    """``a=1,b=[x,y],+c=2`` -> ``['a=1', 'b=[x,y]', '+c=2']``: Hydra's ``override_dirname`` items (commas
+    inside brackets, braces or quotes belong to the value)."""
+    items, depth, quote, cur = [], 0, "", []
+    for ch in overrides:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "'\"":
+            quote = ch
+        elif ch in "[{(":
+            depth += 1
+        elif ch in "]})":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            items.append("".join(cur))
+            cur = []
+            continue
+        cur.append(ch)
+    if cur:
+        items.append("".join(cur))
+    return items
+
+
+def run_label(run_key: str) -> str:
+    """The mlflow run name of a job: the experiment name alone, or for a sweep job its values first,
+    without Hydra's ``+`` / ``=`` syntax: ``scleral_lstm_h500/+optuna.trial=3,model.lr=0.001`` ->
+    ``trial 3: lr 0.001 | scleral_lstm_h500`` (a key by its last part unless two share it; the
+    ``experiment`` override, the name itself, left out). ``paths.run_key`` stays the files' key."""
+    name, sep, overrides = run_key.partition("/")
+    if not sep:
+        return run_key
+    pairs = [item.lstrip("+~").partition("=") for item in split_overrides(overrides)]
+    pairs = [(k, v) for k, eq, v in pairs if eq and k != "experiment"] or [(overrides, "")]
+    trial = next((v for k, v in pairs if k == "optuna.trial"), None)
+    rest = [(k, v) for k, v in pairs if k != "optuna.trial"]
+    last = [k.rsplit(".", 1)[-1] for k, _ in rest]
+    shown = ", ".join(f"{tail if last.count(tail) == 1 else k} {v}".strip() for (k, v), tail in zip(rest, last))
+    head = f"trial {trial}: {shown}" if trial is not None else shown
+    return f"{head.rstrip(': ')} | {name}"
+
+
 if not OmegaConf.has_resolver("job_key"):
     OmegaConf.register_new_resolver("job_key", lambda name: job_key(str(name)))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -38,6 +39,41 @@ def progress_bar(trainer_cfg: DictConfig) -> bool:
     return sys.stderr.isatty() if value is None else bool(value)
 
 
+class RelocatableCheckpoint(ModelCheckpoint):
+    """``ModelCheckpoint`` whose saved state names its files relative to its folder (``best.ckpt``, not
+    ``/home/me/clone/checkpoints/.../best.ckpt``): a checkpoint is byte-identical whichever checkout
+    wrote it (a fresh-clone ``dvc repro`` leaves ``dvc.lock`` unchanged), and a moved checkout still
+    resumes with its best score and paths restored (Lightning drops them when the folder differs)."""
+
+    _PATHS = ("best_model_path", "kth_best_model_path", "last_model_path")
+
+    def state_dict(self) -> dict:
+        state = super().state_dict()
+        root = Path(self.dirpath) if self.dirpath else None
+        if root is None:
+            return state
+
+        def rel(path: str) -> str:
+            return os.path.relpath(path, root) if path else path
+
+        state.update({k: rel(state[k]) for k in self._PATHS if k in state})
+        state["best_k_models"] = {rel(k): v for k, v in state.get("best_k_models", {}).items()}
+        state["dirpath"] = "."
+        return state
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        if state_dict.get("dirpath") == "." and self.dirpath:
+            root = Path(self.dirpath)
+
+            def absolute(path: str) -> str:
+                return str(root / path) if path else path
+
+            state_dict = {**state_dict, "dirpath": self.dirpath,
+                          **{k: absolute(state_dict[k]) for k in self._PATHS if k in state_dict},
+                          "best_k_models": {absolute(k): v for k, v in state_dict.get("best_k_models", {}).items()}}
+        super().load_state_dict(state_dict)
+
+
 def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ckpt_dir: Path,
                   has_val: bool) -> tuple[L.Trainer, ModelCheckpoint, ConvergenceCallback]:
     """Trainer with checkpointing (best on the monitored metric, plus ``last.ckpt`` for resuming),
@@ -47,7 +83,7 @@ def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ck
     and ``trainer.max_epochs``, whichever comes first. The callbacks of the registered
     ``fit_callbacks`` factories are added last."""
     monitor = callbacks_cfg.monitor if has_val else "train_loss"
-    ckpt = ModelCheckpoint(dirpath=str(ckpt_dir), filename="best", monitor=monitor, mode=callbacks_cfg.mode, save_last=True, save_top_k=1)
+    ckpt = RelocatableCheckpoint(dirpath=str(ckpt_dir), filename="best", monitor=monitor, mode=callbacks_cfg.mode, save_last=True, save_top_k=1)
     patience = int(callbacks_cfg.early_stopping_patience or 0)
     convergence = ConvergenceCallback(monitor, str(callbacks_cfg.mode), window=patience or None)
     callbacks: list[Callback] = [ckpt, convergence]

@@ -37,8 +37,9 @@ def test_sweep_jobs_of_one_experiment_keep_their_own_files_and_runs(tmp_path):
     <name>/<overrides>); a single run keeps the DVC chain's paths (checkpoints/<name>/)."""
     run(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "experiment=scleral_lstm_h500", "model.lr=1e-3,3e-4",
          "trainer.max_epochs=1", f"hydra.sweep.dir={tmp_path}/multirun"], tmp_path)
-    runs = {r.info.run_name: r for r in parents(f"sqlite:///{tmp_path}/mlflow.db")}
+    runs = {r.data.tags["surgforce.run_key"]: r for r in parents(f"sqlite:///{tmp_path}/mlflow.db")}
     keys = sorted(runs)
+    assert sorted(r.info.run_name for r in runs.values()) == [f"lr {v}, size smoke, max_epochs 1 | scleral_lstm_h500" for v in ("0.0003", "0.001")]
     assert len(keys) == 2 and all(k.startswith("scleral_lstm_h500/experiment=scleral_lstm_h500,model.lr=") for k in keys), keys
     assert all(k.endswith(",size=smoke,trainer.max_epochs=1") and "paths.root" not in k for k in keys), keys
     assert {runs[k].data.tags["surgforce.experiment"] for k in keys} == {"scleral_lstm_h500"}

@@ -3,6 +3,8 @@ completed experiment by its name (its ``surgforce.experiment`` tag), not only th
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from tests.conftest import compose_cfg, tmp_overrides
@@ -27,10 +29,13 @@ def test_tables_for_a_custom_scleral_experiment_by_name(tmp_path, smoke_store):
     assert again.drop(columns=[c for c in again.columns if "margin" in c.lower()]).equals(
         comparison.drop(columns=[c for c in comparison.columns if "margin" in c.lower()]))
     assert (tmp_path / "reports/my_interrogator_lab/model_comparison.md").exists()
-    # the tables name the runs they read (run id, size, commit) ...
-    run_id = (tmp_path / "reports/my_interrogator_lab/provenance.md").read_text()
-    assert "my_interrogator_lab" in run_id and "| smoke " in run_id
-    assert "Runs: my_interrogator_lab run " in table and "size smoke" in table
+    # the tables name the size and where the runs they read are listed (run id, size, commit: outside the
+    # report folder, a DVC output, so a rerun writes the same table bytes) ...
+    provenance = (tmp_path / "reports/provenance/my_interrogator_lab.md").read_text()
+    run_ids = re.findall(r"\b[0-9a-f]{32}\b", provenance)
+    assert len(run_ids) == 1 and "my_interrogator_lab" in provenance and "| smoke " in provenance
+    assert "Size smoke; the runs' ids, commit and config hashes: provenance/my_interrogator_lab.md" in table
+    assert run_ids[0] not in table and not list((tmp_path / "reports/my_interrogator_lab").glob("provenance*"))
     # ... and never fill a table of another size: a smoke run is not the default-size result
     other = [s.replace("size=smoke", "size=default") for s in common]
     with pytest.raises(RuntimeError, match="no completed experiment run of size 'default'.*runs of size smoke"):

@@ -62,7 +62,7 @@ def recording_id(case: str, kind: str, instance: int, style: str, repeat: int) -
 
 def simulate_store(path: str | Path, plan: list[tuple[str, str, int, str, int]], settings: dict[str, Any], seed: int = 0,
                    time_limit_s: float = 100.0, max_actions: int = 600, frame_encoding: FrameEncoding | str | None = None,
-                   progress: bool = True, workers: int = 1) -> Path:
+                   progress: bool | None = None, workers: int = 1) -> Path:
     """Simulate every demonstration of ``plan`` into the store at ``path``; ``settings`` holds the
     physics, robot and render config mappings. ``workers`` > 1 simulates in that many processes
     (each demonstration is seeded by its plan entry, and the store is written in plan order, so
@@ -78,8 +78,8 @@ def simulate_store(path: str | Path, plan: list[tuple[str, str, int, str, int]],
     return Path(path)
 
 
-def _write_all(writer: StoreWriter, results: Iterable[tuple[str, dict, dict]], n: int, progress: bool) -> None:
-    for rid, channels, meta in tqdm(results, total=n, desc="simulate endovascular demonstrations", disable=not progress):
+def _write_all(writer: StoreWriter, results: Iterable[tuple[str, dict, dict]], n: int, progress: bool | None) -> None:
+    for rid, channels, meta in tqdm(results, total=n, desc="simulate endovascular demonstrations", disable=None if progress is None else not progress):
         hz = float(meta["sample_hz"])
         writer.add(rid, channels, meta, rates={"force": hz, "force_mode": hz, "force_time_s": hz})
 
@@ -101,7 +101,7 @@ def _plain(node: Any) -> Any:
     return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
 
 
-def simulate_from_config(cfg: DictConfig, progress: bool = True) -> Path:
+def simulate_from_config(cfg: DictConfig, progress: bool | None = None) -> Path:
     """Write the simulated demonstrations of ``cfg.size`` to ``cfg.dataset.store``."""
     d = cfg.dataset
     if cfg.size not in d.sizes:

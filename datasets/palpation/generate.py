@@ -32,10 +32,10 @@ def recording_seed(base_seed: int, operator: str, tissue: str, task: str, rep: i
 
 
 def simulate_store(path: str | Path, plan: list[tuple[str, str, str, int]], duration_s: float, frame_size: int, seed: int = 0,
-                   rates: Rates | None = None, progress: bool = True, kinematics: bool = False) -> Path:
+                   rates: Rates | None = None, progress: bool | None = None, kinematics: bool = False) -> Path:
     rates = rates or Rates()
     with StoreWriter(path, PALPATION_SCHEMA) as writer:
-        for operator, tissue, task, rep in tqdm(plan, desc="simulate palpation recordings", disable=not progress):
+        for operator, tissue, task, rep in tqdm(plan, desc="simulate palpation recordings", disable=None if progress is None else not progress):
             s = recording_seed(seed, operator, tissue, task, rep)
             channels, meta = simulate_recording(tissue, task, operator, duration_s, s, frame_size, rates, kinematics)
             meta["source"] = "simulator"
@@ -46,7 +46,7 @@ def simulate_store(path: str | Path, plan: list[tuple[str, str, str, int]], dura
     return Path(path)
 
 
-def simulate_from_config(cfg: DictConfig, progress: bool = True) -> Path:
+def simulate_from_config(cfg: DictConfig, progress: bool | None = None) -> Path:
     """Write the simulated recordings of ``cfg.size`` to ``cfg.dataset.store``."""
     size = cfg.dataset.sizes[cfg.size]
     plan = recording_plan(list(cfg.dataset.simulate.operators), int(size.per_cell), size.get("bimanual_t150"))

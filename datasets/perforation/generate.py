@@ -64,21 +64,21 @@ def simulate_demonstration(seed: int, n_pushes: int, population: FilmPopulation 
     return arrays, meta
 
 
-def simulate_store(path: str | Path, n_demonstrations: int, n_pushes: int, seed: int = 0, operator: str = "O1", progress: bool = True,
+def simulate_store(path: str | Path, n_demonstrations: int, n_pushes: int, seed: int = 0, operator: str = "O1", progress: bool | None = None,
                    population: FilmPopulation | None = None, bench: BenchParams | None = None, n_event_free: int = 0) -> Path:
     """Simulate ``n_demonstrations`` perforating and ``n_event_free`` event-free demonstrations of one operator into a store."""
     bench = bench or BenchParams()
     plan = [(f"D{i:03d}", i, demonstration_seed(seed, i), True) for i in range(n_demonstrations)]
     plan += [(f"E{i:03d}", n_demonstrations + i, event_free_seed(seed, i), False) for i in range(n_event_free)]
     with StoreWriter(path, PERFORATION_SCHEMA) as writer:
-        for rid, index, s, perforate in tqdm(plan, desc="simulate perforation demonstrations", disable=not progress):
+        for rid, index, s, perforate in tqdm(plan, desc="simulate perforation demonstrations", disable=None if progress is None else not progress):
             arrays, meta = simulate_demonstration(s, n_pushes, population, bench, perforate=perforate)
             meta.update({"demonstration": index, "operator": operator, "sample_rate_hz": bench.sample_rate_hz, "source": "simulator"})
             writer.add(rid, arrays, meta, rates={k: bench.sample_rate_hz for k in arrays})
     return Path(path)
 
 
-def simulate_from_config(cfg: DictConfig, progress: bool = True) -> Path:
+def simulate_from_config(cfg: DictConfig, progress: bool | None = None) -> Path:
     """Write the simulated demonstrations of ``cfg.size`` to ``cfg.dataset.store``."""
     size = cfg.dataset.sizes[cfg.size]
     sim = cfg.dataset.simulate

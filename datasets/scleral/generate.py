@@ -30,7 +30,7 @@ def simulate_store(
     test_trials: int,
     seed: int = 0,
     physics: EyePhysics | None = None,
-    progress: bool = True,
+    progress: bool | None = None,
     behaviour: Behaviour | None = None,
 ) -> Path:
     """Simulate open-loop (condition C0) trials of the training user and the validation users
@@ -38,7 +38,7 @@ def simulate_store(
     behaviour = behaviour or BEHAVIOURS["paper"]
     plan = [(train_user, i) for i in range(train_trials)] + [(u, i) for u in test_users for i in range(test_trials)]
     with StoreWriter(path, SCLERAL_SCHEMA) as writer:
-        for user, i in tqdm(plan, desc="simulate scleral trials", disable=not progress):
+        for user, i in tqdm(plan, desc="simulate scleral trials", disable=None if progress is None else not progress):
             profile = USERS[user]
             arrays = run_trial(profile, trial_seed(seed, user, i), physics=physics, behaviour=behaviour)
             meta = {
@@ -58,7 +58,7 @@ def simulate_store(
     return Path(path)
 
 
-def simulate_from_config(cfg: DictConfig, progress: bool = True) -> Path:
+def simulate_from_config(cfg: DictConfig, progress: bool | None = None) -> Path:
     """Write the simulated store of ``cfg.size`` to ``cfg.dataset.store``."""
     size = cfg.dataset.sizes[cfg.size]
     return simulate_store(

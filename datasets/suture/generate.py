@@ -48,7 +48,7 @@ def sequence_id(skin: str, cond: int, view: int, target: float, app: int) -> str
 
 
 def simulate_store(path: str | Path, plan: list[tuple[str, int, int, float, int]], frame_hw: tuple[int, int], rate_hz: float,
-                   seed: int = 0, frame_encoding: FrameEncoding | str | None = "jpeg", progress: bool = True,
+                   seed: int = 0, frame_encoding: FrameEncoding | str | None = "jpeg", progress: bool | None = None,
                    test_seed: int | None = None, test_views: tuple[int, ...] = ()) -> Path:
     """Simulate every sequence of ``plan``, each from its own seed (``seed`` and its skin, condition,
     view, target, application). ``test_seed``: the sequences of ``test_views`` are drawn from it
@@ -57,7 +57,7 @@ def simulate_store(path: str | Path, plan: list[tuple[str, int, int, float, int]
     if test_seed is not None and not blind:
         raise ValueError("test_seed needs the test views it applies to (test_views)")
     with StoreWriter(path, SUTURE_SCHEMA, frame_encoding=frame_encoding) as writer:
-        for skin, cond, view, target, app in tqdm(plan, desc="simulate suture sequences", disable=not progress):
+        for skin, cond, view, target, app in tqdm(plan, desc="simulate suture sequences", disable=None if progress is None else not progress):
             base = int(test_seed) if int(view) in blind else seed
             s = indexed_seed(base, (100_003, list(SKINS).index(skin)), (10_007, cond), (1_009, view), (31, int(round(target * 100))), (7, app))
             channels, meta = simulate_sequence(skin, cond, view, target, s, frame_hw, rate_hz)
@@ -67,7 +67,7 @@ def simulate_store(path: str | Path, plan: list[tuple[str, int, int, float, int]
     return Path(path)
 
 
-def simulate_from_config(cfg: DictConfig, progress: bool = True) -> Path:
+def simulate_from_config(cfg: DictConfig, progress: bool | None = None) -> Path:
     """Write the simulated sequences of ``cfg.size`` to ``cfg.dataset.store``."""
     d, size = cfg.dataset, cfg.dataset.sizes[cfg.size]
     plan = sequence_plan(list(d.simulate.skins), list(d.simulate.conditions), list(size.train_views), list(size.train_targets),

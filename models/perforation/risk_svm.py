@@ -19,7 +19,7 @@ import numpy as np
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
-from models.checkpoint_io import CheckpointRefusedError
+from models.checkpoint_io import CheckpointRefusedError, canonical_skops
 from models.compiled_svm import CompiledRBFDecision
 
 log = logging.getLogger(__name__)
@@ -74,9 +74,10 @@ class RiskSVM:
         return 0 if self.svc is None else int(len(self.svc.support_vectors_))
 
     def settings(self) -> dict[str, Any]:
-        """The constructor arguments, ``meta`` and the fit time: JSON-able."""
+        """The constructor arguments and ``meta``: JSON-able (not the fit time: a saved model is the same
+        bytes on every run)."""
         return {"C": self.C, "gamma": self.gamma, "class_weight": self.class_weight, "cache_size_mb": self.cache_size_mb,
-                "max_iter": self.max_iter, "columns": self.columns, "meta": self.meta, "fit_seconds": self.fit_seconds}
+                "max_iter": self.max_iter, "columns": self.columns, "meta": self.meta}
 
     def save(self, path: str | Path) -> Path:
         """A skops file (atomically: a temporary file, then a rename) of the scaler, the SVC and the settings."""
@@ -86,6 +87,7 @@ class RiskSVM:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
         sio.dump({"format": "surgforce.risk_svm/1", "settings": json.dumps(self.settings()), "scaler": self.scaler, "svc": self.svc}, tmp)
+        canonical_skops(tmp)   # skops names entries by memory address and stamps the time: the same model, the same bytes
         os.replace(tmp, path)
         return path
 
@@ -112,7 +114,7 @@ class RiskSVM:
             raise CheckpointRefusedError(path, f"holds a {type(d['svc']).__name__} / {type(d['scaler']).__name__}, not an SVC / StandardScaler")
         st = json.loads(d["settings"])
         obj = cls(st["C"], st["gamma"], st["class_weight"], st["cache_size_mb"], st["max_iter"], st["columns"])
-        obj.meta, obj.fit_seconds = st["meta"], float(st["fit_seconds"])
+        obj.meta, obj.fit_seconds = st["meta"], float(st.get("fit_seconds", 0.0))   # not saved since byte-stable checkpoints
         obj.scaler, obj.svc = d["scaler"], d["svc"]
         if obj.columns is None and obj.scaler is not None:   # saved before the front end grew columns: its first ones
             obj.columns = list(range(int(obj.scaler.n_features_in_)))

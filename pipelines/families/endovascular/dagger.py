@@ -201,7 +201,7 @@ class EndovascularDagger:
         k = (round_ - 1) * int(self.dc.episodes_per_case)
         turned = {c: ps[k % len(ps):] + ps[:k % len(ps)] for c, ps in self.train_phantoms.items()}
         study = self._study(turned, int(self.dc.episodes_per_case), indexed_seed(int(self.dc.seed), (101, round_)), lambda c: policy, keep=True)
-        eps = run_episodes(study, None, progress=bool(self.cfg.get("progress", True)), workers=int(self.cfg.get("workers", 1)))
+        eps = run_episodes(study, None, progress=self.cfg.get("progress"), workers=int(self.cfg.get("workers", 1)))
         hw = self._input_hw(learner)
         images, labels, episode, expert_exec, phantom = [], [], [], [], []
         for k, key in enumerate(eps.keys):
@@ -282,7 +282,7 @@ class EndovascularDagger:
         # at least one episode on each validation phantom of a case (the same seeds every round)
         reps = max([int(self.dc.val_episodes_per_case)] + [len(ps) for ps in self.val_phantoms.values()])
         study = self._study(self.val_phantoms, reps, indexed_seed(int(self.dc.seed), (7, 1)), lambda c: self._learner(learner), keep=False)
-        frame = run_episodes(study, None, progress=bool(self.cfg.get("progress", True)), workers=int(self.cfg.get("workers", 1))).frame()
+        frame = run_episodes(study, None, progress=self.cfg.get("progress"), workers=int(self.cfg.get("workers", 1))).frame()
         frame = frame[frame.applicable.astype(bool)]
         k, n = int(frame.success.sum()), len(frame)
         lo, hi = wilson_interval(k, n)

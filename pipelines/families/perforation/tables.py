@@ -201,7 +201,7 @@ def perforation_tables_from_runs(cfg) -> pd.DataFrame:
         if not folds:
             continue
         share = level1_share([m for _, m in folds])
-        note = f"Level-1 samples: {100 * share:.2f} % of all (paper's Table I: about {100 * float(paper_share or 0):.2f} %). from mlflow run {run.info.run_id}"
+        note = f"Level-1 samples: {100 * share:.2f} % of all (paper's Table I: about {100 * float(paper_share or 0):.2f} %)."
         folder = out if only else out / name
         write_table1(folds, folder, name, note=note)
         if any("online.n_level0" in m for _, m in folds):
@@ -217,7 +217,7 @@ def perforation_tables_from_runs(cfg) -> pd.DataFrame:
                                     list(cfg.dataset.get("oracle_experiments") or []))
     footnote += (" The GRU's levels are argmax(log p + offsets), the offsets chosen for the best balanced accuracy on each fold's "
                  "validation recordings. " + convergence_note({n: fold_convergence(f) for n, _, _, f in collected}) + " "
-                 + provenance_note(experiments))
+                 + provenance_note(experiments, out))
     write_table(df, out / "model_comparison", title="Perforation-risk classifiers and the force-ratio rule, 4-fold cross-validation over demonstrations",
                 footnote=footnote.strip())
     return df

@@ -22,7 +22,7 @@ from pipelines.families.scleral.plots import plot_operating_curves
 from pipelines.families.scleral.replay import CONDITIONS, replay_study
 from pipelines.statistics import best_row, paired_margin, wilson_interval
 from pipelines.tables import convergence_note, mean_sd, write_table
-from pipelines.tracking import FOLD_TAG, completed_experiment_runs, latest_parent_runs, named_experiment, provenance_note, write_provenance
+from pipelines.tracking import FOLD_TAG, ExperimentRuns, completed_experiment_runs, latest_parent_runs, named_experiment, provenance_note, write_provenance
 
 log = logging.getLogger(__name__)
 
@@ -88,7 +88,6 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     if df.empty:
         log.warning("no completed experiments: no tables written")
         return df
-    write_provenance(experiments, out)
     comparison, notes = mark_and_margin(df, {e: {u: v for u, v in o.f1_per_user.items()} for e, o in ops.items()}, "_f1", "f1", oracles)
     write_table(comparison, out / "model_comparison", title="Early-warning models and trivial baselines (mean ± SD over folds, test recordings)",
                 footnote="beta: events warned strictly before the onset within the common look-back "
@@ -98,18 +97,22 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
                          "(level, noise, fit span) chosen on each fold's validation recordings. ** best F1 of its horizon / protocol group. "
                          "Networks' probability cut (tuned: cut) chosen on the same validation recordings by the same F1 search. "
                          "Margin: F1 of the model minus the strongest baseline of its group, paired over test users. " + " ".join(notes)
-                         + " " + convergence_note({e.name: dict(e.parent.data.metrics) for e in experiments}) + " " + provenance_note(experiments))
+                         + " " + convergence_note({e.name: dict(e.parent.data.metrics) for e in experiments}) + " " + provenance_note(experiments, out))
     if ops:
         write_operating_tables(df, ops, target, out, cfg, oracles)
     replays = latest_parent_runs(tracker, None, kind="replay", size=str(cfg.size)) if only is None else {}
+    replay_runs: list[ExperimentRuns] = []
     if replays:
         run = sorted(replays.values(), key=lambda r: r.info.start_time)[-1]
-        by_cond = {c.data.tags.get("surgforce.fold"): c.data.metrics for c in tracker.child_runs(run.info.run_id)}
+        children = tracker.child_runs(run.info.run_id)
+        by_cond = {c.data.tags.get("surgforce.fold"): c.data.metrics for c in children}
+        replay_runs = [ExperimentRuns(str(run.data.tags.get("surgforce.experiment", "replay")), run, list(children))]
         users = sorted({k.split(".", 1)[1] for m in by_cond.values() for k in m if k.startswith("alpha.")})
         t1 = pd.DataFrame([{"user": u, **{c: round(100 * by_cond[c][f"alpha.{u}"], 2) for c in CONDITIONS if c in by_cond}} for u in users])
-        write_table(t1, out / "table1_alpha_from_runs", title="Table I: unsafe force time percentage alpha (%)", footnote=f"from mlflow run {run.info.run_id}")
+        write_table(t1, out / "table1_alpha_from_runs", title="Table I: unsafe force time percentage alpha (%)", footnote=f"from the replay run ({provenance_note(replay_runs, out)})")
         t2 = pd.DataFrame([{"user": u, **{c: _ratio(by_cond[c], u) for c in CONDITIONS[1:] if c in by_cond}} for u in users])
-        write_table(t2, out / "table2_beta_from_runs", title="Table II: successful prediction rate beta", footnote=f"from mlflow run {run.info.run_id}")
+        write_table(t2, out / "table2_beta_from_runs", title="Table II: successful prediction rate beta", footnote=f"from the replay run ({provenance_note(replay_runs, out)})")
+    write_provenance(experiments + replay_runs, out)
     log.info("tables written to %s", out)
     return comparison
 
