@@ -277,7 +277,8 @@ def run_episodes(study: ClosedLoopStudy, journal: EpisodeJournal | None = None, 
     policies = Policies(study)
     records, kept = dict(done), {}
     todo = [k for k in keys if k not in done]
-    bar = tqdm(desc=f"{study.kind} episodes", total=len(keys), initial=len(keys) - len(todo), disable=None if progress is None else not progress)   # None: a bar on a terminal only
+    bar = tqdm(desc=f"{study.kind} episodes", total=len(keys), initial=len(keys) - len(todo),
+               disable=None if progress is None else not progress)   # None: a bar on a terminal only
     for key, record, trace in _episode_results(study, policies, todo, int(workers)):
         records[key] = normalise_record(record)
         if journal is not None:

@@ -80,7 +80,7 @@ def run_label(run_key: str) -> str:
     trial = next((v for k, v in pairs if k == "optuna.trial"), None)
     rest = [(k, v) for k, v in pairs if k != "optuna.trial"]
     last = [k.rsplit(".", 1)[-1] for k, _ in rest]
-    shown = ", ".join(f"{tail if last.count(tail) == 1 else k} {v}".strip() for (k, v), tail in zip(rest, last))
+    shown = ", ".join(f"{tail if last.count(tail) == 1 else k} {v}".strip() for (k, v), tail in zip(rest, last, strict=True))
     head = f"trial {trial}: {shown}" if trial is not None else shown
     return f"{head.rstrip(': ')} | {name}"
 

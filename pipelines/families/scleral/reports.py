@@ -109,9 +109,10 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
         replay_runs = [ExperimentRuns(str(run.data.tags.get("surgforce.experiment", "replay")), run, list(children))]
         users = sorted({k.split(".", 1)[1] for m in by_cond.values() for k in m if k.startswith("alpha.")})
         t1 = pd.DataFrame([{"user": u, **{c: round(100 * by_cond[c][f"alpha.{u}"], 2) for c in CONDITIONS if c in by_cond}} for u in users])
-        write_table(t1, out / "table1_alpha_from_runs", title="Table I: unsafe force time percentage alpha (%)", footnote=f"from the replay run ({provenance_note(replay_runs, out)})")
+        source = f"from the replay run ({provenance_note(replay_runs, out)})"
+        write_table(t1, out / "table1_alpha_from_runs", title="Table I: unsafe force time percentage alpha (%)", footnote=source)
         t2 = pd.DataFrame([{"user": u, **{c: _ratio(by_cond[c], u) for c in CONDITIONS[1:] if c in by_cond}} for u in users])
-        write_table(t2, out / "table2_beta_from_runs", title="Table II: successful prediction rate beta", footnote=f"from the replay run ({provenance_note(replay_runs, out)})")
+        write_table(t2, out / "table2_beta_from_runs", title="Table II: successful prediction rate beta", footnote=source)
     write_provenance(experiments + replay_runs, out)
     log.info("tables written to %s", out)
     return comparison
