@@ -138,6 +138,23 @@ def test_feature_cache_encodes_once(store, tmp_path):
     assert first[seqs[0].rec_id].shape == (24, 512)
 
 
+def test_encoding_features_leaves_the_training_random_stream_as_a_warm_cache_does(store, tmp_path):
+    """A cold cache builds the backbone (random initial weights) to encode; the global RNG after the
+    fill is the same as after a fill that found every feature cached, so a fresh clone trains as a warm
+    checkout does (the palpation tables were 0.622 vs 0.624 R² before)."""
+    spec = SequenceSpec(6.0)
+    seqs = [load_sequence(store, r, spec) for r in store.recording_ids[:1]]
+    # the default backbone: ImageNet weights loaded over a randomly initialised network (weights=none forks by itself)
+    torch.manual_seed(0)
+    FeatureCache(tmp_path, "efficientnet_lite0", "imagenet", 128, store, 6.0).fill(seqs, progress=False)   # cold: encodes
+    after_cold = torch.rand(3)
+    torch.manual_seed(0)
+    warm = FeatureCache(tmp_path, "efficientnet_lite0", "imagenet", 128, store, 6.0)
+    warm.fill(seqs, progress=False)
+    assert warm.misses == 0
+    torch.testing.assert_close(torch.rand(3), after_cold, rtol=0, atol=0)
+
+
 def test_feature_cache_fills_shared_with_another_process(store, tmp_path):
     """A recording whose lock another filler holds is not encoded here: it is read once the other has
     written it, the rest are encoded (no recording encoded twice, the same features as one filler)."""

@@ -124,7 +124,10 @@ class FeatureCache:
             from models.backbones import build_backbone
             from models.video_encoder import VideoEncoder
 
-            backbone, _ = build_backbone(self.backbone_name, self.weights, self.input_size)
+            # building a network draws its initial weights from the global RNG: forked, so a process that
+            # encodes trains exactly as one that finds every feature cached (a fresh clone = a warm cache)
+            with torch.random.fork_rng(devices=[]):
+                backbone, _ = build_backbone(self.backbone_name, self.weights, self.input_size)
             self._model = VideoEncoder(backbone, self.input_size, self.batch_size, checkpointing=False)
         return self._model
 
