@@ -69,8 +69,8 @@ def split_overrides(overrides: str) -> list[str]:
 
 def run_label(run_key: str) -> str:
     """The mlflow run name of a job: the experiment name alone, or for a sweep job its values first,
-    without Hydra's ``+`` / ``=`` syntax: ``scleral_lstm_h500/+optuna.trial=3,model.lr=0.001`` ->
-    ``trial 3: lr 0.001 | scleral_lstm_h500`` (a key by its last part unless two share it; the
+    without Hydra's ``+`` / ``=`` syntax: ``my_lstm/+optuna.trial=3,model.lr=0.001`` ->
+    ``trial 3: lr 0.001 | my_lstm`` (a key by its last part unless two share it; the
     ``experiment`` override, the name itself, left out). ``paths.run_key`` stays the files' key."""
     name, sep, overrides = run_key.partition("/")
     if not sep:
