@@ -35,6 +35,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from datasets.progress import bar_disabled
 from datasets.store.writer import atomic_write_text
 from pipelines.metrics_files import write_metrics
 from pipelines.tracking import COMMIT_TAG, KIND_TAG, SIZE_TAG, Tracker, config_hash, git_commit
@@ -278,7 +279,7 @@ def run_episodes(study: ClosedLoopStudy, journal: EpisodeJournal | None = None, 
     records, kept = dict(done), {}
     todo = [k for k in keys if k not in done]
     bar = tqdm(desc=f"{study.kind} episodes", total=len(keys), initial=len(keys) - len(todo),
-               disable=None if progress is None else not progress)   # None: a bar on a terminal only
+               disable=bar_disabled(progress))   # None: a bar on a terminal only
     for key, record, trace in _episode_results(study, policies, todo, int(workers)):
         records[key] = normalise_record(record)
         if journal is not None:

@@ -24,6 +24,7 @@ from datasets.endovascular.planner import STYLES
 from datasets.endovascular.scenario import CASE_KINDS, CASES, case_group
 from datasets.endovascular.schema import ENDOVASCULAR_SCHEMA
 from datasets.endovascular.simulator import simulate_demonstration
+from datasets.progress import bar_disabled
 from datasets.seeding import indexed_seed
 from datasets.store.frames import FrameEncoding
 from datasets.store.writer import StoreWriter
@@ -79,7 +80,7 @@ def simulate_store(path: str | Path, plan: list[tuple[str, str, int, str, int]],
 
 
 def _write_all(writer: StoreWriter, results: Iterable[tuple[str, dict, dict]], n: int, progress: bool | None) -> None:
-    for rid, channels, meta in tqdm(results, total=n, desc="simulate endovascular demonstrations", disable=None if progress is None else not progress):
+    for rid, channels, meta in tqdm(results, total=n, desc="simulate endovascular demonstrations", disable=bar_disabled(progress)):
         hz = float(meta["sample_hz"])
         writer.add(rid, channels, meta, rates={"force": hz, "force_mode": hz, "force_time_s": hz})
 

@@ -11,6 +11,7 @@ from datasets.palpation.scene import TASKS
 from datasets.palpation.schema import PALPATION_SCHEMA
 from datasets.palpation.simulator import Rates, simulate_recording
 from datasets.palpation.tissue import TISSUES
+from datasets.progress import bar_disabled
 from datasets.seeding import indexed_seed
 from datasets.store.writer import StoreWriter
 
@@ -35,7 +36,7 @@ def simulate_store(path: str | Path, plan: list[tuple[str, str, str, int]], dura
                    rates: Rates | None = None, progress: bool | None = None, kinematics: bool = False) -> Path:
     rates = rates or Rates()
     with StoreWriter(path, PALPATION_SCHEMA) as writer:
-        for operator, tissue, task, rep in tqdm(plan, desc="simulate palpation recordings", disable=None if progress is None else not progress):
+        for operator, tissue, task, rep in tqdm(plan, desc="simulate palpation recordings", disable=bar_disabled(progress)):
             s = recording_seed(seed, operator, tissue, task, rep)
             channels, meta = simulate_recording(tissue, task, operator, duration_s, s, frame_size, rates, kinematics)
             meta["source"] = "simulator"

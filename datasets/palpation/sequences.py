@@ -19,6 +19,7 @@ import torch
 from tqdm import tqdm
 
 from datasets.palpation.resample import common_length, fourier_resample
+from datasets.progress import bar_disabled
 from datasets.store.errors import DataValidationError
 from datasets.store.reader import RecordingStore
 
@@ -163,7 +164,7 @@ class FeatureCache:
         todo = [s for s in seqs if not self.path(s.rec_id).exists()]
         encoded = 0
         # progress None: tqdm's own choice (a bar on a terminal, none in a redirected log)
-        bar = tqdm(total=len(todo), desc=f"features {self.backbone_name}", disable=True if not todo else (None if progress is None else not progress))
+        bar = tqdm(total=len(todo), desc=f"features {self.backbone_name}", disable=True if not todo else bar_disabled(progress))
         while todo:
             waiting = []
             for s in todo:

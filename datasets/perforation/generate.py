@@ -14,6 +14,7 @@ from tqdm import tqdm
 from datasets.perforation.physics import FilmPopulation
 from datasets.perforation.schema import PERFORATION_SCHEMA
 from datasets.perforation.simulator import BenchParams, DemonstrationOperator, ExploratoryStyle, run_session
+from datasets.progress import bar_disabled
 from datasets.seeding import indexed_seed
 from datasets.store.writer import StoreWriter
 
@@ -71,7 +72,7 @@ def simulate_store(path: str | Path, n_demonstrations: int, n_pushes: int, seed:
     plan = [(f"D{i:03d}", i, demonstration_seed(seed, i), True) for i in range(n_demonstrations)]
     plan += [(f"E{i:03d}", n_demonstrations + i, event_free_seed(seed, i), False) for i in range(n_event_free)]
     with StoreWriter(path, PERFORATION_SCHEMA) as writer:
-        for rid, index, s, perforate in tqdm(plan, desc="simulate perforation demonstrations", disable=None if progress is None else not progress):
+        for rid, index, s, perforate in tqdm(plan, desc="simulate perforation demonstrations", disable=bar_disabled(progress)):
             arrays, meta = simulate_demonstration(s, n_pushes, population, bench, perforate=perforate)
             meta.update({"demonstration": index, "operator": operator, "sample_rate_hz": bench.sample_rate_hz, "source": "simulator"})
             writer.add(rid, arrays, meta, rates={k: bench.sample_rate_hz for k in arrays})

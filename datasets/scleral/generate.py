@@ -9,6 +9,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 from tqdm import tqdm
 
+from datasets.progress import bar_disabled
 from datasets.scleral.labels import peak_force_mN
 from datasets.scleral.schema import SCLERAL_SCHEMA
 from datasets.scleral.simulator import BEHAVIOURS, USERS, Behaviour, EyePhysics, behaviour_from_config, run_trial
@@ -38,7 +39,7 @@ def simulate_store(
     behaviour = behaviour or BEHAVIOURS["paper"]
     plan = [(train_user, i) for i in range(train_trials)] + [(u, i) for u in test_users for i in range(test_trials)]
     with StoreWriter(path, SCLERAL_SCHEMA) as writer:
-        for user, i in tqdm(plan, desc="simulate scleral trials", disable=None if progress is None else not progress):
+        for user, i in tqdm(plan, desc="simulate scleral trials", disable=bar_disabled(progress)):
             profile = USERS[user]
             arrays = run_trial(profile, trial_seed(seed, user, i), physics=physics, behaviour=behaviour)
             meta = {

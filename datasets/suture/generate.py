@@ -16,6 +16,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 from tqdm import tqdm
 
+from datasets.progress import bar_disabled
 from datasets.seeding import indexed_seed
 from datasets.store.frames import FrameEncoding
 from datasets.store.writer import StoreWriter
@@ -57,7 +58,7 @@ def simulate_store(path: str | Path, plan: list[tuple[str, int, int, float, int]
     if test_seed is not None and not blind:
         raise ValueError("test_seed needs the test views it applies to (test_views)")
     with StoreWriter(path, SUTURE_SCHEMA, frame_encoding=frame_encoding) as writer:
-        for skin, cond, view, target, app in tqdm(plan, desc="simulate suture sequences", disable=None if progress is None else not progress):
+        for skin, cond, view, target, app in tqdm(plan, desc="simulate suture sequences", disable=bar_disabled(progress)):
             base = int(test_seed) if int(view) in blind else seed
             s = indexed_seed(base, (100_003, list(SKINS).index(skin)), (10_007, cond), (1_009, view), (31, int(round(target * 100))), (7, app))
             channels, meta = simulate_sequence(skin, cond, view, target, s, frame_hw, rate_hz)
