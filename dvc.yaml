@@ -1,6 +1,6 @@
 # Scleral: simulate -> train (each experiment) -> replay (closed loop, Tables I-III) -> tables (from mlflow)
 # Perforation: simulate_perforation -> train_perforation -> exploration (Table II) -> perforation_tables (Table I)
-# Palpation: simulate_palpation -> train_palpation (Tables II-IV, features cached in data/feature_cache) -> palpation_tables
+# Palpation: simulate_palpation -> train_palpation (Table II, features cached in data/feature_cache) -> palpation_tables
 # Suture: simulate_suture -> train_suture (Tables 1 and 2, traces) -> suture_tables
 # Endovascular: simulate_endovascular -> train_endovascular (offline accuracy) -> endovascular_dagger (BC + DAgger rounds) -> endovascular_navigation (closed loop: Table 1, case III) -> endovascular_tables
 stages:
@@ -25,12 +25,13 @@ stages:
   # The networks, two experiments at a time on the 2 cores (each runs torch on one thread, so the
   # numbers are those of a run alone): the 500 ms LSTM beside the 250 ms LSTM and the RNN in turn. The 5-fold
   # cross-validation over trials (LSTM and tuned threshold) is in the studies pipeline (studies/dvc.yaml).
-  train_scleral_networks:
+  # The networks and the trivial baselines, two experiments at a time on the 2 cores (torch on one thread each;
+  # xargs -P 2: the stage fails when one of them does), the longest first so that neither core idles at the end
+  # (the 500 ms LSTM on one core while the others follow on the other).
+  train_scleral:
     cmd: >-
-      sh -c 'python train.py experiment=scleral_lstm_h500 size=${size} trainer.enable_progress_bar=false ${train_overrides} & lstm=$!;
-      for e in scleral_lstm_h250 scleral_rnn_h500 scleral_oracle_h500; do
-      python train.py experiment=$e size=${size} trainer.enable_progress_bar=false ${train_overrides} || { kill $lstm; exit 1; }; done;
-      wait $lstm'
+      sh -c 'printf "%s\n" scleral_lstm_h500 scleral_lstm_h250 scleral_oracle_h500 scleral_rnn_h500 scleral_kalman_h500 scleral_threshold_h500 scleral_threshold_tuned_h500 scleral_extrapolation_h500 scleral_threshold_tuned_h250 scleral_extrapolation_h250 |
+      xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
     deps:
       - data/scleral_${size}.h5
       - train.py
@@ -47,49 +48,8 @@ stages:
       - conf/experiment/base
       - conf/experiment/scleral_lstm_h500.yaml
       - conf/experiment/scleral_lstm_h250.yaml
-      - conf/experiment/scleral_rnn_h500.yaml
       - conf/experiment/scleral_oracle_h500.yaml
-    params:
-      - size
-    outs:
-      - checkpoints/scleral_lstm_h500
-      - reports/scleral_lstm_h500
-      - checkpoints/scleral_lstm_h250
-      - reports/scleral_lstm_h250
-      - checkpoints/scleral_rnn_h500
-      - reports/scleral_rnn_h500
-      - checkpoints/scleral_oracle_h500
-      - reports/scleral_oracle_h500
-      - reports/metrics/scleral_lstm_h500.json
-      - reports/metrics/scleral_lstm_h250.json
-      - reports/metrics/scleral_rnn_h500.json
-      - reports/metrics/scleral_oracle_h500.json
-    metrics:
-      - reports/metrics/headline/scleral_lstm_h500.json
-      - reports/metrics/headline/scleral_lstm_h250.json
-      - reports/metrics/headline/scleral_rnn_h500.json
-      - reports/metrics/headline/scleral_oracle_h500.json
-
-  # The trivial baselines (and the Kalman forecaster), two experiments at a time on the 2 cores (torch on one thread each;
-  # xargs -P 2: the stage fails when one of them does).
-  train_scleral_baselines:
-    cmd: >-
-      sh -c 'printf "%s\n" scleral_kalman_h500 scleral_threshold_h500 scleral_threshold_tuned_h500 scleral_extrapolation_h500 scleral_threshold_tuned_h250 scleral_extrapolation_h250 |
-      xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
-    deps:
-      - data/scleral_${size}.h5
-      - train.py
-      - datasets
-      - models
-      - pipelines
-      - conf/train.yaml
-      - conf/dataset
-      - conf/datamodule
-      - conf/model
-      - conf/protocol
-      - conf/trainer
-      - conf/callbacks
-      - conf/experiment/base
+      - conf/experiment/scleral_rnn_h500.yaml
       - conf/experiment/scleral_kalman_h500.yaml
       - conf/experiment/scleral_threshold_h500.yaml
       - conf/experiment/scleral_threshold_tuned_h500.yaml
@@ -99,6 +59,14 @@ stages:
     params:
       - size
     outs:
+      - checkpoints/scleral_lstm_h500
+      - reports/scleral_lstm_h500
+      - checkpoints/scleral_lstm_h250
+      - reports/scleral_lstm_h250
+      - checkpoints/scleral_oracle_h500
+      - reports/scleral_oracle_h500
+      - checkpoints/scleral_rnn_h500
+      - reports/scleral_rnn_h500
       - checkpoints/scleral_kalman_h500
       - reports/scleral_kalman_h500
       - checkpoints/scleral_threshold_h500
@@ -111,6 +79,10 @@ stages:
       - reports/scleral_threshold_tuned_h250
       - checkpoints/scleral_extrapolation_h250
       - reports/scleral_extrapolation_h250
+      - reports/metrics/scleral_lstm_h500.json
+      - reports/metrics/scleral_lstm_h250.json
+      - reports/metrics/scleral_oracle_h500.json
+      - reports/metrics/scleral_rnn_h500.json
       - reports/metrics/scleral_kalman_h500.json
       - reports/metrics/scleral_threshold_h500.json
       - reports/metrics/scleral_threshold_tuned_h500.json
@@ -118,6 +90,10 @@ stages:
       - reports/metrics/scleral_threshold_tuned_h250.json
       - reports/metrics/scleral_extrapolation_h250.json
     metrics:
+      - reports/metrics/headline/scleral_lstm_h500.json
+      - reports/metrics/headline/scleral_lstm_h250.json
+      - reports/metrics/headline/scleral_oracle_h500.json
+      - reports/metrics/headline/scleral_rnn_h500.json
       - reports/metrics/headline/scleral_kalman_h500.json
       - reports/metrics/headline/scleral_threshold_h500.json
       - reports/metrics/headline/scleral_threshold_tuned_h500.json
@@ -204,11 +180,12 @@ stages:
       - data/perforation_${size}.h5
       - data/perforation_${size}.manifest.csv
 
-  # Table I, the online detector, the GRU, the force-only SVM, the force-ratio rule and its oracle ceilings, two experiments
-  # at a time on the 2 cores (xargs -P 2: the stage fails when one of them does).
+  # Table I, the online detector, the contact-depth SVM, the force-ratio rule and its oracle ceilings, two experiments at a
+  # time on the 2 cores (xargs -P 2: the stage fails when one of them does), the longest first so that neither core idles
+  # at the end. The GRU comparison and the force-only ablation are a study (studies/dvc.yaml: perforation_models).
   train_perforation:
     cmd: >-
-      sh -c 'printf "%s\n" perforation_table1 perforation_svm_contact_depth perforation_online perforation_gru perforation_svm_force_only perforation_force_ratio perforation_oracle_fp perforation_oracle_stiffness |
+      sh -c 'printf "%s\n" perforation_table1 perforation_online perforation_svm_contact_depth perforation_force_ratio perforation_oracle_fp perforation_oracle_stiffness |
       xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
     deps:
       - data/perforation_${size}.h5
@@ -227,8 +204,6 @@ stages:
       - conf/experiment/perforation_table1.yaml
       - conf/experiment/perforation_svm_contact_depth.yaml
       - conf/experiment/perforation_online.yaml
-      - conf/experiment/perforation_gru.yaml
-      - conf/experiment/perforation_svm_force_only.yaml
       - conf/experiment/perforation_force_ratio.yaml
       - conf/experiment/perforation_oracle_fp.yaml
       - conf/experiment/perforation_oracle_stiffness.yaml
@@ -241,10 +216,6 @@ stages:
       - reports/perforation_svm_contact_depth
       - checkpoints/perforation_online
       - reports/perforation_online
-      - checkpoints/perforation_gru
-      - reports/perforation_gru
-      - checkpoints/perforation_svm_force_only
-      - reports/perforation_svm_force_only
       - checkpoints/perforation_force_ratio
       - reports/perforation_force_ratio
       - checkpoints/perforation_oracle_fp
@@ -254,8 +225,6 @@ stages:
       - reports/metrics/perforation_table1.json
       - reports/metrics/perforation_svm_contact_depth.json
       - reports/metrics/perforation_online.json
-      - reports/metrics/perforation_gru.json
-      - reports/metrics/perforation_svm_force_only.json
       - reports/metrics/perforation_force_ratio.json
       - reports/metrics/perforation_oracle_fp.json
       - reports/metrics/perforation_oracle_stiffness.json
@@ -263,8 +232,6 @@ stages:
       - reports/metrics/headline/perforation_table1.json
       - reports/metrics/headline/perforation_svm_contact_depth.json
       - reports/metrics/headline/perforation_online.json
-      - reports/metrics/headline/perforation_gru.json
-      - reports/metrics/headline/perforation_svm_force_only.json
       - reports/metrics/headline/perforation_force_ratio.json
       - reports/metrics/headline/perforation_oracle_fp.json
       - reports/metrics/headline/perforation_oracle_stiffness.json
@@ -293,8 +260,6 @@ stages:
       - reports/metrics/perforation_table1.json
       - reports/metrics/perforation_svm_contact_depth.json
       - reports/metrics/perforation_online.json
-      - reports/metrics/perforation_gru.json
-      - reports/metrics/perforation_svm_force_only.json
       - reports/metrics/perforation_force_ratio.json
       - reports/metrics/perforation_oracle_fp.json
       - reports/metrics/perforation_oracle_stiffness.json
@@ -330,14 +295,9 @@ stages:
       - data/palpation_${size}.h5
       - data/palpation_${size}.manifest.csv
 
-  # Tables II-IV, two experiments at a time on the 2 cores (torch on one thread each): Table II beside
-  # Tables III and IV in turn (the feature cache is written atomically, so both may fill it).
+  # Table II (Tables III and IV, the ablation and the unseen-tissue study, are studies: studies/dvc.yaml)
   train_palpation:
-    cmd: >-
-      sh -c 'python train.py experiment=palpation_table2 size=${size} trainer.enable_progress_bar=false ${train_overrides} & t2=$!;
-      for e in palpation_table3 palpation_table4; do
-      python train.py experiment=$e size=${size} trainer.enable_progress_bar=false ${train_overrides} || { kill $t2; exit 1; }; done;
-      wait $t2'
+    cmd: python train.py experiment=palpation_table2 size=${size} trainer.enable_progress_bar=false ${train_overrides}
     deps:
       - data/palpation_${size}.h5
       - train.py
@@ -353,31 +313,19 @@ stages:
       - conf/callbacks
       - conf/experiment/base
       - conf/experiment/palpation_table2.yaml
-      - conf/experiment/palpation_table3.yaml
-      - conf/experiment/palpation_table4.yaml
     params:
       - size
     outs:
       - checkpoints/palpation_table2
       - reports/palpation_table2
-      - checkpoints/palpation_table3
-      - reports/palpation_table3
-      - checkpoints/palpation_table4
-      - reports/palpation_table4
       - reports/metrics/palpation_table2.json
-      - reports/metrics/palpation_table3.json
-      - reports/metrics/palpation_table4.json
     metrics:
       - reports/metrics/headline/palpation_table2.json
-      - reports/metrics/headline/palpation_table3.json
-      - reports/metrics/headline/palpation_table4.json
 
   palpation_tables:
     cmd: python evaluate.py dataset=palpation mode=tables size=${size}
     deps:
       - reports/metrics/palpation_table2.json
-      - reports/metrics/palpation_table3.json
-      - reports/metrics/palpation_table4.json
       - evaluate.py
       - pipelines/families/palpation
       - datasets/palpation/scene.py

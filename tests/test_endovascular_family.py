@@ -277,22 +277,21 @@ def test_smoke_chain_trains_runs_the_navigation_study_and_writes_the_tables(tmp_
               f"hydra.run.dir={tmp_path}/outputs", "size=smoke"]
     env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
 
-    def run(*args: str) -> None:
-        proc = subprocess.run([sys.executable, *args, *common], cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    def run(*args: str, base: list[str] = common) -> None:
+        proc = subprocess.run([sys.executable, *args, *base], cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
         assert proc.returncode == 0, proc.stderr[-4000:]
 
     run("train.py", "experiment=endovascular_table1", "trainer.max_epochs=1", "trainer.enable_progress_bar=false")
-    for variant, fold in (("case_I", "holdout"), ("case_II", "holdout"), ("multi", "out_0"), ("multi", "out_1")):
-        folder = tmp_path / "checkpoints/endovascular_table1" / variant / fold
+    for folder in [tmp_path / "checkpoints/endovascular_table1/multi/holdout"]:
         assert (folder / "action/best.ckpt").exists() and (folder / "force/best.ckpt").exists() and (folder / "force_threshold/best.json").exists()
     run("evaluate.py", "dataset=endovascular", "mode=dagger", "progress=false", "dagger.train_overrides=['trainer.max_epochs=1']")
-    assert (tmp_path / "checkpoints/endovascular_dagger/multi/out_0/action/best.ckpt").exists()
+    assert (tmp_path / "checkpoints/endovascular_dagger/multi/holdout/action/best.ckpt").exists()
     assert (tmp_path / "reports/endovascular_dagger/dagger_curve.md").exists() and (tmp_path / "reports/endovascular_dagger/dagger_curve.png").exists()
     # the rollouts ran on training phantoms only: none of the fold's validation or test phantoms
     folds = {f["name"]: f for f in json.loads((tmp_path / "reports/endovascular_table1/folds.json").read_text())}
     manifest = pd.read_csv(tmp_path / "data/endovascular_smoke.manifest.csv")
-    held = set(manifest[manifest.recording_id.isin(folds["multi/out_0"]["test"] + folds["multi/out_0"]["val"])].phantom)
-    with np.load(tmp_path / "checkpoints/endovascular_dagger/multi/out_0/rounds/round_1/states.npz") as z:
+    held = set(manifest[manifest.recording_id.isin(folds["multi/holdout"]["test"] + folds["multi/holdout"]["val"])].phantom)
+    with np.load(tmp_path / "checkpoints/endovascular_dagger/multi/holdout/rounds/round_1/states.npz") as z:
         visited = {str(p).removesuffix("p") for p in z["phantom"]}
         assert len(z["labels"]) == len(z["images"]) > 0
     assert visited and not visited & {str(p).removesuffix("p") for p in held}
@@ -310,7 +309,17 @@ def test_smoke_chain_trains_runs_the_navigation_study_and_writes_the_tables(tmp_
     run("evaluate.py", "dataset=endovascular", "mode=tables")
     assert (tmp_path / "reports/endovascular_tables/endovascular_table1/offline_accuracy.md").exists()
     assert (tmp_path / "reports/endovascular_tables/navigation/table1.md").exists()
-    # networks that trained on the test phantoms are refused: the case-data folds hold out phantom index 0, not 1
+    # networks that trained on the test phantoms are refused: the holdout fold holds out phantom index 0, not 1
     proc = subprocess.run([sys.executable, "evaluate.py", "dataset=endovascular", "mode=navigation", "progress=false", "navigation.test_index=1",
                            *common], cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
     assert proc.returncode != 0 and "trained on the test phantoms" in proc.stderr + proc.stdout
+    # the case-data study (studies/dvc.yaml): each case group's own networks beside multi-data, in the same closed loop
+    study = [f"paths.root={tmp_path}/study", f"paths.data_dir={tmp_path}/data", *common[1:]]
+    run("train.py", "experiment=endovascular_case_data", "trainer.max_epochs=1", "trainer.enable_progress_bar=false", base=study)
+    for variant in ("case_I", "case_II", "multi"):
+        assert (tmp_path / "study/checkpoints/endovascular_case_data" / variant / "holdout/action/best.ckpt").exists()
+    run("evaluate.py", "dataset=endovascular", "mode=navigation", "progress=false", "name=case_data_navigation",
+        "navigation.experiment=endovascular_case_data", "navigation.conditions=[cnn_case,cnn_multi,cnn_multi_threshold]", base=study)
+    case_episodes = pd.read_csv(tmp_path / "study/reports/case_data_navigation/episodes.csv")
+    assert set(case_episodes.condition) == {"cnn_case", "cnn_multi", "cnn_multi_threshold"}
+    assert "Case I data" in (tmp_path / "study/reports/case_data_navigation/table1.md").read_text()

@@ -87,3 +87,69 @@ def test_classification_metrics_by_hand():
 def test_hold_status():
     out = hold_status(12, np.array([2, 5, 9]), np.array([True, False, True]))
     assert out.tolist() == [False, False, True, True, True, False, False, False, False, True, True, True]
+
+
+def _reference_event_counts(mag, warn, fs, threshold, lookback, merge_gap, reaction):
+    """A second implementation of the docstring's definitions, one sample at a time (the loop the
+    vectorised RecordingEvents.count replaced)."""
+    unsafe = mag > threshold
+    events, t = [], 0
+    while t < len(mag):                                 # maximal unsafe runs, merged across short gaps
+        if unsafe[t]:
+            s = t
+            while t < len(mag) and unsafe[t]:
+                t += 1
+            if events and s - events[-1][1] < merge_gap:
+                events[-1][1] = t
+            else:
+                events.append([s, t])
+        else:
+            t += 1
+    wruns, t = [], 0
+    while t < len(warn):
+        if warn[t]:
+            s = t
+            while t < len(warn) and warn[t]:
+                t += 1
+            wruns.append((s, t))
+        else:
+            t += 1
+    leads, prev_end = [], 0
+    for onset, end in events:
+        lo = max(prev_end, onset - lookback, 0)
+        last = max((i for i in range(lo, onset) if warn[i]), default=None)
+        if last is not None:
+            start = next(s for s, e in wruns if s <= last < e)
+            leads.append(onset - max(lo, start))
+        prev_end = end
+    false = sum(1 for s, e in wruns if not unsafe[s:min(len(mag), e + lookback)].any())
+    return len(events), leads, sum(lead >= reaction for lead in leads), len(wruns), false
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_vectorised_event_counts_equal_a_sample_by_sample_reference(seed):
+    rng = np.random.default_rng(seed)
+    n = 400
+    mag = 150 + 30 * np.sin(np.arange(n) / rng.uniform(5, 20)) + rng.normal(0, 8, n)
+    for p in (0.02, 0.2, 0.6):
+        warn = rng.random(n) < p
+        warn[:3] = seed % 2 == 0                         # warnings at the very start, or none
+        c = event_counts(mag, warn, FS, 160, lookback=12, merge_gap=4, reaction=3)
+        n_events, leads, n_react, n_warnings, false = _reference_event_counts(mag, warn, FS, 160, 12, 4, 3)
+        assert (c.n_events, c.n_predicted, c.n_react, c.n_warnings, c.n_false_alarms) == (n_events, len(leads), n_react, n_warnings, false)
+        assert c.warning_times_s == [lead / FS for lead in leads]
+
+
+def test_held_status_equals_hold_status_for_every_status():
+    from pipelines.metrics.warning import HeldStatus
+
+    ends = np.array([9, 2, 5, 14])                       # unsorted emission indices
+    held = HeldStatus(16, ends)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        status = rng.random(4) < 0.5
+        expected = np.zeros(16, bool)
+        for t in range(16):                              # the latest emission at or before t
+            past = [(e, s) for e, s in zip(ends, status, strict=True) if e <= t]
+            expected[t] = max(past)[1] if past else False
+        assert np.array_equal(held(status), expected) and np.array_equal(hold_status(16, ends, status), expected)

@@ -7,7 +7,7 @@ simulate_if_missing: true
 feature_cache: ${paths.data_dir}/feature_cache    # backbone features, once per (backbone, weights, input, store, recording)
 resample_hz: 6.0              # every stream is Fourier-resampled to this rate (360 points per 60 s)
 duration_tolerance_s: 0.5     # streams of one recording may differ this much in duration
-report_experiments: [palpation_table2, palpation_table3, palpation_table4]
+report_experiments: [palpation_table2]   # Tables III and IV (ablation, unseen tissue): studies/dvc.yaml
 optimize_metric: val/r2_fz.mean   # what train.py returns to a sweeper: R² on the validation recordings
 
 simulate:

@@ -7,7 +7,7 @@ store: ${paths.data_dir}/perforation_${size}.h5
 simulate_if_missing: true
 sample_rate_hz: 1000
 # experiments evaluate.py mode=tables puts in its tables, in order
-report_experiments: [perforation_table1, perforation_svm_contact_depth, perforation_online, perforation_gru, perforation_svm_force_only, perforation_force_ratio, perforation_oracle_stiffness, perforation_oracle_fp]
+report_experiments: [perforation_table1, perforation_svm_contact_depth, perforation_online, perforation_force_ratio, perforation_oracle_stiffness, perforation_oracle_fp]   # the GRU and the force-only SVM: studies/dvc.yaml
 # ceilings (privileged simulator state, not deployable): shown as 'oracle (not deployable)', never the best row or a baseline
 oracle_experiments: [perforation_oracle_fp, perforation_oracle_stiffness]
 # the trivial baseline every model's margin is measured against (paired over folds) in the comparison table

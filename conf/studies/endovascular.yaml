@@ -11,12 +11,14 @@ navigation:
   test_index: 0                                         # the phantom instance (of every kind) the folds below hold out: the test phantoms
   training_data:                                        # <variant>/<fold> of the training experiment's checkpoints (all hold out instance 0)
     case: {I: case_I/holdout, II: case_II/holdout}      # "case data": the tested case group's own demonstrations (none for III: not run)
-    multi: multi/out_${navigation.test_index}           # "multi-data" (the leave-one-phantom-out fold of the test phantoms)
-  # cnn_case / cnn_multi: eye-hand servoing on case / multi-data networks (behaviour cloning); cnn_multi_dagger: the multi-data
-  # action network after DAgger (mode=dagger) with the same force CNN; cnn_multi_threshold: the force threshold in place of the
-  # force CNN; push_servo: always push + the force CNN's avoiding (the trivial baseline of the action CNN); yang_<case>: Yang's
-  # fixed sequence from <case>'s start; random; expert: the demonstrator in the loop (upper bound)
-  conditions: [cnn_case, cnn_multi, cnn_multi_dagger, cnn_multi_threshold, push_servo, "yang_I(a)", "yang_I(b)", "yang_II(a)", "yang_II(b)", random, expert]
+    multi: multi/holdout                                # "multi-data" (the fold holding out instance 0: endovascular_table1)
+  # cnn_multi: eye-hand servoing on the multi-data networks (behaviour cloning); cnn_multi_dagger: the multi-data action network
+  # after DAgger (mode=dagger) with the same force CNN; push_servo: always push + the force CNN's avoiding (the trivial baseline
+  # of the action CNN); yang_<case>: Yang's fixed sequence from <case>'s start; random; expert: the demonstrator in the loop
+  # (upper bound). Two more, run by the case-data study (studies/dvc.yaml, experiment=endovascular_case_data): cnn_case, the
+  # servoing on each case group's own networks (training_data.case), and cnn_multi_threshold, the force threshold in place of
+  # the force CNN
+  conditions: [cnn_multi, cnn_multi_dagger, push_servo, "yang_I(a)", "yang_I(b)", "yang_II(a)", "yang_II(b)", random, expert]
   cases: ["I(a)", "I(b)", "II(a)", "II(b)", "II(c)", "III(a)", "III(b)"]
   episodes_per_case: 4                                  # per case and condition (the paper: 50; 200 for case III); see by_size
   time_limit_s: 100.0                                   # success: the target reached within 100 s of robot time (the paper)
@@ -38,7 +40,7 @@ navigation:
   by_size:                                              # settings of a size on top of the above
     # smoke: the smoke store's cases, short limits (seconds)
     smoke: {episodes_per_case: 1, cases: ["I(a)", "II(a)", "III(b)"], time_limit_s: 20.0, max_actions: 60,
-            conditions: [cnn_case, cnn_multi, cnn_multi_dagger, cnn_multi_threshold, push_servo, "yang_I(a)", random, expert]}
+            conditions: [cnn_multi, cnn_multi_dagger, push_servo, "yang_I(a)", random, expert]}
     # default: 10 episodes per case for every CNN condition, always-push and the expert (the verdict needs intervals that can
     # separate: 3 per case could not), the test phantoms in turn (case II's 3 designed kinds); Yang's sequences (replayed, an
     # oracle generated on the test phantom) twice per case, the random policy, which reaches no target, once on one case per
@@ -47,7 +49,6 @@ navigation:
     default:
       episodes_per_case: 10
       episodes_of: {"yang_I(a)": 2, "yang_I(b)": 2, "yang_II(a)": 2, "yang_II(b)": 2, random: 1}
-      conditions: [cnn_case, cnn_multi, cnn_multi_dagger, cnn_multi_threshold, push_servo, "yang_I(a)", "yang_I(b)", "yang_II(a)", "yang_II(b)", random, expert]
       only_cases: {cnn_multi_threshold: ["III(a)", "III(b)"], random: ["I(b)", "II(b)", "III(b)"]}
     # paper: the paper's 50 tests per case (200 for case III: run with navigation.episodes_per_case=200 navigation.cases=[...])
     paper: {episodes_per_case: 50}
@@ -56,7 +57,9 @@ dagger:
   training_data: ${navigation.training_data.multi}      # their <variant>/<fold>: rollouts on its training phantoms, success on its validation ones
   bc_checkpoint_root: ${navigation.checkpoint_root}
   checkpoint_root: ${paths.root}/checkpoints/endovascular_dagger   # <training_data>/action/best.ckpt: the selected round; rounds/: the work folder
-  rounds: 3                                             # DAgger rounds after behaviour cloning (round 0)
+  # DAgger rounds after behaviour cloning (round 0). 2: at the default size the validation curve peaked at round 2 (15 of 21
+  # episodes; round 3: 13 of 21, 2026-12-23 run with rounds 3), so a third round costs a minute and is never selected
+  rounds: 2
   beta: {start: 0.5, decay: 0.5}                        # the expert's action executed with probability start * decay^(i-1) in round i
   episodes_per_case: 2                                  # mixture rollouts per case and round on the training phantoms
   val_episodes_per_case: 2                              # closed-loop episodes per case on the validation phantoms (the curve, the selection)

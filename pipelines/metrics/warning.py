@@ -102,54 +102,81 @@ class EventCounts:
         }
 
 
+class RecordingEvents:
+    """The part of ``event_counts`` that does not depend on the warning: one recording span's unsafe
+    events and cumulative unsafe-sample count, so that many warnings (an operating curve's cuts) are
+    scored against it at the cost of a few array operations each."""
+
+    def __init__(self, magnitude: np.ndarray, fs: float, threshold: float, lookback: int, merge_gap: int) -> None:
+        self.magnitude = np.asarray(magnitude, float)
+        self.fs, self.lookback = float(fs), int(lookback)
+        self.events = unsafe_events(self.magnitude, threshold, merge_gap)            # (n, 2) [onset, end)
+        unsafe = self.magnitude > threshold
+        self.n_unsafe = int(unsafe.sum())
+        self._csum = np.concatenate([[0], np.cumsum(unsafe)])
+        onsets = self.events[:, 0] if len(self.events) else np.zeros(0, np.int64)
+        prev_end = np.concatenate([[0], self.events[:-1, 1]]) if len(self.events) else np.zeros(0, np.int64)
+        self._onsets = onsets
+        self._lo = np.maximum(np.maximum(prev_end, onsets - self.lookback), 0)       # each event's look-back start
+
+    def count(self, warning: np.ndarray, reaction: int = 0) -> EventCounts:
+        """Event-level counts of ``warning`` (T,) bool on this span (see the module docstring)."""
+        warning = np.asarray(warning, bool)
+        n = len(self.magnitude)
+        if warning.shape != self.magnitude.shape:
+            raise ValueError(f"magnitude {self.magnitude.shape} and warning {warning.shape} differ in shape")
+        wruns = runs(warning)
+        starts = wruns[:, 0]
+        leads = np.zeros(0, np.int64)
+        if len(self._onsets) and len(starts):
+            # the last warning sample strictly before each onset, and the start of its run
+            last = np.maximum.accumulate(np.where(warning, np.arange(n), -1))
+            j = np.where(self._onsets > 0, last[np.maximum(self._onsets - 1, 0)], -1)
+            hit = j >= self._lo
+            run_start = starts[np.searchsorted(starts, j[hit], side="right") - 1]
+            leads = self._onsets[hit] - np.maximum(self._lo[hit], run_start)
+        hi = np.minimum(n, wruns[:, 1] + self.lookback)
+        false = int(np.count_nonzero(self._csum[hi] - self._csum[starts] == 0))
+        return EventCounts(
+            n_samples=n, n_unsafe=self.n_unsafe, n_events=len(self.events), n_predicted=len(leads),
+            n_react=int(np.count_nonzero(leads >= reaction)), n_warned=int(warning.sum()), n_warnings=len(wruns),
+            n_false_alarms=false, warning_times_s=[int(lead) / self.fs for lead in leads], duration_s=n / self.fs,
+        )
+
+
 def event_counts(
     magnitude: np.ndarray, warning: np.ndarray, fs: float, threshold: float, lookback: int, merge_gap: int, reaction: int = 0
 ) -> EventCounts:
     """Event-level counts of one recording's span. ``magnitude``, ``warning``: (T,) aligned;
     ``lookback``, ``merge_gap``, ``reaction``: samples at ``fs`` (see the module docstring)."""
-    magnitude = np.asarray(magnitude, float)
-    warning = np.asarray(warning, bool)
+    magnitude, warning = np.asarray(magnitude, float), np.asarray(warning, bool)
     if magnitude.shape != warning.shape:
         raise ValueError(f"magnitude {magnitude.shape} and warning {warning.shape} differ in shape")
-    events = unsafe_events(magnitude, threshold, merge_gap)
-    wruns = runs(warning)
-    run_of = np.full(len(warning), -1)
-    for i, (s, e) in enumerate(wruns):
-        run_of[s:e] = i
-    leads: list[int] = []
-    prev_end = 0
-    for onset, end in events:
-        lo = max(prev_end, onset - lookback, 0)
-        hits = np.flatnonzero(warning[lo:onset])  # strictly before the onset
-        if len(hits):
-            j = lo + hits[-1]
-            start = max(lo, wruns[run_of[j]][0])
-            leads.append(int(onset - start))
-        prev_end = end
-    unsafe = magnitude > threshold
-    csum = np.concatenate([[0], np.cumsum(unsafe)])
-    false = 0
-    for s, e in wruns:
-        hi = min(len(unsafe), e + lookback)
-        if csum[hi] - csum[s] == 0:
-            false += 1
-    return EventCounts(
-        n_samples=len(magnitude), n_unsafe=int(unsafe.sum()), n_events=len(events), n_predicted=len(leads),
-        n_react=sum(lead >= reaction for lead in leads), n_warned=int(warning.sum()), n_warnings=len(wruns), n_false_alarms=false,
-        warning_times_s=[lead / fs for lead in leads], duration_s=len(magnitude) / fs,
-    )
+    return RecordingEvents(magnitude, fs, threshold, lookback, merge_gap).count(warning, reaction)
+
+
+class HeldStatus:
+    """``hold_status`` for one set of emission indices, precomputed: ``(statuses)`` gives the (T,)
+    held stream of any statuses emitted at those indices (one per cut of an operating curve)."""
+
+    def __init__(self, n_samples: int, ends: np.ndarray) -> None:
+        ends = np.asarray(ends)
+        self._order = np.argsort(ends, kind="stable")
+        last = np.searchsorted(ends[self._order], np.arange(n_samples), side="right") - 1
+        self._held = last >= 0
+        self._last = last[self._held]
+        self.n_samples = int(n_samples)
+
+    def __call__(self, status: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.n_samples, dtype=bool)
+        out[self._held] = np.asarray(status, bool)[self._order][self._last]
+        return out
 
 
 def hold_status(n_samples: int, ends: np.ndarray, status: np.ndarray) -> np.ndarray:
     """Zero-order hold of statuses emitted at sample indices ``ends`` over a (T,) stream; False
     before the first emission."""
-    ends = np.asarray(ends)
-    order = np.argsort(ends, kind="stable")
-    ends, status = ends[order], np.asarray(status, bool)[order]
-    last = np.searchsorted(ends, np.arange(n_samples), side="right") - 1
-    out = np.zeros(n_samples, dtype=bool)
-    out[last >= 0] = status[last[last >= 0]]
-    return out
+    return HeldStatus(n_samples, ends)(status)
 
 
 def classification_metrics(y_true: np.ndarray, prob: np.ndarray, cut: float = 0.5) -> dict[str, float]:

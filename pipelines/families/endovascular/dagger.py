@@ -1,6 +1,6 @@
 """DAgger for the endovascular action network (``evaluate.py dataset=endovascular mode=dagger``):
 the behaviour-cloned networks of one training fold (``dagger.training_data``, default multi-data
-``multi/out_0``: the fold that holds out the navigation study's test phantoms) are improved round by
+``multi/holdout``: the fold that holds out the navigation study's test phantoms) are improved round by
 round on the closed-loop simulator (``pipelines.dagger``: the loop, its beta schedule and resume).
 
 - Scenes: the fold's *training* phantoms (the phantoms of its training recordings) for the rollouts,
@@ -51,6 +51,7 @@ from pipelines.families.endovascular.policies import DaggerPolicy, Networks, Ser
 from pipelines.families.endovascular.servoing import AvoidSpec
 from pipelines.fold_loop import with_overrides
 from pipelines.metrics_files import write_metrics
+from pipelines.size_settings import sized_section
 from pipelines.statistics import rate_with_interval, wilson_interval
 from pipelines.tables import write_table
 from pipelines.tracking import COMMIT_TAG, KIND_TAG, SIZE_TAG, Tracker, config_hash, git_commit
@@ -59,10 +60,8 @@ log = logging.getLogger(__name__)
 
 
 def dagger_settings(cfg: DictConfig) -> DictConfig:
-    """``cfg.dagger`` with ``dagger.by_size.<size>`` on top."""
-    dc = OmegaConf.create(OmegaConf.to_container(cfg.dagger, resolve=True))
-    over = dc.get("by_size", {}).get(str(cfg.size))
-    return OmegaConf.merge(dc, over) if over is not None else dc
+    """``cfg.dagger`` with ``dagger.by_size.<size>`` on top; keys set on the command line win over the size's."""
+    return sized_section(cfg, "dagger")
 
 
 def dagger_checkpoint(cfg: DictConfig) -> Path:

@@ -49,6 +49,7 @@ from pipelines.families.endovascular.plots import plot_force_traces, plot_operat
 from pipelines.families.endovascular.policies import EpisodeState, ExpertPolicy, FixedSequencePolicy, Networks, RandomPolicy, ServoPolicy, force_mode_fn
 from pipelines.families.endovascular.servoing import AvoidSpec
 from pipelines.families.endovascular.tables import write_study_tables
+from pipelines.size_settings import sized_section
 from pipelines.statistics import wilson_interval
 
 log = logging.getLogger(__name__)
@@ -383,10 +384,9 @@ def policy_builder(nc: DictConfig, settings: sim_api.SimSettings):
 
 
 def study_settings(cfg: DictConfig) -> DictConfig:
-    """``cfg.navigation`` with ``navigation.by_size.<size>`` on top (a smoke store's cases and limits)."""
-    nc = OmegaConf.create(OmegaConf.to_container(cfg.navigation, resolve=True))  # resolved, not in struct mode: a size may add keys
-    over = nc.get("by_size", {}).get(str(cfg.size))
-    return OmegaConf.merge(nc, over) if over is not None else nc
+    """``cfg.navigation`` with ``navigation.by_size.<size>`` on top (a smoke store's cases and limits);
+    keys set on the command line win over the size's."""
+    return sized_section(cfg, "navigation")
 
 
 def navigation_study(cfg: DictConfig) -> dict[str, float]:

@@ -17,7 +17,7 @@ import pandas as pd
 import torch
 
 from datasets.scleral.datamodule import WarningTaskSpec, ms_to_samples
-from pipelines.metrics.warning import EventCounts, classification_metrics, event_counts, hold_status
+from pipelines.metrics.warning import EventCounts, HeldStatus, RecordingEvents, classification_metrics, event_counts, hold_status
 
 
 @dataclass(frozen=True)
@@ -103,15 +103,15 @@ def operating_curve(
 ) -> pd.DataFrame:
     """One row per cut (warning: score > cut): beta, beta_react, median lead (s), false alarms / min,
     warnings / min, pooled over the table's recordings."""
-    spans = _spans(table, magnitudes, spec.eval_step)
+    # per recording once: the hold of its window ends and its unsafe events (neither depends on the cut)
+    spans = [(HeldStatus(len(magnitudes[rid]), ends), lo, hi, r["score"].to_numpy(),
+              RecordingEvents(magnitudes[rid][lo:hi], spec.sample_rate_hz, spec.threshold_mN, scoring.lookback, scoring.merge_gap))
+             for rid, (ends, lo, hi, r) in _spans(table, magnitudes, spec.eval_step).items()]
     rows = []
     for cut in np.asarray(cuts, float):
         total = EventCounts()
-        for rid, (ends, lo, hi, r) in spans.items():
-            mag = magnitudes[rid]
-            warn = hold_status(len(mag), ends, r["score"].to_numpy() > cut)[lo:hi]
-            total = total + event_counts(mag[lo:hi], warn, spec.sample_rate_hz, spec.threshold_mN, scoring.lookback,
-                                         scoring.merge_gap, scoring.reaction)
+        for held, lo, hi, score, events in spans:
+            total = total + events.count(held(score > cut)[lo:hi], scoring.reaction)
         s = total.summary()
         rows.append({"cut": float(cut), **{k: s[k] for k in ("beta", "beta_react", "warning_time_median_s", "false_alarms_per_min",
                                                               "warnings_per_min", "warning_share", "n_events")}})
