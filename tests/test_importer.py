@@ -36,6 +36,7 @@ def cfg(**kw):
         wavelength_unit="nm",
         reference_samples=50,
         filename_pattern=r"(?P<user>U\d)_(?P<trial>\d+)",
+        calibration="paper",  # issue 22.8: wavelengths need a declared calibration
     )
     base.update(kw)
     return TextImportConfig(**base)

@@ -43,7 +43,7 @@ def interrogator_log(path: Path, user: str, seed: int, rate_hz: float, seconds: 
 
 
 def import_cfg() -> TextImportConfig:
-    return TextImportConfig(columns={"time": "time", "fbg": FBG_COLS}, time_format="ms", reference_samples=20)
+    return TextImportConfig(columns={"time": "time", "fbg": FBG_COLS}, time_format="ms", reference_samples=20, calibration="paper")
 
 
 @pytest.fixture(scope="module")
