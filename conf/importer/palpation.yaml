@@ -32,7 +32,8 @@ settings:
     time: time
     left: [left_ax, left_ay, left_az, left_gx, left_gy, left_gz, left_mx, left_my, left_mz]
     right: [right_ax, right_ay, right_az, right_gx, right_gy, right_gz, right_mx, right_my, right_mz]
-  kinematics_columns:         # any named columns: position, orientation, velocity (channels: null = all but time)
+  kinematics_columns:         # any named columns: position, orientation, velocity (channels: null = all but time and the force columns;
+                              # a force column among the inputs, of any stream, is refused: it would leak the target)
     time: time
     channels: null
   filename_pattern: null      # regex on the force file's stem; named groups fill empty index columns, e.g. "(?P<operator>O\\d+)_(?P<tissue>T\\d+)"

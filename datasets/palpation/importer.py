@@ -17,7 +17,9 @@ column is refused unless its time column is mapped to null (then, and only then,
 at the stream's rate). Frames are resized to ``frame_size`` (an int, [H, W], or null: the recorded
 size) and stored with ``frame_encoding`` (raw by default; ``video_ref`` keeps a reference to a video
 file and decodes the frames from it on demand). Kinematics columns are matched by name across
-recordings (reordered to the first recording's; other columns refused). Streams are aligned at their start times
+recordings (reordered to the first recording's; other columns refused). No input stream carries a
+target: the force file's force columns are left out of the kinematics' default channels (a file
+that holds force and kinematics) and refused, by name, among the channels or IMU columns listed. Streams are aligned at their start times
 (as the paper does); durations that differ by more than ``duration_tolerance_s`` are an error.
 Nothing is written unless every recording passes.
 """
@@ -25,7 +27,7 @@ Nothing is written unless every recording passes.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -137,7 +139,7 @@ def _has_header(path: Path, fmt: TextFormat, rec_id: str) -> bool:
     """True when the first kept line's first field is not a number."""
     if not path.exists():
         raise DataValidationError(str(path), "file does not exist", rec_id)
-    probe = DelimitedTable(path, rec_id, fmt=TextFormat(fmt.delimiter, False, fmt.comment, fmt.strip_trailing)) if path.stat().st_size else None
+    probe = DelimitedTable(path, rec_id, fmt=replace(fmt, header=False, column_names=None)) if path.stat().st_size else None
     if probe is None:
         raise DataValidationError(str(path), "file is empty", rec_id)
     try:
@@ -149,7 +151,7 @@ def _has_header(path: Path, fmt: TextFormat, rec_id: str) -> bool:
 
 def _table(path: Path, cfg: PalpationImportConfig, rec_id: str) -> DelimitedTable:
     fmt = cfg.fmt
-    return DelimitedTable(path, rec_id, fmt=TextFormat(fmt.delimiter, _has_header(path, fmt, rec_id), fmt.comment, fmt.strip_trailing))
+    return DelimitedTable(path, rec_id, fmt=replace(fmt, header=_has_header(path, fmt, rec_id)))
 
 
 def stream_time(table: DelimitedTable, column: Any, stream: str, cfg: PalpationImportConfig, rate_hz: float, setting: str) -> np.ndarray:
@@ -173,8 +175,9 @@ def stream_time(table: DelimitedTable, column: Any, stream: str, cfg: PalpationI
     return t - t[0]
 
 
-def read_force(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.ndarray, np.ndarray, int]:
-    """(time (T,) s, force (T, 3) N with zeros for absent axes, number of axes present)."""
+def read_force(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.ndarray, np.ndarray, int, list[str]]:
+    """(time (T,) s, force (T, 3) N with zeros for absent axes, number of axes present, the names of
+    the force columns read: the targets, which no input stream may carry)."""
     table = _table(path, cfg, rec_id)
     if not table.header:
         if len(table.table.columns) != 1:
@@ -183,7 +186,7 @@ def read_force(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.
         fz = table.numeric(0, "fz") * cfg.force_scale
         force = np.zeros((len(fz), 3))
         force[:, 2] = fz
-        return np.arange(len(fz)) / cfg.force_rate_hz, force, 1
+        return np.arange(len(fz)) / cfg.force_rate_hz, force, 1, []
     cols = cfg.force_columns
     t = stream_time(table, cols.get("time"), "force", cfg, cfg.force_rate_hz, "force_columns")
     present = [a for a in ("fx", "fy", "fz") if cols.get(a) is not None and table.has(cols[a])]
@@ -193,39 +196,64 @@ def read_force(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.
     force = np.zeros((len(table), 3))
     for a in present:
         force[:, ("fx", "fy", "fz").index(a)] = table.numeric(cols[a], a) * cfg.force_scale
-    return t, force, 3 if len(present) == 3 else 1
+    return t, force, 3 if len(present) == 3 else 1, [table.column(cols[a], a)[0] for a in present]
 
 
-def read_imu(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(time (T,) s, left (T, 9), right (T, 9)) of a headered IMU file."""
+def _targets_in(names: list[str], targets: list[str]) -> list[str]:
+    """The ``names`` that are force targets (compared without case or surrounding blanks)."""
+    keys = {str(t).strip().lower() for t in targets}
+    return [n for n in names if str(n).strip().lower() in keys]
+
+
+def refuse_targets(names: list[str], targets: list[str], stream: str, setting: str, path: Path, rec_id: str) -> None:
+    """Refuse an input stream's channel that is a force target (the quantity the model predicts):
+    a target among the inputs is a leak, whichever file it comes from."""
+    leaked = _targets_in(names, targets)
+    if leaked:
+        raise DataValidationError(str(path), f"{stream} column {leaked[0]!r} is a force target (the force columns read: {targets}): "
+                                             f"an input must not carry the force it predicts; leave it out of importer.settings.{setting}",
+                                  rec_id, str(leaked[0]))
+
+
+def read_imu(path: Path, cfg: PalpationImportConfig, rec_id: str, targets: list[str] = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(time (T,) s, left (T, 9), right (T, 9)) of a headered IMU file; a column that is one of the
+    force ``targets`` is refused, naming it."""
     fmt = cfg.fmt
-    table = DelimitedTable(path, rec_id, fmt=TextFormat(fmt.delimiter, True, fmt.comment, fmt.strip_trailing))
+    table = DelimitedTable(path, rec_id, fmt=replace(fmt, header=True))
     t = stream_time(table, cfg.imu_columns.get("time"), "imu", cfg, cfg.imu_rate_hz, "imu_columns")
     sides = []
     for side in ("left", "right"):
         cols = cfg.imu_columns[side]
         if len(cols) != 9:
             raise DataValidationError(str(path), f"imu_columns.{side} needs 9 columns, got {len(cols)}", rec_id, side)
+        refuse_targets([table.column(c, f"imu {side}")[0] for c in cols], list(targets), f"imu {side}", f"imu_columns.{side}", path, rec_id)
         sides.append(np.stack([table.numeric(c, f"imu {side}") for c in cols], axis=1).astype(np.float32))
     return t, sides[0], sides[1]
 
 
-def read_kinematics(path: Path, cfg: PalpationImportConfig, rec_id: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def read_kinematics(path: Path, cfg: PalpationImportConfig, rec_id: str, targets: list[str] = ()) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """(time (T,) s, channels (T, K) float32, the K column names) of a headered kinematics file:
-    any named columns (tool position, orientation, velocity; units as logged)."""
+    any named columns (tool position, orientation, velocity; units as logged). The force
+    ``targets`` are never inputs: the default set (``channels: null``) is every column but the time
+    column and the targets (a file holding force and kinematics, say); a target listed in
+    ``channels`` is refused, naming it."""
     fmt = cfg.fmt
-    table = DelimitedTable(path, rec_id, fmt=TextFormat(fmt.delimiter, True, fmt.comment, fmt.strip_trailing))
+    table = DelimitedTable(path, rec_id, fmt=replace(fmt, header=True))
     tcol = cfg.kinematics_columns.get("time")
     t = stream_time(table, tcol, "kinematics", cfg, cfg.kinematics_rate_hz, "kinematics_columns")
     chosen = cfg.kinematics_columns.get("channels")
     if chosen is None:
         time_name = table.column(tcol, "time")[0] if tcol is not None and table.has(tcol) else None
-        chosen = [c for c in table.table.columns if c != time_name]
+        left_out = _targets_in([c for c in table.table.columns if c != time_name], list(targets))
+        chosen = [c for c in table.table.columns if c != time_name and c not in left_out]
+        if left_out:
+            log.info("recording %s: the force columns %s of %s are targets, not kinematics: left out of the default channels", rec_id, left_out, path)
     if not chosen:
-        raise DataValidationError(str(path), "no kinematics columns besides the time column", rec_id, "kinematics")
+        raise DataValidationError(str(path), "no kinematics columns besides the time column and the force targets", rec_id, "kinematics")
     names, values = [], []
     for c in chosen:
         name, _ = table.column(c, "kinematics")
+        refuse_targets([name], list(targets), "kinematics", "kinematics_columns.channels", path, rec_id)
         names.append(name)
         values.append(table.numeric(c, "kinematics"))
     return t, np.stack(values, axis=1).astype(np.float32), names
@@ -284,16 +312,16 @@ def _recording(index_csv: Path, row: dict[str, str], cfg: PalpationImportConfig,
     """One recording's channels and metadata; ``reference`` (frame encoding video_ref): the frames
     are a zero-copy placeholder of the video's frame count and fitted shape (the store keeps no pixels)."""
     base, rid = index_csv.parent, row["recording_id"]
-    t_f, force, axes = read_force(base / row["force"], cfg, rid)
+    t_f, force, axes, targets = read_force(base / row["force"], cfg, rid)
     channels: dict[str, np.ndarray] = {"time": t_f - t_f[0], "force": force.astype(np.float32)}
     durations = {"force": _duration(t_f)}
     meta: dict[str, Any] = {}
     if row.get("imu"):
-        t_i, left, right = read_imu(base / row["imu"], cfg, rid)
+        t_i, left, right = read_imu(base / row["imu"], cfg, rid, targets)
         channels.update({"imu_time": t_i - t_i[0], "imu_left": left, "imu_right": right})
         durations["imu"] = _duration(t_i)
     if row.get("kinematics"):
-        t_k, kin, names = read_kinematics(base / row["kinematics"], cfg, rid)
+        t_k, kin, names = read_kinematics(base / row["kinematics"], cfg, rid, targets)
         channels.update({"kin_time": t_k - t_k[0], "kinematics": kin})
         durations["kinematics"] = _duration(t_k)
         meta["kinematics_columns"] = " ".join(names)
