@@ -102,21 +102,28 @@ def test_trace_without_tissue_has_no_candidate(tmp_path):
 
 
 def test_one_tear_among_releases_is_found(tmp_path, caplog):
+    """A tear in cycle 8 of 12: ``choose: largest`` takes it (any attempt); the default ``last``
+    takes only a tear of the final attempt, so this mid-recording drop is reported, not taken (issue 22)."""
     t, f, x, true = squeezes(12, tears={7: 2.6})
     (index, f_p), = true
+    path = write_trace(tmp_path / "O1_3.csv", t, f, x)
     with caplog.at_level(logging.WARNING):
-        row = manifest(import_demonstrations([write_trace(tmp_path / "O1_3.csv", t, f, x)], tmp_path / "s.h5", cfg())).iloc[0]
-    assert row["perforation_source"] == "detected" and row["perforated"]
+        row = manifest(import_demonstrations([path], tmp_path / "s.h5", cfg(detection={"choose": "largest"}))).iloc[0]
+    assert row["perforation_source"] == "detected" and row["perforated"] and row["perforation_attempt"] == 8
     assert abs(int(row["perforation_index"]) - index) <= 3 and row["f_p"] == pytest.approx(f_p, abs=0.1)
     # the tear cycle's own release starts from 0.15 N: no candidate; the other 11 releases are rejected
     assert row["candidate_events"] == 1 and row["releases_rejected"] == 11 and row["detection_warning"] == ""
     assert not caplog.records
+    with caplog.at_level(logging.WARNING):
+        last = manifest(import_demonstrations([path], tmp_path / "l.h5", cfg())).iloc[0]
+    assert last["perforation_source"] == "none_detected" and not last["perforated"] and last["events_elsewhere"] == 1
+    assert "outside the final attempt (12 of 12) not taken" in last["detection_warning"] and "attempt 8" in caplog.text
 
 
 def test_several_tears_warn_and_choose_first_or_largest(tmp_path, caplog):
     t, f, x, true = squeezes(10, tears={2: 2.2, 6: 2.8})  # a small tear (about 1.7 N) then a larger one (about 3.3 N)
     path = write_trace(tmp_path / "O1_4.csv", t, f, x)
-    det = {"min_peak_fraction": 0.3}
+    det = {"min_peak_fraction": 0.3, "choose": "largest"}
     with caplog.at_level(logging.WARNING, logger="datasets.perforation.importer"):
         largest = manifest(import_demonstrations([path], tmp_path / "a.h5", cfg(detection=det))).iloc[0]
     assert largest["candidate_events"] == 2 and abs(int(largest["perforation_index"]) - true[1][0]) <= 3
@@ -124,9 +131,14 @@ def test_several_tears_warn_and_choose_first_or_largest(tmp_path, caplog):
     assert any("2 candidate events" in r.getMessage() and str(path) in r.getMessage() for r in caplog.records)
     first = manifest(import_demonstrations([path], tmp_path / "b.h5", cfg(detection={**det, "choose": "first"}))).iloc[0]
     assert abs(int(first["perforation_index"]) - true[0][0]) <= 3 and first["f_p"] == pytest.approx(true[0][1], abs=0.1)
-    # the minimum peak relative to the trace: at the default 50 % of the largest force the small tear is no candidate
-    default = manifest(import_demonstrations([path], tmp_path / "c.h5", cfg())).iloc[0]
-    assert default["candidate_events"] == 1 and default["detection_warning"] == ""
+    # the minimum peak relative to the attempt's largest force; one attempt (segment: false) is the whole trace,
+    # whose 50 % the small tear does not reach: no candidate
+    default = manifest(import_demonstrations([path], tmp_path / "c.h5", cfg(attempts={"segment": False},
+                                                                             detection={"choose": "largest"}))).iloc[0]
+    assert default["candidate_events"] == 1 and default["detection_warning"] == "" and default["n_attempts"] == 1
+    # segmented, each tear is a candidate of its own attempt; the default choose=last takes neither (cycle 10 is the final one)
+    last = manifest(import_demonstrations([path], tmp_path / "f.h5", cfg())).iloc[0]
+    assert last["n_attempts"] == 10 and last["perforation_source"] == "none_detected" and last["events_elsewhere"] == 2
     off = manifest(import_demonstrations([path], tmp_path / "d.h5", cfg(detection={"choose": "none"}))).iloc[0]
     assert off["perforation_source"] == "none_declared" and "choose=none" in off["perforation_reason"]
 
@@ -142,7 +154,7 @@ def test_advance_sign_for_a_closing_angle():
 
 
 def test_marker_and_declared_event_free(tmp_path):
-    t, f, x, true = squeezes(5, tears={2: 2.5})
+    t, f, x, true = squeezes(5, tears={4: 2.5})
     zero = np.zeros(len(t))
     write_trace(tmp_path / "O1_1.csv", t, f, x, marker=zero)
     marked = (np.arange(len(t)) >= true[0][0]).astype(float)
@@ -174,12 +186,12 @@ def test_marker_and_declared_event_free(tmp_path):
                               cfg(filename_pattern=pattern, columns={"time": "time", "force": "force", "depth": "depth", "perforation": "perforation"}))
     with pytest.raises(DataValidationError, match="detection.require_event is true"):
         import_demonstrations([tmp_path / "S2_3_intact.txt"], tmp_path / "z.h5", cfg(detection={"require_event": True}))
-    with pytest.raises(ValueError, match="choose must be one of first, largest, none"):
+    with pytest.raises(ValueError, match="choose must be one of last, first, largest, none"):
         cfg(detection={"choose": "biggest"})
 
 
 def test_instrument_text_files_and_selection(tmp_path):
-    t, f, x, true = squeezes(4, tears={1: 2.5})
+    t, f, x, true = squeezes(4, tears={3: 2.5})
     raw = tmp_path / "raw"
     (raw / "day1").mkdir(parents=True)
     # a blank first line, CRLF, a trailing backslash, a comment line, whitespace between the fields

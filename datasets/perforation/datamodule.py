@@ -7,7 +7,12 @@ recordings) have no f_p and so no risk level: every sample of theirs is labelled
 over the whole trace. They are left out of the training and validation samples (``arrays`` without
 ``include_event_free``, the train / val window sets) and of the per-level metrics, and are kept in
 the test samples (``arrays(..., include_event_free=True)``, the test window set), where a level 2
-on them is a false alarm. Their contact samples still inform the impedance prior of the front end."""
+on them is a false alarm. Their contact samples still inform the impedance prior of the front end.
+
+An imported store may flag attempts as excluded (a force sensor clipping there, with the importer's
+``saturation.action: exclude``): their samples carry a negative id in the ``attempt`` channel. They
+stay in the stream (the filters run over them) but give no training, validation or test sample and
+do not enter the front-end fit. A store without the channel (the simulator's) excludes nothing."""
 
 from __future__ import annotations
 
@@ -63,6 +68,11 @@ class RecordingFeatures:
     levels: np.ndarray
     f_p: float
     perforated: bool = True
+    keep: np.ndarray | None = None   # (T,) bool: samples outside excluded attempts; None = all
+
+    def kept(self, idx: np.ndarray) -> np.ndarray:
+        """The sample indices ``idx`` outside excluded attempts."""
+        return idx if self.keep is None else idx[self.keep[idx]]
 
 
 class PerforationDataModule(L.LightningDataModule):
@@ -98,6 +108,14 @@ class PerforationDataModule(L.LightningDataModule):
         """The store manifest's row of recording ``rid`` (column -> value)."""
         return self.store.manifest.set_index("recording_id").loc[rid].to_dict()
 
+    def _keep(self, rid: str) -> np.ndarray | None:
+        """(T,) bool of the samples outside excluded attempts (``attempt`` < 0), or None when the
+        recording has no attempt channel or excludes nothing."""
+        if not self.store.has_channel(rid, "attempt"):
+            return None
+        keep = self.store.read(rid, "attempt") > 0
+        return None if keep.all() else keep
+
     def _raw(self, rid: str) -> tuple[np.ndarray, np.ndarray, int, float, bool]:
         """(force (T,), depth (T,), perforation index, f_p (N; NaN when event-free), perforated)."""
         row = self.manifest_row(rid)
@@ -127,8 +145,9 @@ class PerforationDataModule(L.LightningDataModule):
             raise DataValidationError(str(self.store.path), f"recordings of one fold have different sample rates {sorted(fs)}", field="sample_rate_hz")
         base = replace(self.base_front_end, sample_rate_hz=fs.pop()) if fs else self.base_front_end
         raws = {rid: self._raw(rid) for split in self.ids.values() for rid in split}
+        keeps = {rid: self._keep(rid) for rid in raws}
         fit_on = self.ids["train"] or self.ids["test"]
-        pre = [(raws[r][0][: raws[r][2]], raws[r][1][: raws[r][2]]) for r in fit_on]
+        pre = [seg for r in fit_on for seg in _kept_segments(raws[r][0][: raws[r][2]], raws[r][1][: raws[r][2]], keeps[r])]
         if self.ids["train"]:
             self.front_end = fit_front_end(base, pre, self.contact_force_N, self.fit_impedance, self.fit_scale, self.fit_rest_plane)
         else:
@@ -144,7 +163,8 @@ class PerforationDataModule(L.LightningDataModule):
                 levels = risk_levels(feats[:, 0], f_p, self.spec.alpha_1, self.spec.alpha_2)
             else:
                 levels = np.full(n, EVENT_FREE, dtype=np.int64)
-            self.recordings[rid] = RecordingFeatures(feats.astype(np.float32), online.astype(np.float32), levels, f_p, perforated)
+            keep = None if keeps[rid] is None else keeps[rid][:n]
+            self.recordings[rid] = RecordingFeatures(feats.astype(np.float32), online.astype(np.float32), levels, f_p, perforated, keep)
         for split in ("train", "val", "test"):
             # train / val: labelled recordings only; test: all of them (event-free ones measure false alarms)
             ids = self.ids[split] if split == "test" else self.perforated_ids(split)
@@ -163,6 +183,8 @@ class PerforationDataModule(L.LightningDataModule):
             padded = np.concatenate([np.repeat(x[:1], span - 1, axis=0), x]) if span > 1 else x
             labels = np.concatenate([np.full(span - 1, -1), r.levels]).astype(np.float32) if span > 1 else r.levels.astype(np.float32)
             ends = np.arange(span - 1, len(padded), step, dtype=np.int64)
+            if r.keep is not None:
+                ends = ends[r.keep[ends - (span - 1)]]
             return padded, labels, ends
 
         return load
@@ -179,7 +201,7 @@ class PerforationDataModule(L.LightningDataModule):
             r = self.recordings[rid]
             if not (r.perforated or include_event_free):
                 continue
-            idx = np.arange(0, len(r.levels), step)
+            idx = r.kept(np.arange(0, len(r.levels), step))
             X.append((r.online if (online or self.train_features == "filter") else r.features)[idx])
             y.append(r.levels[idx])
             rec.append(np.full(len(idx), i))
@@ -206,6 +228,16 @@ class PerforationDataModule(L.LightningDataModule):
 
     def predict_dataloader(self) -> DataLoader:
         return self._dl(self.sets["test"], False)
+
+
+def _kept_segments(force: np.ndarray, depth: np.ndarray, keep: np.ndarray | None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """[(force, depth)] of the runs of kept samples (the whole recording when ``keep`` is None), so
+    the front-end fit never differences across an excluded attempt."""
+    if keep is None:
+        return [(force, depth)]
+    k = keep[: len(force)].astype(np.int8)
+    edges = np.diff(np.concatenate([[0], k, [0]]))
+    return [(force[s:e], depth[s:e]) for s, e in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True) if e - s > 1]
 
 
 __all__ = ["FEATURES", "PerforationDataModule", "RiskTaskSpec", "RecordingFeatures"]

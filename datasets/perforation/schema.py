@@ -13,6 +13,8 @@ PERFORATION_SCHEMA = register_schema(
             ChannelSpec("depth", (), unit="mm", dtype="float64"),  # pushing depth / axial displacement
             ChannelSpec("velocity", (), unit="mm/s", required=False),  # robot-reported velocity, when logged
             ChannelSpec("force_true", (), unit="N", required=False),  # simulator ground truth
+            # importer only: 1-based attempt (squeeze / push cycle) of each sample; negative = excluded (a clipped attempt)
+            ChannelSpec("attempt", (), kind="i", dtype="int32", required=False),
         ),
         # perforation_index: first sample at or after the perforation instant (samples before it are
         # the pre-perforation part); f_p: force at perforation (N); perforation_source: how it was found.
