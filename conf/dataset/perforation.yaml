@@ -5,7 +5,10 @@ run_name: ${dataset.name}_${model.name}
 optimize_metric: val/balanced_accuracy.mean   # what train.py returns to a sweeper, on the validation recordings
 store: ${paths.data_dir}/perforation_${size}.h5
 simulate_if_missing: true
-sample_rate_hz: 1000
+# The sample rate comes from the store (each recording's rate_hz: 1000 Hz simulated, the file's own when
+# imported); every *_s below and the model's window (model.window.history_s / stride_s) are converted with it.
+# A number here only asserts it: a store recorded at another rate is refused, naming both (datasets/perforation/rates.py).
+sample_rate_hz: null
 # experiments evaluate.py mode=tables puts in its tables, in order
 report_experiments: [perforation_table1, perforation_svm_contact_depth, perforation_online, perforation_gru, perforation_svm_force_only, perforation_force_ratio, perforation_oracle_stiffness, perforation_oracle_fp]
 # ceilings (privileged simulator state, not deployable): shown as 'oracle (not deployable)', never the best row or a baseline
@@ -74,10 +77,12 @@ features:
 false_alarms:
   merge_gap_s: 0.1   # level-2 runs closer than this (s) are one alarm (a prediction flickering at its threshold)
 
+# in seconds, converted at the store's rate (4, 1 and 4 samples at 1 kHz); the former sample counts
+# (train_step, eval_step, val_step) are refused, naming these keys
 sampling:
-  train_step: 4    # every 4th 1 kHz sample (or window end) for training
-  eval_step: 1     # every sample is evaluated, as in the paper's Table I (also on the fold loop's validation pass)
-  val_step: 4      # validation samples seen while fitting (early stopping, the SVM grid): 1 kHz neighbours are nearly identical
+  train_step_s: 0.004  # one training sample (or window end) every 4 ms: every 4th 1 kHz sample
+  eval_step_s: 0.001   # every 1 kHz sample is evaluated, as in the paper's Table I (also on the fold loop's validation pass)
+  val_step_s: 0.004    # validation samples seen while fitting (early stopping, the SVM grid): 1 kHz neighbours are nearly identical
 
 loader:
   batch_size: 512

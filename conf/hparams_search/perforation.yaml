@@ -16,4 +16,4 @@ hydra:
         model.lr: tag(log, interval(3e-4, 1e-2))
         model.net_kwargs.hidden_size: choice(16, 32, 64)
         model.weight_decay: choice(0.0, 1e-5, 1e-4)
-        model.window.history: choice(10, 20, 40)     # steps of model.window.stride samples (1 kHz)
+        model.window.history_s: choice(0.05, 0.1, 0.2)   # s of history (10, 20, 40 steps of model.window.stride_s = 5 ms)

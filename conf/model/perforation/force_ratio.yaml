@@ -2,7 +2,7 @@
 # force at perforation of the fold's training demonstrations (nothing tuned, nothing learnt but a mean).
 name: force_ratio
 family: perforation
-window: {history: 1, stride: 1}   # one feature vector per sample (only f_hat is used)
+window: {history_s: 0.001, stride_s: 0.001}   # one feature vector per sample at 1 kHz (only f_hat is used); seconds, at the store's rate
 rule:
   _target_: models.perforation.force_ratio.ForceRatioRule
   alpha_1: ${dataset.label.alpha_1}

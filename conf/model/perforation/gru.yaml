@@ -8,7 +8,7 @@ net_kwargs:
 class_weight: [1.0, 1.2, 2.0]
 lr: 3.0e-3
 weight_decay: 0.0
-window: {history: 20, stride: 5}
+window: {history_s: 0.1, stride_s: 0.005}   # seconds, at the store's rate: 20 steps of 5 samples at 1 kHz
 module:                # the adapter adds n_features, n_classes, task and front_end from the data
   _target_: models.perforation.risk_classifier.RiskClassifierModule
   _convert_: all

@@ -6,7 +6,7 @@ gamma: scale        # a float, or 'scale' (1 / (n_features * var)) on standardis
 class_weight: [1.0, 1.2, 2.0]
 cache_size_mb: 500
 max_iter: -1
-window: {history: 1, stride: 1}   # one feature vector per sample
+window: {history_s: 0.001, stride_s: 0.001}   # one feature vector per sample at 1 kHz; seconds, at the store's rate
 # null: the paper's C / gamma above. A grid, e.g. {C: [1, 10, 100], gamma: [scale, 0.5]}, is searched on the fold's
 # validation demonstrations (balanced accuracy), never on its test demonstrations.
 grid: null

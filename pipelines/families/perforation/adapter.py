@@ -19,6 +19,7 @@ from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
 from datasets.perforation.frontend import FEATURES, FrontEndParams, feature_columns
 from datasets.perforation.labels import EVENT_FREE
 from datasets.perforation.physics import FilmParams
+from datasets.perforation.rates import task_durations, task_sample_rate
 from datasets.store.reader import RecordingStore
 from datasets.store.writer import atomic_write_text
 from models.perforation.force_ratio import ForceRatioRule
@@ -33,23 +34,23 @@ from pipelines.plots import plot_confusion
 from pipelines.protocols import Fold
 
 
-def task_spec(cfg: DictConfig) -> RiskTaskSpec:
-    w = cfg.model.get("window") or {}
-    return RiskTaskSpec(
-        alpha_1=float(cfg.dataset.label.alpha_1), alpha_2=float(cfg.dataset.label.alpha_2),
-        history=int(w.get("history", 1)), history_stride=int(w.get("stride", 1)),
-        train_step=int(cfg.dataset.sampling.train_step), eval_step=int(cfg.dataset.sampling.eval_step),
-        val_step=int(cfg.dataset.sampling.get("val_step", cfg.dataset.sampling.eval_step)),
-    )
+def task_spec(cfg: DictConfig, sample_rate_hz: float) -> RiskTaskSpec:
+    """Labels, steps and the model's window; the steps (``dataset.sampling.*_s``) and the window
+    (``model.window.history_s`` / ``stride_s``) are in seconds, converted at ``sample_rate_hz``
+    (the store's: ``datasets.perforation.rates``)."""
+    sampling = OmegaConf.to_container(cfg.dataset.sampling, resolve=True)
+    window = OmegaConf.to_container(cfg.model.window, resolve=True) if cfg.model.get("window") is not None else {}
+    n = task_durations(sampling, window, sample_rate_hz)
+    return RiskTaskSpec(alpha_1=float(cfg.dataset.label.alpha_1), alpha_2=float(cfg.dataset.label.alpha_2), **n)
 
 
-def front_end_params(cfg: DictConfig) -> FrontEndParams:
+def front_end_params(cfg: DictConfig, sample_rate_hz: float) -> FrontEndParams:
     fe = OmegaConf.to_container(cfg.dataset.front_end, resolve=True)
     fe.pop("fit_impedance", None)
     fe.pop("fit_scale", None)
     fe.pop("fit_rest_plane", None)
     fe.pop("contact_force_N", None)
-    return FrontEndParams.from_dict({**fe, "sample_rate_hz": float(cfg.dataset.sample_rate_hz)})
+    return FrontEndParams.from_dict({**fe, "sample_rate_hz": float(sample_rate_hz)})
 
 
 def prediction_frame(preds: list[dict[str, Any]], rec_ids: list[str], t_offset: int = 0) -> pd.DataFrame:
@@ -80,7 +81,7 @@ def _fold_meta(dm: PerforationDataModule) -> dict[str, Any]:
 
 class SVMFoldEstimator:
     """The SVM as a ``FoldEstimator``: fits on the fold's training samples (every
-    ``dataset.sampling.train_step``-th: libsvm's cost grows with the square of the sample count and
+    ``dataset.sampling.train_step_s``: libsvm's cost grows with the square of the sample count and
     1 kHz neighbours are nearly identical), predicts every test sample, saves with its front end.
 
     With a ``grid`` ({"C": [...], "gamma": [...]}) every combination is fitted on the training
@@ -183,6 +184,11 @@ def _privileged(row: dict, key: str, rid: str) -> float:
     return float(v)
 
 
+def _kept_samples(rec) -> int:
+    """Samples of a recording outside its excluded attempts (all of them without exclusions)."""
+    return len(rec.levels) if rec.keep is None else int(rec.keep.sum())
+
+
 def model_columns(model_cfg: DictConfig) -> list[int]:
     """Front-end columns a classifier uses: those ``model.features`` names, else the paper's six."""
     names = model_cfg.get("features")
@@ -198,7 +204,10 @@ class PerforationFamily(Family):
                     "false_alarm.share_recordings", "false_alarm.per_min", "online.false_alarm.share_recordings", "online.false_alarm.per_min")
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> PerforationDataModule:
-        return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test), task_spec(cfg), front_end_params(cfg))
+        """The fold's data at the store's sample rate (a ``dataset.sample_rate_hz`` that contradicts the
+        store is refused: ``datasets.perforation.rates.task_sample_rate``)."""
+        fs = task_sample_rate(cfg.dataset, store)
+        return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test), task_spec(cfg, fs), front_end_params(cfg, fs))
 
     def build_module(self, cfg: DictConfig, dm: PerforationDataModule):
         """The SVM (``model.estimator``, optionally with ``model.grid``) or the force-ratio rule
@@ -239,7 +248,7 @@ class PerforationFamily(Family):
             if online:
                 metrics.update(per_class_metrics(labelled["y"].to_numpy(), labelled["online_pred"].to_numpy(), 3, prefix="online."))
         fs = float(dm.front_end.sample_rate_hz)
-        durations = {rid: len(dm.recordings[rid].levels) / fs for rid in dm.event_free_ids("test")}
+        durations = {rid: _kept_samples(dm.recordings[rid]) / fs for rid in dm.event_free_ids("test")}
         gap = int(round(float(OmegaConf.select(cfg, "dataset.false_alarms.merge_gap_s", default=0.0)) * fs))  # samples
         metrics.update(false_alarm_metrics(free, "pred", durations, merge_gap_samples=gap))
         if online:
@@ -268,7 +277,7 @@ class PerforationFamily(Family):
         return metrics, artifacts
 
     def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:
-        paths = write_table1(folds, out_dir, cfg.name)
+        paths = write_table1(folds, out_dir, cfg.name, features=str(OmegaConf.select(cfg, "dataset.features.train", default="smoother")))
         if any("online.n_level0" in m for _, m in folds):
             paths += write_table1(folds, out_dir, cfg.name, prefix="online.")
         return paths

@@ -70,9 +70,17 @@ def _with_total(folds: list[tuple[str, dict[str, float]]]) -> list[tuple[str, di
     return [(f, {**m, "n_train_recordings_all": m.get("n_train_recordings", 0) + m.get("n_val_recordings", 0)}) for f, m in folds]
 
 
-def write_table1(folds: list[tuple[str, dict[str, float]]], out_dir: Path, name: str, prefix: str = "", note: str = "") -> list[Path]:
-    """Table I (md / csv / tex) and the confusion matrix summed over folds."""
-    kind = "online detector (forward filter)" if prefix else "offline features (Kalman smoother), as the paper"
+def write_table1(folds: list[tuple[str, dict[str, float]]], out_dir: Path, name: str, prefix: str = "", note: str = "",
+                 features: str = "smoother") -> list[Path]:
+    """Table I (md / csv / tex) and the confusion matrix summed over folds. ``features``: what the
+    un-prefixed metrics were computed on (``dataset.features.train``): smoother (the paper's offline
+    features) or filter (forward-filter features throughout, e.g. the online experiment)."""
+    if prefix:
+        kind = "online detector (forward filter)"
+    elif features == "filter":
+        kind = "forward-filter features (what the online detector computes)"
+    else:
+        kind = "offline features (Kalman smoother), as the paper"
     stem = out_dir / (f"table1_{'online_' if prefix else ''}cross_validation")
     footnote = ("accuracy per risk level: correct / samples of that level in the test demonstrations of the fold. "
                 + " ".join(x for x in (false_alarm_note([m for _, m in folds], prefix), training_note(_with_total(folds)), note) if x))
@@ -203,7 +211,7 @@ def perforation_tables_from_runs(cfg) -> pd.DataFrame:
         share = level1_share([m for _, m in folds])
         note = f"Level-1 samples: {100 * share:.2f} % of all (paper's Table I: about {100 * float(paper_share or 0):.2f} %)."
         folder = out if only else out / name
-        write_table1(folds, folder, name, note=note)
+        write_table1(folds, folder, name, note=note, features=str(run.data.params.get("dataset.features.train", "smoother")))
         if any("online.n_level0" in m for _, m in folds):
             write_table1(folds, folder, name, prefix="online.", note=note)
         model = run.data.tags.get("surgforce.model", "?")
