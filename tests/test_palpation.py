@@ -4,6 +4,8 @@ ablation variants, statistics against independent computations, the importer."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -177,6 +179,32 @@ def test_feature_cache_fills_shared_with_another_process(store, tmp_path):
     alone = FeatureCache(tmp_path / "alone", "resnet18", "none", 32, store, 6.0).fill(seqs, progress=False)
     for s in seqs:
         np.testing.assert_array_equal(result[s.rec_id], alone[s.rec_id])
+
+
+def test_a_cold_cache_filled_by_helper_processes_holds_the_same_bytes(store, tmp_path):
+    """workers=2 forks a helper that claims recordings as another filler would: every recording is
+    encoded once (by this process or the helper), and the files are byte-identical to one filler's."""
+    spec = SequenceSpec(6.0)
+    seqs = [load_sequence(store, r, spec) for r in store.recording_ids[:4]]
+    two = FeatureCache(tmp_path / "two", "resnet18", "none", 32, store, 6.0)
+    together = two.fill(seqs, progress=False, workers=2)
+    alone = FeatureCache(tmp_path / "one", "resnet18", "none", 32, store, 6.0)
+    single = alone.fill(seqs, progress=False)
+    assert alone.misses == 4 and 0 < two.misses < 4          # the helper encoded some of them
+    for s in seqs:
+        assert two.path(s.rec_id).read_bytes() == alone.path(s.rec_id).read_bytes()
+        np.testing.assert_array_equal(together[s.rec_id], single[s.rec_id])
+
+
+def test_a_failing_helper_leaves_its_recordings_to_this_process(store, tmp_path, monkeypatch, caplog):
+    spec = SequenceSpec(6.0)
+    seqs = [load_sequence(store, r, spec) for r in store.recording_ids[:3]]
+    cache = FeatureCache(tmp_path, "resnet18", "none", 32, store, 6.0)
+    monkeypatch.setattr(FeatureCache, "_helper", lambda self, todo: os._exit(3))   # dies before encoding anything
+    with caplog.at_level("WARNING"):
+        out = cache.fill(seqs, progress=False, workers=2)
+    assert cache.misses == 3 and set(out) == {s.rec_id for s in seqs}
+    assert "exit codes [3]" in caplog.text
 
 
 def test_datamodule_refuses_an_absent_input(store, tmp_path):

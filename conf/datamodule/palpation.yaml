@@ -20,3 +20,6 @@ batch_size: ${dataset.loader.batch_size}
 progress: ${oc.select:trainer.enable_progress_bar,true}
 video_norm: ${model.video_norm}
 finetune: ${model.finetune.enabled}
+# processes that encode a cold feature cache (each recording whole by one of them, so the features are the same
+# bytes for any count; 2: the 2 cores of the CPU budget, a warm cache costs nothing)
+feature_workers: 2

@@ -183,7 +183,7 @@ class PalpationDataModule(L.LightningDataModule):
 
     def __init__(self, store: RecordingStore, train_ids: list[str], val_ids: list[str], test_ids: list[str], spec: SequenceSpec,
                  inputs: InputSpec, backbone: str, weights: str, input_size: int, cache_dir: str, batch_size: int = 8,
-                 progress: bool = True, video_norm: str = "train", finetune: bool = False) -> None:
+                 progress: bool = True, video_norm: str = "train", finetune: bool = False, feature_workers: int = 1) -> None:
         super().__init__()
         if video_norm not in VIDEO_NORMS:
             raise KeyError(f"unknown video_norm '{video_norm}'; valid: {', '.join(VIDEO_NORMS)}")
@@ -192,6 +192,7 @@ class PalpationDataModule(L.LightningDataModule):
         self.ids = {"train": list(train_ids), "val": list(val_ids), "test": list(test_ids)}
         self.backbone, self.weights, self.input_size, self.cache_dir = backbone, weights, input_size, cache_dir
         self.batch_size, self.progress = batch_size, progress
+        self.feature_workers = int(feature_workers)   # processes that encode missing features (FeatureCache.fill)
         self.items: dict[str, dict] = {}
         self.stats: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.video_dim = self.imu_dim = self.kin_dim = 0  # feature widths, known after setup
@@ -217,7 +218,7 @@ class PalpationDataModule(L.LightningDataModule):
         for rid in self.all_ids:
             need_frames = (self.inputs.video and (self.finetune or not self.cache.path(rid).exists())) or self.inputs.grey > 0
             seqs[rid] = _cached_sequence(str(self.store.path), mtime, rid, self.spec, need_frames)
-        feats = self.cache.fill(list(seqs.values()), self.progress) if self.cache else {}
+        feats = self.cache.fill(list(seqs.values()), self.progress, self.feature_workers) if self.cache else {}
         if self.video_norm == "recording":
             # each recording's features less their mean over the recording: what is static in the
             # scene (the tissue's colour and texture, the lighting) is removed, what moves remains

@@ -157,11 +157,58 @@ class FeatureCache:
         os.replace(tmp, p)
         return feats
 
-    def fill(self, seqs: list[Sequence], progress: bool | None = True) -> dict[str, np.ndarray]:
+    def fill(self, seqs: list[Sequence], progress: bool | None = True, workers: int = 1) -> dict[str, np.ndarray]:
         """The features of every sequence, encoding the missing ones. Processes filling the same cache at
         once share the work: each encodes a recording only under its lock (``.<rec>.npy.lock``, taken
-        without waiting), skips the ones another process holds and reads them once written."""
+        without waiting), skips the ones another process holds and reads them once written.
+        ``workers`` > 1 forks that many - 1 helpers that claim recordings the same way (a cold cache
+        in 1 / workers of the time; each recording is encoded whole by one process, so the features
+        are the same bytes for any count); a helper that dies releases its lock and its recording is
+        encoded here."""
         todo = [s for s in seqs if not self.path(s.rec_id).exists()]
+        helpers = self._start_helpers(todo, int(workers))
+        try:
+            encoded = self._fill_todo(todo, progress)
+        finally:
+            for p in helpers:
+                p.join()
+        failed = [p.exitcode for p in helpers if p.exitcode]
+        if failed:
+            log.warning("feature cache %s: %d of %d helper processes failed (exit codes %s); their recordings were encoded here",
+                        self.dir, len(failed), len(helpers), failed)
+        out = {s.rec_id: self.features(s) for s in seqs}
+        if encoded or helpers:
+            log.info("feature cache %s: %d recordings encoded here, %d by %d helper process(es), %d reused", self.dir, encoded,
+                     len(todo) - encoded, len(helpers), len(seqs) - len(todo))
+        return out
+
+    def _start_helpers(self, todo: list[Sequence], workers: int) -> list:
+        """Forked processes that encode the recordings of ``todo`` they can claim (none for < 2 recordings)."""
+        if workers < 2 or len(todo) < 2:
+            return []
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("fork")
+        helpers = [ctx.Process(target=self._helper, args=(todo,), daemon=True) for _ in range(min(workers, len(todo)) - 1)]
+        for p in helpers:
+            p.start()
+        return helpers
+
+    def _helper(self, todo: list[Sequence]) -> None:
+        """A forked helper's work: claim and encode what nobody holds, then leave without the parent's exit handlers."""
+        code = 0
+        try:
+            torch.set_num_threads(1)
+            for s in todo:
+                with self._claim(s.rec_id) as mine:
+                    if mine and not self.path(s.rec_id).exists():
+                        self.features(s)
+        except BaseException:   # the parent encodes what is left; its warning names the exit code
+            code = 1
+        os._exit(code)
+
+    def _fill_todo(self, todo: list[Sequence], progress: bool | None) -> int:
+        """Claim, encode and wait for the recordings of ``todo``; the number encoded in this process."""
         encoded = 0
         # progress None: tqdm's own choice (a bar on a terminal, none in a redirected log)
         bar = tqdm(total=len(todo), desc=f"features {self.backbone_name}", disable=True if not todo else bar_disabled(progress))
@@ -183,10 +230,7 @@ class FeatureCache:
                 time.sleep(0.2)
             todo = waiting
         bar.close()
-        out = {s.rec_id: self.features(s) for s in seqs}
-        if encoded:
-            log.info("feature cache %s: %d recordings encoded here, %d reused", self.dir, encoded, len(seqs) - encoded)
-        return out
+        return encoded
 
     @contextmanager
     def _claim(self, rec_id: str) -> Iterator[bool]:
