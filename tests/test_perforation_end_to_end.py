@@ -41,7 +41,9 @@ def test_perforation_train_and_evaluate_cli(tmp_path):
     folds = json.loads((tmp_path / "reports/perforation_table1/folds.json").read_text())
     assert sorted(r for f in folds for r in f["test"]) == sorted({r for f in folds for r in f["train"] + f["test"]})
 
-    run_cli("evaluate.py", ["dataset=perforation", "mode=tables", "size=smoke"], tmp_path)
+    # the GRU is a study (studies/dvc.yaml), not in dataset.report_experiments: name the experiments as that stage does
+    run_cli("evaluate.py", ["dataset=perforation", "mode=tables", "size=smoke",
+                            "tables.experiments=[perforation_table1,perforation_online,perforation_gru,perforation_force_ratio]"], tmp_path)
     rep = tmp_path / "reports/perforation_tables"
     table1 = (rep / "perforation_table1/table1_cross_validation.md").read_text()
     assert "Ave." in table1 and "Risk level 2" in table1
