@@ -23,19 +23,14 @@ from typing import Any
 import numpy as np
 
 from datasets.store.errors import DataValidationError
+from datasets.store.rates import RATE_TOLERANCE, check_configured_rate, refuse_mixed_rates, same_rate
 from datasets.store.reader import RecordingStore
 
 __all__ = ["RATE_TOLERANCE", "SAMPLE_KEYS", "WINDOW_KEYS", "same_rate", "seconds_to_samples", "store_sample_rate", "task_durations",
            "task_sample_rate"]
 
-RATE_TOLERANCE = 0.005   # relative: rates closer than 0.5 % are one rate (the importer's median over a jittery clock)
 SAMPLE_KEYS = {"train_step": "train_step_s", "val_step": "val_step_s", "eval_step": "eval_step_s"}   # dataset.sampling
 WINDOW_KEYS = {"history": "history_s", "stride": "stride_s"}                                         # model.window
-
-
-def same_rate(a: float, b: float, tolerance: float = RATE_TOLERANCE) -> bool:
-    """Whether two sample rates (Hz) agree within the relative ``tolerance``."""
-    return abs(float(a) - float(b)) <= tolerance * max(abs(float(a)), abs(float(b)))
 
 
 def seconds_to_samples(seconds: float, sample_rate_hz: float, key: str) -> int:
@@ -59,31 +54,14 @@ def store_sample_rate(store: RecordingStore) -> float:
     """The one sample rate (Hz) of the store's recordings; recordings of different rates are refused,
     naming one recording of each."""
     rows = store.manifest.set_index("recording_id").to_dict("index")
-    if not rows:
-        raise DataValidationError(str(store.path), "no recordings: no sample rate", field="rate_hz")
-    groups: dict[float, list[str]] = {}
-    for rid, row in rows.items():
-        rate = _rate(store, rid, row)
-        key = next((r for r in groups if same_rate(r, rate)), rate)
-        groups.setdefault(key, []).append(rid)
-    if len(groups) > 1:
-        desc = "; ".join(f"{r:g} Hz: {len(g)} recording(s), e.g. '{g[0]}'" for r, g in sorted(groups.items()))
-        raise DataValidationError(str(store.path), f"recordings of different sample rates ({desc}): the perforation task counts its "
-                                  "steps and windows in samples of one rate; import each rate into its own store", field="rate_hz")
-    return float(next(iter(groups)))
+    return refuse_mixed_rates(str(store.path), {rid: _rate(store, rid, row) for rid, row in rows.items()},
+                              "the perforation task counts its steps and windows in samples of one rate; import each rate into its own store")
 
 
 def task_sample_rate(dataset_cfg: Any, store: RecordingStore) -> float:
     """The task's sample rate: the store's (``store_sample_rate``). A number in
     ``dataset.sample_rate_hz`` must agree with it; a contradicting one is refused, naming both."""
-    rate = store_sample_rate(store)
-    configured = dataset_cfg.get("sample_rate_hz")
-    if configured is not None and not same_rate(float(configured), rate):
-        raise DataValidationError(
-            str(store.path), f"dataset.sample_rate_hz={float(configured):g} contradicts the store, recorded at {rate:g} Hz (the 'force' "
-            f"channel's rate_hz); the rate comes from the store: drop the setting (dataset.sample_rate_hz=null) or set "
-            f"dataset.sample_rate_hz={rate:g}", field="sample_rate_hz")
-    return rate
+    return check_configured_rate(str(store.path), dataset_cfg, store_sample_rate(store), "force")
 
 
 def task_durations(sampling: Any, window: Any, sample_rate_hz: float) -> dict[str, int]:

@@ -17,24 +17,19 @@ from typing import Any
 import numpy as np
 
 from datasets.store.errors import DataValidationError
+from datasets.store.rates import RATE_TOLERANCE, check_configured_rate, refuse_mixed_rates, same_rate
 from datasets.store.reader import RecordingStore
 
 __all__ = ["CLOCK_TOLERANCE", "RATE_CHANNEL", "RATE_TOLERANCE", "check_clock", "ms_to_samples", "recording_rate", "same_rate",
            "store_sample_rate", "task_sample_rate"]
 
 RATE_CHANNEL = "force"    # the channel whose rate_hz sets the task's sampling
-RATE_TOLERANCE = 0.005    # relative: rates closer than 0.5 % are one rate (a median over a jittery clock)
 CLOCK_TOLERANCE = 0.5     # a time step may differ from the sample period by half a period (jitter), no more
 
 
 def ms_to_samples(ms: float, sample_rate_hz: float) -> int:
     """A duration in ms as a whole number of samples at ``sample_rate_hz``."""
     return int(round(float(ms) / 1000 * float(sample_rate_hz)))
-
-
-def same_rate(a: float, b: float, tolerance: float = RATE_TOLERANCE) -> bool:
-    """Whether two sample rates (Hz) agree within the relative ``tolerance``."""
-    return abs(float(a) - float(b)) <= tolerance * max(abs(float(a)), abs(float(b)))
 
 
 def check_clock(time_s: np.ndarray, rate_hz: float, file: str, rec_id: str, field: str = "time") -> None:
@@ -83,25 +78,12 @@ def store_sample_rate(store: RecordingStore, ids: list[str] | None = None, chann
     for rid, rate in rates.items():
         if store.has_channel(rid, "time"):
             check_clock(store.read(rid, "time"), rate, str(store.path), rid)
-    groups: dict[float, list[str]] = {}
-    for rid, rate in rates.items():
-        key = next((r for r in groups if same_rate(r, rate)), rate)
-        groups.setdefault(key, []).append(rid)
-    if len(groups) > 1:
-        desc = "; ".join(f"{r:g} Hz: {len(g)} recording(s), e.g. '{g[0]}'" for r, g in sorted(groups.items()))
-        raise DataValidationError(str(store.path), f"recordings of different sample rates ({desc}): the scleral task needs one rate; "
-                                  "import each rate into its own store (importer.files / importer.exclude) or resample first", field="rate_hz")
+    refuse_mixed_rates(str(store.path), rates, "the scleral task needs one rate; import each rate into its own store "
+                       "(importer.files / importer.exclude) or resample first")
     return float(np.median(list(rates.values())))
 
 
 def task_sample_rate(dataset_cfg: Any, store: RecordingStore) -> float:
     """The task's sample rate: the store's (``store_sample_rate``). A number in
     ``dataset.sample_rate_hz`` must agree with it; a contradicting one is refused, naming both."""
-    rate = store_sample_rate(store)
-    configured = dataset_cfg.get("sample_rate_hz")
-    if configured is not None and not same_rate(float(configured), rate):
-        raise DataValidationError(
-            str(store.path), f"dataset.sample_rate_hz={float(configured):g} contradicts the store, recorded at {rate:g} Hz (the '{RATE_CHANNEL}' "
-            f"channel's rate_hz); the rate comes from the store: drop the setting (dataset.sample_rate_hz=null) or set "
-            f"dataset.sample_rate_hz={rate:g}", field="sample_rate_hz")
-    return rate
+    return check_configured_rate(str(store.path), dataset_cfg, store_sample_rate(store), RATE_CHANNEL)
