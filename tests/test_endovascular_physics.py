@@ -232,3 +232,44 @@ def test_the_expert_passes_the_plaque_by_pulling_back_and_rotating():
     """III(b): the expert (pull back, rotate, push) reaches the target on at least 2 of 3 medical phantoms."""
     ok = [_expert(make_phantom("medical", i, plaque=True), "III(b)", "steady", i).reached_target() for i in range(3)]
     assert sum(ok) >= 2, ok
+
+
+COARSE = {"shaft_bodies": 8, "tip_bodies": 3, "steps_per_sample": 2}     # the chain's resolution (2 steps per sample)
+
+
+@pytest.mark.parametrize("kind,case,physics", [
+    ("medical", "III(b)", COARSE),                                        # the plaque: plaque and blocked events
+    ("designed_3", "II(c)", {}),                                          # a wrong-branch start; 3 steps per sample
+    ("designed_2", None, {**COARSE, "buckle_tilt_deg": 8.0, "buckle_fold_deg": 4.0}),   # pushes, low limits: buckled
+])
+def test_per_action_events_equal_the_sample_by_sample_reference(kind, case, physics):
+    """The action loop that records each sample's state and computes the action's events at once gives
+    the reference's force samples, events of every kind, tips, times and final state, bit for bit, on
+    expert actions mixed with random ones (a case), or mostly pushes from a turned start (no case)."""
+    from tests.reference_guidewire import SampleBySampleSim
+
+    cfg = PhysicsConfig.from_config(physics)
+    ph = make_phantom(kind, 1, 0, plaque=case is not None and case.startswith("III"))
+    runs = []
+    for cls in (SampleBySampleSim, GuidewireSim):
+        s = cls(ph, cfg, 3)
+        rng = np.random.default_rng(2)
+        if case is None:
+            s.reset(StartState(rotation_deg=90.0))
+            outs = [s.apply(PUSH if rng.random() < 0.7 else int(rng.integers(0, N_ACTIONS))) for _ in range(150)]
+        else:
+            s.reset(make_scenario(ph, case, np.random.default_rng(1)).start)
+            planner = ExpertPlanner("steady", np.random.default_rng(1))
+            outs = [s.apply(planner.act(s) if i % 3 else int(rng.integers(0, N_ACTIONS))) for i in range(150)]
+        runs.append((outs, s))
+    (ref, rs), (new, ns) = runs
+    for a, b in zip(ref, new, strict=True):
+        assert a.action == b.action and a.duration_s == b.duration_s
+        for x, y in ((a.force_n, b.force_n), (a.events, b.events), (a.time_s, b.time_s)):
+            assert x.dtype == y.dtype and np.array_equal(x, y)
+        assert all(np.array_equal(a.kinds[k], b.kinds[k]) for k in a.kinds)
+    assert np.array_equal(rs.tip_track(), ns.tip_track()) and np.array_equal(rs.data.qpos, ns.data.qpos)
+    assert rs.time_s == ns.time_s and rs.inserted_mm == ns.inserted_mm and rs.rotation_deg == ns.rotation_deg
+    fired = {k: int(sum(o.kinds[k].sum() for o in ref)) for k in ref[0].kinds}
+    expected = {"medical": "plaque", "designed_3": "blocked", "designed_2": "buckled"}[kind]
+    assert fired[expected] > 0, fired

@@ -168,3 +168,18 @@ def test_a_chattering_alarm_is_one_decision_and_one_judgement():
     many = _run(USERS["U1"], 5, chatter, AlarmResponse())
     assert one.alarms_heard == 1 and len(one.judge.judged) == 1
     assert many.alarms_heard == 8 and len(many.judge.judged) == 8
+
+
+def test_two_simulation_processes_write_the_smoke_store_of_one(smoke_store, tmp_path):
+    """The store simulated in 2 processes equals the one simulated in this process: the same
+    recordings in the same order, the same channels and metadata."""
+    from datasets.scleral.generate import simulate_store
+    from datasets.store.reader import open_store
+
+    one = open_store(smoke_store)
+    two = open_store(simulate_store(tmp_path / "two.h5", "U0", 6, ["U1", "U2"], 1, seed=0, progress=False, workers=2))
+    assert two.recording_ids == one.recording_ids
+    for rid in one.recording_ids:
+        for ch in ("time", "force", "fbg", "force_true", "depth", "sim_state"):
+            assert np.array_equal(two.read(rid, ch), one.read(rid, ch)), (rid, ch)
+    assert two.manifest.equals(one.manifest)

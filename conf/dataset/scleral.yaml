@@ -21,6 +21,7 @@ sample_rate_hz: null
 
 simulate:
   seed: 0
+  workers: 2               # simulation processes (the store is the same for any count: each trial has its own seed)
   train_user: U0
   test_users: [U1, U2, U3, U4, U5]
   # how misoperations arise (datasets/scleral/simulator.py Behaviour): "paper" = lapse hazard rising with

@@ -57,9 +57,11 @@ dagger:
   training_data: ${navigation.training_data.multi}      # their <variant>/<fold>: rollouts on its training phantoms, success on its validation ones
   bc_checkpoint_root: ${navigation.checkpoint_root}
   checkpoint_root: ${paths.root}/checkpoints/endovascular_dagger   # <training_data>/action/best.ckpt: the selected round; rounds/: the work folder
-  # DAgger rounds after behaviour cloning (round 0). 2: at the default size the validation curve peaked at round 2 (15 of 21
-  # episodes; round 3: 13 of 21, 2026-12-23 run with rounds 3), so a third round costs a minute and is never selected
-  rounds: 2
+  # DAgger rounds after behaviour cloning (round 0). 1 at the default size (make repro's budget): the 2026-12-23 evening run
+  # with 2 rounds (twice, the same numbers) selected round 1 (validation success 4, 7 and 6 of 21 episodes in rounds 0-2), so
+  # round 2 cost 70 s and was not kept; an afternoon run, before the holdout networks, had peaked at round 2 (15 of 21; round
+  # 3: 13 of 21). More rounds extend a finished run (dagger.rounds=3 resumes the rounds already done)
+  rounds: 1
   beta: {start: 0.5, decay: 0.5}                        # the expert's action executed with probability start * decay^(i-1) in round i
   episodes_per_case: 2                                  # mixture rollouts per case and round on the training phantoms
   val_episodes_per_case: 2                              # closed-loop episodes per case on the validation phantoms (the curve, the selection)

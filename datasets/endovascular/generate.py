@@ -10,9 +10,7 @@ a subset (90 demonstrations) that simulates in about 2 minutes in two processes 
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Iterable
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +22,7 @@ from datasets.endovascular.planner import STYLES
 from datasets.endovascular.scenario import CASE_KINDS, CASES, case_group
 from datasets.endovascular.schema import ENDOVASCULAR_SCHEMA
 from datasets.endovascular.simulator import simulate_demonstration
+from datasets.parallel import ordered_map
 from datasets.progress import bar_disabled
 from datasets.seeding import indexed_seed
 from datasets.store.frames import FrameEncoding
@@ -70,12 +69,7 @@ def simulate_store(path: str | Path, plan: list[tuple[str, str, int, str, int]],
     the store is the same for any number of workers)."""
     jobs = [(entry, settings, seed, time_limit_s, max_actions) for entry in plan]
     with StoreWriter(path, ENDOVASCULAR_SCHEMA, frame_encoding=frame_encoding) as writer:
-        if int(workers) > 1 and len(jobs) > 1:
-            with ProcessPoolExecutor(int(workers), mp_context=multiprocessing.get_context("spawn")) as pool:
-                results = pool.map(_simulate_entry, jobs)
-                _write_all(writer, results, len(jobs), progress)
-        else:
-            _write_all(writer, map(_simulate_entry, jobs), len(jobs), progress)
+        _write_all(writer, ordered_map(_simulate_entry, jobs, workers), len(jobs), progress)
     return Path(path)
 
 

@@ -23,7 +23,6 @@ sheath); the tip springs back to its J during an untimed settle.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -73,7 +72,7 @@ class GuidewireSim:
         self.p = PhysicsConfig.from_config(cfg_physics)
         self.robot = RobotSpeeds.from_config(robot)
         self.seed = int(seed)
-        self.model = mujoco.MjModel.from_xml_string(build_mjcf(phantom, self.p))
+        self.model = compiled_model(phantom, self.p)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._slide = m.joint("slide").qposadr[0]
@@ -81,7 +80,7 @@ class GuidewireSim:
         self._a_push, self._a_rot = m.actuator("push").id, m.actuator("rotate").id
         carriage = m.body("carriage").id
         self._bodies = np.array([b for b in range(m.nbody) if _descends(m, b, carriage) and b != carriage])
-        self._geoms = np.array([g for g in range(m.ngeom) if m.geom_bodyid[g] in set(self._bodies.tolist())])
+        self._geoms = np.flatnonzero(np.isin(m.geom_bodyid, self._bodies))
         self._tip_geoms = set(self._geoms[-self.p.tip_bodies:].tolist())
         self._shaft_geoms = self._geoms[: self.p.shaft_bodies]
         self._plaque_geoms = {g for g in range(m.ngeom) if m.geom_contype[g] == 4}
@@ -129,96 +128,131 @@ class GuidewireSim:
         self._steps = 0
         self._forces: list[np.ndarray] = []
         self._events: list[np.ndarray] = []
-        self._trail: deque = deque(maxlen=self._window + 1)
-        self._tip_track: list[np.ndarray] = []
+        self._tip_chunks: list[np.ndarray] = []
+        self._trail_tip, self._trail_nom = np.zeros((0, 2)), np.zeros(0)   # the last window's tips / advances
 
     # ------------------------------------------------------------------ actions
     def apply(self, action_index: int) -> ActionOutcome:
-        """Run one action over its robot-time duration; the force samples that fall in it."""
+        """Run one action over its robot-time duration; the force samples that fall in it. The state
+        each event needs is recorded at every sample (tip, commanded advance, shaft nodes, tip contact,
+        plaque force); the events of all the action's samples are then computed at once
+        (``_sample_events``: the same answers as a test per sample, tests/reference_guidewire.py)."""
         a = action(action_index)
         dur = action_duration_s(a, self.robot)
         n = max(self.p.steps_per_sample, int(round(dur / self._dt)))
         step = np.array([a.advance_mm * MM, np.deg2rad(a.rotate_deg)]) / n
+        s_push, s_rot = float(step[0]), float(step[1])
         lag = self.p.push_max_lag_mm * MM
         pushing = a.advance_mm > 0
-        forces, events, times, kinds = [], [], [], {k: [] for k in EVENT_KINDS}
-        for _ in range(n):
-            q = float(self.data.qpos[self._slide])     # the drive's set point stays within ``lag`` of the carriage:
-            self._cmd = self._cmd + step               # a stalled carriage does not wind the command up, so a pull
-            self._cmd[0] = min(max(self._cmd[0], q - lag), q + lag)   # starts from where the carriage is
-            self._nominal += float(step[0])
-            self.data.ctrl[self._a_push], self.data.ctrl[self._a_rot] = self._cmd
-            mujoco.mj_step(self.model, self.data)
-            self._steps += 1
-            if self._steps % self.p.steps_per_sample == 0:
-                f = float(self.data.actuator_force[self._a_push]) + self.p.force_noise_n * float(self._rng.standard_normal())
-                ev = self._events_now(pushing)
-                forces.append(f)
-                times.append(self._steps * self._dt)
-                for name in EVENT_KINDS:
-                    kinds[name].append(ev[name])
-                events.append(any(ev.values()))
-                self._tip_track.append(self.tip_xy())
+        m, d = self.model, self.data
+        qpos, ctrl, act_force, xpos, xmat = d.qpos, d.ctrl, d.actuator_force, d.xpos, d.xmat
+        slide, a_push, a_rot, last = self._slide, self._a_push, self._a_rot, self._bodies[-1]
+        shaft = self._bodies[: self.p.shaft_bodies + 1]
+        sps = self.p.steps_per_sample
+        first = sps - self._steps % sps                 # the step (1-based) of this action's first force sample
+        k = 0 if n < first else (n - first) // sps + 1  # force samples in this action
+        force, nominal, plaque_f = np.empty(k), np.empty(k), np.zeros(k)
+        tip_contact = np.zeros(k, bool)
+        tip_pos, tip_axis, nodes = np.empty((k, 2)), np.empty((k, 2)), np.empty((k, len(shaft), 2))
+        c_push, c_rot = float(self._cmd[0]), float(self._cmd[1])
+        j, next_sample = 0, first
+        for i in range(1, n + 1):
+            q = float(qpos[slide])                       # the drive's set point stays within ``lag`` of the carriage:
+            c_push = min(max(c_push + s_push, q - lag), q + lag)   # a stalled carriage does not wind the command
+            c_rot += s_rot                                         # up, so a pull starts from where the carriage is
+            self._nominal += s_push
+            ctrl[a_push], ctrl[a_rot] = c_push, c_rot
+            mujoco.mj_step(m, d)
+            if i == next_sample:
+                force[j] = act_force[a_push]
+                nominal[j] = self._nominal
+                tip_pos[j] = xpos[last, :2]
+                tip_axis[j] = xmat[last, 0], xmat[last, 3]
+                nodes[j] = xpos[shaft, :2]
+                tip_contact[j], plaque_f[j] = self._tip_contacts()
+                j, next_sample = j + 1, next_sample + sps
+        self._cmd = np.array([c_push, c_rot])
+        times = (self._steps + first + sps * np.arange(k)) * self._dt
+        self._steps += n
         self.time_s = self._steps * self._dt
         if not np.isfinite(self.data.qpos).all():
             raise FloatingPointError(f"guidewire physics diverged in phantom {self.phantom.id} at t={self.time_s:.2f} s "
                                      f"(dataset.physics: lower steps_per_sample's timestep or raise joint_armature)")
-        out = ActionOutcome(int(action_index), np.asarray(forces, np.float32), np.asarray(events, bool), np.asarray(times),
-                            n * self._dt, {k: np.asarray(v, bool) for k, v in kinds.items()})
+        force = force + self.p.force_noise_n * self._rng.standard_normal(k)
+        tips = (tip_pos + tip_axis * self._last_len) / MM
+        kinds = self._sample_events(pushing, tips, nominal, nodes / MM, tip_contact, plaque_f)
+        events = kinds["blocked"] | kinds["buckled"] | kinds["plaque"]
+        out = ActionOutcome(int(action_index), force.astype(np.float32), events, times, n * self._dt, kinds)
         self._forces.append(out.force_n)
         self._events.append(out.events)
+        self._tip_chunks.append(tips)
         return out
 
     # ------------------------------------------------------------------ physics events
-    def _events_now(self, pushing: bool) -> dict[str, bool]:
+    def _tip_contacts(self) -> tuple[bool, float]:
+        """Now: whether the J tip touches anything, and the normal force (N) of its contacts with a plaque."""
         d = self.data
-        tip = self.tip_xy()
-        self._trail.append((tip, self._nominal))
-        tip_contact, plaque_f = False, 0.0
-        if d.ncon:
-            # the contacts' geoms as arrays (one call, not a struct per contact); plaque forces only for
-            # the tip's contacts with a plaque
-            g1, g2 = d.contact.geom1[: d.ncon], d.contact.geom2[: d.ncon]
-            at_tip = self._is_tip[g1] | self._is_tip[g2]
-            tip_contact = bool(at_tip.any())
-            for i in np.flatnonzero(at_tip & (self._is_plaque[g1] | self._is_plaque[g2])):
-                mujoco.mj_contactForce(self.model, d, int(i), self._cf)
-                plaque_f += abs(float(self._cf[0]))
-        stalled = False
-        if pushing and len(self._trail) > self._window:
-            (p0, c0), (p1, c1) = self._trail[0], self._trail[-1]
-            cmd = (c1 - c0) / MM
-            if cmd > 0.2:   # else not stalled, whatever the tip did (the lumen's tangent is not needed)
-                _, _, tan = self.phantom.locate(p1[None])
-                adv = max(0.0, float(np.dot(p1 - p0, tan[0])))   # signed: a tip driven backwards does not advance
-                stalled = adv < self.p.block_ratio * cmd
-        return {"blocked": bool(stalled and tip_contact), "buckled": self._buckled(stalled),
-                "plaque": bool(pushing and plaque_f > self.p.plaque_force_n)}
+        if not d.ncon:
+            return False, 0.0
+        # the contacts' geoms as arrays (one call, not a struct per contact); plaque forces only for
+        # the tip's contacts with a plaque
+        g1, g2 = d.contact.geom1[: d.ncon], d.contact.geom2[: d.ncon]
+        at_tip = self._is_tip[g1] | self._is_tip[g2]
+        plaque_f = 0.0
+        for i in np.flatnonzero(at_tip & (self._is_plaque[g1] | self._is_plaque[g2])):
+            mujoco.mj_contactForce(self.model, d, int(i), self._cf)
+            plaque_f += abs(float(self._cf[0]))
+        return bool(at_tip.any()), plaque_f
 
-    def _buckled(self, stalled: bool) -> bool:
-        """Whether a shaft capsule inside the phantom stands off the axis of every lumen its midpoint
-        lies in (at a junction: of both vessels) by more than ``buckle_tilt_deg`` while the wire folds
-        there (a neighbour turns by more than ``buckle_fold_deg``) or the robot pushes without the tip
-        advancing. The lumen axes are looked up only for the capsules that can decide it (all inside
-        ones when stalled, else the inside ones at a fold): the same answer at a fraction of the cost."""
-        nodes = self.data.xpos[self._bodies[: self.p.shaft_bodies + 1], :2] / MM
-        mid = 0.5 * (nodes[:-1] + nodes[1:])
-        inside = mid[:, 0] > 0.0
-        if not inside.any():
-            return False
-        seg = nodes[1:] - nodes[:-1]
-        if stalled:
-            ask = inside
-        else:
-            u = seg / np.maximum(np.linalg.norm(seg, axis=1, keepdims=True), 1e-12)
-            turn = np.einsum("ij,ij->i", u[:-1], u[1:]) < self._cos_fold       # (n-1,) fold between segments i, i+1
-            fold = np.zeros(len(seg), bool)
-            fold[:-1] |= turn
-            fold[1:] |= turn
-            ask = inside & fold
-            if not ask.any():
-                return False
-        return bool(np.any(self.phantom.axis_alignment(mid[ask], seg[ask]) < self._cos_buckle))
+    def _sample_events(self, pushing: bool, tips: np.ndarray, nominal: np.ndarray, nodes: np.ndarray,
+                       tip_contact: np.ndarray, plaque_f: np.ndarray) -> dict[str, np.ndarray]:
+        """The event kinds (each (k,) bool) of an action's k samples from their tips (k, 2) mm, commanded
+        advances (k,) m, shaft nodes (k, n + 1, 2) mm, tip contacts (k,) and plaque forces (k,) N. The
+        stall test compares each sample with the one ``block_window_s`` before it (in this action or the
+        previous ones since the clock started: the trail)."""
+        k = len(tips)
+        all_tips, all_nom = np.concatenate([self._trail_tip, tips]), np.concatenate([self._trail_nom, nominal])
+        back = len(self._trail_nom)                       # samples of the trail before this action's first
+        stalled = np.zeros(k, bool)
+        if pushing:
+            now = back + np.arange(k)
+            then = now - self._window                     # the sample a window before (none in the first window)
+            cmd = np.where(then >= 0, (all_nom[now] - all_nom[np.maximum(then, 0)]) / MM, 0.0)
+            ask = np.flatnonzero(cmd > 0.2)               # else not stalled, whatever the tip did
+            if len(ask):
+                p1, p0 = all_tips[now[ask]], all_tips[then[ask]]
+                _, _, tan = self.phantom.locate(p1)
+                for r, i in enumerate(ask):               # signed: a tip driven backwards does not advance
+                    adv = max(0.0, float(np.dot(p1[r] - p0[r], tan[r])))
+                    stalled[i] = adv < self.p.block_ratio * cmd[i]
+        keep = min(self._window, len(all_nom))
+        self._trail_tip, self._trail_nom = all_tips[len(all_nom) - keep:], all_nom[len(all_nom) - keep:]
+        return {"blocked": stalled & tip_contact, "buckled": self._buckled(nodes, stalled),
+                "plaque": (plaque_f > self.p.plaque_force_n) if pushing else np.zeros(k, bool)}
+
+    def _buckled(self, nodes: np.ndarray, stalled: np.ndarray) -> np.ndarray:
+        """For k samples' shaft nodes (k, n + 1, 2) mm: whether a shaft capsule inside the phantom
+        stands off the axis of every lumen its midpoint lies in (at a junction: of both vessels) by
+        more than ``buckle_tilt_deg`` while the wire folds there (a neighbour turns by more than
+        ``buckle_fold_deg``) or the robot pushes without the tip advancing (``stalled`` (k,)). The
+        lumen axes are looked up only for the capsules that can decide it (all inside ones when
+        stalled, else the inside ones at a fold): the same answer at a fraction of the cost."""
+        k = len(nodes)
+        mid = 0.5 * (nodes[:, :-1] + nodes[:, 1:])        # (k, n, 2)
+        inside = mid[:, :, 0] > 0.0
+        seg = nodes[:, 1:] - nodes[:, :-1]
+        u = seg / np.maximum(np.linalg.norm(seg, axis=2, keepdims=True), 1e-12)
+        turn = np.einsum("kij,kij->ki", u[:, :-1], u[:, 1:]) < self._cos_fold   # (k, n-1) fold between i, i+1
+        fold = np.zeros(inside.shape, bool)
+        fold[:, :-1] |= turn
+        fold[:, 1:] |= turn
+        ask = inside & (fold | stalled[:, None])
+        out = np.zeros(k, bool)
+        s, c = np.nonzero(ask)
+        if len(s):
+            off = self.phantom.axis_alignment(mid[s, c], seg[s, c]) < self._cos_buckle
+            out[s[off]] = True
+        return out
 
     # ------------------------------------------------------------------ state
     def wire_xyz(self) -> np.ndarray:
@@ -269,7 +303,7 @@ class GuidewireSim:
 
     def tip_track(self) -> np.ndarray:
         """The tip (K, 2) mm at every force sample since the clock started."""
-        return np.asarray(self._tip_track).reshape(-1, 2)
+        return np.concatenate(self._tip_chunks) if self._tip_chunks else np.zeros((0, 2))
 
     def reached_target(self, radius_mm: float | None = None) -> bool:
         """Whether the tip lies within ``radius_mm`` (default ``target_radius_mm``) of the target."""
@@ -279,6 +313,25 @@ class GuidewireSim:
     def in_wrong_branch(self) -> bool:
         """Whether the tip has left the route (a wrong branch, or past the route's turn)."""
         return off_route(self.phantom, self.tip_xy(), self.p.wrong_branch_margin_mm)
+
+
+_MODELS: dict[tuple[int, PhysicsConfig], tuple[Phantom, mujoco.MjModel]] = {}
+_MODELS_KEPT = 64
+
+
+def compiled_model(phantom: Phantom, p: PhysicsConfig) -> mujoco.MjModel:
+    """The compiled MuJoCo model of ``phantom`` at the physics ``p``, built once per process and phantom
+    object (the closed loop's episodes on a test phantom share it; each sim has its own MjData, and
+    nothing writes to the model). The cache holds the phantom, so its id is not reused while cached."""
+    key = (id(phantom), p)
+    hit = _MODELS.get(key)
+    if hit is not None and hit[0] is phantom:
+        return hit[1]
+    model = mujoco.MjModel.from_xml_string(build_mjcf(phantom, p))
+    if len(_MODELS) >= _MODELS_KEPT:
+        _MODELS.pop(next(iter(_MODELS)))
+    _MODELS[key] = (phantom, model)
+    return model
 
 
 def _descends(m: mujoco.MjModel, b: int, ancestor: int) -> bool:

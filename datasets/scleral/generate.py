@@ -9,6 +9,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 from tqdm import tqdm
 
+from datasets.parallel import ordered_map
 from datasets.progress import bar_disabled
 from datasets.scleral.labels import peak_force_mN
 from datasets.scleral.schema import SCLERAL_SCHEMA
@@ -33,30 +34,41 @@ def simulate_store(
     physics: EyePhysics | None = None,
     progress: bool | None = None,
     behaviour: Behaviour | None = None,
+    workers: int = 1,
 ) -> Path:
     """Simulate open-loop (condition C0) trials of the training user and the validation users
-    (``behaviour``: how misoperations arise, default the ``paper`` preset)."""
+    (``behaviour``: how misoperations arise, default the ``paper`` preset). ``workers`` > 1 simulates
+    in that many processes; each trial has its own seed and the store is written in plan order, so
+    the store is the same for any number of workers."""
     behaviour = behaviour or BEHAVIOURS["paper"]
     plan = [(train_user, i) for i in range(train_trials)] + [(u, i) for u in test_users for i in range(test_trials)]
+    jobs = [(user, i, seed, physics, behaviour) for user, i in plan]
     with StoreWriter(path, SCLERAL_SCHEMA) as writer:
-        for user, i in tqdm(plan, desc="simulate scleral trials", disable=bar_disabled(progress)):
-            profile = USERS[user]
-            arrays = run_trial(profile, trial_seed(seed, user, i), physics=physics, behaviour=behaviour)
-            meta = {
-                "user": user,
-                "trial": i,
-                "skill": profile.skill,
-                "condition": "C0",
-                "sample_rate_hz": (physics or EyePhysics()).sample_rate_hz,
-                "source": "simulator",
-                "seed": trial_seed(seed, user, i),
-                "duration_s": float(arrays["time"][-1]),
-                "peak_force_mN": peak_force_mN(arrays["force"]),
-                "behaviour": json.dumps(asdict(behaviour), sort_keys=True),
-            }
+        trials = ordered_map(_simulate_trial, jobs, workers)
+        for rid, arrays, meta in tqdm(trials, total=len(jobs), desc="simulate scleral trials", disable=bar_disabled(progress)):
             rate = meta["sample_rate_hz"]
-            writer.add(f"{user}-T{i:03d}", arrays, meta, rates={k: rate for k in arrays})
+            writer.add(rid, arrays, meta, rates={k: rate for k in arrays})
     return Path(path)
+
+
+def _simulate_trial(job: tuple[str, int, int, EyePhysics | None, Behaviour]) -> tuple[str, dict, dict]:
+    """One trial of the plan -> (recording id, channels, meta)."""
+    user, i, seed, physics, behaviour = job
+    profile = USERS[user]
+    arrays = run_trial(profile, trial_seed(seed, user, i), physics=physics, behaviour=behaviour)
+    meta = {
+        "user": user,
+        "trial": i,
+        "skill": profile.skill,
+        "condition": "C0",
+        "sample_rate_hz": (physics or EyePhysics()).sample_rate_hz,
+        "source": "simulator",
+        "seed": trial_seed(seed, user, i),
+        "duration_s": float(arrays["time"][-1]),
+        "peak_force_mN": peak_force_mN(arrays["force"]),
+        "behaviour": json.dumps(asdict(behaviour), sort_keys=True),
+    }
+    return f"{user}-T{i:03d}", arrays, meta
 
 
 def simulate_from_config(cfg: DictConfig, progress: bool | None = None) -> Path:
@@ -67,4 +79,5 @@ def simulate_from_config(cfg: DictConfig, progress: bool | None = None) -> Path:
         test_users=list(cfg.dataset.simulate.test_users), test_trials=int(size.test_trials),
         seed=int(cfg.dataset.simulate.seed), progress=progress,
         behaviour=behaviour_from_config(cfg.dataset.simulate.get("behaviour")),
+        workers=int(cfg.dataset.simulate.get("workers", 1)),
     )
