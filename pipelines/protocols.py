@@ -276,7 +276,32 @@ def build_folds(manifest: pd.DataFrame, protocol_cfg: dict[str, Any], seed: int)
     name = cfg.pop("name")
     fraction = float(cfg.pop("train_fraction", 1.0) or 1.0)
     folds = PROTOCOLS.build(name, manifest=manifest, seed=seed, **cfg)
-    return [subsample_training(f, fraction, seed) for f in folds] if fraction < 1.0 else folds
+    folds = [subsample_training(f, fraction, seed) for f in folds] if fraction < 1.0 else folds
+    refuse_split_sources(manifest, folds)
+    return folds
+
+
+SOURCE_COL = "source_recording"   # the recording an imported segment was cut from (an importer's segment_s)
+
+
+def refuse_split_sources(manifest: pd.DataFrame, folds: list[Fold]) -> None:
+    """Segments cut from one recording (manifest ``source_recording``) share its trial: none may sit in
+    a fold's test split while another trains or validates, nor in its validation split while another
+    trains. Refused with the fold, the recordings and the settings that keep them together."""
+    if SOURCE_COL not in manifest.columns:
+        return
+    cut = manifest[manifest[SOURCE_COL].notna() & (manifest[SOURCE_COL].astype(str) != "")]
+    src = dict(zip(cut["recording_id"].astype(str), cut[SOURCE_COL].astype(str), strict=True))
+    if not src:
+        return
+    for f in folds:
+        sets = {k: {src[r] for r in getattr(f, k) if r in src} for k in ("train", "val", "test")}
+        for held, others in (("test", ("train", "val")), ("val", ("train",))):
+            both = sorted(sets[held] & set().union(*(sets[o] for o in others)))
+            if both:
+                raise ValueError(f"fold {f.name}: segments of recording(s) {both[:3]} are in its {held} split and in its "
+                                 f"{' / '.join(others)} split (one trial on both sides): keep them together with "
+                                 f"protocol.group_col={SOURCE_COL} (and protocol.val_group_col={SOURCE_COL})")
 
 
 def subsample_training(fold: Fold, fraction: float, seed: int) -> Fold:

@@ -101,9 +101,9 @@ def test_frame_size_from_config_and_frame_encoding(tmp_path):
     pd.DataFrame({"time": np.arange(100) / 300.0, "fz": np.linspace(0, 1, 100)}).to_csv(tmp_path / "force.txt", index=False)
     index = write_index(tmp_path, [{"video": "frames"}])
     default = PalpationImportConfig(frame_exclude=["*_thumb.png"])
-    assert default.frame_hw == (64, 64)                        # the default says what it is
+    assert default.frame_hw is None and default.max_frame_side == 128   # the default: the recorded size up to a cap
     s = open_store(import_palpation(index, tmp_path / "d.h5", default))
-    assert s.read("r1", "frames").shape == (10, 64, 64, 3)
+    assert np.array_equal(s.read("r1", "frames"), frames)      # 48 x 40: within the cap, not shrunk
     s = open_store(import_palpation(index, tmp_path / "r.h5", PalpationImportConfig(frame_size=[24, 20], frame_exclude=["*_thumb.png"])))
     expect = cv2.resize(frames[4], (20, 24), interpolation=cv2.INTER_AREA)
     assert np.array_equal(s.read("r1", "frames")[4], expect)   # [H, W], resized by area
@@ -119,6 +119,27 @@ def test_frame_size_from_config_and_frame_encoding(tmp_path):
         import_palpation(index, tmp_path / "x.h5", PalpationImportConfig(frame_size=None))
     with pytest.raises(ValueError, match="frame_size"):
         PalpationImportConfig(frame_size=[1, 2, 3])
+
+
+def test_large_frames_are_capped_at_max_frame_side_and_the_import_says_so(tmp_path, caplog):
+    """Frames of 300 x 200 px with no frame_size: stored at 128 x 85 (the longer side at the cap, the
+    aspect kept, resized by area), both sizes logged; max_frame_side null keeps 300 x 200; a set
+    frame_size wins over the cap."""
+    folder, frames = frames_folder(tmp_path, 4, hw=(300, 200))
+    pd.DataFrame({"time": np.arange(40) / 300.0, "fz": np.linspace(0, 1, 40)}).to_csv(tmp_path / "force.txt", index=False)
+    index = write_index(tmp_path, [{"video": "frames"}])
+    with caplog.at_level("INFO", logger="datasets.palpation.importer"):
+        s = open_store(import_palpation(index, tmp_path / "c.h5", PalpationImportConfig(frame_exclude=["*_thumb.png"])))
+    got = s.read("r1", "frames")
+    assert got.shape == (4, 128, 85, 3)
+    assert np.array_equal(got[2], cv2.resize(frames[2], (85, 128), interpolation=cv2.INTER_AREA))
+    assert "300 x 200 px stored at 128 x 85" in caplog.text and "max_frame_side=128" in caplog.text
+    s = open_store(import_palpation(index, tmp_path / "n.h5", PalpationImportConfig(max_frame_side=None, frame_exclude=["*_thumb.png"])))
+    assert np.array_equal(s.read("r1", "frames"), frames)
+    s = open_store(import_palpation(index, tmp_path / "f.h5", PalpationImportConfig(frame_size=[30, 20], frame_exclude=["*_thumb.png"])))
+    assert s.read("r1", "frames").shape == (4, 30, 20, 3)
+    with pytest.raises(ValueError, match="max_frame_side"):
+        PalpationImportConfig(max_frame_side=0)
 
 
 def test_duplicate_ids_name_both_sources_and_filename_fields(tmp_path):
@@ -253,3 +274,115 @@ def test_default_ids_of_index_files_of_one_name_in_two_folders_are_unique(tmp_pa
     assert list(s.manifest["recording_id"]) == ["lab1-index-line2", "lab1-index-line3", "lab2-index-line2", "lab2-index-line3"]
     one = open_store(import_palpation(tmp_path / "lab1" / "index.csv", tmp_path / "one.h5", PalpationImportConfig()))
     assert list(one.manifest["recording_id"]) == ["index-line2", "index-line3"]                 # a lone index: as before
+
+
+def test_resampling_says_how_many_samples_of_each_stream_it_uses(tmp_path, caplog):
+    """Force 2.0 s at 100 Hz, 23 frames at 10 Hz (2.3 s, within the 0.5 s tolerance): the common
+    duration is the force's 2.0 s, so 20 of the 23 frames and all 200 force samples are used; the
+    report says so, once."""
+    from datasets.palpation.sequences import SequenceSpec, load_sequence, report_resampling
+
+    frames_folder(tmp_path, 23)
+    pd.DataFrame({"time": np.arange(200) / 100.0, "fz": np.linspace(0, 1, 200)}).to_csv(tmp_path / "force.txt", index=False)
+    (tmp_path / "ft.txt").write_text("t\n" + "\n".join(f"{i / 10:.1f}" for i in range(23)) + "\n")
+    index = write_index(tmp_path, [{"video": "frames", "frame_times": "ft.txt"}])
+    store = open_store(import_palpation(index, tmp_path / "s.h5", PalpationImportConfig(frame_exclude=["*_thumb.png"])))
+    seq = load_sequence(store, "r1", SequenceSpec(rate_hz=5.0))
+    assert seq.samples == {"force": (200, 200), "frames": (20, 23)} and len(seq.targets) == 10
+    with caplog.at_level("INFO", logger="datasets.palpation.sequences"):
+        text = report_resampling([seq], 5.0, str(store.path))
+        report_resampling([seq], 5.0, str(store.path))
+    assert "frames 20 of 23 (1 recording cut)" in text and "force 200 of 200" in text
+    assert caplog.text.count("resampling 1 recordings") == 1
+
+
+def _recording_folder(root: Path, name: str, seconds: float = 2.0, meta: dict | None = None, video: str = "frames") -> Path:
+    """One folder of the folder layout: force.csv (100 Hz), imu.csv (50 Hz), frames/ (10 Hz), meta.json."""
+    import json
+
+    d = root / name
+    d.mkdir(parents=True)
+    n = int(round(seconds * 100))
+    pd.DataFrame({"time": np.arange(n) / 100.0, "fz": np.sin(np.arange(n) / 10.0)}).to_csv(d / "force.csv", index=False)
+    m = int(round(seconds * 50))
+    pd.DataFrame(np.column_stack([np.arange(m) / 50.0, np.ones((m, 18))]), columns=["time", *IMU_COLS]).to_csv(d / "imu.csv", index=False)
+    if video == "frames":
+        frames_folder(d, int(round(seconds * 10)), hw=(24, 20))
+        (d / "frames" / "zz_thumb.png").unlink()
+        (d / "frame_times.txt").write_text("t\n" + "\n".join(f"{i / 10:.1f}" for i in range(int(round(seconds * 10)))) + "\n")
+    if meta is not None:
+        (d / "meta.json").write_text(json.dumps(meta))
+    return d
+
+
+def test_a_folder_of_recording_folders_imports_without_an_index(tmp_path):
+    """importer.files = a folder: each sub-folder with a force file is a recording named after it, its
+    streams found by file name, its labels from meta.json or filename_pattern on the folder name; the
+    store equals the one imported from the equivalent index CSV."""
+    root = tmp_path / "lab"
+    _recording_folder(root, "O1_porcine_squeeze_1", meta={"operator": "O1", "tissue": "porcine", "task": "squeeze",
+                                                          "youngs_modulus_kpa": 35, "session": "am"})
+    _recording_folder(root, "O2_silicone_squeeze_1")
+    (root / "notes").mkdir()                                   # no force file: not a recording
+    cfg = PalpationImportConfig(filename_pattern=r"(?P<operator>O\d)_(?P<tissue>[a-z]+)_(?P<task>[a-z]+)_\d")
+    s = open_store(import_palpation(root, tmp_path / "f.h5", cfg))
+    man = s.manifest.set_index("recording_id")
+    assert list(man.index) == ["O1_porcine_squeeze_1", "O2_silicone_squeeze_1"]
+    assert man.loc["O1_porcine_squeeze_1", "youngs_modulus_kpa"] == 35.0 and man.loc["O1_porcine_squeeze_1", "session"] == "am"
+    assert man.loc["O2_silicone_squeeze_1", "tissue"] == "silicone" and bool(man.loc["O2_silicone_squeeze_1", "has_imu"])
+    rows = [{"recording_id": r, "operator": r[:2], "tissue": r.split("_")[1], "task": "squeeze", "youngs_modulus_kpa": ym,
+             "video": f"{r}/frames", "frame_times": f"{r}/frame_times.txt", "imu": f"{r}/imu.csv", "force": f"{r}/force.csv"}
+            for r, ym in (("O1_porcine_squeeze_1", "35"), ("O2_silicone_squeeze_1", ""))]
+    via_index = open_store(import_palpation(write_index(root, rows), tmp_path / "i.h5", PalpationImportConfig()))
+    for rid in man.index:
+        for ch in ("time", "force", "imu_time", "imu_left", "frame_time", "frames"):
+            assert np.array_equal(s.read(rid, ch), via_index.read(rid, ch)), (rid, ch)
+    # labels from nowhere: refused naming the folder and the missing field
+    bare = tmp_path / "bare"
+    _recording_folder(bare, "rec1")
+    with pytest.raises(DataValidationError, match="no 'operator'") as err:
+        import_palpation(bare, tmp_path / "b.h5", PalpationImportConfig())
+    assert err.value.recording == "rec1" and "rec1" in str(err.value) and not (tmp_path / "b.h5").exists()
+    # a folder with no recording folder, and an index without its columns: the expected columns, with an example
+    (tmp_path / "empty" / "x").mkdir(parents=True)
+    with pytest.raises(DataValidationError, match=r"(?s)no recording folder.*recording_id,operator,tissue,task"):
+        import_palpation(tmp_path / "empty", tmp_path / "e.h5", PalpationImportConfig())
+    pd.DataFrame({"file": ["a.csv"]}).to_csv(tmp_path / "odd.csv", index=False)
+    with pytest.raises(DataValidationError, match=r"(?s)no column 'recording_id'.*\nrecording_id,operator,tissue,task,youngs_modulus_kpa,video"):
+        import_palpation(tmp_path / "odd.csv", tmp_path / "o.h5", PalpationImportConfig())
+
+
+def test_a_label_with_a_dot_is_refused_by_name(tmp_path):
+    root = tmp_path / "lab"
+    _recording_folder(root, "r1", meta={"operator": "O1", "tissue": "silicone.10", "task": "squeeze"})
+    with pytest.raises(DataValidationError, match=r"tissue 'silicone.10' holds a '\.'") as err:
+        import_palpation(root, tmp_path / "s.h5", PalpationImportConfig())
+    assert err.value.field == "tissue"
+
+
+def test_segment_s_cuts_contiguous_segments_that_folds_keep_together(tmp_path):
+    """A 7-s recording with segment_s 3: segments 0-3 s and 3-6 s (the last 1 s, under half a segment,
+    left out), each stream's samples of its window with the clock from the window's start; a fold that
+    splits one recording's segments between test and training is refused, grouping by
+    source_recording builds it."""
+    from pipelines.protocols import build_folds
+
+    root = tmp_path / "lab"
+    for r in ("a", "b", "c"):
+        _recording_folder(root, r, seconds=7.0, meta={"operator": "O1", "tissue": "silicone", "task": "squeeze"})
+    whole = open_store(import_palpation(root, tmp_path / "w.h5", PalpationImportConfig()))
+    s = open_store(import_palpation(root, tmp_path / "s.h5", PalpationImportConfig(segment_s=3.0)))
+    man = s.manifest.set_index("recording_id")
+    assert list(man.index) == [f"{r}-seg{k:02d}" for r in "abc" for k in (0, 1)]
+    assert list(man["source_recording"]) == ["a", "a", "b", "b", "c", "c"] and list(man["segment_start_s"]) == [0.0, 3.0] * 3
+    assert man.loc["a-seg01", "duration_s"] == pytest.approx(3.0)
+    f, t = whole.read("a", "force"), whole.read("a", "time")
+    assert np.array_equal(s.read("a-seg01", "force"), f[(t >= 3.0 - 1e-9) & (t < 6.0 - 1e-9)])
+    assert s.read("a-seg01", "time")[0] == pytest.approx(0.0) and len(s.read("a-seg01", "time")) == 300
+    assert len(s.read("a-seg01", "frames")) == 30 and len(s.read("a-seg00", "imu_left")) == 150
+    with pytest.raises(ValueError, match=r"segments of recording\(s\).*protocol.group_col=source_recording"):
+        build_folds(s.manifest, {"name": "group_kfold", "n_splits": 3, "group_col": "recording_id", "val_fraction": 0.0}, 0)
+    folds = build_folds(s.manifest, {"name": "group_kfold", "n_splits": 3, "group_col": "source_recording", "val_fraction": 0.0}, 0)
+    assert len(folds) == 3 and all(len({r[0] for r in f.test}) == 1 for f in folds)
+    with pytest.raises(ValueError, match="segment_s"):
+        PalpationImportConfig(segment_s=3.0, frame_encoding="video_ref")

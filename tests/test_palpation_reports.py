@@ -86,3 +86,19 @@ def test_tables_for_a_custom_experiment_by_name(tmp_path):
     assert any(p.name == "table2_architectures_summary.md" for p in paths) and "my_robot_lab" in summary and "pooled R² / RMSE Fz" in summary
     with pytest.raises(ValueError, match="no completed experiment 'nope'.*my_robot_lab"):
         palpation_tables_from_runs(compose_cfg("evaluate", ["dataset=palpation", "mode=tables", "name=nope", *common]))
+
+
+def test_per_cell_tables_take_the_datas_own_task_and_tissue_labels():
+    """An imported set's labels (task 'squeeze', tissues 'porcine' and 'silicone'): the table's rows and
+    columns are those, not the simulator's names, and each cell is the fold's RMSE of its samples."""
+    rng = np.random.default_rng(3)
+    runs = []
+    for f in ("f0", "f1"):
+        t = pd.concat([fold_predictions(rng, 30, 1.0, 1.0, 0.2).assign(task="squeeze", tissue=tissue) for tissue in ("silicone", "porcine")])
+        runs.append(FoldRun("M", f, {**cell_metrics(t, ["fz"]), **pooled_sums(t, ["fz"])}))
+    table = fold_table(runs, "M")
+    assert list(table["task"]) == ["squeeze"]
+    assert [c for c in table.columns if c.startswith("RMSE")] == ["RMSE porcine", "RMSE silicone"]
+    assert "R² porcine" in table.columns and not any("T120" in c for c in table.columns)
+    vals = [r.metrics["rmse_fz.squeeze.porcine"] for r in runs]
+    assert table.loc[0, "RMSE porcine"].startswith(f"{np.mean(vals):.2f} ± {np.std(vals, ddof=1):.2f}")

@@ -8,7 +8,11 @@ files: raw/palpation/index.csv   # the index CSV, or a list of globs of index CS
 exclude: []                      # globs of index files to leave out
 out: ${paths.data_dir}/palpation_imported.h5
 settings:
-  frame_size: 64              # frames are resized to 64 x 64 (the simulated stores' size); [H, W]; null keeps the recorded size
+  frame_size: null            # null: the recorded size (up to max_frame_side); an int (square) or [H, W] resizes every frame
+  # with frame_size null, frames whose longer side exceeds this are scaled down to it, aspect kept, and the import logs
+  # both sizes; null keeps any size. 128: the training resamples whole recordings as float32 (60 s of 30 fps at
+  # 128 x 171 px is 0.5 GB), and the ImageNet encoder resizes to its input anyway (model.backbone input size)
+  max_frame_side: 128
   frame_encoding: raw         # raw | png | jpeg | video_ref, or {kind: jpeg, quality: 95} (datasets/store/frames.py);
                               # video_ref keeps the video file's path (+ size, mtime) and frame indices and decodes
                               # frames from it on demand (the video must stay where it was; a change is refused)

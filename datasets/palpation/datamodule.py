@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from datasets.palpation.sequences import FeatureCache, Sequence, SequenceSpec, load_sequence
+from datasets.palpation.sequences import FeatureCache, Sequence, SequenceSpec, load_sequence, report_resampling
 from datasets.store.errors import DataValidationError
 from datasets.store.reader import RecordingStore
 
@@ -218,6 +218,7 @@ class PalpationDataModule(L.LightningDataModule):
         for rid in self.all_ids:
             need_frames = (self.inputs.video and (self.finetune or not self.cache.path(rid).exists())) or self.inputs.grey > 0
             seqs[rid] = _cached_sequence(str(self.store.path), mtime, rid, self.spec, need_frames)
+        report_resampling(list(seqs.values()), self.spec.rate_hz, str(self.store.path))
         feats = self.cache.fill(list(seqs.values()), self.progress, self.feature_workers) if self.cache else {}
         if self.video_norm == "recording":
             # each recording's features less their mean over the recording: what is static in the

@@ -6,7 +6,11 @@ Index columns: recording_id, operator, tissue, task, force, and optionally young
 frames' times; otherwise frames are timed by their index at ``video_rate_hz``), imu (time + 9
 channels per instrument), kinematics (time + any named columns: tool position, orientation,
 velocity) and force (named columns time, fx, fy, fz, or a headerless single column of Fz at
-``force_rate_hz``). Paths are relative to the index file. A lab may lack a stream: the manifest
+``force_rate_hz``). Paths are relative to the index file. Without an index, ``files`` may name a
+folder holding one folder per recording (its name the recording id): ``force.<csv|txt>``, a
+``frames`` folder or a ``video.<mp4|avi|mov|mkv>`` file, optional ``imu.*``, ``kinematics.*`` and
+``frame_times.*`` files, and the metadata (operator, tissue, task, youngs_modulus_kpa, any other
+column) in ``meta.json`` or from ``filename_pattern`` matched on the folder's name. A lab may lack a stream: the manifest
 records what is present (has_video, has_imu, has_kinematics, force_axes, the modulus as NaN) and a
 model that needs an absent input refuses to run on it, naming the override that leaves it out.
 
@@ -15,7 +19,7 @@ character or 'whitespace'; comment; strip_trailing). Every clock has a unit (``t
 us | frame, the last a frame index timed at ``video_rate_hz``). A file with a header but no time
 column is refused unless its time column is mapped to null (then, and only then, samples are timed
 at the stream's rate). Frames are resized to ``frame_size`` (an int, [H, W], or null: the recorded
-size) and stored with ``frame_encoding`` (raw by default; ``video_ref`` keeps a reference to a video
+size up to ``max_frame_side``, logged) and stored with ``frame_encoding`` (raw by default; ``video_ref`` keeps a reference to a video
 file and decodes the frames from it on demand). Kinematics columns are matched by name across
 recordings (reordered to the first recording's; other columns refused). No input stream carries a
 target: the force file's force columns are left out of the kinematics' default channels (a file
@@ -37,7 +41,7 @@ from omegaconf import DictConfig
 from datasets.palpation.schema import IMU_CHANNELS, PALPATION_SCHEMA
 from datasets.store.errors import DataValidationError
 from datasets.store.files import as_patterns, distinct_labels, filename_fields, read_index, select_files, unique_ids
-from datasets.store.frames import FrameEncoding, VideoSource, decode_source_frames, fit_frame, scan_video
+from datasets.store.frames import FrameEncoding, VideoSource, decode_source_frames, fit_frame, scan_video, source_frame_hw
 from datasets.store.tabular import TIME_SCALE, DelimitedTable, TextFormat
 from datasets.store.writer import StoreWriter
 
@@ -51,7 +55,8 @@ STREAMS = ("force", "imu", "kinematics", "frames")
 class PalpationImportConfig:
     """The ``importer.settings`` of the palpation importer (see conf/importer/palpation.yaml)."""
 
-    frame_size: int | list[int] | None = 64   # frames resized to 64 x 64 (an int: square; [H, W]; None: as recorded)
+    frame_size: int | list[int] | None = None  # frames resized to this (an int: square; [H, W]); None: the recorded size, capped below
+    max_frame_side: int | None = 128       # with frame_size None: a longer side above this is scaled down to it (aspect kept, logged); None: no cap
     video_rate_hz: float = 30.0            # frame rate when frames are timed by index; also the rate of a 'frame' time unit
     force_rate_hz: float = 1000.0          # rate of a headerless force file, or of one whose time column is mapped to null
     imu_rate_hz: float = 500.0             # rate of an IMU file whose time column is mapped to null
@@ -69,6 +74,9 @@ class PalpationImportConfig:
     frame_encoding: Any = "raw"            # raw | png | jpeg | video_ref (decoded from the video file on demand), or {kind: jpeg, quality: 95}
     frame_exclude: list[str] = field(default_factory=list)   # globs of image files in a frame folder to leave out
     filename_pattern: str | None = None    # regex on the force file's stem: named groups fill empty index columns and become manifest columns
+    # split each recording into contiguous segments of this many seconds (ids <id>-seg00, -seg01, ...; manifest columns
+    # source_recording, segment, segment_start_s; a remainder under half a segment is left out, logged); None: whole recordings
+    segment_s: float | None = None
 
     def __post_init__(self) -> None:
         units = {s: "s" for s in STREAMS}
@@ -80,6 +88,13 @@ class PalpationImportConfig:
         self.imu_columns = {"time": "time", **dict(self.imu_columns)}
         self.kinematics_columns = {"time": "time", "channels": None, **dict(self.kinematics_columns or {})}
         _ = self.frame_hw  # validates frame_size
+        if self.segment_s is not None and not float(self.segment_s) > 0:
+            raise ValueError(f"importer.settings.segment_s must be a positive number of seconds or null; got {self.segment_s!r}")
+        if self.segment_s is not None and FrameEncoding.from_config(self.frame_encoding).is_reference:
+            raise ValueError("importer.settings.segment_s cannot split a video_ref store (its frames are decoded from the whole file): "
+                             "use frame_encoding raw, png or jpeg")
+        if self.max_frame_side is not None and int(self.max_frame_side) < 1:
+            raise ValueError(f"importer.settings.max_frame_side must be a positive int or null; got {self.max_frame_side!r}")
 
     @property
     def frame_hw(self) -> tuple[int, int] | None:
@@ -270,13 +285,66 @@ def _duration(t: np.ndarray) -> float:
     return float(t[-1] - t[0] + (np.median(np.diff(t)) if len(t) > 1 else 0.0))
 
 
+INDEX_EXAMPLE = (
+    "recording_id,operator,tissue,task,youngs_modulus_kpa,video,frame_times,imu,kinematics,force\n"
+    "O1-T120-left-1,O1,T120,left,120,O1-T120-left-1/frames,,O1-T120-left-1/imu.csv,,O1-T120-left-1/force.csv\n"
+    "(paths relative to the index; empty cells: not recorded), or importer.files=<a folder with one folder per recording: "
+    "force.csv, frames/ or video.mp4, imu.csv, kinematics.csv, frame_times.txt, meta.json>")
+FOLDER_STREAMS = {"force": "force", "imu": "imu", "kinematics": "kinematics", "frame_times": "frame_times"}   # index column -> file stem
+TEXT_SUFFIXES = (".csv", ".txt", ".tsv", ".dat", ".log")
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v")
+
+
+def folder_layout(root: Path, cfg: PalpationImportConfig) -> list[tuple[Path, str, dict[str, Any]]]:
+    """The index rows of a folder of recordings: every sub-folder with a force file is one recording
+    (id: the folder's name), its files found by stem (``FOLDER_STREAMS``; ``frames/`` or ``video.*``),
+    its metadata from ``meta.json`` and, when set, ``filename_pattern`` on the folder's name. Rows are
+    (recording folder, 'folder layout', row) with paths relative to the recording folder."""
+    import json
+
+    rows = []
+    subs = sorted(d for d in root.iterdir() if d.is_dir())
+    for d in subs:
+        files = {f.stem.lower(): f for f in sorted(d.iterdir()) if f.is_file() and f.suffix.lower() in TEXT_SUFFIXES}
+        if "force" not in files:
+            continue
+        row: dict[str, Any] = {"recording_id": d.name}
+        for col, stem in FOLDER_STREAMS.items():
+            row[col] = files[stem].name if stem in files else ""
+        videos = [f for f in sorted(d.iterdir()) if f.is_file() and f.stem.lower() == "video" and f.suffix.lower() in VIDEO_SUFFIXES]
+        row["video"] = "frames" if (d / "frames").is_dir() else (videos[0].name if videos else "")
+        meta_file = d / "meta.json"
+        if meta_file.exists():
+            try:
+                meta = json.loads(meta_file.read_text())
+            except json.JSONDecodeError as exc:
+                raise DataValidationError(str(meta_file), f"not valid JSON: {exc}", d.name, "meta.json") from None
+            if not isinstance(meta, dict):
+                raise DataValidationError(str(meta_file), "must hold one object of metadata keys", d.name, "meta.json")
+            row.update({str(k): str(v) for k, v in meta.items() if k not in FOLDER_STREAMS and k != "video"})
+            row["_fields"] = [k for k in meta if k not in ("recording_id", *FOLDER_STREAMS, "video")]
+        if cfg.filename_pattern:
+            found = filename_fields(d, cfg.filename_pattern)
+            row.update({k: v for k, v in found.items() if not row.get(k)})
+            row["_fields"] = list(dict.fromkeys([*row.get("_fields", []), *found]))
+        rows.append((d, "folder layout", row))
+    if not rows:
+        raise DataValidationError(str(root), f"no recording folder (a sub-folder with a force.<{'|'.join(s[1:] for s in TEXT_SUFFIXES)}> "
+                                             f"file) among {len(subs)} sub-folder(s), and no index CSV: give an index, e.g.\n{INDEX_EXAMPLE}",
+                                  field="files")
+    return rows
+
+
 def import_palpation(index_csv: str | Path | list, out_path: str | Path, cfg: PalpationImportConfig) -> Path:
     """Import every recording listed in ``index_csv`` (one index file or a list of them) into one store."""
     indexes = [Path(p) for p in (index_csv if isinstance(index_csv, (list, tuple)) else [index_csv])]
     planned = []
-    labels = distinct_labels(indexes)
+    labels = distinct_labels([p for p in indexes if not p.is_dir()])
     for index_path in indexes:
-        index = read_index(index_path, ("recording_id", "force"))
+        if index_path.is_dir():
+            planned += folder_layout(index_path, cfg)
+            continue
+        index = read_index(index_path, ("recording_id", "force"), INDEX_EXAMPLE)
         for i, row in index.iterrows():
             row = {k: (v.strip() if isinstance(v, str) else v) for k, v in row.items()}
             if cfg.filename_pattern:
@@ -285,33 +353,111 @@ def import_palpation(index_csv: str | Path | list, out_path: str | Path, cfg: Pa
                 row["_fields"] = list(found)   # file-name fields become manifest columns
             # default: the index file's name (with its folders where two index files share a name) and line
             row["recording_id"] = row.get("recording_id") or f"{labels[index_path.resolve()]}-line{i + 2}"
-            for col in ("operator", "tissue", "task"):
-                if not row.get(col):
-                    raise DataValidationError(str(index_path), f"line {i + 2}: no '{col}' (an index column or a filename_pattern group)",
-                                              row["recording_id"], col)
-            planned.append((index_path, i, row))
+            planned.append((index_path, f"line {i + 2}", row))
+    for source, where, row in planned:
+        labels_missing = [col for col in ("operator", "tissue", "task") if not row.get(col)]
+        if labels_missing:
+            raise DataValidationError(str(source), f"{where}: no '{labels_missing[0]}' (an index column, a meta.json key or a "
+                                                   "filename_pattern group)", row["recording_id"], labels_missing[0])
+        for col in ("task", "tissue"):
+            if "." in str(row[col]):
+                raise DataValidationError(str(source), f"{where}: {col} '{row[col]}' holds a '.', which the per-cell metric names "
+                                                       "(<metric>_<axis>.<task>.<tissue>) cannot; rename it", row["recording_id"], col)
     # a clash names both source lines and force files before anything is read
-    unique_ids((r["recording_id"], f"{p}:line {i + 2} (force {r['force']})") for p, i, r in planned)
+    unique_ids((r["recording_id"], f"{p}:{w} (force {r['force']})") for p, w, r in planned)
     encoding = FrameEncoding.from_config(cfg.frame_encoding)
     kin_ref: tuple[list[str], Path] | None = None   # the first recording's kinematics columns and file
     with StoreWriter(out_path, PALPATION_SCHEMA, frame_encoding=encoding) as writer:
+        sizes_told: set[tuple] = set()
         for index_path, _, row in planned:
+            base = index_path if index_path.is_dir() else index_path.parent   # a recording folder, or the index's folder
+            rcfg = cfg
+            if row.get("video") and cfg.frame_hw is None:   # the recorded size, up to the cap
+                hw = capped_frame_hw(source_frame_hw(base / row["video"], row["recording_id"], cfg.frame_exclude),
+                                     cfg.max_frame_side, sizes_told)
+                rcfg = cfg if hw is None else replace(cfg, frame_size=list(hw))
             if encoding.is_reference and row.get("video"):   # refused before anything is decoded
-                encoding.sources[row["recording_id"]] = video_source(index_path.parent / row["video"], cfg.frame_hw, row["recording_id"])
-            rid, channels, meta = _recording(index_path, row, cfg, reference=encoding.is_reference)
+                encoding.sources[row["recording_id"]] = video_source(base / row["video"], rcfg.frame_hw, row["recording_id"])
+            rid, channels, meta = _recording(index_path, row, rcfg, reference=encoding.is_reference, base=base)
             if "kinematics" in channels:
-                kin_ref = kin_ref or (meta["kinematics_columns"].split(), index_path.parent / row["kinematics"])
+                kin_ref = kin_ref or (meta["kinematics_columns"].split(), base / row["kinematics"])
                 channels["kinematics"], meta["kinematics_columns"] = same_kinematics_columns(
-                    channels["kinematics"], meta["kinematics_columns"].split(), kin_ref, index_path.parent / row["kinematics"], rid)
-            writer.add(rid, channels, meta)
+                    channels["kinematics"], meta["kinematics_columns"].split(), kin_ref, base / row["kinematics"], rid)
+            if cfg.segment_s is None:
+                writer.add(rid, channels, meta)
+                continue
+            for seg_id, seg_channels, seg_meta in split_segments(rid, channels, meta, float(cfg.segment_s), str(index_path)):
+                writer.add(seg_id, seg_channels, seg_meta)
     return Path(out_path)
 
 
+SEGMENT_STREAMS = {"time": ("force",), "imu_time": ("imu_left", "imu_right"), "kin_time": ("kinematics",), "frame_time": ("frames",)}
+
+
+def split_segments(rid: str, channels: dict[str, np.ndarray], meta: dict[str, Any], segment_s: float,
+                   source: str) -> list[tuple[str, dict[str, np.ndarray], dict[str, Any]]]:
+    """A recording's streams (each on its own clock from 0 s) cut into contiguous segments
+    [k S, (k + 1) S) s: ids ``<rid>-seg<k>``, each stream's samples of the window with its clock
+    from the window's start, the metadata with ``source_recording``, ``segment``, ``segment_start_s``
+    and the segment's ``duration_s``. The last segment is kept when it spans at least half of S."""
+    stray = set(channels) - set(SEGMENT_STREAMS) - {c for cs in SEGMENT_STREAMS.values() for c in cs}
+    if stray:
+        raise ValueError(f"split_segments: channels {sorted(stray)} have no clock in SEGMENT_STREAMS")
+    duration = float(meta["duration_s"])
+    n_full = int(np.floor(duration / segment_s + 1e-9))
+    n = n_full + int(duration - n_full * segment_s >= 0.5 * segment_s - 1e-9)
+    if n == 0:
+        raise DataValidationError(source, f"recording of {duration:.2f} s is shorter than half a segment "
+                                          f"(importer.settings.segment_s {segment_s:g})", rid, "segment_s")
+    if n * segment_s < duration - 1e-9:
+        log.info("recording %s: %d segments of %g s; the last %.2f s (under half a segment) left out", rid, n, segment_s,
+                 duration - n * segment_s)
+    out = []
+    for k in range(n):
+        lo, hi = k * segment_s, min((k + 1) * segment_s, duration)
+        seg: dict[str, np.ndarray] = {}
+        for clock, streams in SEGMENT_STREAMS.items():
+            if clock not in channels:
+                continue
+            t = channels[clock]
+            keep = (t >= lo - 1e-9) & (t < hi - 1e-9)
+            if int(keep.sum()) < 2:
+                raise DataValidationError(source, f"segment {k} ({lo:g}-{hi:g} s) holds {int(keep.sum())} sample(s) of '{clock}': "
+                                                  "raise importer.settings.segment_s", rid, "segment_s")
+            seg[clock] = t[keep] - lo
+            for name in streams:
+                if name in channels:
+                    seg[name] = np.ascontiguousarray(channels[name][keep])
+        out.append((f"{rid}-seg{k:02d}", seg, {**meta, "duration_s": hi - lo, "source_recording": rid, "segment": k,
+                                                "segment_start_s": lo}))
+    return out
+
+
+def capped_frame_hw(source_hw: tuple[int, int], max_side: int | None, told: set[tuple] | None = None) -> tuple[int, int] | None:
+    """The (H, W) frames of recorded size ``source_hw`` are stored at when no frame_size is set: None
+    (as recorded) when the longer side is within ``max_side``, else scaled down to it with the aspect
+    kept. Logged once per distinct size of an import (``told``)."""
+    h, w = source_hw
+    out = None
+    if max_side is not None and max(h, w) > int(max_side):
+        s = int(max_side) / max(h, w)
+        out = (max(1, int(round(h * s))), max(1, int(round(w * s))))
+    if told is not None and (source_hw, out) not in told:
+        told.add((source_hw, out))
+        if out is None:
+            log.info("frames of %d x %d px stored at their recorded size (importer.settings.max_frame_side: %s)", h, w, max_side)
+        else:
+            log.info("frames of %d x %d px stored at %d x %d: the longer side capped at importer.settings.max_frame_side=%d "
+                     "(frame_size: [H, W] sets a size; max_frame_side: null keeps the recorded one)", h, w, out[0], out[1], int(max_side))
+    return out
+
+
 def _recording(index_csv: Path, row: dict[str, str], cfg: PalpationImportConfig,
-               reference: bool = False) -> tuple[str, dict[str, np.ndarray], dict[str, Any]]:
-    """One recording's channels and metadata; ``reference`` (frame encoding video_ref): the frames
-    are a zero-copy placeholder of the video's frame count and fitted shape (the store keeps no pixels)."""
-    base, rid = index_csv.parent, row["recording_id"]
+               reference: bool = False, base: Path | None = None) -> tuple[str, dict[str, np.ndarray], dict[str, Any]]:
+    """One recording's channels and metadata (paths relative to ``base``, default the index's folder);
+    ``reference`` (frame encoding video_ref): the frames are a zero-copy placeholder of the video's
+    frame count and fitted shape (the store keeps no pixels)."""
+    base, rid = (index_csv.parent if base is None else base), row["recording_id"]
     t_f, force, axes, targets = read_force(base / row["force"], cfg, rid)
     channels: dict[str, np.ndarray] = {"time": t_f - t_f[0], "force": force.astype(np.float32)}
     durations = {"force": _duration(t_f)}

@@ -11,7 +11,7 @@ import os
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +51,7 @@ class Sequence:
     youngs_modulus: float
     targets: np.ndarray
     kinematics: np.ndarray | None = None
+    samples: dict[str, tuple[int, int]] = field(default_factory=dict)   # stream -> (samples within the common duration, recorded)
 
 
 def store_digest(store: RecordingStore) -> str:
@@ -98,7 +99,33 @@ def load_sequence(store: RecordingStore, rec_id: str, spec: SequenceSpec, with_f
         # fine-tuned encoder see
         frames = np.rint(resampled * 255.0).astype(np.uint8)
     ym = float(row["youngs_modulus_kpa"]) if row.get("youngs_modulus_kpa") is not None else float("nan")
-    return Sequence(rec_id, frames, imu, ym, targets, kin)
+    samples = {k: (int(np.count_nonzero(v < duration - 1e-9)), len(v)) for k, v in t0.items()}
+    return Sequence(rec_id, frames, imu, ym, targets, kin, samples)
+
+
+_TOLD: set[tuple] = set()   # (store, rate) pairs whose resampling was reported in this process
+
+
+def report_resampling(seqs: list[Sequence], rate_hz: float, store_path: str) -> str:
+    """How many samples of each stream the resampling to ``rate_hz`` uses (those within each
+    recording's common duration, its shortest stream; the Fourier method uses every one of them) of
+    how many were recorded: logged at INFO once per store and rate in a process when any stream
+    loses samples past the common duration, else at DEBUG. Returns the sentence."""
+    used: dict[str, list[int]] = {}
+    for q in seqs:
+        for k, (u, n) in q.samples.items():
+            tot = used.setdefault(k, [0, 0, 0])
+            tot[0], tot[1], tot[2] = tot[0] + u, tot[1] + n, tot[2] + int(u < n)
+    if not used:
+        return ""
+    parts = [f"{k} {u:,} of {n:,}" + (f" ({r} recording{'s' if r != 1 else ''} cut)" if r else "") for k, (u, n, r) in used.items()]
+    text = (f"resampling {len(seqs)} recordings to {rate_hz:g} Hz over each one's common duration (its shortest stream) uses "
+            + ", ".join(parts) + " samples; the rest lie past the shortest stream")
+    dropped = any(u < n for u, n, _ in used.values())
+    if (store_path, rate_hz) not in _TOLD:
+        _TOLD.add((store_path, rate_hz))
+        log.log(logging.INFO if dropped else logging.DEBUG, "%s", text)
+    return text
 
 
 class FeatureCache:

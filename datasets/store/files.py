@@ -91,16 +91,18 @@ def compose_id(fields: dict, id_format: str | None, default_format: str, key_gro
     return "-".join([default_format.format(**fields), *extra])
 
 
-def read_index(index_csv: str | Path, columns: Sequence[str]):
+def read_index(index_csv: str | Path, columns: Sequence[str], example: str = ""):
     """An importer's index CSV as a DataFrame of strings (blank cells stay ''), refused with the file
-    and field named when it is missing or lacks one of ``columns``."""
+    and field named when it is missing or lacks one of ``columns`` (with ``example``, an index the
+    importer reads, in the message)."""
     import pandas as pd
 
     index_csv = Path(index_csv)
+    tail = f"; an index the importer reads:\n{example}" if example else ""
     if not index_csv.exists():
-        raise DataValidationError(str(index_csv), "index file does not exist")
+        raise DataValidationError(str(index_csv), "index file does not exist" + tail)
     index = pd.read_csv(index_csv, dtype=str, keep_default_na=False)
     for col in columns:
         if col not in index.columns:
-            raise DataValidationError(str(index_csv), f"index has no column '{col}'; columns: {list(index.columns)}", field=col)
+            raise DataValidationError(str(index_csv), f"index has no column '{col}'; columns: {list(index.columns)}" + tail, field=col)
     return index

@@ -304,6 +304,32 @@ def decode_source_frames(path: Path, rec_id: str, fit: Callable[[np.ndarray], np
     return frames
 
 
+def source_frame_hw(path: Path, rec_id: str, exclude: Sequence[str] | None = None) -> tuple[int, int]:
+    """(H, W) of the first frame of a lab's video (a video file, or a folder of images sorted by name,
+    ``exclude`` globs left out), decoding that frame only; failures as ``decode_source_frames``'."""
+    if path.is_dir():
+        try:
+            files = [f for f in select_files([str(path / "*")], exclude) if f.suffix.lower() in IMAGE_SUFFIXES]
+        except FileNotFoundError:
+            files = []
+        if not files:
+            raise DataValidationError(str(path), f"folder has no image files ({', '.join(IMAGE_SUFFIXES)})", rec_id, "video")
+        img = cv2.imread(str(files[0]), cv2.IMREAD_COLOR)
+        if img is None:
+            raise DataValidationError(str(files[0]), "unreadable image", rec_id, "video")
+        return int(img.shape[0]), int(img.shape[1])
+    if not path.exists():
+        raise DataValidationError(str(path), "video file does not exist", rec_id, "video")
+    cap = cv2.VideoCapture(str(path))
+    try:
+        ok, img = cap.read() if cap.isOpened() else (False, None)
+    finally:
+        cap.release()
+    if not ok:
+        raise DataValidationError(str(path), "no frame could be decoded (unreadable or empty video)", rec_id, "video")
+    return int(img.shape[0]), int(img.shape[1])
+
+
 def scan_video(path: Path, rec_id: str, fit: Callable[[np.ndarray], np.ndarray]) -> tuple[int, tuple[int, ...]]:
     """(frame count, fitted frame shape) of a video file, every frame decoded once and dropped (the
     memory of one frame: what a ``video_ref`` import needs). Failures, and frames of different

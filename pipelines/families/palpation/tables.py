@@ -30,6 +30,31 @@ STATS_NOTE = ("Marks (*): p < 0.05 against the reference model in a paired t-tes
               "cell is significant; no sphericity correction is applied.")
 
 
+def in_data_order(found: set[str], known: tuple[str, ...] | list[str]) -> list[str]:
+    """The labels the data has: the simulator's in its order, then any others (an imported set's own
+    task / tissue names) sorted. A simulator label the data lacks gets no row or column."""
+    return [k for k in known if k in found] + sorted(found - set(known))
+
+
+def metric_cells(runs: list[FoldRun], axis: str) -> tuple[list[str], list[str]]:
+    """The (tasks, tissues) of the per-cell metrics ``<rmse|r2>_<axis>.<task>.<tissue>`` of ``runs``
+    (labels hold no '.': the importer refuses them)."""
+    tasks, tissues = set(), set()
+    for r in runs:
+        for key in r.metrics:
+            for metric in ("rmse", "r2"):
+                head = f"{metric}_{axis}."
+                if key.startswith(head) and key.count(".") == 2:
+                    task, tissue = key[len(head):].split(".")
+                    tasks.add(task)
+                    tissues.add(tissue)
+    return in_data_order(tasks, TASKS), in_data_order(tissues, list(TISSUES))
+
+
+def r2_columns(tissues: list[str]) -> dict[str, str]:
+    return {f"R2 {t}": f"R² {t}" for t in tissues}
+
+
 NEAR_ZERO_VAR = 0.01                 # a fold's test target variance below 1 % of the pooled variance: its R² is unstable
 
 
@@ -125,12 +150,13 @@ def fold_table(runs: list[FoldRun], reference: str, axis: str = "fz", digits: in
     """Rows (task, variant); columns RMSE and R² per tissue, 'mean ± SD' over folds with marks and
     the pooled out-of-fold value in brackets. Skipped variants have no rows (the footnote names them)."""
     variants = list(dict.fromkeys(r.variant for r in runs if not r.skipped))
+    tasks, tissues = metric_cells(runs, axis)
     rows = []
-    for task in TASKS:
+    for task in tasks:
         for v in variants:
-            row = {"task": TASK_NAMES[task], "model": v}
+            row = {"task": TASK_NAMES.get(task, task), "model": v}
             for metric in ("rmse", "r2"):
-                for tissue in TISSUES:
+                for tissue in tissues:
                     key = f"{metric}_{axis}.{task}.{tissue}"
                     df = _values(runs, key)
                     if df.empty or v not in set(df["variant"]):
@@ -146,7 +172,7 @@ def fold_table(runs: list[FoldRun], reference: str, axis: str = "fz", digits: in
                             cell += mark(cmp.p) if cmp else ""
                     row[f"{metric.upper()} {tissue}"] = cell
             rows.append(row)
-    return pd.DataFrame(rows).rename(columns={c: c.replace("R2", "R²") for c in ["R2 " + t for t in TISSUES]})
+    return pd.DataFrame(rows).rename(columns=r2_columns(tissues))
 
 
 TABLE4_ROWS = [("Fz baseline", "fz_baseline", "fz"), ("Fz unseen tissue", "fz_unseen_tissue", "fz"),
@@ -303,15 +329,18 @@ def recording_table(runs: list[FoldRun], baseline: str, rows_spec: list[tuple[st
     base = frames.get(baseline)
     compared = [v for _, v, a in rows_spec if a == "fz" and v != baseline and v in frames]
     out = []
-    for task in TASKS:
+    every = pd.concat(list(frames.values()), ignore_index=True) if frames else pd.DataFrame(columns=["task", "tissue"])
+    tasks = in_data_order({str(t) for t in every["task"]}, TASKS)
+    tissues = in_data_order({str(t) for t in every["tissue"]}, list(TISSUES))
+    for task in tasks:
         for label, variant, axis in rows_spec:
             if variant not in frames:
                 continue
             f = frames[variant]
             f = f[(f["axis"] == axis) & (f["task"] == task)]
-            row = {"task": TASK_NAMES[task], "prediction": label}
+            row = {"task": TASK_NAMES.get(task, task), "prediction": label}
             for metric in ("rmse", "r2"):
-                for tissue in TISSUES:
+                for tissue in tissues:
                     g = f[f["tissue"] == tissue]
                     if g.empty:
                         row[f"{metric.upper()} {tissue}"] = "-"
@@ -325,7 +354,7 @@ def recording_table(runs: list[FoldRun], baseline: str, rows_spec: list[tuple[st
                         cell += mark(min(1.0, p * max(1, len(compared))) if p == p else p)
                     row[f"{metric.upper()} {tissue}"] = cell
             out.append(row)
-    return pd.DataFrame(out).rename(columns={c: c.replace("R2", "R²") for c in ["R2 " + t for t in TISSUES]})
+    return pd.DataFrame(out).rename(columns=r2_columns(tissues))
 
 
 def _write_with_summary(df: pd.DataFrame, runs: list[FoldRun], settings: TableSettings, stem: Path, title: str, footnote: str,
