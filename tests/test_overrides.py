@@ -27,10 +27,39 @@ def test_apply_overrides_replaces_a_dict_by_a_list_and_merges_the_rest():
 def test_cli_rewrite_only_touches_lists_given_for_dict_nodes():
     argv = ["train.py", *PALPATION, "model.inputs=[video,kinematics]", "dataset.report_experiments=[x]", "size=smoke"]
     out = rewrite_list_overrides(argv, CONF, "train")
-    assert out == ["train.py", *PALPATION, "~model.inputs", "+model.inputs=[video,kinematics]", "dataset.report_experiments=[x]", "size=smoke"]
+    flags = ["model.inputs.video=true", "model.inputs.imu=false", "model.inputs.modulus=false", "model.inputs.kinematics=true"]
+    assert out == ["train.py", *PALPATION, *flags, "dataset.report_experiments=[x]", "size=smoke"]   # a dict of flags: its flags
     cfg = compose_cfg("train", out[1:])
-    assert list(cfg.model.inputs) == ["video", "kinematics"] and list(cfg.dataset.report_experiments) == ["x"]
+    assert dict(cfg.model.inputs) == {"video": True, "imu": False, "modulus": False, "kinematics": True, "grey": 0, "only": None}
+    assert list(cfg.dataset.report_experiments) == ["x"]
+    # a name that is not one of the node's flags: the list replaces the node, as Hydra's ~key +key=[...]
+    odd = rewrite_list_overrides(["train.py", *PALPATION, "model.inputs=[video,sound]"], CONF, "train")
+    assert odd == ["train.py", *PALPATION, "~model.inputs", "+model.inputs=[video,sound]"]
     # nothing to rewrite, or overrides that do not compose (a sweep): argv unchanged, Hydra reports the rest itself
     assert rewrite_list_overrides(["train.py", *PALPATION], CONF, "train") == ["train.py", *PALPATION]
     sweep = ["train.py", "-m", *PALPATION, "model.lr=1e-3,1e-4", "model.inputs=[video]"]
     assert rewrite_list_overrides(sweep, CONF, "train") == sweep
+
+
+def test_a_variants_flag_override_edits_a_node_given_as_a_list():
+    """The ablation's variants switch inputs off by flag (model.inputs.imu=false): on a node given as a
+    list the flag removes (false) or adds (true) the name; on the command line a list of flag names
+    sets the flags, so each variant of the palpation ablation composes with the list form."""
+    from pipelines.fold_loop import with_overrides
+
+    cfg = OmegaConf.create({"model": {"inputs": ["video", "imu"]}})
+    assert list(apply_overrides(cfg, ["model.inputs.imu=false"]).model.inputs) == ["video"]
+    assert list(apply_overrides(cfg, ["model.inputs.modulus=false"]).model.inputs) == ["video", "imu"]
+    assert list(apply_overrides(cfg, ["model.inputs.kinematics=true"]).model.inputs) == ["video", "imu", "kinematics"]
+    assert list(apply_overrides(cfg, ["model.inputs.video=true"]).model.inputs) == ["imu", "video"]
+    assert list(apply_overrides(cfg, ["model.inputs.only=[video]"]).model.inputs) == ["video"]
+    # on the command line the list sets the flags, so every variant of the ablation composes with it
+    from datasets.palpation.datamodule import inputs_from_config
+
+    argv = rewrite_list_overrides(["train.py", "experiment=palpation_table3", "model.inputs=[video,imu]"], CONF, "train")
+    composed = compose_cfg("train", argv[1:])
+    got = {name: inputs_from_config(with_overrides(composed, tuple(v.overrides or ())).model.inputs)
+           for name, v in composed.protocol.variants.items()}
+    assert (got["all"].video, got["all"].imu, got["all"].modulus) == (True, True, False)
+    assert (got["video_only"].video, got["video_only"].imu) == (True, False)
+    assert (got["Ridge-IMU"].video, got["Ridge-IMU"].imu) == (False, True) and got["Ridge-Grey8"].grey == 8

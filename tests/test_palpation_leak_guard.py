@@ -72,7 +72,8 @@ def test_an_imu_column_that_is_a_target_is_refused(tmp_path):
 
 def test_the_readme_input_subset_form_composes_as_written():
     """README: ``python train.py dataset=palpation model=palpation/visual_inertial dataset.store=...
-    model.inputs=[kinematics]``; train.py rewrites the argv (``~model.inputs +model.inputs=[...]``) before Hydra."""
+    model.inputs=[kinematics]``; train.py rewrites the argv before Hydra (a list of the node's flags sets them:
+    ``model.inputs.video=false ... model.inputs.kinematics=true``)."""
     from hydra.utils import instantiate
 
     from pipelines.overrides import rewrite_list_overrides
@@ -81,7 +82,8 @@ def test_the_readme_input_subset_form_composes_as_written():
     for given, used in ((["model.inputs=[kinematics]"], ("kinematics",)), (["model.inputs=[video,kinematics]"], ("video", "kinematics"))):
         argv = ["train.py", "dataset=palpation", "model=palpation/visual_inertial", "dataset.store=data/palpation_imported.h5", *given]
         rewritten = rewrite_list_overrides(argv, ROOT / "conf", "train")
-        assert rewritten[-2:] == ["~model.inputs", f"+{given[0]}"]
+        flags = [a for a in rewritten if a.startswith("model.inputs.")]
+        assert {a.split("=")[0].split(".")[-1] for a in flags if a.endswith("=true")} == set(used) and given[0] not in rewritten
         cfg = compose_cfg("train", rewritten[1:])
         assert instantiate(cfg.datamodule.inputs).used == used, given
         assert cfg.dataset.store == "data/palpation_imported.h5"

@@ -436,3 +436,26 @@ def test_tables_for_a_custom_perforation_experiment_by_name(tmp_path):
     assert "Risk level 2" in (out / "table1_cross_validation.md").read_text() and "my_cutting_lab" in (out / "model_comparison.md").read_text()
     with pytest.raises(ValueError, match="no completed experiment 'nope'.*my_cutting_lab"):
         perforation_tables_from_runs(compose_cfg("evaluate", ["dataset=perforation", "mode=tables", "name=nope", *common]))
+
+
+def test_headerless_column_names_and_a_truncated_last_line(tmp_path, caplog):
+    """A headerless trace maps its columns by the names ``column_names`` gives; a last line cut off
+    mid-row (no line end) is refused with its line number (CR LF counted as one line), or dropped with
+    a warning under ``allow_truncated_last_line``."""
+    t, f, x, _ = squeezes(3)
+    rows = [f"{a:.6f},{b:.6f},{c:.6f}" for a, b, c in zip(t, f, x, strict=True)]
+    path = tmp_path / "O1_7.csv"
+    path.write_bytes(("\r\n".join(rows) + "\r\n").encode())
+    named = cfg(header=False, column_names=["t", "fz", "jaw"], columns={"time": "t", "force": "fz", "depth": "jaw"})
+    store = open_store(import_demonstrations([path], tmp_path / "n.h5", named))
+    np.testing.assert_allclose(store.read("O1-D007", "force"), f, atol=1e-6)
+    cut = tmp_path / "O1_8.csv"
+    cut.write_bytes(("\r\n".join(rows) + "\r\n" + "9.9,0.1").encode())
+    with pytest.raises(DataValidationError, match=f"line {len(rows) + 1}") as err:
+        import_demonstrations([cut], tmp_path / "c.h5", named)
+    assert "allow_truncated_last_line" in str(err.value) and not (tmp_path / "c.h5").exists()
+    allowed = cfg(header=False, column_names=["t", "fz", "jaw"], columns={"time": "t", "force": "fz", "depth": "jaw"},
+                  allow_truncated_last_line=True)
+    with caplog.at_level("WARNING"):
+        kept = open_store(import_demonstrations([cut], tmp_path / "a.h5", allowed))
+    assert len(kept.read("O1-D008", "force")) == len(rows) and "truncated" in caplog.text.lower()

@@ -11,6 +11,8 @@ settings:
   header: true                  # false: columns are 0-based indices
   comment: "#"                  # lines starting with it are skipped (blank lines always are); null keeps every line
   strip_trailing: ""            # characters stripped from the end of every line, e.g. "\\" for a logger's trailing backslash
+  column_names: null            # a headerless file's column names, e.g. [t, fz, jaw]: columns below then map them by name
+  allow_truncated_last_line: false   # a cut-off last line (no line end, too few fields) is refused with its line number; true: dropped, warned
   time_format: s                # s | ms | us, or a strftime pattern (text)
   force_scale: 1.0              # factor to N
   depth_scale: 1.0              # factor to depth_unit

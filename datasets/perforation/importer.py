@@ -164,6 +164,8 @@ class PerforationImportConfig:
     header: bool = True
     comment: str | None = "#"     # lines starting with it are skipped; null keeps every line
     strip_trailing: str = ""      # characters stripped from the end of every line (e.g. a trailing backslash)
+    column_names: list[str] | None = None   # names of a headerless file's columns (``columns`` then maps them by name)
+    allow_truncated_last_line: bool = False  # a cut-off last line (no line end, too few fields): refused with its line number, or dropped (warned)
     time_format: str = "s"        # s | ms | us, or a strftime pattern (text only)
     force_scale: float = 1.0      # multiply to get N
     depth_scale: float = 1.0      # multiply to get the displacement unit below
@@ -199,7 +201,9 @@ class PerforationImportConfig:
 
     @property
     def text(self) -> TextFormat:
-        return TextFormat(self.delimiter, self.header, self.comment, self.strip_trailing or "")
+        return TextFormat(self.delimiter, self.header, self.comment, self.strip_trailing or "",
+                          column_names=tuple(self.column_names) if self.column_names else None,
+                          allow_truncated_last_line=bool(self.allow_truncated_last_line))
 
 
 def detect_events(force_N: np.ndarray, depth: np.ndarray | None, sample_rate_hz: float, det: DropDetection,

@@ -18,7 +18,8 @@ dropout: 0.5               # on the projected video features; chosen on the vali
 # any non-empty subset of video / imu / kinematics / modulus; grey: side of the down-sampled grey frames (pixel baseline);
 # only: a list that replaces the flags, e.g. model.inputs.only=[kinematics] or model.inputs.only=[video,kinematics];
 # a plain list in place of this node is read too (datasets.palpation.datamodule.inputs_from_config): on the command
-# line '~model.inputs' '+model.inputs=[video,kinematics]' (Hydra does not assign a list to a dict node in one override)
+# line train.py turns model.inputs=[video,kinematics] into these flags (video, kinematics true; imu, modulus false), so an
+# ablation's variant flags (model.inputs.imu=false) compose with it (pipelines/overrides.py)
 inputs: {video: true, imu: true, modulus: true, kinematics: false, grey: 0, only: null}
 estimator:                 # a trivial baseline instead of the network (models/palpation/baselines.py), run by
   kind: null               # the same fold loop and metrics: null (the network) | mean | ridge_imu | ridge_kinematics | ridge_grey
