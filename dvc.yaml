@@ -27,11 +27,13 @@ stages:
   # cross-validation over trials (LSTM and tuned threshold) is in the studies pipeline (studies/dvc.yaml).
   # The networks and the trivial baselines, two experiments at a time on the 2 cores (torch on one thread each;
   # xargs -P 2: the stage fails when one of them does), the longest first so that neither core idles at the end
-  # (the 500 ms LSTM on one core while the others follow on the other).
+  # (the 500 ms LSTM on one core while the others follow on the other). The six estimator baselines (seconds of work
+  # each) run one after another in one process, a Hydra multirun (-m experiment=a,b,...: a job's files and run are those
+  # of its single run, pipelines/job_key.py), so they pay Python's ~12 s start-up once.
   train_scleral:
     cmd: >-
-      sh -c 'printf "%s\n" scleral_lstm_h500 scleral_lstm_h250 scleral_oracle_h500 scleral_rnn_h500 scleral_kalman_h500 scleral_threshold_h500 scleral_threshold_tuned_h500 scleral_extrapolation_h500 scleral_threshold_tuned_h250 scleral_extrapolation_h250 |
-      xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
+      sh -c 'printf "%s\n" scleral_lstm_h500 scleral_lstm_h250 scleral_oracle_h500 scleral_rnn_h500 scleral_kalman_h500,scleral_threshold_h500,scleral_threshold_tuned_h500,scleral_extrapolation_h500,scleral_threshold_tuned_h250,scleral_extrapolation_h250 |
+      xargs -P 2 -I{} python train.py -m experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
     deps:
       - data/scleral_${size}.h5
       - train.py
@@ -358,37 +360,43 @@ stages:
       - data/suture_${size}.h5
       - data/suture_${size}.manifest.csv
 
+  # Tables 1-2's networks in two processes side by side (torch on one thread each): the encoder, the proposed network,
+  # comparison network 1 and the baselines (suture_table1) beside comparison network 3 (suture_comparison3, the same folds)
   train_suture:
-    foreach:
-      - suture_table1
-    do:
-      cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
-      deps:
-        - data/suture_${size}.h5
-        - train.py
-        - datasets
-        - models
-        - pipelines
-        - conf/train.yaml
-        - conf/dataset
-        - conf/model
-        - conf/protocol
-        - conf/trainer
-        - conf/callbacks
-        - conf/experiment/base
-        - conf/experiment/${item}.yaml
-      params:
-        - size
-      outs:
-        - checkpoints/${item}
-        - reports/${item}
-      metrics:
-        - reports/metrics/${item}.json
+    cmd: >-
+      sh -c 'printf "%s\n" suture_table1 suture_comparison3 |
+      xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
+    deps:
+      - data/suture_${size}.h5
+      - train.py
+      - datasets
+      - models
+      - pipelines
+      - conf/train.yaml
+      - conf/dataset
+      - conf/model
+      - conf/protocol
+      - conf/trainer
+      - conf/callbacks
+      - conf/experiment/base
+      - conf/experiment/suture_table1.yaml
+      - conf/experiment/suture_comparison3.yaml
+    params:
+      - size
+    outs:
+      - checkpoints/suture_table1
+      - reports/suture_table1
+      - checkpoints/suture_comparison3
+      - reports/suture_comparison3
+    metrics:
+      - reports/metrics/suture_table1.json
+      - reports/metrics/suture_comparison3.json
 
   suture_tables:
     cmd: python evaluate.py dataset=suture mode=tables size=${size}
     deps:
       - reports/metrics/suture_table1.json
+      - reports/metrics/suture_comparison3.json
       - evaluate.py
       - pipelines/families/suture
       - pipelines/statistics.py

@@ -40,4 +40,4 @@ hydra:
     dir: outputs/${name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}
+    subdir: ${hydra.job.num}-${name}   # the name too: two multiruns started in the same second write apart

@@ -17,9 +17,19 @@ from omegaconf import OmegaConf
 MAX_LEN = 120  # characters of the overrides part before it is shortened (file-name limits)
 
 
+BASIC_SWEEPER = "hydra._internal.core_plugins.basic_sweeper.BasicSweeper"
+BASIC_LAUNCHER = "hydra._internal.core_plugins.basic_launcher.BasicLauncher"
+
+
 def sweep_overrides() -> str | None:
-    """The job's ``override_dirname`` in a Hydra multirun (its job number when it has none), else None."""
+    """The job's ``override_dirname`` in a Hydra multirun (its job number when it has none), else None.
+    A multirun of the basic sweeper and launcher (the jobs one after another in this process, swept
+    on the command line) keys a job by the overrides it sweeps only (``swept_part``): the ones every
+    job shares are a single run's, so ``-m experiment=a,b size=default`` writes ``checkpoints/a/``
+    and ``checkpoints/b/`` as two single runs would."""
     try:
+        import sys
+
         from hydra.core.hydra_config import HydraConfig
 
         if not HydraConfig.initialized():
@@ -27,9 +37,36 @@ def sweep_overrides() -> str | None:
         hc = HydraConfig.get()
         if "MULTIRUN" not in str(hc.mode):
             return None
-        return str(hc.job.override_dirname or f"job{hc.job.num}")
+        dirname = str(hc.job.override_dirname or "")
+        if str(hc.sweeper.get("_target_", "")) == BASIC_SWEEPER and str(hc.launcher.get("_target_", "")) == BASIC_LAUNCHER:
+            part = swept_part(dirname, sys.argv[1:])
+            if part is not None:
+                return part or None
+        return dirname or f"job{hc.job.num}"
     except (ImportError, ValueError, AttributeError):
         return None
+
+
+def swept_part(override_dirname: str, argv: list[str]) -> str | None:
+    """The items of ``override_dirname`` whose key the command line ``argv`` sweeps (a value list,
+    range, glob or choice), without ``experiment`` (the job's name says it); '' when the only swept
+    key is ``experiment`` or nothing is swept (a multirun of one job: a single run); None when
+    ``argv`` does not parse or sweeps only keys the job's dirname leaves out (then the whole dirname
+    keys the job, as before)."""
+    try:
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        parsed = OverridesParser.create().parse_overrides([a for a in argv if "=" in a and not a.startswith("-")])
+    except Exception:  # noqa: BLE001 - an unparsable command line keeps the whole dirname
+        return None
+    swept = {o.key_or_group.lstrip("+~") for o in parsed if o.is_sweep_override()}
+    if not swept:
+        return ""
+    items = split_overrides(override_dirname) if override_dirname else []
+    kept = [i for i in items if i.lstrip("+~").partition("=")[0] in swept - {"experiment"}]
+    if not kept and "experiment" not in swept:
+        return None
+    return ",".join(kept)
 
 
 def job_key(name: str, overrides: str | None = None) -> str:

@@ -331,6 +331,54 @@ class ExperimentRuns:
     folds: list
 
 
+def fold_results(exp: ExperimentRuns) -> list[tuple[str, dict[str, float]]]:
+    """(fold name, metrics) of every completed fold run of ``exp``."""
+    return [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics)) for c in exp.folds]
+
+
+def joined_fold_results(host: ExperimentRuns, guests: list[ExperimentRuns]) -> list[tuple[str, dict[str, float]]]:
+    """The host's (fold, metrics) with the metrics of each guest's run of the same fold added: one
+    experiment split into parts that train side by side (the same protocol and folds, other stages;
+    ``dataset.report_joined``). The fold's own facts (frame counts) must agree and its convergence
+    counts add up; a fold a guest lacks, or a method metric two parts both report, is an error."""
+    out = fold_results(host)
+    for guest in guests:
+        theirs = dict(fold_results(guest))
+        missing = [f for f, _ in out if f not in theirs]
+        if missing:
+            raise ValueError(f"experiment {guest.name} (joined to {host.name}) has no completed fold {missing[:3]}: run it to the end")
+        for fold, metrics in out:
+            other = theirs[fold]
+            common = set(metrics) & set(other) - {"epoch"}
+            counts = {k for k in common if k.startswith("convergence.n_")}     # per-stage counts of the fold: summed
+            clash = sorted(k for k in common - counts if not (metrics[k] == other[k] or (metrics[k] != metrics[k] and other[k] != other[k])))
+            if clash:
+                raise ValueError(f"experiments {host.name} and {guest.name} both report {clash[:3]} in fold {fold} with other "
+                                 "values: joined parts must run different stages on the same data")
+            metrics.update({k: metrics[k] + other[k] for k in counts})
+            metrics.update({k: v for k, v in other.items() if k not in metrics})
+    return out
+
+
+def joined_experiments(cfg: DictConfig, experiments: list[ExperimentRuns]) -> list[tuple[ExperimentRuns, list[ExperimentRuns]]]:
+    """``experiments`` as (host, its joined parts) per ``cfg.dataset.report_joined`` ({host: [part, ...]}):
+    a part is not reported on its own; a part without a completed run leaves its rows out of the
+    host's tables (warned, naming the command that runs it)."""
+    joined = {str(k): [str(v) for v in vs] for k, vs in (cfg.dataset.get("report_joined") or {}).items()}
+    by_name = {e.name: e for e in experiments}
+    parts = {p for ps in joined.values() for p in ps}
+    out = []
+    for e in experiments:
+        if e.name in parts:
+            continue
+        for p in joined.get(e.name, []):
+            if p not in by_name:
+                log.warning("experiment %s is reported with %s, which has no completed run: its rows are left out "
+                            "(python train.py experiment=%s)", e.name, p, p)
+        out.append((e, [by_name[p] for p in joined.get(e.name, []) if p in by_name]))
+    return out
+
+
 PROVENANCE_DIR = "provenance"   # beside the report folders: the run ids and commits a folder's tables came from
 
 

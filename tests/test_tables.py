@@ -64,3 +64,34 @@ def test_tables_read_the_recipe_run_not_a_sweep_job(tmp_path):
     tracker.complete(legacy)
     latest = latest_parent_runs(tracker, None)
     assert {k: r.info.run_id for k, r in latest.items()} == {"exp_a": own, "exp_b": legacy}
+
+
+def test_a_split_experiments_parts_join_fold_by_fold():
+    """report_joined: the parts of one experiment trained side by side (other stages, the same folds)
+    give the host's folds their metrics; a part that lacks a fold or reports a host's metric is refused;
+    a part is not reported alone; an absent part leaves the host as it is."""
+    from types import SimpleNamespace
+
+    from omegaconf import OmegaConf
+
+    from pipelines.tracking import ExperimentRuns, joined_experiments, joined_fold_results
+
+    def exp(name, folds):
+        runs = [SimpleNamespace(data=SimpleNamespace(tags={"surgforce.fold": f}, metrics=dict(m)), info=SimpleNamespace(run_name=f))
+                for f, m in folds.items()]
+        return ExperimentRuns(name, None, runs)
+
+    host = exp("t1", {"holdout": {"rmse_proposed": 0.5, "epoch": 3, "n_frames": 10, "convergence.n_still_improving": 1}})
+    part = exp("c3", {"holdout": {"rmse_comparison3": 0.7, "epoch": 9, "n_frames": 10, "convergence.n_still_improving": 1}})
+    cfg = OmegaConf.create({"dataset": {"report_joined": {"t1": ["c3"]}}})
+    pairs = joined_experiments(cfg, [host, part])
+    assert [(h.name, [g.name for g in gs]) for h, gs in pairs] == [("t1", ["c3"])]
+    joined = {"rmse_proposed": 0.5, "epoch": 3, "n_frames": 10, "convergence.n_still_improving": 2, "rmse_comparison3": 0.7}
+    assert joined_fold_results(host, [part]) == [("holdout", joined)]
+    assert [(h.name, gs) for h, gs in joined_experiments(cfg, [host])] == [("t1", [])]
+    with pytest.raises(ValueError, match="both report"):
+        joined_fold_results(host, [exp("c3", {"holdout": {"rmse_proposed": 0.1}})])
+    with pytest.raises(ValueError, match="both report"):
+        joined_fold_results(host, [exp("c3", {"holdout": {"n_frames": 12}})])
+    with pytest.raises(ValueError, match="no completed fold"):
+        joined_fold_results(host, [exp("c3", {"other": {"rmse_comparison3": 0.1}})])

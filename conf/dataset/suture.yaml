@@ -5,6 +5,9 @@ run_name: ${dataset.name}_${model.name}
 store: ${paths.data_dir}/suture_${size}.h5
 simulate_if_missing: true
 report_experiments: [suture_table1]
+# experiments split into parts that train side by side (the same folds, other stages): the tables join each part's fold
+# results to its host's, fold by fold (pipelines/tracking.py joined_fold_results)
+report_joined: {suture_table1: [suture_comparison3]}
 optimize_metric: val/rmse_proposed.mean   # what train.py returns to a sweeper: RMSE (N) on the validation sequences (lower is better)
 
 simulate:

@@ -23,12 +23,13 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from omegaconf import OmegaConf
 
 from pipelines.families.suture.metrics import BASELINES, LABELS, pooled_rmse
 from pipelines.families.suture.plots import plot_error_vs_view
 from pipelines.statistics import best_row, paired_margin
 from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs, named_experiment, write_provenance
+from pipelines.tracking import completed_experiment_runs, joined_experiments, joined_fold_results, named_experiment, write_provenance
 
 log = logging.getLogger(__name__)
 
@@ -206,11 +207,15 @@ def suture_tables_from_runs(cfg) -> list[Path]:
     ``tables.experiments`` into ``<report_dir>/<experiment>/``, or, with ``name=<experiment>``, of
     that one experiment (any completed suture experiment) into its own report folder."""
     cfg, named = named_experiment(cfg)
+    parts = [p for ps in (cfg.dataset.get("report_joined") or {}).values() for p in ps]
+    listed = cfg.tables.get("experiments")
+    if listed is not None and parts:   # the parts of a split experiment are read with it
+        cfg = OmegaConf.merge(cfg, {"tables": {"experiments": list(dict.fromkeys([*listed, *parts]))}})
     tracker, experiments = completed_experiment_runs(cfg)
     out = Path(cfg.paths.report_dir)
     paths: list[Path] = [write_provenance(experiments, out)]
-    for exp in experiments:
-        results = [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics)) for c in exp.folds]
+    for exp, guests in joined_experiments(cfg, experiments):
+        results = joined_fold_results(exp, guests)
         written = write_experiment_tables(exp.name, results, out if named else out / exp.name, list(cfg.dataset.get("table_views", [90, 65, 55, 30])))
         if not written:
             if named:
