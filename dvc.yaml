@@ -388,9 +388,11 @@ stages:
       - reports/suture_table1
       - checkpoints/suture_comparison3
       - reports/suture_comparison3
-    metrics:
       - reports/metrics/suture_table1.json
       - reports/metrics/suture_comparison3.json
+    metrics:
+      - reports/metrics/headline/suture_table1.json
+      - reports/metrics/headline/suture_comparison3.json
 
   suture_tables:
     cmd: python evaluate.py dataset=suture mode=tables size=${size}
