@@ -10,6 +10,7 @@ stages:
       - datasets/simulate.py
       - datasets/plugins.py
       - datasets/seeding.py
+      - datasets/parallel.py
       - datasets/store
       - datasets/scleral/simulator.py
       - datasets/scleral/fbg.py
@@ -416,6 +417,7 @@ stages:
       - datasets/simulate.py
       - datasets/plugins.py
       - datasets/seeding.py
+      - datasets/parallel.py
       - datasets/store
       - datasets/endovascular/actions.py
       - datasets/endovascular/phantom.py
