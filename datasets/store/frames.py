@@ -268,6 +268,25 @@ def read_frames(ds: h5py.Dataset, sl=None, videos: VideoRefReader | None = None)
     return np.stack([decode(b) for b in bufs])
 
 
+def _image_files(folder: Path, rec_id: str, exclude: Sequence[str] | None) -> list[Path]:
+    """The image files of a frame folder, sorted by name, ``exclude`` globs left out; none is an error."""
+    try:
+        files = [f for f in select_files([str(folder / "*")], exclude) if f.suffix.lower() in IMAGE_SUFFIXES]
+    except FileNotFoundError:
+        files = []
+    if not files:
+        raise DataValidationError(str(folder), f"folder has no image files ({', '.join(IMAGE_SUFFIXES)})", rec_id, "video")
+    return files
+
+
+def _read_image(path: Path, rec_id: str) -> np.ndarray:
+    """One BGR image file; an unreadable one is an error naming it."""
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise DataValidationError(str(path), "unreadable image", rec_id, "video")
+    return img
+
+
 def decode_source_frames(path: Path, rec_id: str, fit: Callable[[np.ndarray], np.ndarray],
                          exclude: Sequence[str] | None = None) -> list[np.ndarray]:
     """The frames of a lab's video: a video file (decoded by OpenCV) or a folder of images (sorted by
@@ -275,18 +294,7 @@ def decode_source_frames(path: Path, rec_id: str, fit: Callable[[np.ndarray], np
     Every failure is a ``DataValidationError`` naming the file and recording (field 'video')."""
     frames: list[np.ndarray] = []
     if path.is_dir():
-        try:
-            files = [f for f in select_files([str(path / "*")], exclude) if f.suffix.lower() in IMAGE_SUFFIXES]
-        except FileNotFoundError:
-            files = []
-        if not files:
-            raise DataValidationError(str(path), f"folder has no image files ({', '.join(IMAGE_SUFFIXES)})", rec_id, "video")
-        for f in files:
-            img = cv2.imread(str(f), cv2.IMREAD_COLOR)
-            if img is None:
-                raise DataValidationError(str(f), "unreadable image", rec_id, "video")
-            frames.append(fit(img))
-        return frames
+        return [fit(_read_image(f, rec_id)) for f in _image_files(path, rec_id, exclude)]
     if not path.exists():
         raise DataValidationError(str(path), "video file does not exist", rec_id, "video")
     cap = cv2.VideoCapture(str(path))
@@ -308,15 +316,7 @@ def source_frame_hw(path: Path, rec_id: str, exclude: Sequence[str] | None = Non
     """(H, W) of the first frame of a lab's video (a video file, or a folder of images sorted by name,
     ``exclude`` globs left out), decoding that frame only; failures as ``decode_source_frames``'."""
     if path.is_dir():
-        try:
-            files = [f for f in select_files([str(path / "*")], exclude) if f.suffix.lower() in IMAGE_SUFFIXES]
-        except FileNotFoundError:
-            files = []
-        if not files:
-            raise DataValidationError(str(path), f"folder has no image files ({', '.join(IMAGE_SUFFIXES)})", rec_id, "video")
-        img = cv2.imread(str(files[0]), cv2.IMREAD_COLOR)
-        if img is None:
-            raise DataValidationError(str(files[0]), "unreadable image", rec_id, "video")
+        img = _read_image(_image_files(path, rec_id, exclude)[0], rec_id)
         return int(img.shape[0]), int(img.shape[1])
     if not path.exists():
         raise DataValidationError(str(path), "video file does not exist", rec_id, "video")
