@@ -42,13 +42,13 @@ PORT ?= 5001
 ui: venv
 	exec $(VENV)/bin/mlflow ui --backend-store-uri sqlite:///mlflow.db --port $(PORT) --workers 1
 
-# A tracking server for a team: PostgreSQL backend store + served artifacts under .server/ (pipelines/tracking_server.py);
+# A tracking server for a team: PostgreSQL backend store + served artifacts under .server/ (ops/tracking_server.py);
 # SERVER_ARGS: more mlflow server options, e.g. SERVER_ARGS="--allowed-hosts mlflow.lab,mlflow.lab:5000" for clients using a host name.
 server: venv
-	$(VENV)/bin/python -m pipelines.tracking_server --data .server --host 0.0.0.0 --port 5000 $(SERVER_ARGS)
+	$(VENV)/bin/python -m ops.tracking_server --data .server --host 0.0.0.0 --port 5000 $(SERVER_ARGS)
 
 server-stop: venv
-	$(VENV)/bin/python -m pipelines.tracking_server --data .server --stop
+	$(VENV)/bin/python -m ops.tracking_server --data .server --stop
 
 clean:
 	rm -rf outputs multirun lightning_logs

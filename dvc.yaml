@@ -3,10 +3,12 @@
 # Palpation: simulate_palpation -> train_palpation (Table II, features cached in data/feature_cache) -> palpation_tables
 # Suture: simulate_suture -> train_suture (Tables 1 and 2, traces) -> suture_tables
 # Endovascular: simulate_endovascular -> train_endovascular (offline accuracy) -> endovascular_dagger (BC + DAgger rounds) -> endovascular_navigation (closed loop: Table 1, case III) -> endovascular_tables
+# Docs: docs_results writes the site's results pages (docs/results/, committed to git: cache false) from the report folders above
 stages:
   simulate:
     cmd: python -m datasets.simulate dataset=scleral size=${size}
     deps:
+      - core
       - datasets/simulate.py
       - datasets/plugins.py
       - datasets/seeding.py
@@ -36,6 +38,7 @@ stages:
       sh -c 'printf "%s\n" scleral_lstm_h500 scleral_lstm_h250 scleral_oracle_h500 scleral_rnn_h500 scleral_kalman_h500,scleral_threshold_h500,scleral_threshold_tuned_h500,scleral_extrapolation_h500,scleral_threshold_tuned_h250,scleral_extrapolation_h250 |
       xargs -P 2 -I{} python train.py -m experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
     deps:
+      - core
       - data/scleral_${size}.h5
       - train.py
       - datasets
@@ -107,6 +110,7 @@ stages:
   replay:
     cmd: python evaluate.py mode=replay size=${size} replay.reps=${replay_reps} replay.users=[${replay_users}]
     deps:
+      - core
       - checkpoints/scleral_lstm_h250
       - checkpoints/scleral_lstm_h500
       - reports/scleral_lstm_h500
@@ -130,6 +134,7 @@ stages:
   tables:
     cmd: python evaluate.py mode=tables size=${size}
     deps:
+      - core
       - reports/metrics/scleral_oracle_h500.json
       - reports/metrics/scleral_lstm_h500.json
       - reports/metrics/scleral_lstm_h250.json
@@ -158,7 +163,7 @@ stages:
       - pipelines/statistics.py
       - datasets/scleral
       - pipelines/tables.py
-      - pipelines/tracking.py
+      - pipelines/tracking
       - pipelines/plots.py
       - conf/evaluate.yaml
       - conf/dataset/scleral.yaml
@@ -168,6 +173,7 @@ stages:
   simulate_perforation:
     cmd: python -m datasets.simulate dataset=perforation size=${size}
     deps:
+      - core
       - datasets/simulate.py
       - datasets/plugins.py
       - datasets/seeding.py
@@ -191,6 +197,7 @@ stages:
       sh -c 'printf "%s\n" perforation_table1 perforation_online perforation_svm_contact_depth perforation_force_ratio perforation_oracle_fp perforation_oracle_stiffness |
       xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
     deps:
+      - core
       - data/perforation_${size}.h5
       - train.py
       - datasets
@@ -242,6 +249,7 @@ stages:
   exploration:
     cmd: python evaluate.py dataset=perforation mode=exploration size=${size}
     deps:
+      - core
       - checkpoints/perforation_online
       - checkpoints/perforation_force_ratio
       - evaluate.py
@@ -260,6 +268,7 @@ stages:
   perforation_tables:
     cmd: python evaluate.py dataset=perforation mode=tables size=${size}
     deps:
+      - core
       - reports/metrics/perforation_table1.json
       - reports/metrics/perforation_svm_contact_depth.json
       - reports/metrics/perforation_online.json
@@ -271,7 +280,7 @@ stages:
       - pipelines/families/perforation
       - pipelines/metrics
       - pipelines/tables.py
-      - pipelines/tracking.py
+      - pipelines/tracking
       - pipelines/plots.py
       - conf/evaluate.yaml
       - conf/dataset/perforation.yaml
@@ -281,6 +290,7 @@ stages:
   simulate_palpation:
     cmd: python -m datasets.simulate dataset=palpation size=${size}
     deps:
+      - core
       - datasets/simulate.py
       - datasets/plugins.py
       - datasets/seeding.py
@@ -302,6 +312,7 @@ stages:
   train_palpation:
     cmd: python train.py experiment=palpation_table2 size=${size} trainer.enable_progress_bar=false ${train_overrides}
     deps:
+      - core
       - data/palpation_${size}.h5
       - train.py
       - datasets
@@ -328,6 +339,7 @@ stages:
   palpation_tables:
     cmd: python evaluate.py dataset=palpation mode=tables size=${size}
     deps:
+      - core
       - reports/metrics/palpation_table2.json
       - evaluate.py
       - pipelines/families/palpation
@@ -335,7 +347,7 @@ stages:
       - datasets/palpation/tissue.py
       - pipelines/statistics.py
       - pipelines/tables.py
-      - pipelines/tracking.py
+      - pipelines/tracking
       - pipelines/plots.py
       - conf/evaluate.yaml
       - conf/dataset/palpation.yaml
@@ -345,6 +357,7 @@ stages:
   simulate_suture:
     cmd: python -m datasets.simulate dataset=suture size=${size}
     deps:
+      - core
       - datasets/simulate.py
       - datasets/plugins.py
       - datasets/seeding.py
@@ -368,6 +381,7 @@ stages:
       sh -c 'printf "%s\n" suture_table1 suture_comparison3 |
       xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
     deps:
+      - core
       - data/suture_${size}.h5
       - train.py
       - datasets
@@ -398,13 +412,14 @@ stages:
   suture_tables:
     cmd: python evaluate.py dataset=suture mode=tables size=${size}
     deps:
+      - core
       - reports/metrics/suture_table1.json
       - reports/metrics/suture_comparison3.json
       - evaluate.py
       - pipelines/families/suture
       - pipelines/statistics.py
       - pipelines/tables.py
-      - pipelines/tracking.py
+      - pipelines/tracking
       - pipelines/plots.py
       - conf/evaluate.yaml
       - conf/dataset/suture.yaml
@@ -414,6 +429,7 @@ stages:
   simulate_endovascular:
     cmd: python -m datasets.simulate dataset=endovascular size=${size}
     deps:
+      - core
       - datasets/simulate.py
       - datasets/plugins.py
       - datasets/seeding.py
@@ -442,6 +458,7 @@ stages:
     do:
       cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
       deps:
+        - core
         - data/endovascular_${size}.h5
         - train.py
         - datasets
@@ -467,6 +484,7 @@ stages:
   endovascular_dagger:
     cmd: python evaluate.py dataset=endovascular mode=dagger size=${size} progress=false
     deps:
+      - core
       - data/endovascular_${size}.h5
       - checkpoints/endovascular_table1
       - reports/endovascular_table1
@@ -498,6 +516,7 @@ stages:
   endovascular_navigation:
     cmd: python evaluate.py dataset=endovascular mode=navigation size=${size} progress=false
     deps:
+      - core
       - checkpoints/endovascular_table1
       - checkpoints/endovascular_dagger
       - evaluate.py
@@ -518,16 +537,68 @@ stages:
   endovascular_tables:
     cmd: python evaluate.py dataset=endovascular mode=tables size=${size}
     deps:
+      - core
       - reports/metrics/endovascular_table1.json
       - reports/metrics/endovascular_navigation.json
       - reports/metrics/endovascular_dagger.json
       - evaluate.py
       - pipelines/families/endovascular
       - pipelines/tables.py
-      - pipelines/tracking.py
+      - pipelines/tracking
       - pipelines/plots.py
       - conf/evaluate.yaml
       - conf/studies/endovascular.yaml
       - conf/dataset/endovascular.yaml
     outs:
       - reports/endovascular_tables
+
+  # the results pages of the documentation site (mkdocs.yml), from the reports: no figure on them typed by hand;
+  # one out per generated file (its md5 in dvc.lock), the pages and figures that docs/results.yaml names
+  docs_results:
+    cmd: python -m pipelines.docs_pages
+    deps:
+      - core
+      - pipelines/docs_pages.py
+      - docs/results.yaml
+      - reports/endovascular_dagger
+      - reports/endovascular_navigation
+      - reports/endovascular_table1
+      - reports/palpation_tables
+      - reports/perforation_exploration
+      - reports/perforation_tables
+      - reports/scleral_replay
+      - reports/scleral_tables
+      - reports/suture_tables
+    outs:
+      - docs/results/index.md:
+          cache: false
+      - docs/results/scleral.md:
+          cache: false
+      - docs/results/perforation.md:
+          cache: false
+      - docs/results/palpation.md:
+          cache: false
+      - docs/results/suture.md:
+          cache: false
+      - docs/results/endovascular.md:
+          cache: false
+      - docs/results/img/scleral_tables-operating_curves.png:
+          cache: false
+      - docs/results/img/scleral_replay-alpha_by_condition.png:
+          cache: false
+      - docs/results/img/scleral_replay-replay_U1_C3.png:
+          cache: false
+      - docs/results/img/scleral_replay-fbg_calibration.png:
+          cache: false
+      - docs/results/img/perforation_tables-perforation_svm_contact_depth-confusion_all_folds.png:
+          cache: false
+      - docs/results/img/suture_tables-suture_table1-error_vs_view.png:
+          cache: false
+      - docs/results/img/endovascular_dagger-dagger_curve.png:
+          cache: false
+      - docs/results/img/endovascular_navigation-case3_operating_times.png:
+          cache: false
+      - docs/results/img/endovascular_navigation-fig9_trajectories.png:
+          cache: false
+      - docs/results/img/endovascular_navigation-fig10_force.png:
+          cache: false

@@ -20,8 +20,11 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
+from core.errors import ConfigError
+from pipelines.job_key import register_resolver
 from pipelines.overrides import rewrite_list_overrides
 
+register_resolver()   # ${job_key:...} of conf/paths, before Hydra composes (also in a launcher's worker, which imports this file)
 log = logging.getLogger("evaluate")
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"
@@ -29,7 +32,7 @@ CONF_DIR = Path(__file__).resolve().parent / "conf"
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
 def main(cfg: DictConfig) -> None:
-    from datasets.store.errors import user_errors_without_traceback
+    from core.errors import user_errors_without_traceback
     from pipelines.config_checks import check_size
 
     with user_errors_without_traceback(log, f"evaluate mode={cfg.mode}"):
@@ -49,7 +52,7 @@ def main(cfg: DictConfig) -> None:
             return
         reports = load_family(cfg.dataset).reports
         if cfg.mode not in reports:
-            raise ValueError(f"unknown mode '{cfg.mode}' for family '{cfg.dataset.family}'; valid: {', '.join([*reports, 'export']) or '(none)'}")
+            raise ConfigError(f"unknown mode '{cfg.mode}' for family '{cfg.dataset.family}'; valid: {', '.join([*reports, 'export']) or '(none)'}")
         reports[cfg.mode](cfg)
 
 

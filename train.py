@@ -16,8 +16,10 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
+from pipelines.job_key import register_resolver
 from pipelines.overrides import rewrite_list_overrides
 
+register_resolver()   # ${job_key:...} of conf/paths, before Hydra composes (also in a launcher's worker, which imports this file)
 log = logging.getLogger("train")
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"
@@ -28,14 +30,14 @@ def main(cfg: DictConfig) -> float:
     """Returns the metric a sweeper optimises (``cfg.optimize_metric``, set per dataset)."""
     # the pipeline (torch, Lightning, mlflow) is imported here, when a job runs: ``--cfg job``, ``--help``
     # and a refused override answer without it
-    from datasets.store.errors import user_errors_without_traceback
+    from core.errors import user_errors_without_traceback
     from pipelines.config_checks import check_size
 
     with user_errors_without_traceback(log, f"experiment {cfg.get('name')}"):
         check_size(cfg)   # before the imports below (seconds)
     from pipelines.fold_loop import check_objective, objective, run_experiment
-    from pipelines.launch_ranks import global_rank
     from pipelines.quiet import quiet_logs
+    from pipelines.run_context import RunContext
     from pipelines.trainer import set_torch_threads
     from pipelines.trial import trial_pruning
 
@@ -43,9 +45,10 @@ def main(cfg: DictConfig) -> float:
     with user_errors_without_traceback(log, f"experiment {cfg.get('name')}"):
         set_torch_threads(cfg.get("torch_threads"))
         check_objective(str(cfg.optimize_metric))
-        with trial_pruning(cfg):   # a trial of an Optuna study (hydra/sweeper=optuna): per-epoch reports, pruning
-            metrics = run_experiment(cfg)
-        if global_rank() > 0:   # a follower rank of a distributed launch: rank 0 tracks and reports
+        with trial_pruning(cfg) as reporter:   # a trial of an Optuna study (hydra/sweeper=optuna): per-epoch reports, pruning
+            context = RunContext.detect(fit_callbacks=[reporter.callback] if reporter is not None else [])
+            metrics = run_experiment(cfg, context)
+        if context.rank > 0:   # a follower rank of a distributed launch: rank 0 tracks and reports
             return float("nan")
         value = objective(metrics, cfg.optimize_metric)
         log.info("%s: %s = %.4g; %d metrics in %s", cfg.name, cfg.optimize_metric, value, len(metrics), cfg.paths.metrics_file)

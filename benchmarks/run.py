@@ -1,10 +1,13 @@
 """`make bench`: speed goals as ratios against a baseline measured in the same process.
 
-Every module ``benchmarks/<family or topic>.py`` (e.g. ``frames``: store encodings) defines ``rows(tmp, quick) -> [(name, ratio, goal, detail)]``
-(its docstring lists what it measures); this runner finds them by name, so a family adds its file
-and edits nothing here.
+Two kinds of benchmark module, each defining ``rows(tmp, quick) -> [(name, ratio, goal, detail)]``
+(its docstring lists what it measures): the topics of this folder that belong to no family
+(``TOPICS``: start-up, exported predictors, store encodings), and the module that each family's
+manifest names (the adapter's ``benchmarks``). Families are those of the dataset configs in
+``conf/`` and in every ``--conf`` folder (a family outside this repository: its config folder, with
+its package importable), so a family adds its module to its manifest and edits nothing here.
 
-    python -m benchmarks.run [--quick] [--family NAME]
+    python -m benchmarks.run [--quick] [--family NAME] [--conf DIR ...]
 """
 
 from __future__ import annotations
@@ -14,26 +17,44 @@ import tempfile
 from importlib import import_module
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
+from omegaconf import OmegaConf
+
+TOPICS = {"cli": "benchmarks.cli", "export": "benchmarks.export", "frames": "benchmarks.frames"}
+ROOT_CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
-def family_modules() -> list[str]:
-    """The benchmark modules of this folder (every ``.py`` but the runner and the package file)."""
-    return sorted(p.stem for p in HERE.glob("*.py") if p.stem not in ("run", "__init__"))
+def benchmark_modules(conf_dirs: list[Path] | None = None) -> dict[str, str]:
+    """row label -> benchmark module: the topics, then every family whose manifest names one."""
+    from pipelines.families.base import known_families, load_family
+
+    modules = dict(TOPICS)
+    for name, node in known_families([ROOT_CONF, *(conf_dirs or [])]).items():
+        family = load_family(OmegaConf.create({k: node.get(k) for k in ("family", "adapter", "package")}))
+        if family.benchmarks:
+            modules[name] = family.benchmarks
+    return dict(sorted(modules.items()))
+
+
+def family_modules(conf_dirs: list[Path] | None = None) -> list[str]:
+    """The row labels ``make bench`` reports (topics and families)."""
+    return list(benchmark_modules(conf_dirs))
 
 
 def main() -> None:
-    families = family_modules()
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="tiny sizes (checks the benchmarks run)")
-    ap.add_argument("--family", choices=["all", *families], default="all", help="which family's benchmarks to run")
+    ap.add_argument("--family", default="all", help="which family's (or topic's) benchmarks to run")
+    ap.add_argument("--conf", type=Path, action="append", default=[], help="a further config folder (holding dataset/<name>.yaml)")
     args = ap.parse_args()
+    modules = benchmark_modules(args.conf)
+    if args.family != "all" and args.family not in modules:
+        ap.error(f"--family {args.family}: no benchmarks; choose from all, {', '.join(modules)}")
     rows: list[tuple[str, str, float, str, str]] = []
     with tempfile.TemporaryDirectory() as tmp:
-        for family in families if args.family == "all" else [args.family]:
-            folder = Path(tmp) / family
+        for label, module in modules.items() if args.family == "all" else [(args.family, modules[args.family])]:
+            folder = Path(tmp) / label
             folder.mkdir()
-            rows += [(family, *row) for row in import_module(f"benchmarks.{family}").rows(folder, args.quick)]
+            rows += [(label, *row) for row in import_module(module).rows(folder, args.quick)]
     width = max(len(r[1]) for r in rows)
     fam = max(len(r[0]) for r in rows)
     print(f"{'family'.ljust(fam)}  {'benchmark'.ljust(width)}  ratio    goal                     detail")

@@ -7,6 +7,7 @@ defaults:
   - protocol: holdout_user
   - trainer: cpu
   - callbacks: default
+  - logger: mlflow
   - tracking: sqlite
   - _self_
   - experiment: null

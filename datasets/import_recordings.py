@@ -15,18 +15,20 @@ import logging
 import hydra
 from omegaconf import DictConfig
 
+from core.errors import ConfigError
+
 log = logging.getLogger("import")
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="import")
 def main(cfg: DictConfig) -> None:
+    from core.errors import user_errors_without_traceback
     from datasets.plugins import family_function
-    from datasets.store.errors import user_errors_without_traceback
     from datasets.store.reader import open_store
 
     with user_errors_without_traceback(log, "import"):
         if cfg.importer.family != cfg.dataset.family:
-            raise ValueError(f"importer '{cfg.importer.family}' does not match dataset '{cfg.dataset.family}': "
+            raise ConfigError(f"importer '{cfg.importer.family}' does not match dataset '{cfg.dataset.family}': "
                              f"use dataset={cfg.importer.family} or importer=<one of family {cfg.dataset.family}>")
         path = family_function(cfg.dataset, "importer", "import_from_config")(cfg)
         store = open_store(path)

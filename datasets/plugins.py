@@ -9,6 +9,8 @@ from importlib import import_module
 from types import ModuleType
 from typing import Any
 
+from core.errors import MissingModuleError
+
 
 def dataset_package(dataset_cfg: Any) -> str:
     """The package of the family that ``dataset_cfg`` (the ``dataset`` config node) belongs to."""
@@ -31,7 +33,7 @@ def family_module(dataset_cfg: Any, part: str) -> ModuleType:
     name = f"{dataset_package(dataset_cfg)}.{part}"
     module = import_if_present(name)
     if module is None:
-        raise ModuleNotFoundError(f"family '{dataset_cfg.family}' has no module {name} (a family's dataset package holds schema, "
+        raise MissingModuleError(f"family '{dataset_cfg.family}' has no module {name} (a family's dataset package holds schema, "
                                   f"generate and importer modules)")
     return module
 

@@ -17,8 +17,8 @@ log = logging.getLogger("simulate")
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train")
 def main(cfg: DictConfig) -> None:
+    from core.errors import user_errors_without_traceback
     from datasets.plugins import family_function
-    from datasets.store.errors import user_errors_without_traceback
     from datasets.store.reader import open_store
 
     with user_errors_without_traceback(log, "simulate"):

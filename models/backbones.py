@@ -21,7 +21,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from models.registry import Registry
+from core.errors import ConfigError, MissingFileError
+from core.registry import Registry
 
 log = logging.getLogger(__name__)
 
@@ -186,7 +187,7 @@ def build_backbone(name: str, weights: str = "none", input_size: int | None = No
     ``input_size`` pixels (when given) must be at least the architecture's ``min_input``."""
     spec = BACKBONES.build(name)
     if input_size is not None and int(input_size) < spec.min_input:
-        raise ValueError(f"backbone {name} needs inputs of at least {spec.min_input} pixels (usually {spec.input_size}), "
+        raise ConfigError(f"backbone {name} needs inputs of at least {spec.min_input} pixels (usually {spec.input_size}), "
                          f"got model.input_size={input_size}")
     if weights == "none":
         # a fixed seed, and the caller's random stream untouched: the same random features whenever
@@ -214,7 +215,7 @@ def build_backbone(name: str, weights: str = "none", input_size: int | None = No
     else:
         path = Path(weights)
         if not path.exists():
-            raise FileNotFoundError(f"backbone {name}: weights file {path} not found (valid: none, imagenet, a path)")
+            raise MissingFileError(f"backbone {name}: weights file {path} not found (valid: none, imagenet, a path)")
         model = spec.build(False)
         state = torch.load(path, map_location="cpu", weights_only=True)
         missing, unexpected = model.load_state_dict(state, strict=False)

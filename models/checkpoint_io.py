@@ -28,12 +28,14 @@ from typing import Any
 
 import numpy as np
 
+from core.errors import ConfigError, MissingFileError
+
 JSON_KEY = "__json__"
 ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)   # the entries' time in a byte-stable archive (zip's earliest)
 _ARRAY, _ITEMS = "__array__", "__items__"
 
 
-class CheckpointRefusedError(ValueError):
+class CheckpointRefusedError(ConfigError):
     """A checkpoint that is not in a safe format (e.g. a pickle), or is damaged; the message names the file."""
 
     def __init__(self, path: str | Path, reason: str) -> None:
@@ -152,7 +154,7 @@ def load_npz_json(path: str | Path) -> dict[str, Any]:
     (``CheckpointRefusedError``) without executing anything."""
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"checkpoint '{path}' does not exist")
+        raise MissingFileError(f"checkpoint '{path}' does not exist")
     try:
         with np.load(path, allow_pickle=False) as z:
             if not isinstance(z, np.lib.npyio.NpzFile):
@@ -179,7 +181,7 @@ def load_lightning(cls: type, path: str | Path, **kwargs: Any) -> Any:
     a file with arbitrary globals is refused (``CheckpointRefusedError`` naming the file)."""
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"checkpoint '{path}' does not exist")
+        raise MissingFileError(f"checkpoint '{path}' does not exist")
     try:
         return cls.load_from_checkpoint(str(path), map_location="cpu", weights_only=True, **kwargs)
     except pickle.UnpicklingError as exc:
@@ -193,7 +195,7 @@ def load_torch(path: str | Path) -> Any:
 
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"checkpoint '{path}' does not exist")
+        raise MissingFileError(f"checkpoint '{path}' does not exist")
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:

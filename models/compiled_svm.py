@@ -21,6 +21,8 @@ from itertools import combinations
 import numpy as np
 import torch
 
+from core.errors import ConfigError
+
 
 @dataclass
 class CompiledRBFDecision:
@@ -38,7 +40,7 @@ class CompiledRBFDecision:
     def from_svc(cls, svc, mean: np.ndarray | None = None, scale: np.ndarray | None = None) -> "CompiledRBFDecision":
         """From a fitted SVC (kernel 'rbf') and the standardisation its inputs went through."""
         if svc.kernel != "rbf":
-            raise ValueError(f"only the RBF kernel is compiled, got {svc.kernel!r}")
+            raise ConfigError(f"only the RBF kernel is compiled, got {svc.kernel!r}")
         sv = np.asarray(svc.support_vectors_, dtype=float)
         n_classes = len(svc.classes_)
         starts = np.concatenate([[0], np.cumsum(svc.n_support_)])

@@ -24,6 +24,8 @@ import numpy as np
 from scipy.linalg import solve_discrete_are
 from scipy.signal import lfilter
 
+from core.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class StateSpaceModel:
@@ -207,7 +209,7 @@ class KalmanFilterStream:
 
     def __init__(self, model: StateSpaceModel) -> None:
         if model.n != 2 or model.H.shape != (1, 2):
-            raise ValueError("KalmanFilterStream handles 2 states and 1 measurement")
+            raise ConfigError("KalmanFilterStream handles 2 states and 1 measurement")
         self.model = model
         self.reset()
 

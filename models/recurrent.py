@@ -6,6 +6,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from core.errors import UnknownNameError
+
 
 class RecurrentNet(nn.Module):
     """One recurrent layer -> tanh -> fully connected layers -> one logit (or ``n_outputs`` class logits).
@@ -21,7 +23,7 @@ class RecurrentNet(nn.Module):
         super().__init__()
         cells = {"lstm": nn.LSTM, "rnn": nn.RNN, "gru": nn.GRU}
         if cell not in cells:
-            raise KeyError(f"unknown cell '{cell}'; valid: {sorted(cells)}")
+            raise UnknownNameError(f"unknown cell '{cell}'; valid: {sorted(cells)}")
         self.rnn = cells[cell](input_size, hidden_size, batch_first=True)
         layers: list[nn.Module] = []
         width = hidden_size

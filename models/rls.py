@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from core.errors import ConfigError
+
 
 class RLSStream:
     """Two-parameter RLS in plain floats: ``update(u1, u2, d) -> (w1, w2)`` in original units."""
@@ -39,11 +41,11 @@ class RLSStream:
     def __init__(self, lam: float = 0.9, p0: float = 1.0, scale: tuple[float, float] = (1.0, 1.0), trace_max: float = 1e4,
                  gate: float = 0.0) -> None:
         if not 0.0 < lam <= 1.0:
-            raise ValueError(f"forgetting factor must be in (0, 1], got {lam}")
+            raise ConfigError(f"forgetting factor must be in (0, 1], got {lam}")
         if min(scale) <= 0:
-            raise ValueError(f"regressor scales must be positive, got {scale}")
+            raise ConfigError(f"regressor scales must be positive, got {scale}")
         if gate < 0:
-            raise ValueError(f"excitation gate must be >= 0, got {gate}")
+            raise ConfigError(f"excitation gate must be >= 0, got {gate}")
         self.lam, self.p0, self.trace_max, self.gate2 = float(lam), float(p0), float(trace_max), float(gate) ** 2
         self.s1, self.s2 = float(scale[0]), float(scale[1])
         self.reset()

@@ -25,6 +25,8 @@ import numpy as np
 import torch
 from torchmetrics import Metric
 
+from core.errors import ConfigError
+
 
 class TaskModule(L.LightningModule):
     """Logs ``train_loss`` (epoch mean) and ``val_loss``, both on the progress bar and averaged
@@ -119,7 +121,7 @@ class TaskModule(L.LightningModule):
     def configure_optimizers(self) -> torch.optim.Optimizer:
         groups = self.param_groups()
         if not any(len(g["params"]) for g in groups):
-            raise ValueError(f"{type(self).__name__} has no parameters to optimise (a baseline is not trained)")
+            raise ConfigError(f"{type(self).__name__} has no parameters to optimise (a baseline is not trained)")
         return torch.optim.Adam(groups, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
 
     def configure_gradient_clipping(self, optimizer: torch.optim.Optimizer, gradient_clip_val: float | None = None,

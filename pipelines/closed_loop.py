@@ -35,10 +35,11 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from core.errors import ConfigError, MissingFileError
+from core.files import atomic_write_text
 from datasets.progress import bar_disabled
-from datasets.store.writer import atomic_write_text
 from pipelines.metrics_files import write_metrics
-from pipelines.tracking import COMMIT_TAG, KIND_TAG, SIZE_TAG, Tracker, config_hash, git_commit
+from pipelines.tracking import COMMIT_TAG, KIND_TAG, SIZE_TAG, config_hash, git_commit, tracker_from_config
 
 log = logging.getLogger(__name__)
 
@@ -130,7 +131,7 @@ class ClosedLoopStudy(ABC):
 def plan(study: ClosedLoopStudy) -> list[EpisodeKey]:
     """Every episode in run order: subject, then repetition, then condition (one seed per (subject, rep))."""
     if len(set(study.subjects)) != len(study.subjects) or len(set(study.conditions)) != len(study.conditions):
-        raise ValueError(f"subjects and conditions must be unique: {list(study.subjects)}, {list(study.conditions)}")
+        raise ConfigError(f"subjects and conditions must be unique: {list(study.subjects)}, {list(study.conditions)}")
     keys = []
     for subject in study.subjects:
         for rep in range(int(study.reps)):
@@ -177,7 +178,7 @@ def require_checkpoint(path: str | Path, what: str = "checkpoint") -> Path:
     # <root>/checkpoints/<experiment>/<fold>/[<stage>/]<file>: the experiment follows the last 'checkpoints'
     at = len(parts) - 1 - parts[::-1].index("checkpoints") if "checkpoints" in parts else -1
     hint = f"; train it first: python train.py experiment={parts[at + 1]}" if 0 <= at < len(parts) - 3 else ""
-    raise FileNotFoundError(f"{what} {path} not found{hint}")
+    raise MissingFileError(f"{what} {path} not found{hint}")
 
 
 class EpisodeJournal:
@@ -358,7 +359,7 @@ def study_fingerprint(container: dict[str, Any], study: ClosedLoopStudy) -> str:
 def log_study(study: ClosedLoopStudy, cfg: DictConfig, container: dict[str, Any], episodes: EpisodeSet, frame: pd.DataFrame,
               summary: dict[str, float], exclude: Path | None = None) -> str:
     """Parent run (kind ``study.kind``, the study's params, summary and artifacts), one nested run per condition."""
-    tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
+    tracker = tracker_from_config(cfg)
     tags = {"surgforce.experiment": str(cfg.name), COMMIT_TAG: git_commit()}
     if cfg.get("size") is not None:
         tags[SIZE_TAG] = str(cfg.size)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from omegaconf import DictConfig, OmegaConf
 
+from core.errors import ConfigError
+
 
 def check_size(cfg: DictConfig) -> None:
     """Refuse a ``size`` that the dataset does not define (``dataset.sizes``), listing the valid ones."""
@@ -12,5 +14,5 @@ def check_size(cfg: DictConfig) -> None:
     if sizes is None or size is None or str(size) in sizes:
         return
     family = OmegaConf.select(cfg, "dataset.family", default="?")
-    raise ValueError(f"size={size} is not a size of the {family} dataset; valid: {', '.join(map(str, sizes))} "
+    raise ConfigError(f"size={size} is not a size of the {family} dataset; valid: {', '.join(map(str, sizes))} "
                      f"(dataset.sizes in conf/dataset/{family}.yaml)")

@@ -19,7 +19,7 @@ from pathlib import Path
 import lightning as L
 from lightning.pytorch.callbacks import Callback, EarlyStopping
 
-from datasets.store.writer import atomic_write_text
+from core.files import atomic_write_text
 
 RECORD_FILE = "convergence.json"
 

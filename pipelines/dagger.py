@@ -29,7 +29,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from datasets.store.writer import atomic_write_text
+from core.errors import ConfigError
+from core.files import atomic_write_text
 
 log = logging.getLogger(__name__)
 
@@ -45,11 +46,11 @@ class BetaSchedule:
 
     def __post_init__(self) -> None:
         if not 0.0 <= float(self.start) <= 1.0 or not 0.0 <= float(self.decay) <= 1.0:
-            raise ValueError(f"dagger.beta: start and decay must be in [0, 1], got {self}")
+            raise ConfigError(f"dagger.beta: start and decay must be in [0, 1], got {self}")
 
     def beta(self, round_: int) -> float:
         if int(round_) < 1:
-            raise ValueError(f"DAgger rounds count from 1 (round 0 is behaviour cloning), got {round_}")
+            raise ConfigError(f"DAgger rounds count from 1 (round 0 is behaviour cloning), got {round_}")
         return float(self.start) * float(self.decay) ** (int(round_) - 1)
 
 
@@ -156,7 +157,7 @@ def run_dagger(hooks: DaggerHooks, initial: Path, rounds: int, schedule: BetaSch
 def select_round(results: list[RoundResult]) -> RoundResult:
     """The round of highest validation success; the latest of equal ones."""
     if not results:
-        raise ValueError("no DAgger round to select from")
+        raise ConfigError("no DAgger round to select from")
     best = max(r.val_success if r.val_success == r.val_success else -1.0 for r in results)
     return [r for r in results if (r.val_success if r.val_success == r.val_success else -1.0) == best][-1]
 

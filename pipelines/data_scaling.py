@@ -30,7 +30,8 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
-from datasets.store.writer import atomic_write_text
+from core.errors import ConfigError
+from core.files import atomic_write_text
 from pipelines.tables import mean_sd, write_table
 
 log = logging.getLogger(__name__)
@@ -60,14 +61,14 @@ def row_values(runs: Path, name: str, row: dict[str, Any]) -> np.ndarray:
         metrics = json.loads((runs / name / "reports" / "metrics.json").read_text())
         values = np.array([v for k, v in sorted(metrics.items()) if fnmatch.fnmatch(k, row["keys"])], float)
         if not len(values):
-            raise ValueError(f"run {name}: no metric matches '{row['keys']}' in {runs / name / 'reports' / 'metrics.json'}")
+            raise ConfigError(f"run {name}: no metric matches '{row['keys']}' in {runs / name / 'reports' / 'metrics.json'}")
         return values
     path = runs / name / "reports" / "folds_table.csv"
     table = pd.read_csv(path)
     prefix = str(row.get("fold_prefix", ""))
     folds = table[table["fold"].astype(str).str.startswith(prefix) & ~table["fold"].astype(str).str.rpartition("/")[2].isin(["mean", "sd"])]
     if folds.empty or row["column"] not in folds:
-        raise ValueError(f"run {name}: no fold rows '{prefix}*' with column '{row['column']}' in {path}")
+        raise ConfigError(f"run {name}: no fold rows '{prefix}*' with column '{row['column']}' in {path}")
     return folds[row["column"]].to_numpy(float)
 
 

@@ -2,7 +2,8 @@
 (``torch.jit.trace``) and ONNX (``torch.onnx.export``, the TorchScript-based exporter: ``dynamo=False``),
 each with a JSON manifest, written atomically into ``export.dir`` (default: ``<checkpoint folder>/export``).
 
-A family exports by a module ``pipelines/families/<family>/export.py`` (found by its name) defining
+A family exports by the module its manifest names (the adapter's ``exporter``, e.g.
+``pipelines.families.<family>.export``), defining
 
     export_specs(checkpoint: Path, cfg: DictConfig) -> list[ExportSpec]
 
@@ -31,6 +32,8 @@ import torch
 from omegaconf import DictConfig
 from torch import nn
 
+from core.errors import ConfigError, MissingFileError, MissingModuleError
+
 log = logging.getLogger(__name__)
 
 MANIFEST_VERSION = 1
@@ -50,18 +53,22 @@ class ExportSpec:
     manifest: dict[str, Any] = field(default_factory=dict)
 
 
-def family_exporter(family: str) -> Any:
-    """The export module of ``family`` (``pipelines.families.<family>.export``), with a clear error
+def family_exporter(dataset_cfg: Any) -> Any:
+    """The export module that the manifest (adapter) of the dataset's family names, with a clear error
     naming the families that have one."""
-    try:
-        return import_module(f"pipelines.families.{family}.export")
-    except ModuleNotFoundError as exc:
-        if exc.name != f"pipelines.families.{family}.export" and exc.name != f"pipelines.families.{family}":
-            raise
-        here = Path(__file__).parent / "families"
-        known = sorted(p.name for p in here.iterdir() if (p / "export.py").exists())
-        raise ModuleNotFoundError(f"family '{family}' has no exporter (pipelines/families/{family}/export.py); "
-                                  f"families with one: {', '.join(known)}") from None
+    from pipelines.families.base import known_families, load_family
+
+    family = load_family(dataset_cfg)
+    if family.exporter is None:
+        known = sorted(name for name, node in known_families().items() if load_family(_node(node)).exporter)
+        raise MissingModuleError(f"family '{family.name}' has no exporter (its adapter names none); families with one: {', '.join(known)}")
+    return import_module(family.exporter)
+
+
+def _node(node: dict[str, Any]) -> DictConfig:
+    from omegaconf import OmegaConf
+
+    return OmegaConf.create({k: node.get(k) for k in ("family", "adapter", "package")})
 
 
 @contextmanager
@@ -168,7 +175,7 @@ def export_dir(cfg: DictConfig, checkpoint: Path) -> Path:
     return Path(d) if d else checkpoint.parent / "export"
 
 
-class CheckpointKindError(ValueError):
+class CheckpointKindError(ConfigError):
     """A checkpoint that the family's exporter cannot read (another family's or model's)."""
 
 
@@ -189,10 +196,10 @@ def run_export(cfg: DictConfig) -> list[dict[str, Any]]:
     """The ``mode=export`` report: every predictor of ``checkpoint.path`` exported; their manifests."""
     checkpoint = Path(str(cfg.checkpoint.path))
     if not checkpoint.exists():
-        raise FileNotFoundError(f"checkpoint.path: '{checkpoint}' does not exist")
+        raise MissingFileError(f"checkpoint.path: '{checkpoint}' does not exist")
     family = str(cfg.dataset.family)
     try:
-        specs = family_exporter(family).export_specs(checkpoint, cfg)
+        specs = family_exporter(cfg.dataset).export_specs(checkpoint, cfg)
     except (RuntimeError, TypeError, KeyError, AttributeError) as exc:
         # a checkpoint of another family or model (its state dict or hyper-parameters do not fit): say which file and what it holds
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]

@@ -22,17 +22,19 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from core.errors import ConfigError
+from core.files import atomic_write_text
 from datasets.seeding import named_seed
-from datasets.store.writer import atomic_write_text
 from pipelines.families.base import Family, check_model_family, load_family
 from pipelines.job_key import run_label
-from pipelines.launch_ranks import global_rank, share_plan
+from pipelines.launch_ranks import share_plan
 from pipelines.metrics_files import write_metrics
 from pipelines.overrides import apply_overrides
 from pipelines.protocols import Fold, build_folds
+from pipelines.run_context import RunContext
 from pipelines.stages import run_stages
 from pipelines.tables import aggregate, write_table
-from pipelines.tracking import COMMIT_TAG, SIZE_TAG, Tracker, config_hash, git_commit
+from pipelines.tracking import COMMIT_TAG, SIZE_TAG, Tracker, config_hash, git_commit, tracker_from_config
 from pipelines.trial import pruned_reason, trial_run_tags
 
 log = logging.getLogger(__name__)
@@ -101,7 +103,7 @@ def fold_seed(seed: int, fold_name: str) -> int:
 
 
 def run_fold(cfg: DictConfig, family: Family, store, fold: Fold, run_id: str, ckpt_dir: Path, out_dir: Path, resume: bool,
-             tracker: Tracker | None = None, owner: bool = True) -> FoldResult:
+             tracker: Tracker | None = None, owner: bool = True, context: RunContext | None = None) -> FoldResult:
     """Fit the fold's stages (each a LightningModule or a ``FoldEstimator``, checkpoints under
     ``ckpt_dir``), predict the test recordings, evaluate. Every random stream is seeded from
     ``fold_seed`` first. With ``tracker``, the stages of a multi-stage fold have nested runs under
@@ -114,7 +116,7 @@ def run_fold(cfg: DictConfig, family: Family, store, fold: Fold, run_id: str, ck
     L.seed_everything(seed, workers=True, verbose=False)
     dm = family.datamodule(cfg, store, fold)
     dm.setup("fit")
-    outputs = run_stages(cfg, family.stages(cfg, dm), dm, seed, run_id, ckpt_dir, resume, tracker)
+    outputs = run_stages(cfg, family.stages(cfg, dm), dm, seed, run_id, ckpt_dir, resume, tracker, context)
     metrics, plots = family.evaluate_fold(cfg, dm, outputs, out_dir)
     metrics.update(outputs.fit_metrics())
     if fold.val:
@@ -171,36 +173,38 @@ def launched_distributed(cfg: DictConfig) -> bool:
             or (strategy.startswith("ddp") and "spawn" not in strategy))
 
 
-def follow_experiment(cfg: DictConfig, family: Family, store, folds: list[Fold], rank: int) -> dict[str, float]:
+def follow_experiment(cfg: DictConfig, family: Family, store, folds: list[Fold], context: RunContext) -> dict[str, float]:
     """A follower rank: the folds rank 0 runs (its plan), fitted together with it; nothing tracked,
     the reports in a scratch folder of this rank's; returns no metrics (rank 0 has them)."""
     ckpt_root = Path(cfg.paths.checkpoint_dir)
     plan = share_plan(ckpt_root, None)
-    scratch = Path(tempfile.mkdtemp(prefix=f"surgforce-rank{rank}-"))
-    log.info("rank %d follows rank 0's run %s (%d folds done)", rank, plan["parent"], len(plan["done"]))
+    scratch = Path(tempfile.mkdtemp(prefix=f"surgforce-rank{context.rank}-"))
+    log.info("rank %d follows rank 0's run %s (%d folds done)", context.rank, plan["parent"], len(plan["done"]))
     try:
         for fold in folds:
             fold_cfg = with_overrides(cfg, fold.overrides)
             if fold.name in plan["done"] or family.skip_reason(fold_cfg, store, fold):
                 continue
-            run_fold(fold_cfg, family, store, fold, "", ckpt_root / fold.name, scratch / fold.name, resume=bool(plan["resumed"]), owner=False)
+            run_fold(fold_cfg, family, store, fold, "", ckpt_root / fold.name, scratch / fold.name, resume=bool(plan["resumed"]), owner=False,
+                     context=context)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     return {}
 
 
-def run_experiment(cfg: DictConfig) -> dict[str, float]:
+def run_experiment(cfg: DictConfig, context: RunContext | None = None) -> dict[str, float]:
     """Run every fold of ``cfg.protocol`` and return the aggregated metrics (``<m>.mean`` / ``.sd``);
-    on a follower rank of a distributed launch, fit the same folds with rank 0 and return ``{}``."""
+    on a follower rank of a distributed launch, fit the same folds with rank 0 and return ``{}``.
+    ``context``: the job's rank and fit callbacks (default: this process's, ``RunContext.detect``)."""
     L.seed_everything(int(cfg.seed), workers=True)
     family = load_family(cfg.dataset)
     check_model_family(cfg)
     store = family.ensure_store(cfg)
     folds = build_folds(store.manifest, resolved(cfg.protocol), int(cfg.seed))
-    rank = global_rank()
-    if rank > 0:
-        return follow_experiment(cfg, family, store, folds, rank)
-    tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
+    context = context if context is not None else RunContext.detect()
+    if context.rank > 0:
+        return follow_experiment(cfg, family, store, folds, context)
+    tracker = tracker_from_config(cfg)
     chash = experiment_hash(cfg)
     tags = {"surgforce.family": cfg.dataset.family, "surgforce.model": cfg.model.name, "surgforce.experiment": cfg.name,
             "surgforce.protocol": cfg.protocol.name, SIZE_TAG: cfg.size, COMMIT_TAG: git_commit()}
@@ -249,7 +253,7 @@ def run_experiment(cfg: DictConfig) -> dict[str, float]:
             (report_dir / fold.name / SKIPPED_FILE).unlink(missing_ok=True)  # a fold skipped before runs now
             try:
                 res = run_fold(fold_cfg, family, store, fold, run_id, ckpt_root / fold.name, report_dir / fold.name, resume=resumed,
-                               tracker=tracker)
+                               tracker=tracker, context=context)
             except BaseException as exc:
                 tracker.fail(run_id, stopped=pruned_reason(exc))
                 raise
@@ -286,7 +290,7 @@ def headline_keys(cfg: DictConfig, main_metrics: tuple[str, ...]) -> list[str]:
 def check_objective(key: str) -> None:
     """Refuse a test metric as the sweep objective (before anything is trained)."""
     if not (key.startswith(VAL_PREFIX) or f"/{VAL_PREFIX}" in key):
-        raise ValueError(f"optimize_metric '{key}' is a test metric; a sweeper must get a validation value: "
+        raise ConfigError(f"optimize_metric '{key}' is a test metric; a sweeper must get a validation value: "
                          f"optimize_metric={VAL_PREFIX}{key.rpartition('/')[2]} (with protocol.val_fraction > 0)")
 
 

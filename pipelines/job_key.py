@@ -5,7 +5,7 @@ fold clears its own checkpoint folder only) and are told apart in the mlflow UI.
 
 The overrides are Hydra's ``hydra.job.override_dirname`` (keys that do not change what a job
 computes are excluded in ``conf/train.yaml``), with ``/`` made ``-`` and long keys shortened with
-a hash. Registered as the OmegaConf resolver ``${job_key:${name}}`` when ``pipelines`` is imported.
+a hash. The OmegaConf resolver ``${job_key:${name}}`` (``register_resolver``, called by the entry points).
 """
 
 from __future__ import annotations
@@ -122,5 +122,9 @@ def run_label(run_key: str) -> str:
     return f"{head.rstrip(': ')} | {name}"
 
 
-if not OmegaConf.has_resolver("job_key"):
-    OmegaConf.register_new_resolver("job_key", lambda name: job_key(str(name)))
+def register_resolver() -> None:
+    """Register ``${job_key:<name>}`` (``paths.run_key`` in ``conf/paths``) with OmegaConf; the entry
+    points (train.py, evaluate.py) call it before Hydra composes, and so does code composing configs
+    itself (the tests' ``compose_cfg``). Idempotent."""
+    if not OmegaConf.has_resolver("job_key"):
+        OmegaConf.register_new_resolver("job_key", lambda name: job_key(str(name)))

@@ -26,7 +26,7 @@ from typing import Any
 
 import torch.distributed as dist
 
-from datasets.store.writer import atomic_write_text
+from core.files import atomic_write_text
 
 PLAN_FILE = "launch_plan.json"
 LAUNCH_ENV = "SURGFORCE_LAUNCH_ID"

@@ -11,7 +11,7 @@ from collections.abc import Iterable, Mapping
 from fnmatch import fnmatchcase
 from pathlib import Path
 
-from datasets.store.writer import atomic_write_text
+from core.files import atomic_write_text
 
 HEADLINE_MAX = 20
 

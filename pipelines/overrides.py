@@ -21,6 +21,8 @@ from typing import Any
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from core.errors import ConfigError
+
 LIST_OVERRIDE = re.compile(r"^(?P<key>[A-Za-z_][\w.]*)=(?P<value>\[.*\])$")
 
 
@@ -29,7 +31,7 @@ def apply_overrides(cfg: DictConfig, overrides: Sequence[str]) -> DictConfig:
     node that is a dict replaces the node."""
     bad = [o for o in overrides if "=" not in o]
     if bad:
-        raise ValueError(f"overrides must be key=value, got {bad}")
+        raise ConfigError(f"overrides must be key=value, got {bad}")
     for override in overrides:
         key = override.partition("=")[0]
         given = OmegaConf.from_dotlist([override])

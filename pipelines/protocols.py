@@ -3,6 +3,7 @@ groups of them), never on windows; every protocol is deterministic for a seed.""
 
 from __future__ import annotations
 
+import inspect
 import logging
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -11,8 +12,9 @@ import numpy as np
 import pandas as pd
 from sklearn.model_selection import GroupKFold, StratifiedGroupKFold
 
+from core.errors import ConfigError, UnknownNameError
+from core.registry import Registry
 from datasets.seeding import named_seed
-from models.registry import Registry
 
 log = logging.getLogger(__name__)
 
@@ -51,7 +53,7 @@ def _split_validation(manifest: pd.DataFrame, train_ids: list[str], group_col: s
     sub = manifest[manifest["recording_id"].isin(train_ids)]
     groups = np.array(sorted(sub[group_col].astype(str).unique()))
     if len(groups) < 2:
-        raise ValueError(f"cannot hold out validation groups: only {len(groups)} '{group_col}' group(s) in training")
+        raise ConfigError(f"cannot hold out validation groups: only {len(groups)} '{group_col}' group(s) in training")
     rng = np.random.default_rng(seed)
     n_val = min(len(groups) - 1, max(1, int(round(val_fraction * len(groups)))))
     strata = _group_strata(sub, group_col, stratify_col, groups) if stratify_col else None
@@ -85,11 +87,11 @@ def _group_strata(sub: pd.DataFrame, group_col: str, stratify_col: str, groups: 
     try:
         level = float(above) if above.strip() else 0.0
     except ValueError:
-        raise ValueError(f"val_stratify_col '{stratify_col}': the level after '>' must be a number") from None
+        raise ConfigError(f"val_stratify_col '{stratify_col}': the level after '>' must be a number") from None
     _require(sub, name)
     col = sub[name]
     if above.strip() and not (pd.api.types.is_numeric_dtype(col) and not pd.api.types.is_bool_dtype(col)):
-        raise ValueError(f"val_stratify_col '{stratify_col}': column '{name}' is not numeric")
+        raise ConfigError(f"val_stratify_col '{stratify_col}': column '{name}' is not numeric")
     values = (col > level) if pd.api.types.is_numeric_dtype(col) and not pd.api.types.is_bool_dtype(col) else col
     per_group = values.groupby(sub[group_col].astype(str)).max()
     return per_group.loc[list(groups)].astype(str).to_numpy()
@@ -110,14 +112,14 @@ def _unlink_from_test(manifest: pd.DataFrame, fold: Fold, link_col: str | None) 
     if dropped:
         log.info("fold %s: %d training/validation recordings share a '%s' with a test recording and are left out", fold.name, dropped, link_col)
     if not train:
-        raise ValueError(f"fold {fold.name}: every training recording shares a '{link_col}' with a test recording")
+        raise ConfigError(f"fold {fold.name}: every training recording shares a '{link_col}' with a test recording")
     return Fold(fold.name, train, val, fold.test, variant=fold.variant, overrides=fold.overrides)
 
 
 @PROTOCOLS.register("holdout")
 def holdout_by_group(
     manifest: pd.DataFrame, group_col: str, train_groups: list[Any], val_fraction: float = 0.2,
-    val_group_col: str = "recording_id", seed: int = 0, val_stratify_col: str | None = None, **_: Any,
+    val_group_col: str = "recording_id", seed: int = 0, val_stratify_col: str | None = None,
 ) -> list[Fold]:
     """Train on the recordings whose ``group_col`` is in ``train_groups``, test on all others (e.g.
     train on one user, test on the other users)."""
@@ -125,9 +127,9 @@ def holdout_by_group(
     train_set = {str(g) for g in train_groups}
     in_train = manifest[group_col].astype(str).isin(train_set)
     if not in_train.any():
-        raise ValueError(f"no recording has {group_col} in {sorted(train_set)}; values: {sorted(manifest[group_col].astype(str).unique())}")
+        raise ConfigError(f"no recording has {group_col} in {sorted(train_set)}; values: {sorted(manifest[group_col].astype(str).unique())}")
     if in_train.all():
-        raise ValueError(f"every recording has {group_col} in {sorted(train_set)}: nothing left to test")
+        raise ConfigError(f"every recording has {group_col} in {sorted(train_set)}: nothing left to test")
     train, val = _split_validation(manifest, list(manifest.loc[in_train, "recording_id"]), val_group_col, val_fraction, seed,
                                    val_stratify_col)
     return [Fold("holdout", tuple(train), tuple(val), tuple(sorted(manifest.loc[~in_train, "recording_id"])))]
@@ -137,14 +139,13 @@ def holdout_by_group(
 def group_kfold(
     manifest: pd.DataFrame, group_col: str, n_splits: int = 5, stratify_col: str | None = None,
     val_fraction: float = 0.2, val_group_col: str | None = None, seed: int = 0, val_stratify_col: str | None = None,
-    **_: Any,
 ) -> list[Fold]:
     """K folds over groups (every group tested exactly once), shuffled by ``seed``; stratified on
     ``stratify_col`` when given (scikit-learn's StratifiedGroupKFold)."""
     _require(manifest, group_col)
     groups = manifest[group_col].astype(str).to_numpy()
     if len(set(groups)) < n_splits:
-        raise ValueError(f"{n_splits} folds need at least {n_splits} '{group_col}' groups, found {len(set(groups))}")
+        raise ConfigError(f"{n_splits} folds need at least {n_splits} '{group_col}' groups, found {len(set(groups))}")
     ids = manifest["recording_id"].to_numpy()
     if stratify_col:
         _require(manifest, stratify_col)
@@ -167,7 +168,7 @@ def group_kfold(
 
 @PROTOCOLS.register("balanced_kfold")
 def balanced_kfold(
-    manifest: pd.DataFrame, balance_cols: list[str], n_splits: int = 5, val_fraction: float = 0.0, seed: int = 0, **_: Any,
+    manifest: pd.DataFrame, balance_cols: list[str], n_splits: int = 5, val_fraction: float = 0.0, seed: int = 0,
 ) -> list[Fold]:
     """K folds of equal size (within one) balanced over each column of ``balance_cols`` (e.g.
     five subsets of 46 recordings balanced over task, tissue and operator).
@@ -176,7 +177,7 @@ def balanced_kfold(
     for col in balance_cols:
         _require(manifest, col)
     if len(manifest) < n_splits:
-        raise ValueError(f"{n_splits} folds need at least {n_splits} recordings, found {len(manifest)}")
+        raise ConfigError(f"{n_splits} folds need at least {n_splits} recordings, found {len(manifest)}")
     rng = np.random.default_rng(seed)
     rows = manifest.iloc[rng.permutation(len(manifest))]
     sizes = np.zeros(n_splits)
@@ -230,7 +231,7 @@ def balanced_kfold(
 @PROTOCOLS.register("leave_one_group_out")
 def leave_one_group_out(
     manifest: pd.DataFrame, group_col: str, val_fraction: float = 0.0, seed: int = 0, val_group_col: str = "recording_id",
-    link_col: str | None = None, val_stratify_col: str | None = None, **_: Any,
+    link_col: str | None = None, val_stratify_col: str | None = None,
 ) -> list[Fold]:
     """One fold per value of ``group_col`` (e.g. tissue): every recording of that value is tested,
     none of it is in training or validation; validation holds out ``val_fraction`` of the training
@@ -239,7 +240,7 @@ def leave_one_group_out(
     _require(manifest, group_col)
     groups = sorted(manifest[group_col].astype(str).unique())
     if len(groups) < 2:
-        raise ValueError(f"leave-one-out over '{group_col}' needs at least 2 groups, found {groups}")
+        raise ConfigError(f"leave-one-out over '{group_col}' needs at least 2 groups, found {groups}")
     folds = []
     for k, g in enumerate(groups):
         is_g = manifest[group_col].astype(str) == g
@@ -250,23 +251,44 @@ def leave_one_group_out(
 
 
 @PROTOCOLS.register("variants")
-def variants(manifest: pd.DataFrame, base: dict[str, Any], variants: dict[str, dict[str, Any]], seed: int = 0, **_: Any) -> list[Fold]:
+def variants(manifest: pd.DataFrame, base: dict[str, Any], variants: dict[str, dict[str, Any]], seed: int = 0) -> list[Fold]:
     """Another protocol run once per variant (an ablation, architectures of one table): each
     variant has config ``overrides`` (Hydra dotlist) and may replace the ``protocol``. Folds are
     named ``<variant>/<fold>``; with the same protocol every variant sees the same folds."""
     if not variants:
-        raise ValueError("the variants protocol needs at least one variant")
+        raise ConfigError("the variants protocol needs at least one variant")
     folds = []
     for name, v in variants.items():
         if "/" in name:
-            raise ValueError(f"variant name '{name}' must not contain '/'")
+            raise ConfigError(f"variant name '{name}' must not contain '/'")
         v = dict(v or {})
         inner = v.get("protocol") or base
         if inner.get("name") == "variants":
-            raise ValueError("variants cannot nest")
+            raise ConfigError("variants cannot nest")
         for f in build_folds(manifest, inner, seed):
             folds.append(Fold(f"{name}/{f.name}", f.train, f.val, f.test, variant=name, overrides=tuple(v.get("overrides") or ())))
     return folds
+
+
+def protocol_settings(name: str) -> list[str]:
+    """The settings (config keys) the protocol ``name`` takes, besides ``name`` and ``train_fraction``."""
+    params = inspect.signature(PROTOCOLS.get(name)).parameters
+    return [k for k in params if k not in ("manifest", "seed")]
+
+
+def check_protocol_settings(name: str, settings: dict[str, Any]) -> None:
+    """Refuse a setting the protocol does not take (a typo in a protocol YAML or override would
+    otherwise change nothing, silently), naming the valid ones."""
+    valid = protocol_settings(name)
+    unknown = sorted(set(settings) - set(valid) - {"seed"})
+    if unknown:
+        raise ConfigError(f"protocol '{name}' has no setting {', '.join(repr(k) for k in unknown)}; its settings: "
+                          f"{', '.join(valid)} (and train_fraction)")
+    required = [k for k, p in inspect.signature(PROTOCOLS.get(name)).parameters.items()
+                if p.default is inspect.Parameter.empty and k not in ("manifest", "seed")]
+    missing = [k for k in required if k not in settings]
+    if missing:
+        raise ConfigError(f"protocol '{name}' needs the setting(s) {', '.join(missing)} (protocol.{missing[0]}=...)")
 
 
 def build_folds(manifest: pd.DataFrame, protocol_cfg: dict[str, Any], seed: int) -> list[Fold]:
@@ -275,6 +297,7 @@ def build_folds(manifest: pd.DataFrame, protocol_cfg: dict[str, Any], seed: int)
     cfg = dict(protocol_cfg)
     name = cfg.pop("name")
     fraction = float(cfg.pop("train_fraction", 1.0) or 1.0)
+    check_protocol_settings(name, cfg)
     folds = PROTOCOLS.build(name, manifest=manifest, seed=seed, **cfg)
     folds = [subsample_training(f, fraction, seed) for f in folds] if fraction < 1.0 else folds
     refuse_split_sources(manifest, folds)
@@ -299,7 +322,7 @@ def refuse_split_sources(manifest: pd.DataFrame, folds: list[Fold]) -> None:
         for held, others in (("test", ("train", "val")), ("val", ("train",))):
             both = sorted(sets[held] & set().union(*(sets[o] for o in others)))
             if both:
-                raise ValueError(f"fold {f.name}: segments of recording(s) {both[:3]} are in its {held} split and in its "
+                raise ConfigError(f"fold {f.name}: segments of recording(s) {both[:3]} are in its {held} split and in its "
                                  f"{' / '.join(others)} split (one trial on both sides): keep them together with "
                                  f"protocol.group_col={SOURCE_COL} (and protocol.val_group_col={SOURCE_COL})")
 
@@ -310,7 +333,7 @@ def subsample_training(fold: Fold, fraction: float, seed: int) -> Fold:
     (seeded by the seed and the fold's name without its variant), so the subsets are nested (25 %
     inside 50 % inside 100 %) and every variant of a table gets the same subset."""
     if not 0.0 < fraction <= 1.0:
-        raise ValueError(f"protocol train_fraction must be in (0, 1], got {fraction}")
+        raise ConfigError(f"protocol train_fraction must be in (0, 1], got {fraction}")
     order = np.random.default_rng(named_seed(seed, "train_fraction/" + fold.name.rpartition("/")[2])).permutation(len(fold.train))
     n = max(1, int(np.ceil(fraction * len(fold.train))))
     keep = tuple(sorted(fold.train[i] for i in order[:n]))
@@ -324,7 +347,7 @@ def _as_set(values: list[Any] | None) -> set[str]:
 @PROTOCOLS.register("group_sets")
 def group_sets(manifest: pd.DataFrame, group_col: str, train_groups: list[Any], test_groups: list[Any] | None = None,
               val_groups: list[Any] | None = None, val_fraction: float = 0.2, val_group_col: str = "recording_id", seed: int = 0,
-              link_col: str | None = None, **_: Any) -> list[Fold]:
+              link_col: str | None = None) -> list[Fold]:
     """One fold ``holdout``: training on the recordings whose ``group_col`` (e.g. a camera view) is in
     ``train_groups`` minus ``val_groups``, validation on ``val_groups`` (a subset of the training
     groups) or, when null, on ``val_fraction`` of the training ``val_group_col`` groups, test on
@@ -339,18 +362,18 @@ def group_sets(manifest: pd.DataFrame, group_col: str, train_groups: list[Any], 
     for name, wanted in (("train_groups", train), ("val_groups", val), ("test_groups", test)):
         missing = sorted(wanted - set(present))
         if missing:
-            raise ValueError(f"protocol group_sets: {name} {missing} have no recording ({group_col} values: {present})")
+            raise ConfigError(f"protocol group_sets: {name} {missing} have no recording ({group_col} values: {present})")
     if not train:
-        raise ValueError("protocol group_sets: train_groups is empty")
+        raise ConfigError("protocol group_sets: train_groups is empty")
     if not test:
-        raise ValueError(f"protocol group_sets: no test group (every {group_col} is in train_groups {sorted(train)})")
+        raise ConfigError(f"protocol group_sets: no test group (every {group_col} is in train_groups {sorted(train)})")
     if train & test:
-        raise ValueError(f"protocol group_sets: {sorted(train & test)} are in both train_groups and test_groups")
+        raise ConfigError(f"protocol group_sets: {sorted(train & test)} are in both train_groups and test_groups")
     if not val <= train:
-        raise ValueError(f"protocol group_sets: val_groups {sorted(val - train)} are not training groups (validation is carved "
+        raise ConfigError(f"protocol group_sets: val_groups {sorted(val - train)} are not training groups (validation is carved "
                          f"from train_groups {sorted(train)}, never from a test group)")
     if val and val == train:
-        raise ValueError(f"protocol group_sets: val_groups {sorted(val)} take every training group; nothing left to train on")
+        raise ConfigError(f"protocol group_sets: val_groups {sorted(val)} take every training group; nothing left to train on")
     unused = sorted(set(present) - train - test)
     if unused:
         log.info("protocol group_sets: recordings of %s %s are in no set and left out", group_col, unused)
@@ -366,4 +389,4 @@ def group_sets(manifest: pd.DataFrame, group_col: str, train_groups: list[Any], 
 
 def _require(manifest: pd.DataFrame, col: str) -> None:
     if col not in manifest.columns:
-        raise KeyError(f"manifest has no column '{col}'; columns: {list(manifest.columns)}")
+        raise UnknownNameError(f"manifest has no column '{col}'; columns: {list(manifest.columns)}")

@@ -22,13 +22,15 @@ from typing import Any, Protocol, runtime_checkable
 
 import lightning as L
 import torch
-from lightning.pytorch.loggers import MLFlowLogger
+from hydra.utils import instantiate
 from omegaconf import DictConfig
 
+from core.errors import ConfigError
+from core.files import atomic_write_text
 from datasets.seeding import named_seed
-from datasets.store.writer import atomic_write_text
 from models.checkpoint_io import load_lightning
 from pipelines.convergence import ConvergenceRecord
+from pipelines.run_context import RunContext
 from pipelines.tracking import Tracker
 from pipelines.trainer import build_predict_trainer, build_trainer
 
@@ -134,13 +136,14 @@ def _plain(v: Any) -> Any:
 
 
 def run_stages(cfg: DictConfig, stages: list[Stage], dm: Any, fold_seed: int, run_id: str, fold_dir: Path, resume: bool,
-               tracker: Tracker | None = None) -> StageOutputs:
+               tracker: Tracker | None = None, context: RunContext | None = None) -> StageOutputs:
     """Fit (or, resuming, load) and predict every stage in order. The first stage runs on the random
     state the fold was seeded with; each later stage is seeded from (fold seed, stage name), so a
     stage gives the same model whether the stages before it were fitted now or loaded. With
-    ``tracker`` and more than one stage, each stage gets a nested run under ``run_id`` (the fold's)."""
+    ``tracker`` and more than one stage, each stage gets a nested run under ``run_id`` (the fold's);
+    ``context``: the job's (its fit callbacks go to every fit)."""
     if len({s.name for s in stages}) != len(stages):
-        raise ValueError(f"stage names must be unique, got {[s.name for s in stages]}")
+        raise ConfigError(f"stage names must be unique, got {[s.name for s in stages]}")
     out = StageOutputs()
     nested = tracker is not None and len(stages) > 1
     for i, stage in enumerate(stages):
@@ -157,7 +160,7 @@ def run_stages(cfg: DictConfig, stages: list[Stage], dm: Any, fold_seed: int, ru
             if isinstance(model, FoldEstimator):
                 model, preds, files = _run_estimator(model, sdm, folder, resume)
             else:
-                model, preds, files, fit = fit_lightning_stage(cfg, model, sdm, run_id, folder, resume, prefix, stage_run)
+                model, preds, files, fit = fit_lightning_stage(cfg, model, sdm, run_id, folder, resume, prefix, stage_run, context)
                 if fit.get("convergence") is not None:
                     out.convergence[stage.name] = fit["convergence"]
                 if fit.get("decision"):
@@ -189,7 +192,7 @@ def _run_estimator(model: FoldEstimator, dm: Any, folder: Path, resume: bool) ->
 
 
 def fit_lightning_stage(cfg: DictConfig, module: L.LightningModule, dm: Any, run_id: str, folder: Path, resume: bool,
-                   prefix: str, stage_run: str | None = None) -> tuple[Any, list, list[Path], dict[str, Any]]:
+                   prefix: str, stage_run: str | None = None, context: RunContext | None = None) -> tuple[Any, list, list[Path], dict[str, Any]]:
     """Fit with checkpoints in ``folder`` (resuming: a finished stage is loaded from its marker's
     checkpoint, an interrupted one continues from ``last.ckpt``), reload the best, tune its decision
     on the validation split (``TaskModule.tune_decision``, stored in the best checkpoint), predict the
@@ -208,15 +211,16 @@ def fit_lightning_stage(cfg: DictConfig, module: L.LightningModule, dm: Any, run
             module = load_lightning(type(module), best)
             fit = {"convergence": ConvergenceRecord.load(folder), "decision": marker.get("decision") or {}}
         else:
-            logger: Any = MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=run_id, prefix=prefix)
+            logger: Any = instantiate(cfg.logger, run_id=run_id, prefix=prefix)   # the logger group (conf/logger)
             if stage_run is not None:
-                logger = [logger, MLFlowLogger(experiment_name=cfg.tracking.experiment, tracking_uri=cfg.tracking.uri, run_id=stage_run)]
+                logger = [logger, instantiate(cfg.logger, run_id=stage_run)]
             has_val = _has_val(dm)
             if has_val and not getattr(module, "validation_usable", lambda d: True)(dm):
                 log.warning("%s: the validation split cannot select this model (e.g. one class only): it monitors its training "
                             "loss and keeps its default decision", folder)
                 has_val = False
-            trainer, ckpt, convergence = build_trainer(cfg.trainer, cfg.callbacks, logger, folder, has_val=has_val)
+            trainer, ckpt, convergence = build_trainer(cfg.trainer, cfg.callbacks, logger, folder, has_val=has_val,
+                                                       extra=context.callbacks_for_fit if context is not None else None)
             last = folder / "last.ckpt"
             trainer.fit(module, datamodule=_TrainOnly(dm) if (_has_val(dm) and not has_val) else dm,
                         ckpt_path=str(last) if (resume and last.exists()) else None, weights_only=True)

@@ -11,6 +11,8 @@ import pandas as pd
 from scipy import stats
 from statsmodels.stats.anova import AnovaRM
 
+from core.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class Comparison:
@@ -102,7 +104,7 @@ def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float,
     if n <= 0:
         return float("nan"), float("nan")
     if not 0 <= successes <= n:
-        raise ValueError(f"successes {successes} outside 0..{n}")
+        raise ConfigError(f"successes {successes} outside 0..{n}")
     z = float(stats.norm.ppf(0.5 + level / 2))
     p = successes / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)

@@ -25,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 from optuna.distributions import BaseDistribution, CategoricalDistribution, FloatDistribution, IntDistribution, distribution_to_json
 from optuna.trial import FrozenTrial, TrialState
 
+from core.errors import ConfigError
 from pipelines.tracking import Tracker
 from pipelines.trial import TRIAL_TAG, TrialRef
 
@@ -49,7 +50,7 @@ def distribution(override: Override) -> BaseDistribution:
         if "int" in value.tags:
             return IntDistribution(int(value.start), int(value.end), log=is_log)
         return FloatDistribution(float(value.start), float(value.end), log=is_log)
-    raise ValueError(f"search space: '{override.input_line}' is not interval(...), choice(...) or range(...)")
+    raise ConfigError(f"search space: '{override.input_line}' is not interval(...), choice(...) or range(...)")
 
 
 def search_space(params: Mapping[str, Any], arguments: Sequence[str]) -> tuple[dict[str, BaseDistribution], list[str]]:
@@ -60,7 +61,7 @@ def search_space(params: Mapping[str, Any], arguments: Sequence[str]) -> tuple[d
     space: dict[str, BaseDistribution] = {}
     for o in parser.parse_overrides([f"{k}={v}" for k, v in (params or {}).items()]):
         if not o.is_sweep_override():
-            raise ValueError(f"hydra.sweeper.optuna_config.params.{o.get_key_element()}: '{o.input_line}' is a fixed value, "
+            raise ConfigError(f"hydra.sweeper.optuna_config.params.{o.get_key_element()}: '{o.input_line}' is a fixed value, "
                              "not interval(...), choice(...) or range(...); set it as a plain override instead")
         space[o.get_key_element()] = distribution(o)
     fixed: list[str] = []
@@ -79,7 +80,7 @@ def check_search_keys(cfg: DictConfig, space: Mapping[str, BaseDistribution]) ->
     bad = [k for k in space if not k.startswith(("+", "~")) and k not in groups
            and OmegaConf.select(cfg, k.lstrip("+"), default=_MISSING, throw_on_missing=False) is _MISSING]
     if bad:
-        raise ValueError(f"hydra.sweeper.optuna_config.params: {', '.join(bad)} not in the config of this run "
+        raise ConfigError(f"hydra.sweeper.optuna_config.params: {', '.join(bad)} not in the config of this run "
                          f"(model {OmegaConf.select(cfg, 'model.name', default='?')}); conf/hparams_search/<family>.yaml "
                          "says which experiment its search space is for")
 
@@ -109,7 +110,7 @@ def open_study(storage: str, name: str, direction: str, sampler: optuna.samplers
     """The study ``name`` in ``storage`` (created, or loaded to resume); a stored study of another search
     (``identity`` differs) is an error that says what differs. A ``sqlite:///`` file's folder is created."""
     if direction not in ("minimize", "maximize"):
-        raise ValueError(f"hydra.sweeper.optuna_config.direction: '{direction}' (minimize | maximize)")
+        raise ConfigError(f"hydra.sweeper.optuna_config.direction: '{direction}' (minimize | maximize)")
     if storage.startswith("sqlite:///"):
         Path(storage[len("sqlite:///"):]).parent.mkdir(parents=True, exist_ok=True)
     study = optuna.create_study(storage=storage, study_name=name, direction=direction, sampler=sampler, load_if_exists=True)
@@ -119,7 +120,7 @@ def open_study(storage: str, name: str, direction: str, sampler: optuna.samplers
         study.set_user_attr(IDENTITY_ATTR, ident)
     elif stored != ident:
         diff = sorted(k for k in ident if stored.get(k) != ident[k])
-        raise ValueError(f"optuna study '{name}' in {storage} was created for another search ({', '.join(diff)} differ: "
+        raise ConfigError(f"optuna study '{name}' in {storage} was created for another search ({', '.join(diff)} differ: "
                          f"stored {({k: stored.get(k) for k in diff})}, now {({k: ident[k] for k in diff})}); "
                          "give hydra.sweeper.optuna_config.study_name a new name or delete the study")
     return study

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from datasets.store.writer import atomic_write_text
+from core.files import atomic_write_text
 
 
 def aggregate(fold_metrics: list[dict[str, float]]) -> dict[str, float]:

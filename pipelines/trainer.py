@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 
 import lightning as L
@@ -15,21 +14,6 @@ from lightning.pytorch.callbacks import Callback, EarlyStopping, ModelCheckpoint
 from omegaconf import DictConfig
 
 from pipelines.convergence import ConvergenceCallback
-
-# Factories (monitor, mode) -> a callback or None, each called for every fit while registered
-# (``fit_callbacks``): how a job adds a callback to every stage of every fold, e.g. an Optuna trial's pruning.
-_FIT_CALLBACKS: list[Callable[[str, str], Callback | None]] = []
-
-
-@contextmanager
-def fit_callbacks(factory: Callable[[str, str], Callback | None]) -> Iterator[None]:
-    """While inside, every ``build_trainer`` adds ``factory(monitor, mode)`` (when not None) to its callbacks;
-    ``monitor`` is the metric the checkpoint follows (``train_loss`` for a stage without validation data)."""
-    _FIT_CALLBACKS.append(factory)
-    try:
-        yield
-    finally:
-        _FIT_CALLBACKS.remove(factory)
 
 
 def progress_bar(trainer_cfg: DictConfig) -> bool:
@@ -75,13 +59,14 @@ class RelocatableCheckpoint(ModelCheckpoint):
 
 
 def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ckpt_dir: Path,
-                  has_val: bool) -> tuple[L.Trainer, ModelCheckpoint, ConvergenceCallback]:
+                  has_val: bool, extra: Callable[[str, str], list[Callback]] | None = None) -> tuple[L.Trainer, ModelCheckpoint, ConvergenceCallback]:
     """Trainer with checkpointing (best on the monitored metric, plus ``last.ckpt`` for resuming),
     optional early stopping (which never ends a fit before ``trainer.min_steps`` / ``min_epochs``:
     Lightning keeps training until both are met) and a convergence record; the monitor falls back
     to the training loss without validation. The budget is ``trainer.max_steps`` (optimiser steps)
-    and ``trainer.max_epochs``, whichever comes first. The callbacks of the registered
-    ``fit_callbacks`` factories are added last."""
+    and ``trainer.max_epochs``, whichever comes first. Then the callbacks the config chooses
+    (``callbacks.extra``: name -> a ``_target_`` node, e.g. Lightning's ``LearningRateMonitor``) and
+    last those of ``extra(monitor, mode)`` (the job's ``RunContext.callbacks_for_fit``)."""
     monitor = callbacks_cfg.monitor if has_val else "train_loss"
     ckpt = RelocatableCheckpoint(dirpath=str(ckpt_dir), filename="best", monitor=monitor, mode=callbacks_cfg.mode, save_last=True, save_top_k=1)
     patience = int(callbacks_cfg.early_stopping_patience or 0)
@@ -89,7 +74,8 @@ def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ck
     callbacks: list[Callback] = [ckpt, convergence]
     if patience > 0:
         callbacks.append(EarlyStopping(monitor=monitor, mode=callbacks_cfg.mode, patience=patience))
-    callbacks += [cb for cb in (f(monitor, str(callbacks_cfg.mode)) for f in _FIT_CALLBACKS) if cb is not None]
+    callbacks += [instantiate(node) for _, node in sorted((callbacks_cfg.get("extra") or {}).items())]
+    callbacks += extra(monitor, str(callbacks_cfg.mode)) if extra is not None else []
     trainer = instantiate(trainer_cfg, logger=logger, callbacks=callbacks, default_root_dir=str(ckpt_dir),
                           enable_progress_bar=progress_bar(trainer_cfg))
     return trainer, ckpt, convergence

@@ -28,8 +28,8 @@ import optuna
 from lightning.pytorch.callbacks import Callback
 from omegaconf import DictConfig
 
+from core.errors import ConfigError
 from pipelines.tracking import PARENT_TAG, STOPPED_TAG, STUDY_TAG
-from pipelines.trainer import fit_callbacks
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +60,7 @@ def trial_ref(cfg: DictConfig) -> TrialRef | None:
         return None
     missing = [k for k in ("storage", "study") if not node.get(k)]
     if missing:
-        raise ValueError(f"config optuna: a trial needs optuna.{' and optuna.'.join(missing)} (set by the Optuna sweeper)")
+        raise ConfigError(f"config optuna: a trial needs optuna.{' and optuna.'.join(missing)} (set by the Optuna sweeper)")
     return TrialRef(str(node.storage), str(node.study), int(node.trial), str(node.study_run) if node.get("study_run") else None)
 
 
@@ -93,7 +93,7 @@ def load_trial(ref: TrialRef, pruner: optuna.pruners.BasePruner | None = None) -
 
 class EpochReporter:
     """Reports the monitored metric of every validation epoch to ``trial`` and prunes; one instance per
-    job, whose ``callback`` is registered with ``pipelines.trainer.fit_callbacks`` (one callback per fit).
+    job, whose ``callback`` is one of the job's ``RunContext.fit_callbacks`` (one callback per fit).
     ``stride``: steps reserved per fit (``trainer.max_epochs``)."""
 
     def __init__(self, trial: optuna.Trial, stride: int) -> None:
@@ -154,13 +154,12 @@ def job_pruner() -> optuna.pruners.BasePruner | None:
 
 @contextmanager
 def trial_pruning(cfg: DictConfig, pruner: optuna.pruners.BasePruner | None = None) -> Iterator[EpochReporter | None]:
-    """Inside: every fit of this job reports to its trial and may prune it (nothing outside a study).
+    """This job's trial reporter (None outside a study): its ``callback`` goes into the job's
+    ``RunContext.fit_callbacks``, so every fit reports to the trial and may prune it.
     ``pruner``: by default the sweeper's (``job_pruner``)."""
     ref = trial_ref(cfg)
     if ref is None:
         yield None
         return
     trial = load_trial(ref, pruner if pruner is not None else job_pruner())
-    reporter = EpochReporter(trial, int(cfg.trainer.get("max_epochs") or 1))
-    with fit_callbacks(reporter.callback):
-        yield reporter
+    yield EpochReporter(trial, int(cfg.trainer.get("max_epochs") or 1))

@@ -9,6 +9,7 @@ stages:
       wdir: ..
       cmd: python -m pipelines.data_scaling spec=conf/data_scaling/${item}.yaml size=${size} train=true
       deps:
+        - core
         - data/${item}_${size}.h5
         - train.py
         - datasets
@@ -29,6 +30,7 @@ stages:
       && python evaluate.py dataset=suture mode=tables size=${size} name=suture_table2_imagenet
       paths.report_dir=studies/reports/suture_imagenet
     deps:
+      - core
       - data/suture_${size}.h5
       - train.py
       - evaluate.py
@@ -52,6 +54,7 @@ stages:
       && python evaluate.py dataset=scleral mode=tables size=${size}
       "tables.experiments=[scleral_kfold_lstm_h500,scleral_kfold_threshold_tuned_h500]" paths.report_dir=studies/reports/scleral_kfold
     deps:
+      - core
       - data/scleral_${size}.h5
       - train.py
       - evaluate.py
@@ -73,6 +76,7 @@ stages:
       && python evaluate.py dataset=palpation mode=tables size=${size} name=palpation_table2_backbones
       paths.report_dir=studies/reports/palpation_backbones
     deps:
+      - core
       - data/palpation_${size}.h5
       - train.py
       - evaluate.py
@@ -97,6 +101,7 @@ stages:
       && python evaluate.py dataset=palpation mode=tables size=${size} "tables.experiments=[palpation_table3,palpation_table4]"
       paths.report_dir=studies/reports/palpation_studies
     deps:
+      - core
       - data/palpation_${size}.h5
       - train.py
       - evaluate.py
@@ -122,6 +127,7 @@ stages:
       "tables.experiments=[perforation_table1,perforation_gru,perforation_svm_force_only,perforation_force_ratio]"
       paths.report_dir=studies/reports/perforation_models
     deps:
+      - core
       - data/perforation_${size}.h5
       - reports/metrics/perforation_table1.json
       - reports/metrics/perforation_force_ratio.json
@@ -148,6 +154,7 @@ stages:
       navigation.experiment=endovascular_case_data
       "navigation.conditions=[cnn_case,cnn_multi,cnn_multi_threshold]"
     deps:
+      - core
       - data/endovascular_${size}.h5
       - train.py
       - evaluate.py
@@ -170,6 +177,7 @@ stages:
       && python evaluate.py dataset=endovascular mode=tables size=${size} "tables.experiments=[endovascular_logo]"
       tables.navigation_episodes=null paths.report_dir=studies/reports/endovascular_logo
     deps:
+      - core
       - data/endovascular_${size}.h5
       - train.py
       - evaluate.py

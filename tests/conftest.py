@@ -13,7 +13,9 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 CONF = str(ROOT / "conf")
 
-import pipelines  # noqa: E402,F401  (registers the ${job_key:...} resolver that conf/paths uses)
+from pipelines.job_key import register_resolver  # noqa: E402
+
+register_resolver()   # the ${job_key:...} resolver that conf/paths uses, as train.py and evaluate.py register it
 
 
 def compose_cfg(config_name: str, overrides: list[str]):

@@ -1,5 +1,5 @@
 """Fixtures that start servers on loopback and always stop them: the team tracking server
-(PostgreSQL + ``mlflow server`` through ``python -m pipelines.tracking_server``) and a local Ray
+(PostgreSQL + ``mlflow server`` through ``python -m ops.tracking_server``) and a local Ray
 cluster (``ray start --head --block``). Import the fixture by name in a test module:
 
     from tests.server_fixtures import tracking_server  # noqa: F401
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.tracking_server import Layout, PostgresMissing, free_port, postgres_bindir, stop_process_group, wait_healthy
+from ops.tracking_server import Layout, PostgresMissing, free_port, postgres_bindir, stop_process_group, wait_healthy
 
 ROOT = Path(__file__).resolve().parents[1]
 START_TIMEOUT_S = 180     # the first start creates mlflow's schema in PostgreSQL (tens of seconds on 2 busy cores)
@@ -66,7 +66,7 @@ def tracking_server():
     root = _public_tmpdir("surgforce-server-")
     layout = Layout(root / "server")
     port = free_port()
-    cmd = [sys.executable, "-m", "pipelines.tracking_server", "--data", str(layout.root), "--port", str(port), "--pg-port", str(free_port()),
+    cmd = [sys.executable, "-m", "ops.tracking_server", "--data", str(layout.root), "--port", str(port), "--pg-port", str(free_port()),
            "--workers", "2"]
     log = open(root / "serve.log", "wb")
     proc = subprocess.Popen(cmd, cwd=ROOT, env=_env(), stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
@@ -78,7 +78,7 @@ def tracking_server():
             pytest.fail(f"{exc}\n{(root / 'serve.log').read_text(errors='replace')[-3000:]}\n{server.logs()}", pytrace=False)
         yield server
     finally:
-        subprocess.run([sys.executable, "-m", "pipelines.tracking_server", "--data", str(layout.root), "--stop"], cwd=ROOT, env=_env(),
+        subprocess.run([sys.executable, "-m", "ops.tracking_server", "--data", str(layout.root), "--stop"], cwd=ROOT, env=_env(),
                        capture_output=True, timeout=STOP_TIMEOUT_S)
         if proc.poll() is None:
             stop_process_group(proc.pid)

@@ -4,7 +4,7 @@
 # backbones at 32 x 32 in palpation_table2_backbones (studies pipeline); `size=paper` with the paper's nine (see README).
 defaults:
   - base/palpation
-  - override /protocol: variants
+  - override /protocol: variants_kfold_balanced
 
 name: palpation_table2
 optimize_metric: Lite0-BiLSTM/val/r2_fz.mean   # what a sweeper gets: the pre-registered model's validation R²

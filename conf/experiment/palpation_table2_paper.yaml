@@ -4,7 +4,7 @@
 #   python train.py experiment=palpation_table2_paper size=paper trainer=gpu model.weights=imagenet
 defaults:
   - base/palpation
-  - override /protocol: variants
+  - override /protocol: variants_kfold_balanced
 
 name: palpation_table2_paper
 model:

@@ -3,7 +3,7 @@
 # Fz baseline (5-fold, all inputs) of the same model; the trivial baselines on the unseen-tissue folds.
 defaults:
   - base/palpation
-  - override /protocol: variants
+  - override /protocol: variants_kfold_balanced
 
 name: palpation_table4
 optimize_metric: fz_baseline/val/r2_fz.mean   # what a sweeper gets: the pre-registered model's validation R²

@@ -1,5 +1,5 @@
-# The base protocol once per variant given by the experiment (protocol.variants: name -> overrides
-# and optionally its own protocol); one nested mlflow run per variant and fold.
+# Another protocol run once per variant; the experiment gives the whole base protocol (protocol.base: {name: ..., ...})
+# and the variants (name: {overrides: [...], protocol: optional replacement}). See variants_kfold_balanced for one with a base.
 name: variants
-base: {name: balanced_kfold, balance_cols: [task, tissue, operator], n_splits: 5, val_fraction: 0.1}
+base: ???
 variants: {}

@@ -14,6 +14,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from core.errors import ConfigError, UnknownNameError
+
 
 @dataclass(frozen=True)
 class Action:
@@ -48,7 +50,7 @@ class RobotSpeeds:
 
     def __post_init__(self) -> None:
         if self.push_mm_s <= 0 or self.rotate_deg_s <= 0:
-            raise ValueError(f"robot speeds must be > 0, got push_mm_s={self.push_mm_s}, rotate_deg_s={self.rotate_deg_s}")
+            raise ConfigError(f"robot speeds must be > 0, got push_mm_s={self.push_mm_s}, rotate_deg_s={self.rotate_deg_s}")
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any] | "RobotSpeeds" | None) -> "RobotSpeeds":
@@ -59,7 +61,7 @@ class RobotSpeeds:
             return cfg
         extra = set(cfg) - {"push_mm_s", "rotate_deg_s"}
         if extra:
-            raise KeyError(f"dataset.robot: unknown keys {sorted(extra)}; valid: push_mm_s, rotate_deg_s")
+            raise UnknownNameError(f"dataset.robot: unknown keys {sorted(extra)}; valid: push_mm_s, rotate_deg_s")
         return cls(**{k: float(v) for k, v in cfg.items()})
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from core.errors import ConfigError
 from datasets.seeding import indexed_seed
 
 
@@ -33,11 +34,11 @@ class AugmentSpec:
 
     def __post_init__(self) -> None:
         if int(self.copies) < 1:
-            raise ValueError(f"augment.copies must be >= 1, got {self.copies}")
+            raise ConfigError(f"augment.copies must be >= 1, got {self.copies}")
         if not 0.0 <= float(self.flip_p) <= 1.0:
-            raise ValueError(f"augment.flip_p must be in [0, 1], got {self.flip_p}")
+            raise ConfigError(f"augment.flip_p must be in [0, 1], got {self.flip_p}")
         if float(self.noise_sd) < 0 or float(self.max_rotation_deg) < 0:
-            raise ValueError("augment.noise_sd and augment.max_rotation_deg must be >= 0")
+            raise ConfigError("augment.noise_sd and augment.max_rotation_deg must be >= 0")
 
     @property
     def factor(self) -> int:

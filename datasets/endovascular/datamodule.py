@@ -29,8 +29,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader, Dataset, RandomSampler, WeightedRandomSampler
 
+from core.errors import ConfigError, DataValidationError
 from datasets.endovascular.augment import AugmentSpec, pool_item
-from datasets.store.errors import DataValidationError
 from datasets.store.reader import RecordingStore
 from datasets.windows import WindowSet, WindowSpec, identity_collate, window_ends
 
@@ -66,7 +66,7 @@ class ForceWindowSpec:
 
     def __post_init__(self) -> None:
         if int(self.window) < 2 or int(self.train_step) < 1 or int(self.eval_step) < 1:
-            raise ValueError(f"force windows need window >= 2 and steps >= 1, got {self}")
+            raise ConfigError(f"force windows need window >= 2 and steps >= 1, got {self}")
 
 
 @dataclass
@@ -193,7 +193,7 @@ class EndovascularDataModule(L.LightningDataModule):
                         self.train_cases)
             self.ids["train"], self.ids["val"] = self.ids["val"], []
         if not self.ids["train"] and (train_ids or not test_ids):
-            raise ValueError(f"no training demonstration of cases {self.train_cases} in this fold "
+            raise ConfigError(f"no training demonstration of cases {self.train_cases} in this fold "
                              f"(cases present: {sorted(man[man.recording_id.isin(train_ids)]['case'].astype(str).unique())})")
         # the action network imitates the demonstrations that reached their target; a failed one's force events stay
         # with the force-mode recogniser (its labels are physics events, true whatever the outcome)
@@ -252,7 +252,7 @@ class EndovascularDataModule(L.LightningDataModule):
         """Class weights of the training images' actions: ``balanced`` n / (K n_c), ``sqrt`` its square
         root (a milder weighting of the rare combined actions), ``none`` all 1; 1 for an absent class."""
         if kind not in ACTION_CLASS_WEIGHTS:
-            raise ValueError(f"model.action.class_weight: {kind!r} is not one of {list(ACTION_CLASS_WEIGHTS)}")
+            raise ConfigError(f"model.action.class_weight: {kind!r} is not one of {list(ACTION_CLASS_WEIGHTS)}")
         y = self.images["train"].labels
         counts = np.bincount(y, minlength=self.n_actions).astype(float)
         w = np.array([len(y) / (self.n_actions * c) if c else 1.0 for c in counts])
@@ -327,7 +327,7 @@ class AggregatedActionData(ActionData):
             p.setup()
             bad = [d.rid for d in self.extra if d.images.shape[1:] != p.input_hw or len(d.images) != len(d.actions)]
             if bad:
-                raise ValueError(f"aggregated demonstrations {bad[:3]} are not (N, {p.input_hw[0]}, {p.input_hw[1]}) images with one label each")
+                raise ConfigError(f"aggregated demonstrations {bad[:3]} are not (N, {p.input_hw[0]}, {p.input_hw[1]}) images with one label each")
             base = [p.demos[r] for r in p.action_ids["train"]]
             index = {rid: i for i, rid in enumerate(p.all_ids)}
             index.update({d.rid: len(index) + k for k, d in enumerate(self.extra)})

@@ -17,6 +17,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from core.errors import UnknownNameError
 from datasets.endovascular.phantom import KINDS, make_phantom
 from datasets.endovascular.planner import STYLES
 from datasets.endovascular.scenario import CASE_KINDS, CASES, case_group
@@ -36,10 +37,10 @@ def demonstration_plan(cases: list[str], demos_per_case: dict[str, int], instanc
     the previous one stopped, so a group's cases together cover every cell) and through the styles."""
     for c in cases:
         if c not in CASES:
-            raise KeyError(f"dataset.sizes: unknown case '{c}'; valid: {', '.join(CASES)}")
+            raise UnknownNameError(f"dataset.sizes: unknown case '{c}'; valid: {', '.join(CASES)}")
     bad = [s for s in styles if s not in STYLES]
     if bad:
-        raise KeyError(f"dataset.simulate.styles: unknown {bad}; valid: {', '.join(STYLES)}")
+        raise UnknownNameError(f"dataset.simulate.styles: unknown {bad}; valid: {', '.join(STYLES)}")
     plan = []
     offset: dict[str, int] = {}
     for ci, case in enumerate(cases):
@@ -100,7 +101,7 @@ def simulate_from_config(cfg: DictConfig, progress: bool | None = None) -> Path:
     """Write the simulated demonstrations of ``cfg.size`` to ``cfg.dataset.store``."""
     d = cfg.dataset
     if cfg.size not in d.sizes:
-        raise KeyError(f"dataset.sizes has no size '{cfg.size}'; valid: {sorted(d.sizes)}")
+        raise UnknownNameError(f"dataset.sizes has no size '{cfg.size}'; valid: {sorted(d.sizes)}")
     size = d.sizes[cfg.size]
     kinds = list(size.kinds) if size.get("kinds") else None
     plan = demonstration_plan(list(size.cases), dict(_plain(size.demos_per_case)), int(size.instances), list(d.simulate.styles), kinds)

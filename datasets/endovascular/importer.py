@@ -32,10 +32,10 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
+from core.errors import ConfigError, DataValidationError
 from datasets.endovascular.actions import ACTION_NAMES, N_ACTIONS
 from datasets.endovascular.render import contours_with_centreline, draw_target, max_pool
 from datasets.endovascular.schema import ENDOVASCULAR_SCHEMA
-from datasets.store.errors import DataValidationError
 from datasets.store.files import read_index, unique_ids
 from datasets.store.frames import FrameEncoding, decode_source_frames
 from datasets.store.tabular import DelimitedTable, TextFormat
@@ -67,9 +67,9 @@ class EndovascularImportConfig:
             if k in data:
                 data[k] = tuple(int(v) for v in data[k])
         if int(data.get("raw_scale", 4)) < 1:
-            raise ValueError(f"importer.settings.raw_scale must be >= 1, got {data['raw_scale']}")
+            raise ConfigError(f"importer.settings.raw_scale must be >= 1, got {data['raw_scale']}")
         if data.get("preprocess", "canny") not in ("canny", "grey"):
-            raise ValueError(f"importer.settings.preprocess must be canny or grey, got {data['preprocess']!r}")
+            raise ConfigError(f"importer.settings.preprocess must be canny or grey, got {data['preprocess']!r}")
         return cls(**data)
 
 

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from core.errors import UnknownNameError
 from datasets.endovascular.phantom import Phantom
 
 MM = 1e-3
@@ -83,12 +84,12 @@ class PhysicsConfig:
         table = dict(d.pop("resolutions", {}) or {})
         if res is not None:
             if res not in table:
-                raise KeyError(f"dataset.physics.resolution '{res}' is not one of resolutions: {sorted(table)}")
+                raise UnknownNameError(f"dataset.physics.resolution '{res}' is not one of resolutions: {sorted(table)}")
             d.update(dict(table[res]))
         known = {f.name: f.type for f in fields(cls)}
         extra = set(d) - set(known)
         if extra:
-            raise KeyError(f"dataset.physics: unknown keys {sorted(extra)}; valid: {sorted(known)}")
+            raise UnknownNameError(f"dataset.physics: unknown keys {sorted(extra)}; valid: {sorted(known)}")
         out = {}
         for k, v in d.items():
             default = getattr(cls, k)

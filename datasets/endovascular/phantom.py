@@ -16,6 +16,8 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial import cKDTree
 
+from core.errors import UnknownNameError
+
 KINDS = ("designed_1", "designed_2", "designed_3", "medical")
 STEP_MM = 1.0            # centre-line sampling
 
@@ -345,7 +347,7 @@ def make_phantom(kind: str, index: int, seed: int = 0, plaque: bool = False) -> 
     """Instance ``index`` of ``kind`` (seeded by ``seed``): vessels, start, target, route and, with
     ``plaque``, one plaque on the trunk before the first junction (case III)."""
     if kind not in _KIND_BUILDERS:
-        raise KeyError(f"unknown phantom kind '{kind}'; valid: {', '.join(KINDS)}")
+        raise UnknownNameError(f"unknown phantom kind '{kind}'; valid: {', '.join(KINDS)}")
     rng = np.random.default_rng([int(seed), KINDS.index(kind), int(index)])
     for _ in range(50):
         vessels, tv = _KIND_BUILDERS[kind](rng)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.errors import UnknownNameError
 from datasets.endovascular.actions import PULL, PULL_ROTATE, PUSH, PUSH_ROTATE, ROTATE, ROTATE_DEG, STEP_MM
 from datasets.endovascular.phantom import Phantom, off_route, ostium_mm, path_centreline, route_to
 
@@ -61,7 +62,7 @@ class ExpertPlanner:
 
     def __init__(self, style: str = "steady", rng: np.random.Generator | None = None, goal_vessel: int | None = None) -> None:
         if style not in STYLES:
-            raise KeyError(f"unknown operator style '{style}'; valid: {', '.join(STYLES)}")
+            raise UnknownNameError(f"unknown operator style '{style}'; valid: {', '.join(STYLES)}")
         self.style = STYLES[style]
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.goal_vessel = goal_vessel

@@ -28,6 +28,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from core.errors import ConfigError, UnknownNameError
 from datasets.endovascular.phantom import Phantom
 
 CENTRELINE_GREY = 128
@@ -58,7 +59,7 @@ class RenderConfig:
         known = {f.name for f in fields(cls)}
         extra = set(cfg) - known
         if extra:
-            raise KeyError(f"dataset.render: unknown keys {sorted(extra)}; valid: {sorted(known)}")
+            raise UnknownNameError(f"dataset.render: unknown keys {sorted(extra)}; valid: {sorted(known)}")
         d = dict(cfg)
         for k in ("size", "canny"):
             if k in d:
@@ -75,9 +76,9 @@ class RenderConfig:
 
     def __post_init__(self) -> None:
         if self.view not in VIEWS:
-            raise ValueError(f"dataset.render.view: {self.view!r} is not one of {list(VIEWS)}")
+            raise ConfigError(f"dataset.render.view: {self.view!r} is not one of {list(VIEWS)}")
         if self.view == "tip" and not self.tip_view_mm > 0:
-            raise ValueError(f"dataset.render.tip_view_mm must be > 0 mm, got {self.tip_view_mm}")
+            raise ConfigError(f"dataset.render.tip_view_mm must be > 0 mm, got {self.tip_view_mm}")
 
 
 VIEWS = ("full", "tip")
@@ -228,7 +229,7 @@ def preprocess(raw: np.ndarray, ph: Phantom, target: np.ndarray, cfg: Mapping[st
     c = RenderConfig.from_config(cfg)
     h, w = raw.shape
     if c.view == "tip" and tip_xy is None:
-        raise ValueError("render.preprocess: the tip view needs tip_xy")
+        raise ConfigError("render.preprocess: the tip view needs tip_xy")
     view = frame_view(ph, tip_xy if tip_xy is not None else np.zeros(2), h, w, c)
     out = contours_with_centreline(raw, c.canny, view.px(ph.route_centreline), c.raw_scale)
     target = np.asarray(target, float).reshape(2)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.errors import ConfigError, UnknownNameError
 from datasets.endovascular.phantom import Phantom
 from datasets.endovascular.physics import StartState
 
@@ -28,7 +29,7 @@ CASE_KINDS = {"I": ("medical",), "II": ("designed_1", "designed_2", "designed_3"
 def case_group(case: str) -> str:
     """'I', 'II' or 'III' of a case label."""
     if case not in CASES:
-        raise KeyError(f"unknown case '{case}'; valid: {', '.join(CASES)}")
+        raise UnknownNameError(f"unknown case '{case}'; valid: {', '.join(CASES)}")
     return case.split("(")[0]
 
 
@@ -59,9 +60,9 @@ def make_scenario(phantom: Phantom, case: str, rng: np.random.Generator, jitter_
     """The start of ``case`` in ``phantom`` (checked against the case's phantom kinds)."""
     group = case_group(case)
     if phantom.kind not in CASE_KINDS[group]:
-        raise ValueError(f"case {case} runs on {'/'.join(CASE_KINDS[group])} phantoms, not '{phantom.kind}' ({phantom.id})")
+        raise ConfigError(f"case {case} runs on {'/'.join(CASE_KINDS[group])} phantoms, not '{phantom.kind}' ({phantom.id})")
     if group == "III" and not phantom.plaques:
-        raise ValueError(f"case {case} needs a phantom with a plaque; {phantom.id} has none (make_phantom(..., plaque=True))")
+        raise ConfigError(f"case {case} needs a phantom with a plaque; {phantom.id} has none (make_phantom(..., plaque=True))")
     jitter = float(rng.uniform(-jitter_deg, jitter_deg))
     side = first_junction_side(phantom)
     wrong = None

@@ -14,8 +14,8 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from core.errors import ConfigError, DataValidationError, UnknownNameError
 from datasets.palpation.sequences import FeatureCache, Sequence, SequenceSpec, load_sequence, report_resampling
-from datasets.store.errors import DataValidationError
 from datasets.store.reader import RecordingStore
 
 INPUTS = ("video", "imu", "kinematics", "modulus")
@@ -46,7 +46,7 @@ def input_spec(video: bool = True, imu: bool = True, modulus: bool = True, grey:
         names = [only] if isinstance(only, str) else [str(n) for n in only]
         bad = [n for n in names if n not in INPUTS]
         if bad:
-            raise KeyError(f"model.inputs.only: unknown input(s) {bad}; valid: {', '.join(INPUTS)}")
+            raise UnknownNameError(f"model.inputs.only: unknown input(s) {bad}; valid: {', '.join(INPUTS)}")
         video, imu, kinematics, modulus = (n in names for n in INPUTS)
     return InputSpec(bool(video), bool(imu), bool(modulus), int(grey or 0), bool(kinematics))
 
@@ -63,12 +63,12 @@ def inputs_from_config(node: Any = None) -> InputSpec:
     if isinstance(node, Mapping):
         unknown = sorted(set(node) - {"video", "imu", "modulus", "grey", "kinematics", "only"})
         if unknown:
-            raise KeyError(f"model.inputs: unknown key(s) {unknown}; flags: video, imu, modulus, kinematics, grey, only "
+            raise UnknownNameError(f"model.inputs: unknown key(s) {unknown}; flags: video, imu, modulus, kinematics, grey, only "
                            f"(or a list of inputs, e.g. model.inputs=[video,kinematics])")
         return input_spec(**dict(node))
     names = [str(n) for n in node]
     if not names:
-        raise ValueError(f"model.inputs=[]: at least one input of {', '.join(INPUTS)}")
+        raise ConfigError(f"model.inputs=[]: at least one input of {', '.join(INPUTS)}")
     return input_spec(only=names)
 
 
@@ -186,7 +186,7 @@ class PalpationDataModule(L.LightningDataModule):
                  progress: bool = True, video_norm: str = "train", finetune: bool = False, feature_workers: int = 1) -> None:
         super().__init__()
         if video_norm not in VIDEO_NORMS:
-            raise KeyError(f"unknown video_norm '{video_norm}'; valid: {', '.join(VIDEO_NORMS)}")
+            raise UnknownNameError(f"unknown video_norm '{video_norm}'; valid: {', '.join(VIDEO_NORMS)}")
         self.video_norm, self.finetune = video_norm, bool(finetune) and inputs.video
         self.store, self.spec, self.inputs = store, spec, inputs
         self.ids = {"train": list(train_ids), "val": list(val_ids), "test": list(test_ids)}

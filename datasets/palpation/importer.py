@@ -38,8 +38,8 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig
 
+from core.errors import ConfigError, DataValidationError
 from datasets.palpation.schema import IMU_CHANNELS, PALPATION_SCHEMA
-from datasets.store.errors import DataValidationError
 from datasets.store.files import as_patterns, distinct_labels, filename_fields, read_index, select_files, unique_ids
 from datasets.store.frames import FrameEncoding, VideoSource, decode_source_frames, fit_frame, scan_video, source_frame_hw
 from datasets.store.tabular import TIME_SCALE, DelimitedTable, TextFormat
@@ -83,18 +83,18 @@ class PalpationImportConfig:
         units.update(dict(self.time_units or {}))
         bad = {k: v for k, v in units.items() if k not in STREAMS or v not in TIME_UNITS}
         if bad:
-            raise ValueError(f"importer.settings.time_units {bad}: streams are {STREAMS}, units {TIME_UNITS}")
+            raise ConfigError(f"importer.settings.time_units {bad}: streams are {STREAMS}, units {TIME_UNITS}")
         self.time_units = units
         self.imu_columns = {"time": "time", **dict(self.imu_columns)}
         self.kinematics_columns = {"time": "time", "channels": None, **dict(self.kinematics_columns or {})}
         _ = self.frame_hw  # validates frame_size
         if self.segment_s is not None and not float(self.segment_s) > 0:
-            raise ValueError(f"importer.settings.segment_s must be a positive number of seconds or null; got {self.segment_s!r}")
+            raise ConfigError(f"importer.settings.segment_s must be a positive number of seconds or null; got {self.segment_s!r}")
         if self.segment_s is not None and FrameEncoding.from_config(self.frame_encoding).is_reference:
-            raise ValueError("importer.settings.segment_s cannot split a video_ref store (its frames are decoded from the whole file): "
+            raise ConfigError("importer.settings.segment_s cannot split a video_ref store (its frames are decoded from the whole file): "
                              "use frame_encoding raw, png or jpeg")
         if self.max_frame_side is not None and int(self.max_frame_side) < 1:
-            raise ValueError(f"importer.settings.max_frame_side must be a positive int or null; got {self.max_frame_side!r}")
+            raise ConfigError(f"importer.settings.max_frame_side must be a positive int or null; got {self.max_frame_side!r}")
 
     @property
     def frame_hw(self) -> tuple[int, int] | None:
@@ -104,7 +104,7 @@ class PalpationImportConfig:
             return None
         hw = (int(s), int(s)) if isinstance(s, (int, float, str)) else tuple(int(v) for v in s)
         if len(hw) != 2 or min(hw) < 1:
-            raise ValueError(f"importer.settings.frame_size must be an int, [H, W] or null; got {s!r}")
+            raise ConfigError(f"importer.settings.frame_size must be an int, [H, W] or null; got {s!r}")
         return hw
 
     @property
@@ -126,7 +126,7 @@ class PalpationImportConfig:
         valid = [f.name for f in fields(cls)]
         unknown = sorted(set(data) - set(valid))
         if unknown:
-            raise ValueError(f"importer.settings: unknown key(s) {unknown}; valid: {', '.join(valid)}")
+            raise ConfigError(f"importer.settings: unknown key(s) {unknown}; valid: {', '.join(valid)}")
         return cls(**data)
 
 
@@ -402,7 +402,7 @@ def split_segments(rid: str, channels: dict[str, np.ndarray], meta: dict[str, An
     and the segment's ``duration_s``. The last segment is kept when it spans at least half of S."""
     stray = set(channels) - set(SEGMENT_STREAMS) - {c for cs in SEGMENT_STREAMS.values() for c in cs}
     if stray:
-        raise ValueError(f"split_segments: channels {sorted(stray)} have no clock in SEGMENT_STREAMS")
+        raise ConfigError(f"split_segments: channels {sorted(stray)} have no clock in SEGMENT_STREAMS")
     duration = float(meta["duration_s"])
     n_full = int(np.floor(duration / segment_s + 1e-9))
     n = n_full + int(duration - n_full * segment_s >= 0.5 * segment_s - 1e-9)

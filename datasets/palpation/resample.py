@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import resample
 
-from datasets.store.errors import DataValidationError
+from core.errors import DataValidationError
 
 
 def common_length(durations: dict[str, float], rate_hz: float, tolerance_s: float, file: str, rec_id: str) -> tuple[int, float]:

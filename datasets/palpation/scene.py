@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.errors import UnknownNameError
+
 TROCARS_MM = {"left": np.array([-95.0, -20.0, 130.0]), "right": np.array([95.0, -20.0, 130.0])}
 REST_MM = {"left": np.array([-35.0, -30.0, 25.0]), "right": np.array([35.0, -30.0, 25.0])}
 TASKS = ("right", "left", "bimanual")
@@ -52,7 +54,7 @@ def _segment(t: np.ndarray, t0: float, t1: float, p0: np.ndarray, p1: np.ndarray
 def tip_trajectories(task: str, style: OperatorStyle, duration_s: float, rate_hz: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
     """Tip positions (T, 3) of both instruments at ``rate_hz``; z < 0 is indentation depth."""
     if task not in TASKS:
-        raise KeyError(f"unknown task '{task}'; valid: {TASKS}")
+        raise UnknownNameError(f"unknown task '{task}'; valid: {TASKS}")
     t = np.arange(int(round(duration_s * rate_hz))) / rate_hz
     tips = {}
     for side in ("left", "right"):

@@ -18,9 +18,9 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from core.errors import DataValidationError
 from datasets.palpation.resample import common_length, fourier_resample
 from datasets.progress import bar_disabled
-from datasets.store.errors import DataValidationError
 from datasets.store.reader import RecordingStore
 
 log = logging.getLogger(__name__)

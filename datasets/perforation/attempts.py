@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import median_filter
 
+from core.errors import ConfigError
+
 __all__ = ["AttemptSegmentation", "Saturation", "SATURATION_ACTIONS", "attempt_of", "quantisation_step", "saturation_runs",
            "segment_attempts", "turning_points"]
 
@@ -42,11 +44,11 @@ class AttemptSegmentation:
 
     def __post_init__(self) -> None:
         if not 0 < float(self.min_excursion) <= 1:
-            raise ValueError(f"importer.settings.attempts.min_excursion must be in (0, 1], got {self.min_excursion!r}")
+            raise ConfigError(f"importer.settings.attempts.min_excursion must be in (0, 1], got {self.min_excursion!r}")
         if self.min_excursion_abs is not None and not float(self.min_excursion_abs) > 0:
-            raise ValueError(f"importer.settings.attempts.min_excursion_abs must be positive or null, got {self.min_excursion_abs!r}")
+            raise ConfigError(f"importer.settings.attempts.min_excursion_abs must be positive or null, got {self.min_excursion_abs!r}")
         if float(self.min_steps) < 0 or not 0 <= float(self.rest_fraction) < 1:
-            raise ValueError("importer.settings.attempts.min_steps must be >= 0 and rest_fraction in [0, 1)")
+            raise ConfigError("importer.settings.attempts.min_steps must be >= 0 and rest_fraction in [0, 1)")
 
     def excursion(self, span: float, step: float) -> float:
         """The hysteresis (displacement unit) for a recording of displacement range ``span``."""
@@ -68,9 +70,9 @@ class Saturation:
 
     def __post_init__(self) -> None:
         if self.action not in SATURATION_ACTIONS:
-            raise ValueError(f"importer.settings.saturation.action must be one of {', '.join(SATURATION_ACTIONS)}, got {self.action!r}")
+            raise ConfigError(f"importer.settings.saturation.action must be one of {', '.join(SATURATION_ACTIONS)}, got {self.action!r}")
         if not float(self.min_run_ms) > 0 or float(self.tolerance_N) < 0:
-            raise ValueError("importer.settings.saturation.min_run_ms must be positive and tolerance_N >= 0")
+            raise ConfigError("importer.settings.saturation.min_run_ms must be positive and tolerance_N >= 0")
 
 
 def quantisation_step(x: np.ndarray) -> float:

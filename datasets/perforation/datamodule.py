@@ -23,10 +23,10 @@ import lightning as L
 import numpy as np
 from torch.utils.data import BatchSampler, DataLoader, RandomSampler, SequentialSampler
 
+from core.errors import ConfigError, DataValidationError
 from datasets.normalization import fit_standardizer
 from datasets.perforation.frontend import FEATURES, FrontEnd, FrontEndParams, fit_front_end
 from datasets.perforation.labels import EVENT_FREE, is_perforated, pre_perforation, risk_levels
-from datasets.store.errors import DataValidationError
 from datasets.store.reader import RecordingStore
 from datasets.windows import WindowSet, WindowSpec, identity_collate
 
@@ -88,7 +88,7 @@ class PerforationDataModule(L.LightningDataModule):
     ) -> None:
         super().__init__()
         if train_features not in ("smoother", "filter"):
-            raise ValueError(f"train_features must be 'smoother' or 'filter', got {train_features!r}")
+            raise ConfigError(f"train_features must be 'smoother' or 'filter', got {train_features!r}")
         # 'smoother': the paper (train and evaluate on RTS-smoothed features); 'filter': forward-filter
         # features throughout, the ones the online detector computes
         self.train_features = train_features

@@ -29,6 +29,7 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 from scipy.signal import lfilter
 
+from core.errors import UnknownNameError
 from models.kalman import GainSequence, KalmanFilterStream, StateSpaceModel, gain_sequence, kalman_filter, rts_smoother, stationary_covariance
 from models.rls import RLSStream, regressor_scale, rls_batch
 
@@ -44,7 +45,7 @@ def feature_columns(names: list[str] | tuple[str, ...] | None) -> list[int]:
     names = list(PAPER_FEATURES if names is None else names)
     unknown = [f for f in names if f not in FEATURES]
     if unknown or not names:
-        raise KeyError(f"unknown feature '{unknown[0] if unknown else ''}' in model.features; valid: {', '.join(FEATURES)}")
+        raise UnknownNameError(f"unknown feature '{unknown[0] if unknown else ''}' in model.features; valid: {', '.join(FEATURES)}")
     return [FEATURES.index(f) for f in names]
 
 

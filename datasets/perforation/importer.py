@@ -84,12 +84,13 @@ import pandas as pd
 from omegaconf import DictConfig
 from scipy.ndimage import median_filter
 
+from core.errors import ConfigError, DataValidationError, UnknownNameError
+from core.files import atomic_write_text
 from datasets.perforation.attempts import AttemptSegmentation, Saturation, attempt_of, quantisation_step, saturation_runs, segment_attempts
 from datasets.perforation.schema import PERFORATION_SCHEMA
-from datasets.store.errors import DataValidationError
 from datasets.store.files import as_patterns, compose_id, filename_fields, select_files, unique_ids
 from datasets.store.tabular import TIME_SCALE, DelimitedTable, TextFormat
-from datasets.store.writer import StoreWriter, atomic_write_text
+from datasets.store.writer import StoreWriter
 
 log = logging.getLogger(__name__)
 
@@ -125,11 +126,11 @@ class DropDetection:
 
     def __post_init__(self) -> None:
         if self.choose not in CHOICES:
-            raise ValueError(f"importer.settings.detection.choose must be one of {', '.join(CHOICES)}, got {self.choose!r}")
+            raise ConfigError(f"importer.settings.detection.choose must be one of {', '.join(CHOICES)}, got {self.choose!r}")
         if self.advance_sign not in (1, -1, 1.0, -1.0):
-            raise ValueError(f"importer.settings.detection.advance_sign must be 1 or -1, got {self.advance_sign!r}")
+            raise ConfigError(f"importer.settings.detection.advance_sign must be 1 or -1, got {self.advance_sign!r}")
         if float(self.retract_steps) < 0 or (self.retract_tolerance is not None and float(self.retract_tolerance) < 0):
-            raise ValueError("importer.settings.detection.retract_steps and retract_tolerance must be >= 0")
+            raise ConfigError("importer.settings.detection.retract_steps and retract_tolerance must be >= 0")
 
     def release_tolerance(self, span: float, step: float) -> float:
         """The retraction (displacement unit) above which a drop is a release, for a recording of
@@ -190,13 +191,13 @@ class PerforationImportConfig:
             sub = dict(data.get(key) or {})
             unknown = sorted(set(sub) - set(kind.__dataclass_fields__))
             if unknown:
-                raise KeyError(f"unknown importer.settings.{key} setting(s) {unknown}; valid: {', '.join(kind.__dataclass_fields__)}")
+                raise UnknownNameError(f"unknown importer.settings.{key} setting(s) {unknown}; valid: {', '.join(kind.__dataclass_fields__)}")
             data[key] = kind(**sub)
         if data.get("event_free_values") is not None:
             data["event_free_values"] = tuple(str(v).lower() for v in data["event_free_values"])
         unknown = sorted(set(data) - set(cls.__dataclass_fields__))
         if unknown:
-            raise KeyError(f"unknown perforation importer setting(s) {unknown}; valid: {', '.join(cls.__dataclass_fields__)}")
+            raise UnknownNameError(f"unknown perforation importer setting(s) {unknown}; valid: {', '.join(cls.__dataclass_fields__)}")
         return cls(**data)
 
     @property

@@ -12,15 +12,17 @@ from typing import Any
 
 import numpy as np
 
+from core.errors import ConfigError
+
 EVENT_FREE = -2  # the label of every sample of a recording without a perforation (no f_p, no level)
 
 
 def risk_levels(f_hat: np.ndarray, f_p: float, alpha_1: float = 0.2, alpha_2: float = 0.4) -> np.ndarray:
     """(T,) int levels: f < a1 f_p -> 0; a1 f_p <= f < a2 f_p -> 1; f >= a2 f_p -> 2."""
     if not 0 < alpha_1 < alpha_2:
-        raise ValueError(f"need 0 < alpha_1 < alpha_2, got {alpha_1}, {alpha_2}")
+        raise ConfigError(f"need 0 < alpha_1 < alpha_2, got {alpha_1}, {alpha_2}")
     if not f_p > 0:
-        raise ValueError(f"force at perforation must be positive, got {f_p}")
+        raise ConfigError(f"force at perforation must be positive, got {f_p}")
     f = np.asarray(f_hat, dtype=float)
     return (f >= alpha_1 * f_p).astype(np.int64) + (f >= alpha_2 * f_p).astype(np.int64)
 

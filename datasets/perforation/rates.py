@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from datasets.store.errors import DataValidationError
+from core.errors import ConfigError, DataValidationError
 from datasets.store.rates import RATE_TOLERANCE, check_configured_rate, refuse_mixed_rates, same_rate
 from datasets.store.reader import RecordingStore
 
@@ -38,7 +38,7 @@ def seconds_to_samples(seconds: float, sample_rate_hz: float, key: str) -> int:
     the setting in the error for a duration that is not positive."""
     s = float(seconds)
     if not s > 0:
-        raise ValueError(f"{key}={seconds!r}: a duration in seconds must be positive")
+        raise ConfigError(f"{key}={seconds!r}: a duration in seconds must be positive")
     return max(1, int(round(s * float(sample_rate_hz))))
 
 
@@ -73,11 +73,11 @@ def task_durations(sampling: Any, window: Any, sample_rate_hz: float) -> dict[st
     fs = float(sample_rate_hz)
     for old, new in SAMPLE_KEYS.items():
         if old in sampling:
-            raise ValueError(f"dataset.sampling.{old} (samples) is replaced by dataset.sampling.{new} in seconds, converted at the store's "
+            raise ConfigError(f"dataset.sampling.{old} (samples) is replaced by dataset.sampling.{new} in seconds, converted at the store's "
                              f"rate ({fs:g} Hz: {old}={sampling[old]} is {new}={float(sampling[old]) / fs:g})")
     for old, new in WINDOW_KEYS.items():
         if old in window:
-            raise ValueError(f"model.window.{old} ({'steps' if old == 'history' else 'samples'}) is replaced by model.window.{new} in seconds "
+            raise ConfigError(f"model.window.{old} ({'steps' if old == 'history' else 'samples'}) is replaced by model.window.{new} in seconds "
                              f"(history_s: the span seen, stride_s: the time between its steps; history = history_s / stride_s steps), "
                              f"converted at the store's rate ({fs:g} Hz)")
     train = seconds_to_samples(sampling.get("train_step_s", 1.0 / fs), fs, "dataset.sampling.train_step_s")
@@ -87,6 +87,6 @@ def task_durations(sampling: Any, window: Any, sample_rate_hz: float) -> dict[st
     stride = seconds_to_samples(stride_s, fs, "model.window.stride_s")
     history_s = float(window.get("history_s", stride_s))
     if not history_s > 0:
-        raise ValueError(f"model.window.history_s={history_s!r}: a duration in seconds must be positive")
+        raise ConfigError(f"model.window.history_s={history_s!r}: a duration in seconds must be positive")
     history = max(1, int(round(history_s * fs / stride)))   # the span seen, in steps of the stride as converted
     return {"train_step": train, "val_step": val, "eval_step": evaluate, "history": history, "history_stride": stride}

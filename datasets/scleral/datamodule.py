@@ -15,10 +15,10 @@ import lightning as L
 import numpy as np
 from torch.utils.data import BatchSampler, DataLoader, RandomSampler, SequentialSampler
 
+from core.errors import ConfigError, DataValidationError
 from datasets.normalization import fit_standardizer
 from datasets.scleral.labels import force_magnitude, warning_labels
 from datasets.scleral.rates import ms_to_samples, same_rate, store_sample_rate, task_sample_rate
-from datasets.store.errors import DataValidationError
 from datasets.store.reader import RecordingStore
 from datasets.windows import WindowSet, WindowSpec, identity_collate, window_ends
 
@@ -77,7 +77,7 @@ class WarningTaskSpec:
         null unless set: use ``for_store`` to take the store's rate)."""
         fs = sample_rate_hz if sample_rate_hz is not None else dataset_cfg.get("sample_rate_hz")
         if fs is None:
-            raise ValueError("the scleral task's sample rate comes from the store (WarningTaskSpec.for_store); "
+            raise ConfigError("the scleral task's sample rate comes from the store (WarningTaskSpec.for_store); "
                              "dataset.sample_rate_hz is null")
         fs = float(fs)
         w, lab = dataset_cfg.window, dataset_cfg.label
@@ -88,11 +88,11 @@ class WarningTaskSpec:
         privileged = tuple(str(c) for c in (dataset_cfg.get("privileged_channels") or ()))
         unknown = [c for c in privileged if c not in PRIVILEGED_CHANNELS]
         if unknown:
-            raise ValueError(f"dataset.privileged_channels: {unknown} unknown; valid: {sorted(PRIVILEGED_CHANNELS)}")
+            raise ConfigError(f"dataset.privileged_channels: {unknown} unknown; valid: {sorted(PRIVILEGED_CHANNELS)}")
         history = int(round(ms_to_samples(w.history_ms, fs) / stride))
         horizon = ms_to_samples(lab.horizon_ms, fs)
         if history < 1 or horizon < 1:
-            raise ValueError(f"at {fs:g} Hz, window.history_ms={w.history_ms} and label.horizon_ms={lab.horizon_ms} give {history} history "
+            raise ConfigError(f"at {fs:g} Hz, window.history_ms={w.history_ms} and label.horizon_ms={lab.horizon_ms} give {history} history "
                              f"step(s) of {stride} samples and a horizon of {horizon} samples: both must be at least 1")
         return cls(
             sample_rate_hz=fs,
@@ -114,7 +114,7 @@ class WarningTaskSpec:
 def refuse_oracle(spec: WarningTaskSpec, source: object, action: str) -> None:
     """Refuse to ``action`` a predictor whose inputs include privileged simulator state (an oracle)."""
     if spec.privileged:
-        raise ValueError(f"{source} is an oracle (its input includes the simulator's privileged {', '.join(spec.privileged)}, "
+        raise ConfigError(f"{source} is an oracle (its input includes the simulator's privileged {', '.join(spec.privileged)}, "
                          f"not deployable): it cannot {action}; use a deployable model's checkpoint")
 
 

@@ -59,11 +59,11 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig
 
+from core.errors import ConfigError, DataValidationError, UnknownNameError
 from datasets.scleral.fbg import FBGCalibration, force_from_shifts
 from datasets.scleral.labels import peak_force_mN
 from datasets.scleral.rates import check_clock, same_rate
 from datasets.scleral.schema import SCLERAL_SCHEMA
-from datasets.store.errors import DataValidationError
 from datasets.store.files import as_patterns, filename_fields, select_files, unique_ids
 from datasets.store.tabular import DelimitedTable, TextFormat
 from datasets.store.writer import StoreWriter
@@ -121,17 +121,17 @@ class TextImportConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.columns, Mapping) or self.columns.get("time") is None:
-            raise ValueError(f"importer.text.columns must map 'time' (and 'fbg' or 'force'); got {self.columns!r}")
+            raise ConfigError(f"importer.text.columns must map 'time' (and 'fbg' or 'force'); got {self.columns!r}")
         if self.wavelength_unit not in _WAVELENGTH_SCALE_TO_PM:
-            raise ValueError(f"importer.text.wavelength_unit {self.wavelength_unit!r}: one of {', '.join(_WAVELENGTH_SCALE_TO_PM)}")
+            raise ConfigError(f"importer.text.wavelength_unit {self.wavelength_unit!r}: one of {', '.join(_WAVELENGTH_SCALE_TO_PM)}")
         if self.channel_order not in CHANNEL_ORDERS:
-            raise ValueError(f"importer.text.channel_order {self.channel_order!r}: one of {', '.join(CHANNEL_ORDERS)}")
+            raise ConfigError(f"importer.text.channel_order {self.channel_order!r}: one of {', '.join(CHANNEL_ORDERS)}")
         if not isinstance(self.reference_samples, int) or isinstance(self.reference_samples, bool) or self.reference_samples < 1:
-            raise ValueError(f"importer.text.reference_samples {self.reference_samples!r}: a whole number of samples, at least 1")
+            raise ConfigError(f"importer.text.reference_samples {self.reference_samples!r}: a whole number of samples, at least 1")
         if self.segment_bands_nm is not None:
             bands = [list(b) for b in self.segment_bands_nm]
             if not 2 <= len(bands) <= 3 or any(len(b) != 2 or not float(b[0]) < float(b[1]) for b in bands):
-                raise ValueError(f"importer.text.segment_bands_nm {bands}: [low, high] nm of segment I, II[, III], low < high")
+                raise ConfigError(f"importer.text.segment_bands_nm {bands}: [low, high] nm of segment I, II[, III], low < high")
             self.segment_bands_nm = [[float(lo), float(hi)] for lo, hi in bands]
         self.defaults = dict(self.defaults or {})
         _ = self.text  # validates the layout (a bad delimiter or line_pattern fails here, before any file is read)
@@ -143,7 +143,7 @@ class TextImportConfig:
         data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
         unknown = sorted(set(data) - set(cls.__dataclass_fields__))
         if unknown:
-            raise KeyError(f"unknown scleral importer setting(s) importer.text.{unknown}; valid: {', '.join(cls.__dataclass_fields__)}")
+            raise UnknownNameError(f"unknown scleral importer setting(s) importer.text.{unknown}; valid: {', '.join(cls.__dataclass_fields__)}")
         return cls(**data)
 
     @property
@@ -162,7 +162,7 @@ def declared_calibration(spec: Any) -> tuple[FBGCalibration, str]:
     YAML / JSON file or a mapping with k_one, k_two (3 x 2) and delta_l_mm. None is refused
     (``NO_CALIBRATION``); a file that is missing or malformed is refused naming it and the key."""
     if spec is None:
-        raise ValueError(NO_CALIBRATION)
+        raise ConfigError(NO_CALIBRATION)
     if isinstance(spec, str) and spec.strip().lower() == "paper":
         return FBGCalibration(), "paper (K_I, K_II of Section III-A-2, delta_l 4 mm)"
     if isinstance(spec, Mapping):
@@ -308,7 +308,7 @@ def recording_id(file_fields: dict[str, Any], meta: dict[str, Any], cfg: TextImp
         parts.append(f"T{int(file_fields['trial']):03d}")
     parts += [str(file_fields[g]) for g in pattern_groups if g not in ("user", "trial") and file_fields.get(g) not in (None, "")]
     if not parts:
-        raise KeyError("the file name gives no field (filename_pattern's groups) for the recording id")
+        raise UnknownNameError("the file name gives no field (filename_pattern's groups) for the recording id")
     return "-".join(parts)
 
 

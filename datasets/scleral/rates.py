@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from datasets.store.errors import DataValidationError
+from core.errors import DataValidationError
 from datasets.store.rates import RATE_TOLERANCE, check_configured_rate, refuse_mixed_rates, same_rate
 from datasets.store.reader import RecordingStore
 

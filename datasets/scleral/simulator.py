@@ -34,6 +34,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from core.errors import ConfigError
 from datasets.scleral.fbg import FBGCalibration, force_from_shifts, forward_shifts
 
 
@@ -121,11 +122,11 @@ def behaviour_from_config(cfg) -> Behaviour:
     d = dict(cfg)
     preset = d.pop("preset", "paper")
     if preset not in BEHAVIOURS:
-        raise ValueError(f"dataset.simulate.behaviour.preset: unknown {preset!r}; valid: {sorted(BEHAVIOURS)}")
+        raise ConfigError(f"dataset.simulate.behaviour.preset: unknown {preset!r}; valid: {sorted(BEHAVIOURS)}")
     fields = set(Behaviour.__dataclass_fields__)
     unknown = sorted(set(d) - fields)
     if unknown:
-        raise ValueError(f"dataset.simulate.behaviour: unknown fields {unknown}; valid: {sorted(fields)}")
+        raise ConfigError(f"dataset.simulate.behaviour: unknown fields {unknown}; valid: {sorted(fields)}")
     return replace(BEHAVIOURS[preset], **{k: float(v) for k, v in d.items()})
 
 

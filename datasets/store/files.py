@@ -10,7 +10,7 @@ import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from datasets.store.errors import DataValidationError
+from core.errors import ConfigError, DataValidationError, MissingFileError
 
 
 def as_patterns(value: str | Iterable[str] | None) -> list[str]:
@@ -28,14 +28,14 @@ def select_files(patterns: str | Sequence[str], exclude: str | Sequence[str] | N
     ``FileNotFoundError`` naming the patterns when nothing is left."""
     pats, excl = as_patterns(patterns), as_patterns(exclude)
     if not pats:
-        raise ValueError("no file patterns given (importer.files: a glob or a list of globs)")
+        raise ConfigError("no file patterns given (importer.files: a glob or a list of globs)")
     found: set[Path] = set()
     for pat in pats:
         found.update(Path(f) for f in glob.glob(pat, recursive=True) if Path(f).is_file())
     kept = sorted(f for f in found if not any(fnmatch.fnmatch(str(f), e) or fnmatch.fnmatch(f.name, e) for e in excl))
     if not kept:
         why = f" ({len(found)} matched, all excluded by {excl})" if found else ""
-        raise FileNotFoundError(f"no files match importer.files={pats}{why}")
+        raise MissingFileError(f"no files match importer.files={pats}{why}")
     return kept
 
 
@@ -46,7 +46,7 @@ def filename_fields(path: str | Path, pattern: str, required: Sequence[str] = ()
     regex = re.compile(pattern)
     missing = [g for g in required if g not in regex.groupindex]
     if missing:
-        raise ValueError(f"filename_pattern {pattern!r} has no group(s) {missing} (named groups: {list(regex.groupindex)})")
+        raise ConfigError(f"filename_pattern {pattern!r} has no group(s) {missing} (named groups: {list(regex.groupindex)})")
     m = regex.search(Path(path).stem)
     if m is None:
         raise DataValidationError(str(path), f"file name does not match filename_pattern {pattern!r}", field="filename")

@@ -24,7 +24,7 @@ import cv2
 import h5py
 import numpy as np
 
-from datasets.store.errors import DataValidationError
+from core.errors import ConfigError, DataValidationError
 from datasets.store.files import select_files
 
 ENCODINGS = ("raw", "png", "jpeg", "video_ref")
@@ -70,9 +70,9 @@ class FrameEncoding:
 
     def __post_init__(self) -> None:
         if self.kind not in ENCODINGS:
-            raise ValueError(f"frame encoding '{self.kind}' is not one of {ENCODINGS}")
+            raise ConfigError(f"frame encoding '{self.kind}' is not one of {ENCODINGS}")
         if not 1 <= int(self.quality) <= 100:
-            raise ValueError(f"JPEG quality must be in 1..100, got {self.quality}")
+            raise ConfigError(f"JPEG quality must be in 1..100, got {self.quality}")
 
     @classmethod
     def from_config(cls, cfg) -> "FrameEncoding":
@@ -96,7 +96,7 @@ class FrameEncoding:
         params = [cv2.IMWRITE_JPEG_QUALITY, int(self.quality)] if self.kind == "jpeg" else [cv2.IMWRITE_PNG_COMPRESSION, 3]
         ok, buf = cv2.imencode(".jpg" if self.kind == "jpeg" else ".png", np.ascontiguousarray(frame), params)
         if not ok:
-            raise ValueError(f"cannot encode a frame of shape {frame.shape} as {self.kind}")
+            raise ConfigError(f"cannot encode a frame of shape {frame.shape} as {self.kind}")
         return buf.reshape(-1)
 
 
@@ -109,7 +109,7 @@ def write_frames(grp: h5py.Group, name: str, frames: np.ndarray, encoding: Frame
         rec_id = grp.name.rsplit("/", 1)[-1]
         src = encoding.sources.get(rec_id)
         if src is None:
-            raise ValueError(f"recording {rec_id}: frame encoding video_ref needs the source video (an importer reading a video "
+            raise ConfigError(f"recording {rec_id}: frame encoding video_ref needs the source video (an importer reading a video "
                              "file registers it); use raw, png or jpeg for frames from elsewhere")
         ds = grp.create_dataset(name, data=np.arange(len(frames), dtype=np.int64))   # the source's frame index of each sample
         ds.attrs.update({"source_path": src.path, "source_size": src.size, "source_mtime_ns": src.mtime_ns,
@@ -257,7 +257,7 @@ def read_frames(ds: h5py.Dataset, sl=None, videos: VideoRefReader | None = None)
     def decode(buf: np.ndarray) -> np.ndarray:
         img = cv2.imdecode(np.asarray(buf, dtype=np.uint8), flag)
         if img is None or img.shape != shape:
-            raise ValueError(f"{ds.name}: a stored frame does not decode to {shape}")
+            raise ConfigError(f"{ds.name}: a stored frame does not decode to {shape}")
         return img
 
     if isinstance(sl, (int, np.integer)):

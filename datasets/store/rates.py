@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from datasets.store.errors import DataValidationError
+from core.errors import DataValidationError
 
 RATE_TOLERANCE = 0.005   # relative: rates closer than 0.5 % are one rate (a median over a jittery clock)
 

@@ -14,8 +14,8 @@ import h5py
 import numpy as np
 import pandas as pd
 
+from core.errors import DataValidationError
 from datasets.plugins import load_schema
-from datasets.store.errors import DataValidationError
 from datasets.store.frames import VideoRefReader, frame_shape, read_frames
 from datasets.store.schema import SCHEMA_VERSION, FamilySchema, get_schema
 from datasets.store.validation import validate_recording

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from core.errors import UnknownNameError
+
 SCHEMA_VERSION = 1
 
 _SCHEMAS: dict[str, "FamilySchema"] = {}
@@ -46,7 +48,7 @@ class FamilySchema:
         for spec in self.channels:
             if spec.name == name:
                 return spec
-        raise KeyError(f"family '{self.family}' has no channel '{name}'")
+        raise UnknownNameError(f"family '{self.family}' has no channel '{name}'")
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -67,7 +69,7 @@ def get_schema(family: str) -> FamilySchema:
     """The registered schema of ``family``; KeyError listing the known ones otherwise (a family's
     ``schema`` module registers it on import: ``datasets.plugins.load_schema``)."""
     if family not in _SCHEMAS:
-        raise KeyError(f"unknown family '{family}': no schema registered; known: {sorted(_SCHEMAS)}")
+        raise UnknownNameError(f"unknown family '{family}': no schema registered; known: {sorted(_SCHEMAS)}")
     return _SCHEMAS[family]
 
 

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from datasets.store.errors import DataValidationError
+from core.errors import ConfigError, DataValidationError, UnknownNameError
 
 log = logging.getLogger(__name__)
 
@@ -37,7 +37,7 @@ def _regex(pattern: str, setting: str, note: str = "") -> re.Pattern:
     try:
         return re.compile(pattern)
     except re.error as exc:
-        raise ValueError(f"text setting {setting} {pattern!r} is not a valid regular expression: {exc}{note}") from None
+        raise ConfigError(f"text setting {setting} {pattern!r} is not a valid regular expression: {exc}{note}") from None
 
 
 @dataclass(frozen=True)
@@ -69,26 +69,26 @@ class TextFormat:
 
     def __post_init__(self) -> None:
         if not isinstance(self.delimiter, str) or not self.delimiter:
-            raise ValueError(f"text setting delimiter {self.delimiter!r}: give one character, 'whitespace', or a regular expression")
+            raise ConfigError(f"text setting delimiter {self.delimiter!r}: give one character, 'whitespace', or a regular expression")
         if self.splits_by_regex:   # a delimiter of more than one character is a regular expression, as pandas reads sep
             regex = _regex(self.delimiter, "delimiter", " (a delimiter of more than one character is a regular expression)")
             if regex.groups:
-                raise ValueError(f"text setting delimiter {self.delimiter!r}: a regular expression delimiter may not capture; "
+                raise ConfigError(f"text setting delimiter {self.delimiter!r}: a regular expression delimiter may not capture; "
                                  "write its groups as (?:...)")
             if regex.fullmatch(""):
-                raise ValueError(f"text setting delimiter {self.delimiter!r} (more than one character: a regular expression) matches an "
+                raise ConfigError(f"text setting delimiter {self.delimiter!r} (more than one character: a regular expression) matches an "
                                  "empty string: it must match at least one character (escape special ones, e.g. \\|\\| for ||)")
         if self.line_pattern is not None:
             regex = _regex(self.line_pattern, "line_pattern")
             if not regex.groupindex:
-                raise ValueError(f"text setting line_pattern {self.line_pattern!r} has no named group: name each column, "
+                raise ConfigError(f"text setting line_pattern {self.line_pattern!r} has no named group: name each column, "
                                  "e.g. (?P<time>\\S+)")
             if self.column_names is not None:
-                raise ValueError("text settings line_pattern and column_names both name the columns: give one of them")
+                raise ConfigError("text settings line_pattern and column_names both name the columns: give one of them")
         if self.column_names is not None:
             names = tuple(str(c).strip() for c in ([self.column_names] if isinstance(self.column_names, str) else self.column_names))
             if not names or not all(names) or len(set(names)) != len(names):
-                raise ValueError(f"text setting column_names {list(names)}: give distinct, non-empty names")
+                raise ConfigError(f"text setting column_names {list(names)}: give distinct, non-empty names")
             object.__setattr__(self, "column_names", names)
 
     @property
@@ -270,10 +270,10 @@ class DelimitedTable:
         if self.header and isinstance(ref, int):
             if 0 <= ref < len(self.table.columns):
                 return self.table.columns[ref]
-            raise KeyError(ref)
+            raise UnknownNameError(ref)
         key = ref if self.header else int(ref)
         if key not in self.table.columns:
-            raise KeyError(ref)
+            raise UnknownNameError(ref)
         return key
 
     def column(self, ref: Any, role: str) -> tuple[str, pd.Series]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from datasets.store.errors import DataValidationError
+from core.errors import DataValidationError
 from datasets.store.schema import FamilySchema
 
 

@@ -22,7 +22,8 @@ import h5py
 import numpy as np
 import pandas as pd
 
-from datasets.store.errors import DataValidationError
+from core.errors import DataValidationError
+from core.files import atomic_write_text
 from datasets.store.frames import FrameEncoding, write_frames
 from datasets.store.schema import FamilySchema
 from datasets.store.validation import validate_recording
@@ -32,15 +33,6 @@ def manifest_csv_path(store_path: str | Path) -> Path:
     """``data/<family>_<size>.h5`` -> ``data/<family>_<size>.manifest.csv``."""
     p = Path(store_path)
     return p.with_suffix(".manifest.csv")
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 class StoreWriter:

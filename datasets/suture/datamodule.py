@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, RandomSampler
 
+from core.errors import ConfigError
 from datasets.store.reader import RecordingStore
 from datasets.suture.augment import AugmentSpec, preprocess
 from datasets.suture.frame_cache import FrameCache
@@ -106,7 +107,7 @@ class SutureDataModule(L.LightningDataModule):
     def target_stats(self) -> tuple[np.ndarray, np.ndarray]:
         """Mean and SD (1,) N of the tension over the training frames (the modules standardise their targets)."""
         if "train" not in self.splits:
-            raise ValueError("target statistics come from the training sequences only, and this fold has none")
+            raise ConfigError("target statistics come from the training sequences only, and this fold has none")
         f = self.splits["train"].force
         return np.array([f.mean()]), np.array([max(float(f.std()), 1e-6)])
 
@@ -171,7 +172,7 @@ class FeatureWindows(L.LightningDataModule):
                  windows_per_epoch: int = 0, feature_cache: dict | None = None, chunk: int = 16, position_only: bool = False) -> None:
         super().__init__()
         if position_only and not use_position:
-            raise ValueError("position_only windows need use_position=True (they hold nothing else)")
+            raise ConfigError("position_only windows need use_position=True (they hold nothing else)")
         self.position_only = bool(position_only)  # no encoder: the windows hold the position inputs alone
         self.chunk = int(chunk)
         self.base, self.encoder, self.window, self.use_position = base, encoder, int(window), bool(use_position)
@@ -209,7 +210,7 @@ class FeatureWindows(L.LightningDataModule):
         input variance as the feature block (not in the paper; chosen on principle and checked on the
         validation sequences; figures in conf/model/suture/proposed.yaml)."""
         if "train" not in self.base.splits:
-            raise ValueError("the temporal stage's input statistics come from the training sequences only, and this fold has none "
+            raise ConfigError("the temporal stage's input statistics come from the training sequences only, and this fold has none "
                              "(never from validation or test sequences)")
         split = "train"
         f = self.features(split)

@@ -9,6 +9,7 @@ from collections import OrderedDict
 
 import numpy as np
 
+from core.errors import ConfigError
 from datasets.store.reader import RecordingStore
 
 
@@ -19,7 +20,7 @@ class FrameCache:
 
     def __init__(self, store: RecordingStore, budget_mb: float = 1024.0) -> None:
         if budget_mb < 0:
-            raise ValueError(f"frame cache budget must be >= 0 MiB, got {budget_mb}")
+            raise ConfigError(f"frame cache budget must be >= 0 MiB, got {budget_mb}")
         self.store, self.budget = store, int(budget_mb * 2**20)
         self._frames: OrderedDict[tuple[str, int], np.ndarray] = OrderedDict()
         self.nbytes = 0

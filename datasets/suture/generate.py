@@ -16,6 +16,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 from tqdm import tqdm
 
+from core.errors import ConfigError
 from datasets.progress import bar_disabled
 from datasets.seeding import indexed_seed
 from datasets.store.frames import FrameEncoding
@@ -29,7 +30,7 @@ def sequence_plan(skins: list[str], conditions: list[int], train_views: list[int
     """(skin, condition, view, target, application) of every sequence: all training combinations,
     and per test (skin, condition, view) ``test_targets_per_cell`` targets, cycling through the list."""
     if not 0 <= test_targets_per_cell <= len(test_targets):
-        raise ValueError(f"dataset.sizes.*.test_targets_per_cell = {test_targets_per_cell} must be 0..{len(test_targets)} "
+        raise ConfigError(f"dataset.sizes.*.test_targets_per_cell = {test_targets_per_cell} must be 0..{len(test_targets)} "
                          f"(the number of test_targets {list(test_targets)}): more would repeat a sequence id")
     plan = []
     for si, skin in enumerate(skins):
@@ -56,7 +57,7 @@ def simulate_store(path: str | Path, plan: list[tuple[str, int, int, float, int]
     instead (a fresh, blind test set; the training sequences stay exactly the same)."""
     blind = {int(v) for v in test_views} if test_seed is not None else set()
     if test_seed is not None and not blind:
-        raise ValueError("test_seed needs the test views it applies to (test_views)")
+        raise ConfigError("test_seed needs the test views it applies to (test_views)")
     with StoreWriter(path, SUTURE_SCHEMA, frame_encoding=frame_encoding) as writer:
         for skin, cond, view, target, app in tqdm(plan, desc="simulate suture sequences", disable=bar_disabled(progress)):
             base = int(test_seed) if int(view) in blind else seed
@@ -76,6 +77,6 @@ def simulate_from_config(cfg: DictConfig, progress: bool | None = None) -> Path:
     enc = FrameEncoding.from_config(d.simulate.frame_encoding)
     test_seed = d.simulate.get("test_seed")
     if test_seed is not None and set(size.test_views) & set(size.train_views):
-        raise ValueError(f"dataset.simulate.test_seed: test views {sorted(set(size.test_views) & set(size.train_views))} are also training views")
+        raise ConfigError(f"dataset.simulate.test_seed: test views {sorted(set(size.test_views) & set(size.train_views))} are also training views")
     return simulate_store(d.store, plan, (int(size.frame_hw[0]), int(size.frame_hw[1])), float(size.rate_hz), int(d.simulate.seed), enc, progress,
                           None if test_seed is None else int(test_seed), tuple(int(v) for v in size.test_views))

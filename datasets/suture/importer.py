@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from datasets.store.errors import DataValidationError
+from core.errors import DataValidationError
 from datasets.store.files import read_index, unique_ids
 from datasets.store.frames import FrameEncoding, decode_source_frames
 from datasets.store.tabular import DelimitedTable, TextFormat

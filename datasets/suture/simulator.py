@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from core.errors import UnknownNameError
 from datasets.suture.physics import PHYSICS_HZ, draw_pull, load_cell, simulate_pull, tool_positions
 from datasets.suture.render import SutureRenderer, Viewing
 from datasets.suture.schema import SKINS
@@ -18,7 +19,7 @@ def simulate_sequence(skin: str, condition: int, view_deg: float, target_n: floa
                       rate_hz: float) -> tuple[dict[str, np.ndarray], dict]:
     """Channels (time, force, tool_pos, frames at ``rate_hz``) and manifest fields of one sequence."""
     if skin not in SKINS:
-        raise KeyError(f"unknown skin '{skin}'; valid: {', '.join(SKINS)}")
+        raise UnknownNameError(f"unknown skin '{skin}'; valid: {', '.join(SKINS)}")
     rng = np.random.default_rng(seed)
     p = draw_pull(SKINS[skin], condition, target_n, rng)
     pull = simulate_pull(p, rng)

@@ -24,6 +24,8 @@ from hydra.plugins.sweeper import Sweeper
 from hydra.types import HydraContext, TaskFunction
 from omegaconf import DictConfig, OmegaConf
 
+from core.errors import ConfigError
+
 log = logging.getLogger(__name__)
 
 
@@ -52,7 +54,7 @@ class OptunaSweeper(Sweeper):
         oc, cfg = self.optuna_config, self.config
         for key in ("storage", "study_name"):
             if not oc.get(key):
-                raise ValueError(f"hydra.sweeper.optuna_config.{key} is required (conf/hydra/sweeper/optuna.yaml)")
+                raise ConfigError(f"hydra.sweeper.optuna_config.{key} is required (conf/hydra/sweeper/optuna.yaml)")
         storage, name, direction, n_trials = S.absolute_storage(str(oc.storage)), str(oc.study_name), str(oc.direction), int(oc.n_trials)
         params = OmegaConf.to_container(oc.params, resolve=True) if oc.get("params") else {}
         space, fixed = S.search_space(params, arguments)  # type: ignore[arg-type]

@@ -18,6 +18,7 @@ from torch import nn
 from torchmetrics import MeanMetric
 from torchmetrics.classification import MulticlassAccuracy, MulticlassRecall
 
+from core.errors import ConfigError
 from models.decision_cut import best_balanced_cut
 from models.endovascular.networks import ActionNet, ForceModeNet
 from models.task import TaskModule
@@ -84,7 +85,7 @@ class _ClassifierModule(TaskModule):
         sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: paper_lr(s, h.lr, h.lr_decay, h.min_lr) / h.lr)
         interval = str(getattr(h, "lr_interval", "step"))
         if interval not in ("step", "epoch"):
-            raise ValueError(f"lr_interval must be 'step' (the paper) or 'epoch', got '{interval}'")
+            raise ConfigError(f"lr_interval must be 'step' (the paper) or 'epoch', got '{interval}'")
         return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": interval}}
 
 

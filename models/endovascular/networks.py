@@ -22,6 +22,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from core.errors import ConfigError
+
 POOL_AFTER = (1, 2, 5)  # 1-based indices of the conv layers followed by max pooling (the paper)
 
 
@@ -42,10 +44,10 @@ class ActionNet(nn.Module):
         super().__init__()
         channels = [int(c) for c in channels]
         if len(channels) != 8:
-            raise ValueError(f"the action network has 8 conv layers: channels needs 8 values, got {len(channels)}")
+            raise ConfigError(f"the action network has 8 conv layers: channels needs 8 values, got {len(channels)}")
         h, w = (int(v) for v in input_hw)
         if h % 8 or w % 8:
-            raise ValueError(f"input_hw {h}x{w} must be divisible by 8 (three 2x2 max-pooling layers)")
+            raise ConfigError(f"input_hw {h}x{w} must be divisible by 8 (three 2x2 max-pooling layers)")
         layers: list[nn.Module] = []
         c_in = 1
         for i, c in enumerate(channels, start=1):
@@ -77,9 +79,9 @@ class ForceModeNet(nn.Module):
         super().__init__()
         channels = [int(c) for c in channels]
         if len(channels) != 2 or len(fc) != 2:
-            raise ValueError(f"the force-mode network has 2 conv and 2 FC layers: got channels {channels}, fc {list(fc)}")
+            raise ConfigError(f"the force-mode network has 2 conv and 2 FC layers: got channels {channels}, fc {list(fc)}")
         if int(window) < int(kernel):
-            raise ValueError(f"window {window} is shorter than the kernel {kernel}")
+            raise ConfigError(f"window {window} is shorter than the kernel {kernel}")
         pad = int(kernel) // 2
         self.conv = nn.Sequential(nn.Conv1d(1, channels[0], int(kernel), padding=pad), nn.ReLU(inplace=True),
                                   nn.Conv1d(channels[0], channels[1], int(kernel), padding=pad), nn.ReLU(inplace=True))
@@ -94,7 +96,7 @@ class ForceModeNet(nn.Module):
     def forward(self, window: torch.Tensor) -> torch.Tensor:
         """(B, window) standardised force, the last column the current value -> (B, n_classes) logits."""
         if window.shape[-1] != self.window:
-            raise ValueError(f"force window of {window.shape[-1]} values, the network takes {self.window}")
+            raise ConfigError(f"force window of {window.shape[-1]} values, the network takes {self.window}")
         feats = self.conv(window.unsqueeze(1)).flatten(1)
         x = torch.relu(self.fc1(torch.cat([feats, window[:, -1:]], dim=1)))
         return self.out(torch.relu(self.fc2(x)))

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from core.errors import ConfigError, UnknownNameError
 from models.checkpoint_io import load_npz_json, save_npz_json
 
 BASELINES = ("mean", "ridge_imu", "ridge_kinematics", "ridge_grey")
@@ -59,7 +60,7 @@ class PalpationBaseline:
 
     def __post_init__(self) -> None:
         if self.kind not in BASELINES:
-            raise KeyError(f"unknown palpation baseline '{self.kind}'; valid: {', '.join(BASELINES)}")
+            raise UnknownNameError(f"unknown palpation baseline '{self.kind}'; valid: {', '.join(BASELINES)}")
         self.alphas = tuple(float(a) for a in self.alphas)
 
     # -- features ---------------------------------------------------------------------------------
@@ -67,12 +68,12 @@ class PalpationBaseline:
         if self.kind in ("ridge_imu", "ridge_kinematics"):
             key = "imu" if self.kind == "ridge_imu" else "kinematics"
             if item.get(key) is None:
-                raise ValueError(f"{self.kind} needs the {key} input (model.inputs.{key}=true)")
+                raise ConfigError(f"{self.kind} needs the {key} input (model.inputs.{key}=true)")
             x = np.asarray(item[key], dtype=float)
             modulus = float(item["modulus"])  # not measured (NaN): a constant 0, which the ridge ignores
             return np.concatenate([x, np.full((len(x), 1), modulus if np.isfinite(modulus) else 0.0)], axis=1)
         if item.get("grey") is None:
-            raise ValueError("ridge_grey needs the down-sampled grey frames (model.inputs.grey > 0)")
+            raise ConfigError("ridge_grey needs the down-sampled grey frames (model.inputs.grey > 0)")
         return np.asarray(item["grey"], dtype=float)
 
     def _features(self, item: dict) -> np.ndarray:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from core.errors import UnknownNameError
 from models.palpation.net import PalpationNet
 
 INPUT_ORDER = ("video", "imu", "kinematics", "modulus")
@@ -22,7 +23,7 @@ class PalpationGraph(nn.Module):
         super().__init__()
         unknown = [n for n in names if n not in INPUT_ORDER]
         if unknown:
-            raise KeyError(f"unknown palpation input '{unknown[0]}'; valid: {', '.join(INPUT_ORDER)}")
+            raise UnknownNameError(f"unknown palpation input '{unknown[0]}'; valid: {', '.join(INPUT_ORDER)}")
         self.net, self.names, self.steps = net, [n for n in INPUT_ORDER if n in names], steps
         for n in self.names:
             mean, std = stats[n]

@@ -10,6 +10,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from core.errors import ConfigError, UnknownNameError
+
 TEMPORAL = ("none", "lstm", "bilstm", "gru")
 
 
@@ -21,9 +23,9 @@ class PalpationNet(nn.Module):
                  proj: int = 32, n_out: int = 1, dropout: float = 0.1, kin_dim: int = 0) -> None:
         super().__init__()
         if not video_dim and not imu_dim and not kin_dim and not use_modulus:
-            raise ValueError("the network needs at least one input (video, IMU, kinematics or the modulus); all are removed")
+            raise ConfigError("the network needs at least one input (video, IMU, kinematics or the modulus); all are removed")
         if temporal not in TEMPORAL:
-            raise KeyError(f"unknown temporal model '{temporal}'; valid: {', '.join(TEMPORAL)}")
+            raise UnknownNameError(f"unknown temporal model '{temporal}'; valid: {', '.join(TEMPORAL)}")
         # dropout on the projected features (on the 1-4k backbone features it costs more than the network)
         self.video = nn.Sequential(nn.Linear(video_dim, proj), nn.ReLU(), nn.Dropout(dropout)) if video_dim else None
         self.imu = nn.Sequential(nn.Linear(imu_dim, proj), nn.ReLU(), nn.Linear(proj, proj), nn.ReLU()) if imu_dim else None

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from core.errors import ConfigError
+
 ORACLES = ("f_p", "stiffness")
 
 
@@ -29,9 +31,9 @@ class ForceRatioRule:
 
     def __init__(self, alpha_1: float = 0.2, alpha_2: float = 0.4, oracle: str | None = None) -> None:
         if not 0 < alpha_1 < alpha_2:
-            raise ValueError(f"need 0 < alpha_1 < alpha_2, got {alpha_1}, {alpha_2}")
+            raise ConfigError(f"need 0 < alpha_1 < alpha_2, got {alpha_1}, {alpha_2}")
         if oracle not in (None, *ORACLES):
-            raise ValueError(f"oracle {oracle!r}: valid are None (the deployable rule), {', '.join(ORACLES)}")
+            raise ConfigError(f"oracle {oracle!r}: valid are None (the deployable rule), {', '.join(ORACLES)}")
         self.alpha_1, self.alpha_2 = float(alpha_1), float(alpha_2)
         self.oracle = oracle
         self.f_p_ref: float | None = None
@@ -43,7 +45,7 @@ class ForceRatioRule:
         training demonstrations (privileged simulator state; not deployable)."""
         s, f = np.asarray(stiffness_scale, float), np.asarray(f_p, float)
         if len(s) < 2 or not (np.all(s > 0) and np.all(f > 0)):
-            raise ValueError("the stiffness oracle needs two or more training demonstrations with positive stiffness and f_p")
+            raise ConfigError("the stiffness oracle needs two or more training demonstrations with positive stiffness and f_p")
         b, a = np.polyfit(np.log(s), np.log(f), 1)
         self.log_fit = (float(a), float(b))
         return self
@@ -57,12 +59,12 @@ class ForceRatioRule:
             return float(self.f_p_ref)
         if self.oracle == "f_p":
             if f_p is None or not f_p > 0:
-                raise ValueError(f"the f_p oracle needs the demonstration's own force at perforation, got {f_p}")
+                raise ConfigError(f"the f_p oracle needs the demonstration's own force at perforation, got {f_p}")
             return float(f_p)
         if self.log_fit is None:
             raise RuntimeError("the stiffness oracle is not fitted (fit_stiffness)")
         if stiffness_scale is None or not stiffness_scale > 0:
-            raise ValueError(f"the stiffness oracle needs the demonstration's stiffness_scale, got {stiffness_scale}")
+            raise ConfigError(f"the stiffness oracle needs the demonstration's stiffness_scale, got {stiffness_scale}")
         a, b = self.log_fit
         return float(np.exp(a + b * np.log(stiffness_scale)))
 
@@ -75,7 +77,7 @@ class ForceRatioRule:
         """``f_p``: (n_demonstrations,) forces at perforation (N) of the training demonstrations."""
         f = np.asarray(f_p, dtype=float)
         if f.size == 0 or not np.all(f > 0):
-            raise ValueError(f"need at least one positive force at perforation, got {f.tolist()}")
+            raise ConfigError(f"need at least one positive force at perforation, got {f.tolist()}")
         self.f_p_ref = float(f.mean())
         return self
 

@@ -10,6 +10,7 @@ import torch
 from torch import nn
 from torchmetrics.classification import MulticlassRecall
 
+from core.errors import ConfigError
 from models.decision_cut import best_class_offsets
 from models.recurrent import RecurrentNet
 from models.registry import NETS
@@ -35,7 +36,7 @@ class RiskClassifierModule(TaskModule):
         self.save_hyperparameters()
         self.columns = list(range(n_features)) if columns is None else [int(c) for c in columns]
         if len(self.columns) != n_features:
-            raise ValueError(f"columns {self.columns} name {len(self.columns)} features, n_features is {n_features}")
+            raise ConfigError(f"columns {self.columns} name {len(self.columns)} features, n_features is {n_features}")
         self.net: nn.Module = NETS.build(net, input_size=n_features, n_classes=n_classes, **dict(net_kwargs))
         self.add_normalizer("feat", n_features)
         self.register_buffer("class_weight", torch.tensor(class_weight or [1.0] * n_classes, dtype=torch.float32))

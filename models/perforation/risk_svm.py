@@ -19,6 +19,7 @@ import numpy as np
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
+from core.errors import MissingFileError
 from models.checkpoint_io import CheckpointRefusedError, canonical_skops
 from models.compiled_svm import CompiledRBFDecision
 
@@ -100,7 +101,7 @@ class RiskSVM:
 
         path = Path(path)
         if not path.exists():
-            raise FileNotFoundError(f"checkpoint '{path}' does not exist")
+            raise MissingFileError(f"checkpoint '{path}' does not exist")
         try:
             d = sio.load(path)  # trusted=None: skops' default trusted types only
         except UntrustedTypesFoundException as exc:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from core.errors import ConfigError
 from models.registry import NETS
 
 
@@ -74,7 +75,7 @@ class LinearExtrapolationNet(_Forecast):
                  fit_points: int = 5, scale_mN: float = 5.0, magnitude_channel: int = 2) -> None:
         super().__init__(level_mN, fraction, horizon_samples, sample_rate_hz, scale_mN, magnitude_channel)
         if fit_points < 2:
-            raise ValueError(f"fit_points must be >= 2, got {fit_points}")
+            raise ConfigError(f"fit_points must be >= 2, got {fit_points}")
         tt = torch.arange(-(fit_points - 1), 1, dtype=torch.float32) * step_s  # times of the fitted samples, last = 0
         self.register_buffer("tt", tt - tt.mean())
         self.register_buffer("t_last", -tt.mean())
@@ -82,7 +83,7 @@ class LinearExtrapolationNet(_Forecast):
 
     def state(self, z: torch.Tensor) -> torch.Tensor:
         if z.shape[1] < self.fit_points:
-            raise ValueError(f"window of {z.shape[1]} samples is shorter than fit_points={self.fit_points}")
+            raise ConfigError(f"window of {z.shape[1]} samples is shorter than fit_points={self.fit_points}")
         w = z[:, -self.fit_points:]
         slope = ((w - w.mean(dim=1, keepdim=True)) * self.tt).sum(dim=1) / (self.tt**2).sum()
         return torch.stack([w.mean(dim=1) + slope * self.t_last, slope], dim=1)

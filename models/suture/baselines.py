@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from core.errors import UnknownNameError
 from models.checkpoint_io import load_npz_json, save_npz_json
 
 KINDS = ("mean", "ridge_position")
@@ -56,7 +57,7 @@ class SutureBaseline:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise KeyError(f"unknown suture baseline '{self.kind}'; valid: {', '.join(KINDS)}")
+            raise UnknownNameError(f"unknown suture baseline '{self.kind}'; valid: {', '.join(KINDS)}")
 
     def _X(self, a: dict[str, np.ndarray]) -> np.ndarray:
         return position_features(a["pos"], a["rec"], a["step"], tuple(self.lags))

@@ -14,6 +14,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from core.errors import ConfigError
+
 PAPER_PARAMETERS = 22_294_560  # the paper's count of its modified network (Sec. 3.4.1)
 
 
@@ -130,7 +132,7 @@ class LightInceptionResNetV2(nn.Module):
                  dropout: float = 0.0) -> None:
         super().__init__()
         if padding not in ("valid", "same"):
-            raise ValueError(f"padding must be 'valid' or 'same', got {padding!r}")
+            raise ConfigError(f"padding must be 'valid' or 'same', got {padding!r}")
         w, s = float(width), float(stem_scale) * float(width)
         pp = 0 if padding == "valid" else 1
         self.stem = Stem(s, padding)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from core.errors import UnknownNameError
 from models.suture.inception_resnet import LightInceptionResNetV2
 from models.suture.networks import SmallCNN, TemporalHead
 from models.suture.pretrained import PretrainedFrameEncoder
@@ -40,7 +41,7 @@ class FrameForceModule(TaskModule):
         elif encoder == "pretrained":
             self.net = PretrainedFrameEncoder(**kw)
         else:
-            raise KeyError(f"unknown suture encoder '{encoder}'; valid: {', '.join(ENCODERS)}")
+            raise UnknownNameError(f"unknown suture encoder '{encoder}'; valid: {', '.join(ENCODERS)}")
 
     @property
     def feature_dim(self) -> int:

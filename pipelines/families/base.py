@@ -7,18 +7,25 @@ defaults for what families share. A family is a package found by its name:
 - ``pipelines/families/<family>/adapter.py``: ``FAMILY``, a ``Family`` subclass (this contract),
   with its studies, tables and controllers beside it.
 
-A family outside this repository names its modules in its dataset config: ``dataset.package`` (the
-dataset package) and ``dataset.adapter`` (the adapter module). Nothing central lists the families.
+One mechanism finds a family, in this repository or outside it: its dataset config
+(``conf/dataset/<name>.yaml``, or one on a Hydra search path) names the adapter module in
+``dataset.adapter`` (default ``pipelines.families.<family>.adapter``) and the dataset package in
+``dataset.package`` (default ``datasets.<family>``); the adapter's class is the manifest of the rest:
+the datamodule, stages / models, evaluation, tables and studies as methods, the exporter and the
+benchmarks as module names (``exporter``, ``benchmarks``). Nothing central lists the families:
+``known_families`` reads the dataset configs of the config folders it is given.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from importlib import import_module
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig
 
+from core.errors import ConfigError, MissingFileError, MissingModuleError
 from datasets.plugins import dataset_package, family_function, import_if_present, load_schema
 from datasets.store.reader import RecordingStore, open_store
 from pipelines.protocols import Fold
@@ -31,6 +38,9 @@ class Family:
 
     name: str = ""
     main_metrics: tuple[str, ...] = ()  # the columns of the per-fold table
+    # the manifest's modules, by dotted name (None: the family has none of that kind)
+    exporter: str | None = None    # export_specs(checkpoint: Path, cfg) -> list[ExportSpec] (evaluate.py mode=export)
+    benchmarks: str | None = None  # rows(tmp: Path, quick: bool) -> [(name, ratio, goal, detail)] (make bench)
 
     # -- data -----------------------------------------------------------------------------------
     def simulate(self, cfg: DictConfig) -> Path:
@@ -43,7 +53,7 @@ class Family:
         path = Path(cfg.dataset.store)
         if not path.exists():
             if not cfg.dataset.get("simulate_if_missing", True):
-                raise FileNotFoundError(f"store {path} does not exist; run the simulate stage (python -m datasets.simulate dataset={cfg.dataset.name})")
+                raise MissingFileError(f"store {path} does not exist; run the simulate stage (python -m datasets.simulate dataset={cfg.dataset.name})")
             self.simulate(cfg)
         return open_store(path)
 
@@ -103,7 +113,7 @@ def load_family(dataset_cfg: Any) -> Family:
     module = import_if_present(name)
     if module is None:
         known = sorted(p.name for p in Path(__file__).parent.iterdir() if (p / "adapter.py").exists())
-        raise ModuleNotFoundError(f"unknown family '{dataset_cfg.family}': no adapter module {name}; families here: {', '.join(known)}")
+        raise MissingModuleError(f"unknown family '{dataset_cfg.family}': no adapter module {name}; families here: {', '.join(known)}")
     family = getattr(module, "FAMILY", None)
     if family is None:
         raise AttributeError(f"{name} defines no FAMILY (the family's Family subclass)")
@@ -111,8 +121,32 @@ def load_family(dataset_cfg: Any) -> Family:
     if not isinstance(family, Family):
         raise TypeError(f"{name}.FAMILY is not a pipelines.families.base.Family")
     if family.name != dataset_cfg.family:
-        raise ValueError(f"{name}.FAMILY is family '{family.name}', the dataset config says '{dataset_cfg.family}'")
+        raise ConfigError(f"{name}.FAMILY is family '{family.name}', the dataset config says '{dataset_cfg.family}'")
     return family
+
+
+def known_families(conf_dirs: list[Path] | None = None) -> dict[str, dict[str, Any]]:
+    """family name -> its dataset config (the raw YAML mapping: ``family``, ``adapter``, ``package``...)
+    of every ``<conf>/dataset/*.yaml`` in ``conf_dirs`` (default: this repository's ``conf``; a family
+    outside it adds its own config folder, as ``hydra.searchpath`` does for train.py)."""
+    import yaml
+
+    found: dict[str, dict[str, Any]] = {}
+    for conf in conf_dirs or [Path(__file__).resolve().parents[2] / "conf"]:
+        for path in sorted(Path(conf, "dataset").glob("*.yaml")):
+            node = yaml.safe_load(path.read_text()) or {}
+            if isinstance(node, dict) and node.get("family"):
+                found.setdefault(str(node["family"]), node)
+    return found
+
+
+def manifest_module(family: Family, part: str) -> Any:
+    """The module the manifest of ``family`` names for ``part`` (``exporter``, ``benchmarks``); a clear
+    error when the family provides none."""
+    name = getattr(family, part)
+    if not name:
+        raise MissingModuleError(f"family '{family.name}' provides no {part} (its adapter's '{part}' names none)")
+    return import_module(name)
 
 
 def check_model_family(cfg: DictConfig) -> None:
@@ -123,5 +157,5 @@ def check_model_family(cfg: DictConfig) -> None:
         return
     conf = Path(__file__).resolve().parents[2] / "conf" / "model" / str(cfg.dataset.family)
     valid = sorted(f"{cfg.dataset.family}/{p.stem}" for p in conf.glob("*.yaml")) if conf.is_dir() else []
-    raise ValueError(f"model '{cfg.model.name}' belongs to family '{model_family}', the dataset to '{cfg.dataset.family}'; "
+    raise ConfigError(f"model '{cfg.model.name}' belongs to family '{model_family}', the dataset to '{cfg.dataset.family}'; "
                      f"valid models: {', '.join(valid) or '(see the family documentation)'} (e.g. model={valid[0] if valid else '<family>/<model>'})")

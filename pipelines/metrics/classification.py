@@ -5,15 +5,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from core.errors import ConfigError
+
 
 def confusion(y_true: np.ndarray, y_pred: np.ndarray, n_classes: int) -> np.ndarray:
     """(n_classes, n_classes) counts, rows = true class, columns = predicted class."""
     y_true, y_pred = np.asarray(y_true, dtype=np.int64), np.asarray(y_pred, dtype=np.int64)
     if len(y_true) != len(y_pred):
-        raise ValueError(f"{len(y_true)} labels but {len(y_pred)} predictions")
+        raise ConfigError(f"{len(y_true)} labels but {len(y_pred)} predictions")
     for name, y in (("labels", y_true), ("predictions", y_pred)):
         if len(y) and (y.min() < 0 or y.max() >= n_classes):
-            raise ValueError(f"{name} outside 0..{n_classes - 1}")
+            raise ConfigError(f"{name} outside 0..{n_classes - 1}")
     return np.bincount(y_true * n_classes + y_pred, minlength=n_classes * n_classes).reshape(n_classes, n_classes)
 
 

@@ -36,6 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from sklearn.metrics import f1_score, precision_score, recall_score, roc_auc_score
 
+from core.errors import ConfigError
+
 
 def runs(mask: np.ndarray) -> np.ndarray:
     """(n, 2) [start, end) of the maximal True runs of a boolean (T,) array."""
@@ -124,7 +126,7 @@ class RecordingEvents:
         warning = np.asarray(warning, bool)
         n = len(self.magnitude)
         if warning.shape != self.magnitude.shape:
-            raise ValueError(f"magnitude {self.magnitude.shape} and warning {warning.shape} differ in shape")
+            raise ConfigError(f"magnitude {self.magnitude.shape} and warning {warning.shape} differ in shape")
         wruns = runs(warning)
         starts = wruns[:, 0]
         leads = np.zeros(0, np.int64)
@@ -151,7 +153,7 @@ def event_counts(
     ``lookback``, ``merge_gap``, ``reaction``: samples at ``fs`` (see the module docstring)."""
     magnitude, warning = np.asarray(magnitude, float), np.asarray(warning, bool)
     if magnitude.shape != warning.shape:
-        raise ValueError(f"magnitude {magnitude.shape} and warning {warning.shape} differ in shape")
+        raise ConfigError(f"magnitude {magnitude.shape} and warning {warning.shape} differ in shape")
     return RecordingEvents(magnitude, fs, threshold, lookback, merge_gap).count(warning, reaction)
 
 

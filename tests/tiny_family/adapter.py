@@ -18,8 +18,9 @@ from pipelines.families.base import Family
 from pipelines.protocols import Fold
 from pipelines.stages import Stage, StageOutputs
 from pipelines.tables import mean_sd, write_table
-from pipelines.tracking import completed_children, completed_experiments
-from tests.tiny_family.data import EncodedData, TinyDataModule
+from pipelines.tracking import results_table
+
+from .data import EncodedData, TinyDataModule
 
 
 def rmse(pred: np.ndarray, y: np.ndarray) -> float:
@@ -33,6 +34,8 @@ def _cat(preds: list[dict[str, Any]], key: str) -> np.ndarray:
 class TinyFamily(Family):
     name = "tiny"
     main_metrics = ("rmse_encoder", "rmse_ridge")
+    exporter = f"{__package__}.export"      # the manifest names modules relative to wherever the package lives
+    benchmarks = f"{__package__}.bench"
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> TinyDataModule:
         return TinyDataModule(store, fold.train, fold.val, fold.test, int(cfg.dataset.loader.batch_size))
@@ -62,14 +65,14 @@ class TinyFamily(Family):
 
 
 def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
-    """RMSE of both stages per experiment (mean ± SD over folds) from the completed mlflow runs."""
-    tracker, names, parents = completed_experiments(cfg)
+    """RMSE of both stages per experiment (mean ± SD over folds), from the tidy results table
+    (``pipelines.tracking.results_table``: experiment x fold x metric of the completed runs)."""
+    tidy = results_table(cfg)
     rows = []
-    for name, run in sorted(parents.items()):
-        folds = [c.data.metrics for c in completed_children(tracker, run.info.run_id)]
-        row = {"experiment": name, "folds": len(folds)}
+    for name, runs in tidy.groupby("experiment", sort=True):
+        row = {"experiment": name, "folds": runs["fold"].nunique()}
         for key in TinyFamily.main_metrics:
-            vals = np.array([m[key] for m in folds])
+            vals = runs.loc[runs["metric"] == key, "value"].to_numpy()
             row[key] = mean_sd(float(vals.mean()), float(vals.std(ddof=1)) if len(vals) > 1 else None, 4)
         rows.append(row)
     df = pd.DataFrame(rows)

@@ -9,7 +9,8 @@ from omegaconf import DictConfig
 
 from datasets.seeding import indexed_seed
 from datasets.store.writer import StoreWriter
-from tests.tiny_family.schema import TINY_SCHEMA
+
+from .schema import TINY_SCHEMA
 
 RATE_HZ = 100.0
 

@@ -17,9 +17,10 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig
 
+from core.errors import UnknownNameError
+from core.files import atomic_write_text
 from datasets.endovascular.datamodule import EndovascularDataModule, ForceData, build_datamodule, case_group
 from datasets.store.reader import RecordingStore
-from datasets.store.writer import atomic_write_text
 from models.endovascular.baselines import ThresholdForceMode
 from models.endovascular.module import ActionModule, ForceModeModule
 from pipelines.families.base import Family
@@ -72,6 +73,7 @@ class EndovascularFamily(Family):
     """What the fold loop and evaluate.py need of the endovascular family."""
 
     name = "endovascular"
+    benchmarks = "benchmarks.endovascular"
     main_metrics = ("action.accuracy", "action.balanced_accuracy", "majority.accuracy", "force.acc_level0", "force.acc_level1",
                     "force.balanced_accuracy", "threshold.acc_level0", "threshold.acc_level1", "threshold.balanced_accuracy")
 
@@ -108,7 +110,7 @@ class EndovascularFamily(Family):
         names = list(m.stages)
         unknown = [n for n in names if n not in builders]
         if unknown or not names:
-            raise KeyError(f"unknown endovascular stage(s) {unknown or '(none given)'} in model.stages; valid: {', '.join(builders)}")
+            raise UnknownNameError(f"unknown endovascular stage(s) {unknown or '(none given)'} in model.stages; valid: {', '.join(builders)}")
         return [builders[n] for n in names]
 
     # -- evaluation -------------------------------------------------------------------------------

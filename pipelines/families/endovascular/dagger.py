@@ -38,10 +38,11 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
+from core.errors import ConfigError, MissingFileError, UnknownNameError
+from core.files import atomic_write_text
 from datasets.endovascular.datamodule import AggregatedActionData, Demonstration, build_datamodule, case_group, resize_frames
 from datasets.seeding import indexed_seed, named_seed
 from datasets.store.reader import RecordingStore
-from datasets.store.writer import atomic_write_text
 from models.checkpoint_io import load_lightning
 from pipelines.closed_loop import file_digest, require_checkpoint, run_episodes
 from pipelines.dagger import BetaSchedule, RoundResult, checkpoint_of, curve_rows, run_dagger, select_round
@@ -54,7 +55,7 @@ from pipelines.metrics_files import write_metrics
 from pipelines.size_settings import sized_section
 from pipelines.statistics import rate_with_interval, wilson_interval
 from pipelines.tables import write_table
-from pipelines.tracking import COMMIT_TAG, KIND_TAG, SIZE_TAG, Tracker, config_hash, git_commit
+from pipelines.tracking import COMMIT_TAG, KIND_TAG, SIZE_TAG, Tracker, config_hash, git_commit, tracker_from_config
 
 log = logging.getLogger(__name__)
 
@@ -87,10 +88,10 @@ def fold_split(cfg: DictConfig, experiment: str, fold: str) -> dict[str, list[st
     """train / val / test recording ids of ``fold`` ('<variant>/<fold>') from the training experiment's folds.json."""
     f = Path(str(cfg.paths.root)) / "reports" / experiment / "folds.json"
     if not f.exists():
-        raise FileNotFoundError(f"{f} not found (the fold assignment of the training experiment); train it first: python train.py experiment={experiment}")
+        raise MissingFileError(f"{f} not found (the fold assignment of the training experiment); train it first: python train.py experiment={experiment}")
     folds = {x["name"]: x for x in json.loads(f.read_text())}
     if fold not in folds:
-        raise KeyError(f"dagger.training_data names fold '{fold}', which {f} does not have: {', '.join(sorted(folds))}")
+        raise UnknownNameError(f"dagger.training_data names fold '{fold}', which {f} does not have: {', '.join(sorted(folds))}")
     return {k: list(folds[fold][k]) for k in ("train", "val", "test")}
 
 
@@ -148,10 +149,10 @@ class EndovascularDagger:
         self.train_phantoms = _without(scene_phantoms(man, self.split["train"], self.cases, seed), {i.removesuffix("p") for i in held - test_ids})
         leaked = sorted({_tree(p) for ps in self.train_phantoms.values() for p in ps} & {i.removesuffix("p") for i in test_ids})
         if leaked:
-            raise ValueError(f"DAgger rollouts would run on the test phantoms {leaked} (fold {self.fold} trained on them); "
+            raise ConfigError(f"DAgger rollouts would run on the test phantoms {leaked} (fold {self.fold} trained on them); "
                              f"use the fold that holds out phantom index {nc.test_index}")
         if not self.train_phantoms or not self.val_phantoms:
-            raise ValueError(f"fold {self.fold} has no training or no validation phantom of cases {self.cases} "
+            raise ConfigError(f"fold {self.fold} has no training or no validation phantom of cases {self.cases} "
                              f"(training: {sorted(self.train_phantoms)}, validation: {sorted(self.val_phantoms)})")
         self.force_ckpt = require_checkpoint(self.bc_root / "force" / "best.ckpt", "force-mode checkpoint")
         self.tcfg = training_config(cfg, self.experiment, self.fold.split("/")[0], [str(o) for o in dc.get("train_overrides") or []])
@@ -256,7 +257,7 @@ class EndovascularDagger:
         init_module = load_lightning(ActionModule, init)
         module = init_module if str(self.dc.init) == "warm" else ActionModule(**dict(init_module.hparams))
         if str(self.dc.init) not in ("warm", "scratch"):
-            raise ValueError(f"dagger.init must be warm or scratch, got {self.dc.init!r}")
+            raise ConfigError(f"dagger.init must be warm or scratch, got {self.dc.init!r}")
         run_id = self._round_run(round_)
         try:
             module, preds, files, fit = fit_lightning_stage(self.tcfg, module, data, run_id, folder, True, "", None)
@@ -307,7 +308,7 @@ def dagger_stage(cfg: DictConfig) -> dict[str, float]:
     out_dir = Path(str(cfg.paths.report_dir))
     work = Path(str(dc.checkpoint_root)) / str(dc.training_data) / "rounds"
     fingerprint = hooks.fingerprint()
-    tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
+    tracker = tracker_from_config(cfg)
     tags = {"surgforce.family": "endovascular", "surgforce.experiment": str(cfg.name), "surgforce.run_key": str(cfg.name),
             SIZE_TAG: str(cfg.size), COMMIT_TAG: git_commit()}
     stale = tracker.client.search_runs([tracker.experiment_id], filter_string=f"tags.`{KIND_TAG}` = 'dagger' and tags.`surgforce.run_key` = '{cfg.name}' "

@@ -39,9 +39,11 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
+from core.errors import ConfigError, MissingFileError, UnknownNameError
+from core.files import atomic_write_text
 from datasets.endovascular.datamodule import case_group
 from datasets.seeding import indexed_seed
-from datasets.store.writer import atomic_write_text, manifest_csv_path
+from datasets.store.writer import manifest_csv_path
 from models.checkpoint_io import load_lightning
 from pipelines.closed_loop import ClosedLoopStudy, Episode, EpisodeKey, Traces, file_digest, require_checkpoint, run_study
 from pipelines.families.endovascular import sim_api
@@ -97,7 +99,7 @@ class NavigationStudy(ClosedLoopStudy):
                  keep_all_traces: bool = False) -> None:
         unknown = [c for c in cases if c not in phantoms]
         if unknown:
-            raise KeyError(f"no test phantom for case(s) {unknown}")
+            raise UnknownNameError(f"no test phantom for case(s) {unknown}")
         self.conditions, self.subjects, self.reps = list(conditions), list(cases), int(reps)
         self.base_seed, self.phantoms, self.build_policy = int(seed), phantoms, build_policy
         self.settings = settings
@@ -291,7 +293,7 @@ def load_networks(nc: DictConfig, variant: str, force: str, action_ckpt: Path | 
         rule = ThresholdForceMode.load(require_checkpoint(root / "force_threshold" / "best.json", "force threshold checkpoint"))
         mode = rule.predict_mode
     elif force != "none":
-        raise ValueError(f"force mode '{force}' is not one of cnn, threshold, none")
+        raise ConfigError(f"force mode '{force}' is not one of cnn, threshold, none")
     return Networks(action, mode, tuple(int(v) for v in action.hparams.input_hw), window)
 
 
@@ -308,17 +310,17 @@ def check_held_out(cfg: DictConfig, nc: DictConfig, conditions: list[str], phant
     if not variants:
         return
     if not folds_file.exists():
-        raise FileNotFoundError(f"{folds_file} not found (the fold assignment of the training experiment); "
+        raise MissingFileError(f"{folds_file} not found (the fold assignment of the training experiment); "
                                 f"train it first: python train.py experiment={nc.experiment}")
     folds = {f["name"]: f for f in json.loads(folds_file.read_text())}
     manifest = pd.read_csv(manifest_csv_path(str(cfg.dataset.store)), dtype=str)
     phantom_of = dict(zip(manifest["recording_id"], manifest["phantom"], strict=True))
     for v in sorted(variants):
         if v not in folds:
-            raise KeyError(f"navigation.training_data names fold '{v}', which {folds_file} does not have: {', '.join(sorted(folds))}")
+            raise UnknownNameError(f"navigation.training_data names fold '{v}', which {folds_file} does not have: {', '.join(sorted(folds))}")
         seen = sorted({phantom_of.get(r, "") for r in folds[v]["train"] + folds[v]["val"]} & phantom_ids)
         if seen:
-            raise ValueError(f"fold '{v}' of {nc.experiment} trained on the test phantoms {seen} (navigation.test_index={nc.test_index}): "
+            raise ConfigError(f"fold '{v}' of {nc.experiment} trained on the test phantoms {seen} (navigation.test_index={nc.test_index}): "
                              f"use the fold that holds out phantom index {nc.test_index}")
 
 
@@ -343,7 +345,7 @@ def checkpoint_files(nc: DictConfig, conditions: list[str]) -> list[Path]:
 def _dagger_checkpoint(nc: DictConfig) -> Path:
     path = Path(str(nc.dagger_checkpoint))
     if not path.exists():
-        raise FileNotFoundError(f"DAgger's action network {path} not found; run it first: python evaluate.py dataset=endovascular mode=dagger")
+        raise MissingFileError(f"DAgger's action network {path} not found; run it first: python evaluate.py dataset=endovascular mode=dagger")
     return path
 
 
@@ -378,7 +380,7 @@ def policy_builder(nc: DictConfig, settings: sim_api.SimSettings):
             return RandomPolicy(len(actions))
         if condition == "expert":
             return ExpertPolicy(lambda rng: sim_api.make_planner(nc.expert_style, rng))
-        raise KeyError(f"unknown navigation condition '{condition}'; valid: {', '.join(CNN_CONDITIONS)}, yang_<case>, random, expert")
+        raise UnknownNameError(f"unknown navigation condition '{condition}'; valid: {', '.join(CNN_CONDITIONS)}, yang_<case>, random, expert")
 
     return build
 

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from core.errors import ConfigError, UnknownNameError
 from datasets.endovascular.datamodule import case_group, resize_frames
 from pipelines.families.endovascular.servoing import AvoidSpec, EyeHandServo
 
@@ -83,7 +84,7 @@ class ServoPolicy:
 
     def __init__(self, networks: dict[str, Networks], actions, avoid: AvoidSpec, by_case_group: bool, max_rotations: int | None = None) -> None:
         if not networks:
-            raise ValueError("a servo policy needs trained networks")
+            raise ConfigError("a servo policy needs trained networks")
         self.by_case_group = bool(by_case_group)
         self.servos = {k: EyeHandServo(n.action_probs(len(actions)), n.force_mode, actions, avoid, n.window, max_rotations)
                        for k, n in networks.items()}
@@ -92,7 +93,7 @@ class ServoPolicy:
     def select(self, case: str) -> EyeHandServo:
         key = case_group(case) if self.by_case_group else next(iter(self.servos))
         if key not in self.servos:
-            raise KeyError(f"no networks trained on case {key} data; trained: {sorted(self.servos)}")
+            raise UnknownNameError(f"no networks trained on case {key} data; trained: {sorted(self.servos)}")
         return self.servos[key]
 
     def applies(self, case: str) -> bool:
@@ -185,7 +186,7 @@ class DaggerPolicy:
 
     def __init__(self, learner: ServoPolicy, make_labeller: Callable[[np.random.Generator], Any], beta: float) -> None:
         if not 0.0 <= float(beta) <= 1.0:
-            raise ValueError(f"dagger beta must be in [0, 1], got {beta}")
+            raise ConfigError(f"dagger beta must be in [0, 1], got {beta}")
         self.learner, self.make_labeller, self.beta = learner, make_labeller, float(beta)
 
     def applies(self, case: str) -> bool:

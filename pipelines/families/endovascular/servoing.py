@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class AvoidSpec:
@@ -34,7 +36,7 @@ class AvoidSpec:
 
     def __post_init__(self) -> None:
         if self.pull_back_mm < 0 or self.rotate_deg < 0:
-            raise ValueError(f"avoid.pull_back_mm and avoid.rotate_deg must be >= 0, got {self}")
+            raise ConfigError(f"avoid.pull_back_mm and avoid.rotate_deg must be >= 0, got {self}")
 
 
 def avoid_sequence(spec: AvoidSpec, actions: Sequence, pull: int, rotate: int) -> list[int]:
@@ -49,7 +51,7 @@ def find_action(actions: Sequence, advance: int, rotates: bool) -> int:
     for i, a in enumerate(actions):
         if int(np.sign(a.advance_mm)) == advance and (a.rotate_deg != 0) == rotates:
             return i
-    raise ValueError(f"no action with advance sign {advance} and rotation {rotates} in {[a.name for a in actions]}")
+    raise ConfigError(f"no action with advance sign {advance} and rotation {rotates} in {[a.name for a in actions]}")
 
 
 class EyeHandServo:
@@ -62,7 +64,7 @@ class EyeHandServo:
                  actions: Sequence, avoid: AvoidSpec | None = None, window: int = 50, max_rotations: int | None = None) -> None:
         self.action_probs, self.force_mode, self.actions = action_probs, force_mode, tuple(actions)
         if max_rotations is not None and int(max_rotations) < 1:
-            raise ValueError(f"navigation.max_rotations must be >= 1 or null, got {max_rotations}")
+            raise ConfigError(f"navigation.max_rotations must be >= 1 or null, got {max_rotations}")
         self.max_rotations = None if max_rotations is None else int(max_rotations)
         self.avoid = avoid or AvoidSpec()
         self.window = int(window)

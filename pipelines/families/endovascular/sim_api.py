@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from core.errors import ConfigError
+
 
 def _plain(node: Any) -> Any:
     return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
@@ -105,12 +107,12 @@ def held_out_phantoms(cfg: DictConfig, cases: list[str], index: int) -> dict[str
     kinds = OmegaConf.select(d, f"sizes.{cfg.size}.kinds", default=None)
     instances = OmegaConf.select(d, f"sizes.{cfg.size}.instances", default=None)
     if instances is not None and not 0 <= int(index) < int(instances):
-        raise ValueError(f"navigation.test_index {index} is not a phantom instance of size {cfg.size} (0..{int(instances) - 1})")
+        raise ConfigError(f"navigation.test_index {index} is not a phantom instance of size {cfg.size} (0..{int(instances) - 1})")
     out = {}
     for case in cases:
         ks = [k for k in case_kinds(case) if kinds is None or k in list(kinds)]
         if not ks:
-            raise ValueError(f"size {cfg.size} simulates no phantom kind of case {case} (kinds {list(kinds)})")
+            raise ConfigError(f"size {cfg.size} simulates no phantom kind of case {case} (kinds {list(kinds)})")
         out[case] = [make_phantom(kind, int(index), seed, plaque=case.startswith("III")) for kind in ks]
     return out
 

@@ -14,9 +14,9 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 from sklearn.metrics import r2_score
 
+from core.files import atomic_write_text
 from datasets.palpation.datamodule import PalpationDataModule, missing_input
 from datasets.store.reader import RecordingStore
-from datasets.store.writer import atomic_write_text
 from models.backbones import weights_source
 from models.palpation.baselines import PalpationBaseline
 from models.palpation.module import PalpationModule
@@ -80,6 +80,8 @@ class PalpationFamily(Family):
     """What the fold loop and evaluate.py need of the palpation family."""
 
     name = "palpation"
+    exporter = "pipelines.families.palpation.export"
+    benchmarks = "benchmarks.palpation"
     main_metrics = ("rmse_fz", "r2_fz", "rmse_fx", "r2_fx", "rmse_fy", "r2_fy")
 
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> PalpationDataModule:

@@ -11,6 +11,7 @@ from typing import Any
 import torch
 from omegaconf import DictConfig
 
+from core.errors import ConfigError
 from models.checkpoint_io import load_lightning
 from models.palpation.export import INPUT_ORDER, PalpationGraph
 from models.palpation.module import PalpationModule
@@ -29,7 +30,7 @@ def _used_inputs(hp: Any) -> dict[str, int]:
 def palpation_spec(module: PalpationModule, steps: int = 360, seed: int = 0, batch: int = 1) -> ExportSpec:
     """The network with example inputs of ``steps`` time steps (360: one 60-s recording at 6 Hz)."""
     if module.encoder is not None:
-        raise ValueError("this checkpoint fine-tunes its backbone (model.finetune): the exporter takes the network on cached "
+        raise ConfigError("this checkpoint fine-tunes its backbone (model.finetune): the exporter takes the network on cached "
                          "backbone features; export the backbone separately or train with a frozen one")
     hp = module.hparams
     used = _used_inputs(hp)

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from core.errors import UnknownNameError
 from datasets.palpation.scene import TASKS
 from datasets.palpation.tissue import TISSUES
 from pipelines.fold_loop import SKIPPED_TAG  # tag (reason) of a fold run the fold loop skipped; locally <fold>/skipped.txt
@@ -201,7 +202,7 @@ class TableSettings:
 
     def __post_init__(self) -> None:
         if self.reference_rule not in self.RULES:
-            raise KeyError(f"unknown tables.reference_rule '{self.reference_rule}'; valid: {', '.join(self.RULES)}")
+            raise UnknownNameError(f"unknown tables.reference_rule '{self.reference_rule}'; valid: {', '.join(self.RULES)}")
 
     @classmethod
     def from_config(cls, cfg: dict) -> "TableSettings":

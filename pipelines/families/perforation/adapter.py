@@ -15,13 +15,14 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from sklearn.metrics import balanced_accuracy_score
 
+from core.errors import ConfigError, UnknownNameError
+from core.files import atomic_write_text
 from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
 from datasets.perforation.frontend import FEATURES, FrontEndParams, feature_columns
 from datasets.perforation.labels import EVENT_FREE
 from datasets.perforation.physics import FilmParams
 from datasets.perforation.rates import task_durations, task_sample_rate
 from datasets.store.reader import RecordingStore
-from datasets.store.writer import atomic_write_text
 from models.perforation.force_ratio import ForceRatioRule
 from models.perforation.risk_svm import RiskSVM
 from pipelines.families.base import Family
@@ -95,14 +96,14 @@ class SVMFoldEstimator:
         self.grid = {k: list(v) for k, v in (grid or {}).items()}
         unknown = set(self.grid) - {"C", "gamma"}
         if unknown:
-            raise KeyError(f"the SVM grid takes C and gamma, got {sorted(unknown)}")
+            raise UnknownNameError(f"the SVM grid takes C and gamma, got {sorted(unknown)}")
 
     def fit_fold(self, dm: PerforationDataModule) -> None:
         X, y, _, _ = dm.arrays("train")
         scores = []
         if self.grid:
             if not dm.ids["val"]:
-                raise ValueError("an SVM grid needs validation demonstrations (protocol.val_fraction > 0)")
+                raise ConfigError("an SVM grid needs validation demonstrations (protocol.val_fraction > 0)")
             Xv, yv, _, _ = dm.arrays("val")
             best = None
             for C in self.grid.get("C", [self.svm.C]):
@@ -180,7 +181,7 @@ def _privileged(row: dict, key: str, rid: str) -> float:
     one) has no oracle."""
     v = row.get(key)
     if v is None or not float(v) == float(v):
-        raise KeyError(f"recording {rid}: no '{key}' in the store manifest; the oracle rows need the simulator's film state")
+        raise UnknownNameError(f"recording {rid}: no '{key}' in the store manifest; the oracle rows need the simulator's film state")
     return float(v)
 
 
@@ -199,6 +200,8 @@ class PerforationFamily(Family):
     """What the fold loop and evaluate.py need of the perforation family."""
 
     name = "perforation"
+    exporter = "pipelines.families.perforation.export"
+    benchmarks = "benchmarks.perforation"
     main_metrics = ("acc_level0", "acc_level1", "acc_level2", "accuracy", "balanced_accuracy", "macro_f1",
                     "online.acc_level0", "online.acc_level1", "online.acc_level2",
                     "false_alarm.share_recordings", "false_alarm.per_min", "online.false_alarm.share_recordings", "online.false_alarm.per_min")
@@ -226,7 +229,7 @@ class PerforationFamily(Family):
             if dm.mean is not None:
                 module.set_normalizer(dm.mean[cols], dm.std[cols])
             return module
-        raise KeyError(f"model '{m.name}' of the perforation family has none of 'estimator' (scikit-learn), 'rule' (force ratio) "
+        raise UnknownNameError(f"model '{m.name}' of the perforation family has none of 'estimator' (scikit-learn), 'rule' (force ratio) "
                        "or 'module' (Lightning)")
 
     def evaluate(self, cfg: DictConfig, dm: PerforationDataModule, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:

@@ -24,10 +24,11 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
+from core.errors import ConfigError
+from core.files import atomic_write_text
 from datasets.perforation.physics import FilmPopulation
 from datasets.perforation.simulator import BenchParams, ExplorationSubject, SubjectPopulation, run_session
 from datasets.seeding import indexed_seed
-from datasets.store.writer import atomic_write_text
 from pipelines.closed_loop import ClosedLoopStudy, Episode, EpisodeKey, Traces, file_digest, require_checkpoint, run_episodes, run_study
 from pipelines.families.perforation.online_detector import OnlineRiskDetector
 from pipelines.families.perforation.plots import plot_exploration_session
@@ -59,7 +60,7 @@ class ExplorationStudy(ClosedLoopStudy):
                  footnote: str = "", params: dict[str, Any] | None = None, subject_population: SubjectPopulation | None = None,
                  baseline: OnlineRiskDetector | None = None, baseline_checkpoint: str | Path | None = None) -> None:
         if len(set(subjects)) != len(subjects) or not subjects:
-            raise ValueError(f"subjects must be distinct names, got {list(subjects)}")
+            raise ConfigError(f"subjects must be distinct names, got {list(subjects)}")
         self.subject_population = subject_population or SubjectPopulation()
         self.baseline, self.baseline_checkpoint = baseline, baseline_checkpoint
         self.conditions = SYSTEMS if baseline is not None else SYSTEMS[:2]

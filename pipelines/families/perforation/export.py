@@ -12,6 +12,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
+from core.errors import ConfigError
 from datasets.perforation.frontend import FEATURES
 from models.checkpoint_io import load_lightning
 from models.compiled_svm import RBFDecisionGraph
@@ -30,7 +31,7 @@ def _feature_rows(rng: np.random.Generator, n: int, mean: np.ndarray, std: np.nd
 def svm_spec(svm: RiskSVM, seed: int = 0, batch: int = 1) -> ExportSpec:
     """The SVM's compiled decision map on (N, 7) raw front-end rows (float64; it reads ``columns_used``)."""
     if svm.compiled is None:
-        raise ValueError("the SVM is not fitted")
+        raise ConfigError("the SVM is not fitted")
     graph = RBFDecisionGraph(svm.compiled, svm.columns).eval()
     x = np.zeros((batch, len(FEATURES)))
     cols = list(range(len(FEATURES))) if svm.columns is None else svm.columns
@@ -76,5 +77,5 @@ def export_specs(checkpoint: Path, cfg: DictConfig) -> list[ExportSpec]:
         return [svm_spec(RiskSVM.load(checkpoint), seed)]
     if checkpoint.suffix == ".ckpt":
         return [gru_spec(load_lightning(RiskClassifierModule, checkpoint), seed)]
-    raise ValueError(f"checkpoint.path: '{checkpoint}': the perforation exporter takes an SVM (.skops) or a neural classifier (.ckpt); "
+    raise ConfigError(f"checkpoint.path: '{checkpoint}': the perforation exporter takes an SVM (.skops) or a neural classifier (.ckpt); "
                      "the force-ratio rule (.json) is two thresholds, nothing to export")

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.errors import ConfigError
 from datasets.perforation.frontend import FEATURES, FrontEndParams, FrontEndStream
 from models.perforation.force_ratio import ForceRatioRule
 from models.perforation.risk_svm import RiskSVM
@@ -34,7 +35,7 @@ class OnlineRiskDetector:
 
     def __init__(self, front_end: FrontEndParams, classifier: RiskSVM | RuleOnFeatures) -> None:
         if isinstance(classifier, RiskSVM) and classifier.compiled is None:
-            raise ValueError("the classifier is not fitted")
+            raise ConfigError("the classifier is not fitted")
         self.front_end = FrontEndStream(front_end)
         self.classifier = classifier
         self._predict = classifier.predict_one
@@ -51,7 +52,7 @@ class OnlineRiskDetector:
             model = RiskSVM.load(path)
             meta = model.meta
         if "front_end" not in meta:
-            raise ValueError(f"{path}: checkpoint has no front-end parameters (not written by the fold loop)")
+            raise ConfigError(f"{path}: checkpoint has no front-end parameters (not written by the fold loop)")
         return cls(FrontEndParams.from_dict(meta["front_end"]), model)
 
     def reset(self) -> None:

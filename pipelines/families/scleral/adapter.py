@@ -10,9 +10,9 @@ import numpy as np
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from core.files import atomic_write_text
 from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec
 from datasets.store.reader import RecordingStore
-from datasets.store.writer import atomic_write_text
 from models.scleral.warning_module import WarningModule
 from pipelines.families.base import Family
 from pipelines.families.scleral.evaluation import EventScoring, collect_predictions, evaluate_predictions
@@ -44,6 +44,8 @@ class ScleralFamily(Family):
     """What the fold loop and evaluate.py need of the scleral family."""
 
     name = "scleral"
+    exporter = "pipelines.families.scleral.export"
+    benchmarks = "benchmarks.scleral"
     main_metrics = ("beta", "beta_react", "warning_time_median_s", "false_alarms_per_min", "precision", "recall", "f1", "auroc", "alpha", "n_events")
 
     def task_spec(self, cfg: DictConfig, store: RecordingStore) -> WarningTaskSpec:

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from core.errors import ConfigError, MissingFileError, UnknownNameError
 from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec
 from datasets.scleral.labels import force_magnitude
 from datasets.store.reader import RecordingStore
@@ -32,19 +33,19 @@ def checkpoint_validation_ids(checkpoint: str | Path, folds_dir: str | Path, sto
     fold, experiment = ckpt.parent.name, ckpt.parent.parent.name
     path = Path(folds_dir) / experiment / "folds.json"
     if not path.exists():
-        raise FileNotFoundError(f"{path} not found: the fold assignment of checkpoint {ckpt} (experiment {experiment}) is needed to "
+        raise MissingFileError(f"{path} not found: the fold assignment of checkpoint {ckpt} (experiment {experiment}) is needed to "
                                 "match C1m on the fold's validation recordings; run the experiment's training first")
     folds = {f["name"]: f for f in json.loads(path.read_text())}
     if fold not in folds:
-        raise KeyError(f"fold {fold!r} of checkpoint {ckpt} is not in {path} (folds: {sorted(folds)})")
+        raise UnknownNameError(f"fold {fold!r} of checkpoint {ckpt} is not in {path} (folds: {sorted(folds)})")
     ids = [str(r) for r in folds[fold].get("val") or []]
     if not ids:
-        raise ValueError(f"fold {fold!r} of {experiment} has no validation recordings: C1m cannot be matched on trials the "
+        raise ConfigError(f"fold {fold!r} of {experiment} has no validation recordings: C1m cannot be matched on trials the "
                          "predictor was not trained on (set the protocol's validation share > 0)")
     if store_ids is not None:
         missing = sorted(set(ids) - {str(r) for r in store_ids})
         if missing:
-            raise ValueError(f"{len(missing)} validation recordings of {experiment}/{fold} ({path}) are not in the store, e.g. "
+            raise ConfigError(f"{len(missing)} validation recordings of {experiment}/{fold} ({path}) are not in the store, e.g. "
                              f"{missing[:3]}: the checkpoint was trained on another store (size?)")
     return ids, f"{len(ids)} validation recordings of {experiment}/{fold}"
 

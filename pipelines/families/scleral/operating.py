@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from core.errors import ConfigError, MissingFileError
 from datasets.scleral.datamodule import WarningTaskSpec
 from datasets.scleral.labels import force_magnitude
 from datasets.store.reader import RecordingStore
@@ -45,7 +46,7 @@ def load_fold_predictions(report_dir: Path, folds: list[str], store_ids: set[str
     for fold in folds:
         path = report_dir / fold / "predictions.csv"
         if not path.exists():
-            raise FileNotFoundError(f"{path} not found: fold {fold!r} of the run behind the table saved no predictions there "
+            raise MissingFileError(f"{path} not found: fold {fold!r} of the run behind the table saved no predictions there "
                                     f"(reports of another paths.root, or deleted?)")
         val = path.parent / "validation" / "predictions.csv"
         fp = FoldPredictions(fold, _read(path), _read(val) if val.exists() else None)
@@ -55,7 +56,7 @@ def load_fold_predictions(report_dir: Path, folds: list[str], store_ids: set[str
                     continue
                 alien = sorted(set(table["recording_id"].astype(str)) - store_ids)
                 if alien:
-                    raise ValueError(f"{report_dir.name}/{fold} {name} predictions name {len(alien)} recordings that are not in the store, "
+                    raise ConfigError(f"{report_dir.name}/{fold} {name} predictions name {len(alien)} recordings that are not in the store, "
                                      f"e.g. {alien[:3]}: they were saved from another store (size?); rerun the experiment on this store")
         out.append(fp)
     return out

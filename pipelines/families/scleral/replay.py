@@ -26,6 +26,8 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
+from core.errors import ConfigError, UnknownNameError
+from core.files import atomic_write_text
 from datasets.scleral.datamodule import WarningTaskSpec, refuse_oracle
 from datasets.scleral.fbg import FBGCalibration, calibration_validation
 from datasets.scleral.generate import trial_seed
@@ -33,7 +35,6 @@ from datasets.scleral.labels import force_magnitude
 from datasets.scleral.rates import ms_to_samples, same_rate
 from datasets.scleral.simulator import USERS, AlarmResponse, Behaviour, EyePhysics, VesselFollowingTrial, behaviour_from_config
 from datasets.store.reader import open_store
-from datasets.store.writer import atomic_write_text
 from models.checkpoint_io import load_lightning
 from models.scleral.streaming import StreamingWarningPredictor
 from models.scleral.warning_module import WarningModule
@@ -72,7 +73,7 @@ def load_predictor(ckpt: str | Path, emit_rate_hz: float | None = None, stream_r
     spec = WarningTaskSpec.from_dict(module.hparams.task)
     refuse_oracle(spec, ckpt, "stream in the closed loop")
     if stream_rate_hz is not None and not same_rate(spec.sample_rate_hz, stream_rate_hz):
-        raise ValueError(f"checkpoint {ckpt} was trained on a {spec.sample_rate_hz:g} Hz stream, the replay's simulated tool samples at "
+        raise ConfigError(f"checkpoint {ckpt} was trained on a {spec.sample_rate_hz:g} Hz stream, the replay's simulated tool samples at "
                          f"{float(stream_rate_hz):g} Hz: replay a checkpoint trained at {float(stream_rate_hz):g} Hz")
     emit = spec.eval_step if emit_rate_hz is None else max(1, int(round(spec.sample_rate_hz / emit_rate_hz)))
     return StreamingWarningPredictor(module, spec.history.history, spec.history.stride, emit), spec
@@ -143,10 +144,10 @@ class ReplayStudy(ClosedLoopStudy):
         users' misoperations arise (the data set's, default the ``paper`` preset)."""
         unknown = [u for u in users if u not in USERS]
         if unknown:
-            raise KeyError(f"unknown users {unknown}; valid: {sorted(USERS)}")
+            raise UnknownNameError(f"unknown users {unknown}; valid: {sorted(USERS)}")
         missing = [c for c in PREDICTOR_CONDITIONS if c not in checkpoints]
         if missing:
-            raise KeyError(f"replay.checkpoints has no checkpoint for {missing}")
+            raise UnknownNameError(f"replay.checkpoints has no checkpoint for {missing}")
         for cond, path in checkpoints.items():
             require_checkpoint(path, f"checkpoint of {cond}")
         self.subjects, self.reps = list(users), int(reps)

@@ -11,9 +11,10 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig
 
+from core.errors import ConfigError
+from core.files import atomic_write_text
 from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec
 from datasets.store.reader import open_store
-from datasets.store.writer import atomic_write_text
 from models.checkpoint_io import load_lightning
 from models.scleral.warning_module import WarningModule
 from pipelines.families.scleral.evaluation import EventScoring, at_false_alarm_rate, collect_predictions, evaluate_predictions, rising_branch
@@ -242,7 +243,7 @@ def evaluate_checkpoint(cfg: DictConfig) -> dict[str, float]:
         man = man[man["user"].astype(str).isin([str(u) for u in cc.users])]
     ids = list(man["recording_id"])
     if not ids:
-        raise ValueError(f"no recordings selected in {store.path} (users={cc.get('users')})")
+        raise ConfigError(f"no recordings selected in {store.path} (users={cc.get('users')})")
     dm = ScleralWarningDataModule(store, [], [], ids, spec, eval_batch_size=int(cfg.dataset.loader.eval_batch_size))
     dm.setup()
     with torch.inference_mode():

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from sklearn.metrics import f1_score
 
+from core.errors import ConfigError
 from models.decision_cut import best_f1_cut
 
 log = logging.getLogger(__name__)
@@ -31,7 +32,7 @@ __all__ = ["best_f1_cut", "tune_on_validation", "validation_windows"]
 def validation_windows(dm: Any) -> tuple[torch.Tensor, np.ndarray]:
     """Raw (N, L, C) windows and (N,) labels of the datamodule's validation recordings."""
     if not dm.ids.get("val"):
-        raise ValueError("tuning a baseline needs validation recordings (protocol.val_fraction > 0)")
+        raise ConfigError("tuning a baseline needs validation recordings (protocol.val_fraction > 0)")
     xs, ys = [], []
     for batch in dm.val_dataloader():
         xs.append(batch["x"])

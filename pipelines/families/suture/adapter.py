@@ -16,8 +16,9 @@ import pandas as pd
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from core.errors import ConfigError, UnknownNameError
+from core.files import atomic_write_text
 from datasets.store.reader import RecordingStore
-from datasets.store.writer import atomic_write_text
 from datasets.suture.augment import AugmentSpec
 from datasets.suture.datamodule import FeatureWindows, Rig, SutureDataModule
 from models.suture.baselines import SutureBaseline
@@ -47,6 +48,7 @@ class SutureFamily(Family):
     """What the fold loop and evaluate.py need of the suture family."""
 
     name = "suture"
+    benchmarks = "benchmarks.suture"
     main_metrics = ("rmse_proposed", "maxae_proposed", "rmse_comparison1", "rmse_comparison2", "rmse_comparison3", "rmse_mean",
                     "rmse_ridge_position", "rmse_lstm_position", "rmse_proposed_imagenet", "rmse_comparison2_imagenet")
 
@@ -128,11 +130,11 @@ class SutureFamily(Family):
         names = list(m.stages)
         unknown = [n for n in names if n not in builders]
         if unknown:
-            raise KeyError(f"unknown suture stage(s) {unknown}; valid: {', '.join(builders)}")
+            raise UnknownNameError(f"unknown suture stage(s) {unknown}; valid: {', '.join(builders)}")
         if any(n in ("proposed", "comparison1") for n in names) and "encoder" not in names:
-            raise ValueError("the proposed network and comparison network 1 need stage 'encoder' (their frozen features)")
+            raise ConfigError("the proposed network and comparison network 1 need stage 'encoder' (their frozen features)")
         if "proposed_imagenet" in names and "encoder_imagenet" not in names:
-            raise ValueError("stage proposed_imagenet needs stage 'encoder_imagenet' (its frozen features)")
+            raise ConfigError("stage proposed_imagenet needs stage 'encoder_imagenet' (its frozen features)")
         return [builders[n] for n in names]
 
     def prediction_table(self, dm: SutureDataModule, outputs: StageOutputs) -> tuple[pd.DataFrame, list[str]]:

@@ -15,7 +15,7 @@ import pandas as pd
 from pipelines.families.suture.metrics import LABELS
 from pipelines.families.suture.tables import pooled
 from pipelines.tables import write_table
-from pipelines.tracking import Tracker, completed_children, latest_parent_runs
+from pipelines.tracking import Tracker, completed_children, latest_parent_runs, tracker_from_config
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +47,7 @@ def suture_blind_report(cfg) -> list[Path]:
     """``evaluate.py dataset=suture mode=blind`` (``+blind.original=<exp> +blind.blind=<exp>`` to
     pair others): the blind-vs-original table in ``<report_dir>/blind_vs_original.*``."""
     pair = {**DEFAULT_PAIR, **dict(cfg.get("blind") or {})}
-    tracker = Tracker(cfg.tracking.uri, cfg.tracking.experiment, cfg.tracking.get("artifact_location"))
+    tracker = tracker_from_config(cfg)
     parents = latest_parent_runs(tracker, [pair["original"], pair["blind"]])
     missing = [n for n in (pair["original"], pair["blind"]) if n not in parents]
     if missing:
