@@ -20,11 +20,13 @@ venv: $(STAMP)
 repro: venv
 	$(VENV)/bin/dvc repro
 
+# Both on the 2 cores (pytest-xdist, -n 2; worksteal: an idle worker takes queued tests from the busy one).
 test: venv
-	$(VENV)/bin/python -m pytest -q --durations=15   # the 15 slowest tests listed at the end (where the suite's time goes)
+	$(VENV)/bin/python -m pytest -q -n 2 --dist worksteal --durations=15   # the 15 slowest tests listed at the end (where the suite's time goes)
 
+# Without the tests marked slow (every test that trains or starts a subprocess).
 test-fast: venv
-	$(VENV)/bin/python -m pytest -q -m "not slow"
+	$(VENV)/bin/python -m pytest -q -n 2 --dist worksteal -m "not slow"
 
 bench: venv
 	$(VENV)/bin/python -m benchmarks.run

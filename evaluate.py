@@ -5,7 +5,7 @@
     python evaluate.py dataset=<family> mode=export checkpoint.path=<ckpt>   # TorchScript + ONNX of the
                                                         # checkpoint's online predictor (pipelines/export.py)
 
-(the README's recipes list every family's modes)
+(docs/running.md's recipes list every family's modes)
 
 A family's modes are the ``reports`` of its adapter (``pipelines/families/<family>/adapter.py``);
 their settings are in ``conf/studies/<family>.yaml``.
@@ -14,20 +14,16 @@ their settings are in ``conf/studies/<family>.yaml``.
 from __future__ import annotations
 
 import logging
-import sys
-from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
 
 from core.errors import ConfigError
 from pipelines.job_key import register_resolver
-from pipelines.overrides import rewrite_list_overrides
 
 register_resolver()   # ${job_key:...} of conf/paths, before Hydra composes (also in a launcher's worker, which imports this file)
 log = logging.getLogger("evaluate")
 
-CONF_DIR = Path(__file__).resolve().parent / "conf"
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
@@ -57,5 +53,4 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
-    sys.argv = rewrite_list_overrides(sys.argv, CONF_DIR, "evaluate")  # key=[...] for a dict node
     main()

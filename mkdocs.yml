@@ -4,7 +4,7 @@ site_name: surgforce
 site_description: Datasets, training and experiment tracking for force and safety signals in robot-assisted surgery
 docs_dir: docs
 site_dir: site
-strict: true          # every warning fails the build (tests/test_docs_site.py builds it)
+strict: true          # every warning fails the build (tests/repo/test_docs_site.py builds it)
 validation:           # a broken link or anchor, a page left out of the nav, an absolute link: warnings, so errors
   omitted_files: warn
   absolute_links: warn

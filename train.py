@@ -10,19 +10,15 @@ A data or config error prints its located message and exits with status 1 (HYDRA
 from __future__ import annotations
 
 import logging
-import sys
-from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
 
 from pipelines.job_key import register_resolver
-from pipelines.overrides import rewrite_list_overrides
 
 register_resolver()   # ${job_key:...} of conf/paths, before Hydra composes (also in a launcher's worker, which imports this file)
 log = logging.getLogger("train")
 
-CONF_DIR = Path(__file__).resolve().parent / "conf"
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
@@ -57,5 +53,4 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
-    sys.argv = rewrite_list_overrides(sys.argv, CONF_DIR, "train")  # key=[...] for a dict node
     main()

@@ -8,7 +8,7 @@ defaults:
   - _self_
   - experiment: null
 
-mode: tables       # one of the family's reports (its adapter's `reports`; the README lists them)
+mode: tables       # one of the family's reports (its adapter's `reports`; docs/running.md lists them)
 size: default
 seed: 0
 # torch's intra-op threads: 1 gives the same numbers on every machine (pipelines.trainer.set_torch_threads);

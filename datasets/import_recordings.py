@@ -3,7 +3,7 @@
     python -m datasets.import_recordings dataset=<family> importer=<family's importer> importer.files='raw/*.csv' importer.out=data/lab.h5
     python train.py experiment=<experiment> dataset.store=data/lab.h5
 
-(the README's "Bring your own recordings" has each family's command)
+(docs/importing.md has each family's command)
 
 The family's ``importer.import_from_config`` does the work (``datasets.plugins``).
 """

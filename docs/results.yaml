@@ -3,7 +3,7 @@
 # `dvc repro` after the tables. Every number on those pages comes from the files below; the text here
 # says what the tables mean and holds no figure of a table. A figure or table added here: add the file
 # (its page, or docs/results/img/<name>.png) to the outs of docs_results in dvc.yaml, and the report
-# folder it comes from to its deps (tests/test_docs_site.py checks both).
+# folder it comes from to its deps (tests/repo/test_docs_site.py checks both).
 out_dir: docs/results
 
 index:

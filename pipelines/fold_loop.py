@@ -55,8 +55,7 @@ class FoldResult:
 
 
 def with_overrides(cfg: DictConfig, overrides: tuple[str, ...]) -> DictConfig:
-    """``cfg`` with Hydra-style ``key=value`` overrides applied (a variant of the ``variants`` protocol;
-    a list given for a dict node replaces it: ``model.inputs=[video]``)."""
+    """``cfg`` with Hydra-style ``key=value`` overrides applied (a variant of the ``variants`` protocol)."""
     return apply_overrides(cfg, overrides) if overrides else cfg
 
 

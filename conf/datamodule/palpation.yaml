@@ -9,7 +9,7 @@ spec:
   rate_hz: ${dataset.resample_hz}
   duration_tolerance_s: ${dataset.duration_tolerance_s}
   outputs: ${model.outputs}
-inputs:                      # model.inputs as flags {video, imu, modulus, kinematics, grey, only} or a list of inputs
+inputs:                      # model.inputs: the flags {video, imu, modulus, kinematics, grey}
   _target_: datasets.palpation.datamodule.inputs_from_config
   node: ${model.inputs}
 backbone: ${model.backbone}

@@ -1,7 +1,7 @@
 # @package _global_
 # Table II: architectures (backbone x temporal model), 5-fold balanced CV, with the trivial
 # baselines run by the same folds and metrics: the default model (Lite0-BiLSTM, ImageNet) here; the random-init
-# backbones at 32 x 32 in palpation_table2_backbones (studies pipeline); `size=paper` with the paper's nine (see README).
+# backbones at 32 x 32 in palpation_table2_backbones (studies pipeline); `size=paper` with the paper's nine (see docs/families/palpation.md).
 defaults:
   - base/palpation
   - override /protocol: variants_kfold_balanced

@@ -13,7 +13,7 @@ tables:
   reference_rule: preregistered
 protocol:
   variants:                    # added to the ablation's variants: video alone, the trivial baselines on the same folds
-    video_only: {overrides: ["model.inputs.only=[video]"]}
+    video_only: {overrides: [model.inputs.imu=false, model.inputs.modulus=false, model.inputs.kinematics=false]}
     Mean: {overrides: [model.estimator.kind=mean, model.inputs.video=false, model.inputs.imu=false, model.inputs.modulus=false]}
     Ridge-IMU: {overrides: [model.estimator.kind=ridge_imu, model.inputs.video=false]}
     Ridge-Grey8: {overrides: [model.estimator.kind=ridge_grey, model.inputs.video=false, model.inputs.imu=false, model.inputs.modulus=false, model.inputs.grey=8]}

@@ -38,38 +38,27 @@ class InputSpec:
         return tuple(n for n in INPUTS if getattr(self, n))
 
 
-def input_spec(video: bool = True, imu: bool = True, modulus: bool = True, grey: int = 0, kinematics: bool = False,
-               only: list[str] | str | None = None) -> InputSpec:
-    """The ``model.inputs`` node as an ``InputSpec``. ``only``: a list of input names (e.g.
-    ``model.inputs.only=[video,kinematics]``) that replaces the four flags: exactly those inputs."""
-    if only is not None and len(only) > 0:
-        names = [only] if isinstance(only, str) else [str(n) for n in only]
-        bad = [n for n in names if n not in INPUTS]
-        if bad:
-            raise UnknownNameError(f"model.inputs.only: unknown input(s) {bad}; valid: {', '.join(INPUTS)}")
-        video, imu, kinematics, modulus = (n in names for n in INPUTS)
+FLAGS = ("video", "imu", "modulus", "kinematics", "grey")
+
+
+def input_spec(video: bool = True, imu: bool = True, modulus: bool = True, grey: int = 0, kinematics: bool = False) -> InputSpec:
+    """The ``model.inputs`` flags as an ``InputSpec``."""
     return InputSpec(bool(video), bool(imu), bool(modulus), int(grey or 0), bool(kinematics))
 
 
 def inputs_from_config(node: Any = None) -> InputSpec:
-    """``model.inputs`` in either form as an ``InputSpec``: a list of input names (the issue's
-    ``model.inputs=[video,kinematics]``: exactly those), or the node of flags {video, imu, modulus,
-    kinematics, grey, only} (``model.inputs.imu=false``, ``model.inputs.only=[kinematics]``); None: the
-    default (video, IMU, modulus)."""
+    """``model.inputs``, the node of flags {video, imu, modulus, kinematics, grey} (its one form:
+    ``model.inputs.kinematics=true model.inputs.imu=false``; an ablation's variants switch flags the
+    same way, so they compose with it), as an ``InputSpec``; None: the default (video, IMU, modulus)."""
     if node is None:
         return input_spec()
-    if isinstance(node, str):
-        return input_spec(only=[node])
-    if isinstance(node, Mapping):
-        unknown = sorted(set(node) - {"video", "imu", "modulus", "grey", "kinematics", "only"})
-        if unknown:
-            raise UnknownNameError(f"model.inputs: unknown key(s) {unknown}; flags: video, imu, modulus, kinematics, grey, only "
-                           f"(or a list of inputs, e.g. model.inputs=[video,kinematics])")
-        return input_spec(**dict(node))
-    names = [str(n) for n in node]
-    if not names:
-        raise ConfigError(f"model.inputs=[]: at least one input of {', '.join(INPUTS)}")
-    return input_spec(only=names)
+    if not isinstance(node, Mapping):
+        raise ConfigError(f"model.inputs is a node of flags ({', '.join(FLAGS)}), got {list(node) if not isinstance(node, str) else node!r}: "
+                          "switch each input with its flag, e.g. model.inputs.kinematics=true model.inputs.video=false")
+    unknown = sorted(set(node) - set(FLAGS))
+    if unknown:
+        raise UnknownNameError(f"model.inputs: unknown flag(s) {unknown}; flags: {', '.join(FLAGS)} (e.g. model.inputs.kinematics=true)")
+    return input_spec(**dict(node))
 
 
 def check_kinematics_columns(store: RecordingStore, rec_ids: list[str]) -> None:
@@ -110,7 +99,8 @@ def missing_input(store: RecordingStore, rec_ids: list[str], inputs: InputSpec) 
         for flag, column, what, override in wants:
             if flag and not _flag(row.get(column, False)):
                 return MissingInputError(str(store.path), f"the model needs {what} but this recording has none: leave it out with "
-                                                          f"{override} (or choose inputs with model.inputs.only=[...])", rid, column, override)
+                                                          f"{override} (each input has its flag: model.inputs.<input>=true|false)",
+                                             rid, column, override)
         if inputs.modulus and not np.isfinite(float(row.get("youngs_modulus_kpa", np.nan))):
             return MissingInputError(str(store.path), "the model needs the Young's modulus but it was not measured: leave it out with "
                                                       "model.inputs.modulus=false", rid, "youngs_modulus_kpa", "model.inputs.modulus=false")

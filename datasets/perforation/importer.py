@@ -58,7 +58,7 @@ turns a tear into a release.
 An event-free recording has ``f_p`` null and ``perforation_index`` = its sample count (every sample
 is "before perforation"). Nothing is written unless every file passes.
 
-Where the issue left it open (the choices, also in the README): the final attempt is the last one
+Where the issue left it open (the choices, also in docs/families/perforation.md): the final attempt is the last one
 whose force reaches ``min_peak_N``; the peak floor is relative to the attempt's largest force (with
 ``segment: false`` the recording's, as before attempts); a saturated attempt that holds the
 perforation before its tear has an unknown f_p: ``exclude`` refuses it (``mark`` keeps it with

@@ -101,7 +101,7 @@ class ExploratoryStyle:
 
     Consequence: on a soft film (f_p near 1.4-1.8 N, level 1 from 0.3-0.36 N) a press can reach
     level 1; on a stiff one it stays far below it. Measured on the default population with 4
-    pushes (seed 0, ``tests/test_perforation_simulation.py``): the largest exploratory force is a
+    pushes (seed 0, ``tests/datasets/perforation/test_perforation_simulation.py``): the largest exploratory force is a
     median 0.11 f_p (max 0.27); 2 of the first 40 demonstrations (5 %) have an exploratory push at
     level 1, 1 of the 12 of the default store (D005, f_p 1.4 N, 0.27 f_p); none reaches level 2.
     The felt force is the master's force low-passed over 30 ms (the gauges' noise does not stop a

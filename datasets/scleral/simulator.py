@@ -86,7 +86,7 @@ class Behaviour:
       leaky state (time constant ``creep_tau_s`` s) that the user re-centres only when cautious or
       correcting: a slow drift that builds force up over seconds, where a lapse's drift is abrupt;
     - ``hazard_scale``: the lapse hazard x this, so that the trials' unsafe-event rate stays the
-      users' (``tests/test_scleral_behaviour.py`` checks the rates against the paper's).
+      users' (``tests/datasets/scleral/test_scleral_behaviour.py`` checks the rates against the paper's).
 
     All zero (``BEHAVIOURS["memoryless"]``): the former user, memoryless lapses only.
     """

@@ -11,7 +11,13 @@ from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError
 
 from core.errors import (
-    ConfigError, DataValidationError, MissingFileError, MissingModuleError, MissingRunError, SurgforceError, UnknownNameError,
+    ConfigError,
+    DataValidationError,
+    MissingFileError,
+    MissingModuleError,
+    MissingRunError,
+    SurgforceError,
+    UnknownNameError,
     user_errors_without_traceback,
 )
 from core.registry import Registry

@@ -212,7 +212,10 @@ def test_the_tidy_results_table_is_what_mlflow_holds(trained):
     assert list(tidy.columns) == ["experiment", "fold", "metric", "value", "run_id", "parent_run_id", "size", "artifact_uri"]
     client = MlflowClient(cfg.tracking.uri)
     exp = client.get_experiment_by_name("surgforce-tiny")
-    folds = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'fold'", order_by=["attributes.start_time ASC"])
+    (parent,) = set(tidy["parent_run_id"])   # the latest completed run of the experiment (a resumed run may add another)
+    folds = client.search_runs([exp.experiment_id], f"tags.`surgforce.kind` = 'fold' and tags.`mlflow.parentRunId` = '{parent}'",
+                               order_by=["attributes.start_time ASC"])
+    folds = [r for r in folds if r.data.tags.get("surgforce.complete") == "1"]
     assert tidy["fold"].drop_duplicates().tolist() == [r.data.tags["surgforce.fold"] for r in folds]
     assert len(tidy) == sum(len(r.data.metrics) for r in folds)
     for run in folds:

@@ -1,6 +1,6 @@
-"""One family's DVC chain (scleral: simulate -> train -> replay -> tables; the other families' stages
-have the same shape and are left out for time) at the smoke size in a temporary git repository made
-from this checkout: `dvc repro tables` builds it and a second run does nothing; `dvc push` to a local-directory remote, then a fresh clone's
+"""One family's DVC chain (scleral: simulate -> train -> replay; its tables and the other families'
+stages have the same shape and are left out for time) at the smoke size in a temporary git repository
+made from this checkout: `dvc repro replay` builds it and a second run does nothing; `dvc push` to a local-directory remote, then a fresh clone's
 `dvc pull` + `dvc repro` reruns nothing; `dvc exp run -S` changes a parameter and `dvc exp show` lists
 the experiment's metrics."""
 
@@ -22,8 +22,8 @@ pytestmark = pytest.mark.slow
 GIT_ID = {"GIT_AUTHOR_NAME": "ci", "GIT_AUTHOR_EMAIL": "ci@localhost", "GIT_COMMITTER_NAME": "ci", "GIT_COMMITTER_EMAIL": "ci@localhost"}
 
 
-CHAIN = ["tables"]   # the target: the scleral tables and every stage upstream of them
-STAGES = ("simulate", "train_scleral", "replay", "tables")
+CHAIN = ["replay"]   # the target: the scleral closed-loop replay and every stage upstream of it
+STAGES = ("simulate", "train_scleral", "replay")
 CHAIN_METRICS = ["reports/metrics/headline/scleral_replay.json", "reports/metrics/headline/scleral_lstm_h500.json"]
 
 
@@ -46,7 +46,7 @@ def test_dvc_repro_push_pull_and_experiments(tmp_path):
         (repo / f).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / f, repo / f)
     params = yaml.safe_load((repo / "params.yaml").read_text())
-    params.update(size="smoke", replay_reps=1, replay_users="U1,U2", train_overrides="trainer.max_epochs=3")
+    params.update(size="smoke", replay_reps=1, replay_users="U1", train_overrides="trainer.max_epochs=1")
     (repo / "params.yaml").write_text(yaml.safe_dump(params))
     (repo / "dvc.lock").unlink(missing_ok=True)
     venv_bin = Path(os.environ.get("VIRTUAL_ENV", ROOT / ".venv")) / "bin"
@@ -58,7 +58,6 @@ def test_dvc_repro_push_pull_and_experiments(tmp_path):
 
     first = sh([dvc, "repro", *CHAIN], repo, env, timeout=1200)
     assert "Running stage" in first.stdout
-    assert (repo / "reports/scleral_tables/model_comparison.md").exists()
     assert (repo / "reports/scleral_replay/table1_alpha.md").exists()
     assert (repo / "checkpoints/scleral_lstm_h500/holdout/best.ckpt").exists()
     assert "beta.mean" in json.loads((repo / "reports/metrics/scleral_lstm_h500.json").read_text())

@@ -15,12 +15,10 @@ hidden: 64                 # temporal units per direction (the paper: 6)
 proj: 32                   # common feature space of video and IMU
 dropout: 0.5               # on the projected video features; chosen on the validation recordings (all inputs, 5-fold, default
                            # size, val R² Fz): 0.1 -> 0.611, 0.3 -> 0.621, 0.5 -> 0.648 (the 1280 ImageNet features overfit)
-# any non-empty subset of video / imu / kinematics / modulus; grey: side of the down-sampled grey frames (pixel baseline);
-# only: a list that replaces the flags, e.g. model.inputs.only=[kinematics] or model.inputs.only=[video,kinematics];
-# a plain list in place of this node is read too (datasets.palpation.datamodule.inputs_from_config): on the command
-# line train.py turns model.inputs=[video,kinematics] into these flags (video, kinematics true; imu, modulus false), so an
-# ablation's variant flags (model.inputs.imu=false) compose with it (pipelines/overrides.py)
-inputs: {video: true, imu: true, modulus: true, kinematics: false, grey: 0, only: null}
+# each input by its flag (any non-empty subset of video / imu / kinematics / modulus), e.g. the tool kinematics alone:
+# model.inputs.kinematics=true model.inputs.video=false model.inputs.imu=false model.inputs.modulus=false;
+# grey: side of the down-sampled grey frames (the pixel baseline). An ablation's variants switch the same flags.
+inputs: {video: true, imu: true, modulus: true, kinematics: false, grey: 0}
 estimator:                 # a trivial baseline instead of the network (models/palpation/baselines.py), run by
   kind: null               # the same fold loop and metrics: null (the network) | mean | ridge_imu | ridge_kinematics | ridge_grey
   alphas: [1.0e-2, 1.0e-1, 1.0, 10.0, 100.0, 1.0e3, 1.0e4]   # ridge penalties; chosen on the validation recordings

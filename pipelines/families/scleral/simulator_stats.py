@@ -1,5 +1,5 @@
-"""Unsafe-force statistics of simulated open-loop trials, per ``Behaviour`` preset: what the README's
-"Choices" compares with the paper, and what ``tests/test_scleral_behaviour.py`` checks.
+"""Unsafe-force statistics of simulated open-loop trials, per ``Behaviour`` preset: what docs/families/scleral.md's
+"Choices" compares with the paper, and what ``tests/datasets/scleral/test_scleral_behaviour.py`` checks.
 
 ``python -m pipelines.families.scleral.simulator_stats [trials per user]`` prints, for every preset,
 unsafe events per trial, alpha (unsafe time %), peak |F| per event, event durations and the force

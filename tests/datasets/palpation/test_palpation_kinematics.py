@@ -33,12 +33,10 @@ def test_simulated_kinematics_are_the_tools_pose_and_change_nothing_else():
     assert col["right_z"].min() < col["right_z"].max() - 0.5 and "has_kinematics" not in meta0
 
 
-def test_inputs_any_subset_and_only():
-    assert input_spec(only=["kinematics"]) == InputSpec(video=False, imu=False, modulus=False, grey=0, kinematics=True)
-    assert input_spec(only=["video", "kinematics"]).used == ("video", "kinematics")
-    assert input_spec(video=False).used == ("imu", "modulus") and input_spec(only=[]).used == ("video", "imu", "modulus")
-    with pytest.raises(KeyError, match="unknown input"):
-        input_spec(only=["depth"])
+def test_inputs_any_subset_by_their_flags():
+    assert input_spec(video=False, imu=False, modulus=False, kinematics=True) == InputSpec(video=False, imu=False, modulus=False, grey=0, kinematics=True)
+    assert input_spec(imu=False, modulus=False, kinematics=True).used == ("video", "kinematics")
+    assert input_spec(video=False).used == ("imu", "modulus") and input_spec().used == ("video", "imu", "modulus")
     B, T = 2, 5
     full = {"video": torch.randn(B, T, 7), "imu": torch.randn(B, T, 18), "kinematics": torch.randn(B, T, 4), "modulus": torch.randn(B)}
     for used in (("kinematics",), ("video", "kinematics"), ("imu", "kinematics", "modulus"), ("modulus",), ("video",)):
@@ -49,20 +47,17 @@ def test_inputs_any_subset_and_only():
         PalpationNet(0, 0, False)
 
 
-def test_model_inputs_as_a_list_or_as_flags():
-    """``model.inputs`` in the issue's list form ([video, kinematics]: exactly those) or as the node of
-    flags (with ``only``), both read by the datamodule config (``inputs_from_config``)."""
-    assert inputs_from_config(["kinematics"]) == input_spec(only=["kinematics"]) == InputSpec(False, False, False, 0, True)
-    assert inputs_from_config(["video", "kinematics"]).used == ("video", "kinematics") and inputs_from_config("imu").used == ("imu",)
+KINEMATICS_ONLY = ["model.inputs.kinematics=true", "model.inputs.video=false", "model.inputs.imu=false", "model.inputs.modulus=false"]
+
+
+def test_model_inputs_has_one_form_its_flags():
+    """``model.inputs`` is the node of flags, read by the datamodule config (``inputs_from_config``); a
+    list in its place is refused naming the flag form, a misspelt flag naming the valid ones."""
     assert inputs_from_config(None) == InputSpec() == inputs_from_config({"video": True, "imu": True, "modulus": True})
     assert inputs_from_config({"imu": False}).used == ("video", "modulus")                  # a flag: the rest as default
-    assert inputs_from_config({"video": True, "imu": True, "modulus": True, "kinematics": False, "grey": 0, "only": ["kinematics"]}).used == (
-        "kinematics",)
-    with pytest.raises(ValueError, match="at least one input"):
-        inputs_from_config([])
-    with pytest.raises(KeyError, match="unknown input"):
-        inputs_from_config(["depth"])
-    with pytest.raises(KeyError, match=r"unknown key\(s\) \['vidoe'\]"):
+    with pytest.raises(ValueError, match=r"model.inputs is a node of flags .*model.inputs.kinematics=true"):
+        inputs_from_config(["kinematics"])
+    with pytest.raises(KeyError, match=r"unknown flag\(s\) \['vidoe'\]"):
         inputs_from_config({"vidoe": False})
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
@@ -70,8 +65,8 @@ def test_model_inputs_as_a_list_or_as_flags():
     from tests.conftest import compose_cfg
 
     base = ["dataset=palpation", "model=palpation/visual_inertial"]
-    for overrides, used in ((["model.inputs.imu=false"], ("video", "modulus")), (["model.inputs.only=[kinematics]"], ("kinematics",)),
-                            (["~model.inputs", "+model.inputs=[video,kinematics]"], ("video", "kinematics"))):
+    for overrides, used in ((["model.inputs.imu=false"], ("video", "modulus")), (KINEMATICS_ONLY, ("kinematics",)),
+                            (["model.inputs.kinematics=true", "model.inputs.imu=false", "model.inputs.modulus=false"], ("video", "kinematics"))):
         cfg = compose_cfg("train", [*base, *overrides])
         assert instantiate(cfg.datamodule.inputs).used == used, overrides
     assert OmegaConf.select(compose_cfg("train", base), "datamodule.inputs.node.video") is True
@@ -100,29 +95,26 @@ def test_missing_input_names_the_override(tmp_path):
     ids = list(store.manifest["recording_id"])
     err = missing_input(store, ids, InputSpec())
     assert isinstance(err, MissingInputError) and err.override == "model.inputs.imu=false" and "model.inputs.imu=false" in str(err)
-    assert missing_input(store, ids, input_spec(only=["video", "kinematics", "modulus"])) is None
+    assert missing_input(store, ids, input_spec(imu=False, kinematics=True)) is None
     cfg = OmegaConf.create({"datamodule": {"inputs": {"_target_": "datasets.palpation.datamodule.input_spec", "video": True, "imu": True,
-                                                      "modulus": True, "grey": 0, "kinematics": False, "only": None}}})
+                                                      "modulus": True, "grey": 0, "kinematics": False}}})
     fold = Fold(name="f0", train=tuple(ids[:10]), val=tuple(ids[10:12]), test=tuple(ids[12:]))
     assert "model.inputs.imu=false" in PalpationFamily().skip_reason(cfg, store, fold)
-    cfg.datamodule.inputs.only = ["kinematics"]
+    cfg.datamodule.inputs.update(video=False, imu=False, modulus=False, kinematics=True)
     assert PalpationFamily().skip_reason(cfg, store, fold) is None
 
 
-@pytest.mark.parametrize("inputs", [["model.inputs.only=[kinematics]"], ["model.inputs.only=[video,kinematics]"],
-                                    ["model.inputs=[kinematics]"], ["model.inputs=[video,kinematics]"]])
+@pytest.mark.parametrize("inputs", [KINEMATICS_ONLY, ["model.inputs.kinematics=true", "model.inputs.imu=false", "model.inputs.modulus=false"]])
 @pytest.mark.slow
 def test_trains_on_a_store_with_kinematics_and_no_imu(tmp_path, inputs):
     from pipelines.fold_loop import run_experiment
-    from pipelines.overrides import rewrite_list_overrides
-    from tests.conftest import ROOT, compose_cfg, tmp_overrides
+    from tests.conftest import compose_cfg, tmp_overrides
 
     store = kinematics_store(tmp_path / "kin.h5")
     args = ["dataset=palpation", "model=palpation/visual_inertial", "protocol=kfold_balanced", "protocol.n_splits=2",
                                 "name=kin", "size=smoke", f"dataset.store={store}", "dataset.simulate_if_missing=false",
                                 *inputs, "model.backbone=resnet18", "model.weights=none", "model.input_size=32", "trainer.max_epochs=2",
                                 "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)]
-    # the literal list form goes through train.py's argv rewrite (model.inputs is a dict of flags by default)
-    cfg = compose_cfg("train", rewrite_list_overrides(["train.py", *args], ROOT / "conf", "train")[1:])
+    cfg = compose_cfg("train", args)
     agg = run_experiment(cfg)
     assert np.isfinite(agg["r2_fz.mean"]) and np.isfinite(agg["val/r2_fz.mean"]) and agg["rmse_fz.mean"] > 0

@@ -1,6 +1,6 @@
 """Issue 22, items 9 and 10: no force target among a palpation recording's inputs (force and
 kinematics or IMU in one file: the default kinematics channels leave the force columns out, a listed
-target is refused by name), and the input subset form ``model.inputs=[kinematics]`` of docs/importing.md
+target is refused by name), and the input subset of docs/importing.md (``model.inputs.kinematics=true ...``)
 composes as written (through train.py's argv rewrite). Every file is written here."""
 
 from __future__ import annotations
@@ -70,20 +70,19 @@ def test_an_imu_column_that_is_a_target_is_refused(tmp_path):
     assert bool(store.manifest.iloc[0]["has_imu"]) and store.manifest.iloc[0]["kinematics_columns"].split()[:3] == ["x", "y", "vz"]
 
 
-def test_the_readme_input_subset_form_composes_as_written():
+def test_the_documented_input_subset_composes_as_written():
     """docs/importing.md: ``python train.py dataset=palpation model=palpation/visual_inertial dataset.store=...
-    model.inputs=[kinematics]``; train.py rewrites the argv before Hydra (a list of the node's flags sets them:
-    ``model.inputs.video=false ... model.inputs.kinematics=true``)."""
+    model.inputs.kinematics=true model.inputs.video=false model.inputs.imu=false model.inputs.modulus=false``
+    (the flags, ``model.inputs``' one form): the command's overrides, read from the page, give the kinematics alone."""
+    import re
+    import shlex
+
     from hydra.utils import instantiate
 
-    from pipelines.overrides import rewrite_list_overrides
     from tests.conftest import ROOT, compose_cfg
 
-    for given, used in ((["model.inputs=[kinematics]"], ("kinematics",)), (["model.inputs=[video,kinematics]"], ("video", "kinematics"))):
-        argv = ["train.py", "dataset=palpation", "model=palpation/visual_inertial", "dataset.store=data/palpation_imported.h5", *given]
-        rewritten = rewrite_list_overrides(argv, ROOT / "conf", "train")
-        flags = [a for a in rewritten if a.startswith("model.inputs.")]
-        assert {a.split("=")[0].split(".")[-1] for a in flags if a.endswith("=true")} == set(used) and given[0] not in rewritten
-        cfg = compose_cfg("train", rewritten[1:])
-        assert instantiate(cfg.datamodule.inputs).used == used, given
-        assert cfg.dataset.store == "data/palpation_imported.h5"
+    page = (ROOT / "docs" / "importing.md").read_text()
+    command = re.search(r"`(python train.py dataset=palpation model=palpation/visual_inertial dataset.store=[^`]+)`", page).group(1)
+    cfg = compose_cfg("train", shlex.split(command)[2:])
+    assert instantiate(cfg.datamodule.inputs).used == ("kinematics",)
+    assert cfg.dataset.store == "data/palpation_imported.h5"

@@ -110,7 +110,8 @@ def test_weights_source_recorded_in_mlflow(tmp_path):
     store = kinematics_store(tmp_path / "kin.h5", duration_s=1.0)
     cfg = compose_cfg("train", ["dataset=palpation", "model=palpation/visual_inertial", "protocol=kfold_balanced", "protocol.n_splits=2",
                                 "name=lite", "size=smoke", f"dataset.store={store}", "dataset.simulate_if_missing=false",
-                                "model.inputs.only=[video,kinematics]", "model.backbone=efficientnet_lite0", "model.weights=imagenet",
+                                "model.inputs.kinematics=true", "model.inputs.imu=false", "model.inputs.modulus=false",
+                                "model.backbone=efficientnet_lite0", "model.weights=imagenet",
                                 "trainer.max_epochs=1", "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)])
     agg = run_experiment(cfg)
     assert np.isfinite(agg["rmse_fz.mean"])

@@ -80,7 +80,8 @@ def test_tables_for_a_custom_experiment_by_name(tmp_path):
     common = [f"dataset.store={store}", "dataset.simulate_if_missing=false", *tmp_overrides(tmp_path)]
     run_experiment(compose_cfg("train", ["dataset=palpation", "model=palpation/visual_inertial", "protocol=kfold_balanced",
                                          "protocol.n_splits=2", "name=my_robot_lab", "model.estimator.kind=ridge_kinematics",
-                                         "model.inputs.only=[kinematics,modulus]", "trainer.enable_progress_bar=false", *common]))
+                                         "model.inputs.kinematics=true", "model.inputs.video=false", "model.inputs.imu=false",
+                                         "trainer.enable_progress_bar=false", *common]))
     cfg = compose_cfg("evaluate", ["dataset=palpation", "mode=tables", "name=my_robot_lab", *common])
     paths = palpation_tables_from_runs(cfg)
     summary = (tmp_path / "reports/my_robot_lab/table2_architectures_summary.md").read_text()
