@@ -19,7 +19,6 @@ benchmarks as module names (``exporter``, ``benchmarks``). Nothing central lists
 from __future__ import annotations
 
 from collections.abc import Callable
-from importlib import import_module
 from pathlib import Path
 from typing import Any
 
@@ -138,15 +137,6 @@ def known_families(conf_dirs: list[Path] | None = None) -> dict[str, dict[str, A
             if isinstance(node, dict) and node.get("family"):
                 found.setdefault(str(node["family"]), node)
     return found
-
-
-def manifest_module(family: Family, part: str) -> Any:
-    """The module the manifest of ``family`` names for ``part`` (``exporter``, ``benchmarks``); a clear
-    error when the family provides none."""
-    name = getattr(family, part)
-    if not name:
-        raise MissingModuleError(f"family '{family.name}' provides no {part} (its adapter's '{part}' names none)")
-    return import_module(name)
 
 
 def check_model_family(cfg: DictConfig) -> None:
