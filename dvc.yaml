@@ -557,7 +557,8 @@ stages:
   docs_results:
     cmd: python -m pipelines.docs_pages
     deps:
-      - core
+      - core/errors.py          # the files the generator imports (files, so tests/repo/test_docs_site.py checks each md5)
+      - core/files.py
       - pipelines/docs_pages.py
       - docs/results.yaml
       - reports/endovascular_dagger

@@ -46,7 +46,7 @@ def vision_models(quick: bool) -> list[tuple[str, Callable[[], nn.Module], tuple
         return nn.Sequential(backbone, nn.Linear(spec.feature_dim, 1))
 
     size = 32 if quick else 224            # quick: only that it runs (the tests), the smallest input the networks take
-    suture_hw = (48, 64) if quick else (240, 320)
+    suture_hw = (80, 96) if quick else (240, 320)   # the smallest the light Inception-ResNet (valid padding) takes
     return [
         ("palpation densenet201", densenet, (3, size, size)),
         ("suture inception-resnet", lambda: LightInceptionResNetV2(width=0.25 if quick else 1.0), (3, *suture_hw)),
