@@ -1,5 +1,5 @@
 """The guidewire physics' action loop as it was before the per-action event pass (a sample-by-sample
-reference for tests/test_endovascular_physics.py): every 90 Hz sample's events from the state at that
+reference for tests/datasets/endovascular/test_endovascular_physics.py): every 90 Hz sample's events from the state at that
 sample, one lumen lookup and one buckling test per sample, kept in a deque of the last window's tips.
 GuidewireSim.apply must give the same force samples, events, kinds, tips and states."""
 

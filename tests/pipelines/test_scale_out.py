@@ -1,6 +1,6 @@
 """Scale-out engines that can be exercised on one machine: a parallel joblib sweep whose jobs keep
 their own files and runs, DDP with gloo on two CPU processes (the Ray / submitit / torchrun
-launchers: tests/test_launchers.py; the PostgreSQL tracking server: tests/test_tracking_server.py)."""
+launchers: tests/pipelines/test_launchers.py; the PostgreSQL tracking server: tests/ops/test_tracking_server.py)."""
 
 from __future__ import annotations
 

@@ -291,7 +291,7 @@ def test_configuration_errors_name_the_problem(tree, edit, message):
 
 
 def test_the_generator_names_no_family():
-    """It is generic code (tests/test_architecture.py checks every generic module the same way)."""
+    """It is generic code (tests/repo/test_architecture.py checks every generic module the same way)."""
     from tests.repo.test_architecture import FAMILY_NAME
 
     assert not FAMILY_NAME.search(Path(docs_pages.__file__).read_text())

@@ -119,7 +119,7 @@ def test_network_is_built_without_the_removed_input():
     x = full(torch.randn(2, 10, 64), torch.randn(2, 10, 18), torch.randn(2))
     assert x.shape == (2, 10, 1)
     assert PalpationNet(64, 0, False, "none", 8, 16, 3)(torch.randn(2, 10, 64), None, None).shape == (2, 10, 3)
-    with pytest.raises(ValueError):  # every input removed (the modulus alone is a valid subset: tests/test_palpation_kinematics.py)
+    with pytest.raises(ValueError):  # every input removed (the modulus alone is a valid subset: tests/datasets/palpation/test_palpation_kinematics.py)
         PalpationNet(0, 0, False)
     # the BiLSTM sees the future, the LSTM does not
     lstm = PalpationNet(4, 0, False, "lstm", 4, 4, 1).eval()

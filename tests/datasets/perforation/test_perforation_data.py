@@ -139,7 +139,7 @@ def test_import_errors_name_file_record_field_and_write_nothing(tmp_path, case, 
             text_rows[10][0] = text_rows[5][0]
         path.write_text("time,force,depth\n" + "\n".join(",".join(r) for r in text_rows) + "\n")
     out = tmp_path / "store.h5"
-    # without require_event a trace without a drop is an event-free recording (tests/test_perforation_import.py)
+    # without require_event a trace without a drop is an event-free recording (tests/datasets/perforation/test_perforation_import.py)
     cfg = config(detection={"require_event": True}) if case == "no_drop" else config()
     with pytest.raises(DataValidationError) as err:
         import_demonstrations([path], out, cfg)

@@ -1,6 +1,6 @@
 """Perforation issue-10 pieces: the force-ratio rule (by hand, as a FoldEstimator on a fold), the
 comparison table's margins against scipy, the level-1 share, the SVM grid chosen on validation
-only, the film / subject populations (the exploratory pushes: tests/test_perforation_simulation.py)."""
+only, the film / subject populations (the exploratory pushes: tests/datasets/perforation/test_perforation_simulation.py)."""
 
 from __future__ import annotations
 
