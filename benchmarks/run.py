@@ -17,22 +17,16 @@ import tempfile
 from importlib import import_module
 from pathlib import Path
 
-from omegaconf import OmegaConf
-
 TOPICS = {"cli": "benchmarks.cli", "export": "benchmarks.export", "frames": "benchmarks.frames"}
 ROOT_CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
 def benchmark_modules(conf_dirs: list[Path] | None = None) -> dict[str, str]:
     """row label -> benchmark module: the topics, then every family whose manifest names one."""
-    from pipelines.families.base import known_families, load_family
+    from pipelines.families.base import known_family_adapters
 
-    modules = dict(TOPICS)
-    for name, node in known_families([ROOT_CONF, *(conf_dirs or [])]).items():
-        family = load_family(OmegaConf.create({k: node.get(k) for k in ("family", "adapter", "package")}))
-        if family.benchmarks:
-            modules[name] = family.benchmarks
-    return dict(sorted(modules.items()))
+    families = known_family_adapters([ROOT_CONF, *(conf_dirs or [])])
+    return dict(sorted({**TOPICS, **{name: f.benchmarks for name, f in families.items() if f.benchmarks}}.items()))
 
 
 def family_modules(conf_dirs: list[Path] | None = None) -> list[str]:

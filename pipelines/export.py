@@ -56,19 +56,13 @@ class ExportSpec:
 def family_exporter(dataset_cfg: Any) -> Any:
     """The export module that the manifest (adapter) of the dataset's family names, with a clear error
     naming the families that have one."""
-    from pipelines.families.base import known_families, load_family
+    from pipelines.families.base import known_family_adapters, load_family
 
     family = load_family(dataset_cfg)
     if family.exporter is None:
-        known = sorted(name for name, node in known_families().items() if load_family(_node(node)).exporter)
+        known = sorted(name for name, adapter in known_family_adapters().items() if adapter.exporter)
         raise MissingModuleError(f"family '{family.name}' has no exporter (its adapter names none); families with one: {', '.join(known)}")
     return import_module(family.exporter)
-
-
-def _node(node: dict[str, Any]) -> DictConfig:
-    from omegaconf import OmegaConf
-
-    return OmegaConf.create({k: node.get(k) for k in ("family", "adapter", "package")})
 
 
 @contextmanager

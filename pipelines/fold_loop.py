@@ -56,7 +56,7 @@ class FoldResult:
 
 def with_overrides(cfg: DictConfig, overrides: tuple[str, ...]) -> DictConfig:
     """``cfg`` with Hydra-style ``key=value`` overrides applied (a variant of the ``variants`` protocol)."""
-    return apply_overrides(cfg, overrides) if overrides else cfg
+    return apply_overrides(cfg, overrides)
 
 
 def resolved(cfg: DictConfig) -> dict[str, Any]:

@@ -22,7 +22,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from core.errors import ConfigError, MissingFileError, MissingModuleError
 from datasets.plugins import dataset_package, family_function, import_if_present, load_schema
@@ -137,6 +137,12 @@ def known_families(conf_dirs: list[Path] | None = None) -> dict[str, dict[str, A
             if isinstance(node, dict) and node.get("family"):
                 found.setdefault(str(node["family"]), node)
     return found
+
+
+def known_family_adapters(conf_dirs: list[Path] | None = None) -> dict[str, Family]:
+    """family name -> its adapter (its manifest), for every family of ``known_families(conf_dirs)``."""
+    return {name: load_family(OmegaConf.create({k: node.get(k) for k in ("family", "adapter", "package")}))
+            for name, node in known_families(conf_dirs).items()}
 
 
 def check_model_family(cfg: DictConfig) -> None:
