@@ -25,7 +25,7 @@ from tqdm import tqdm
 from core.errors import ConfigError
 from core.files import atomic_write_text
 from datasets.seeding import named_seed
-from pipelines.families.base import Family, check_model_family, load_family
+from pipelines.families.base import Family, FoldEvaluation, check_model_family, load_family
 from pipelines.job_key import run_label
 from pipelines.launch_ranks import share_plan
 from pipelines.metrics_files import write_metrics
@@ -52,6 +52,17 @@ class FoldResult:
     name: str
     metrics: dict[str, float]
     artifacts: list[Path] = field(default_factory=list)
+
+
+def write_evaluation_tables(evaluation: FoldEvaluation, out_dir: Path) -> list[Path]:
+    """Write each table of a fold's evaluation as ``<out_dir>/<stem>.csv`` (atomically, no index
+    column); the paths in the evaluation's order."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for stem, table in evaluation.tables.items():
+        paths.append(out_dir / f"{stem}.csv")
+        atomic_write_text(paths[-1], table.to_csv(index=False))
+    return paths
 
 
 def with_overrides(cfg: DictConfig, overrides: tuple[str, ...]) -> DictConfig:
@@ -116,7 +127,9 @@ def run_fold(cfg: DictConfig, family: Family, store, fold: Fold, run_id: str, ck
     dm = family.datamodule(cfg, store, fold)
     dm.setup("fit")
     outputs = run_stages(cfg, family.stages(cfg, dm), dm, seed, run_id, ckpt_dir, resume, tracker, context)
-    metrics, plots = family.evaluate_fold(cfg, dm, outputs, out_dir)
+    evaluation = family.evaluate_fold(cfg, dm, outputs, out_dir)
+    files = write_evaluation_tables(evaluation, out_dir) + evaluation.plots
+    metrics = evaluation.metrics
     metrics.update(outputs.fit_metrics())
     if fold.val:
         metrics.update(validation_metrics(cfg, family, store, fold, seed, run_id, ckpt_dir, out_dir / "validation"))
@@ -124,8 +137,8 @@ def run_fold(cfg: DictConfig, family: Family, store, fold: Fold, run_id: str, ck
     if outputs.runs and tracker is not None:
         for stage, stage_run in outputs.runs.items():
             tracker.log_metrics(stage_run, family.stage_metrics(stage, metrics))
-        return FoldResult(fold.name, metrics, list(plots))
-    return FoldResult(fold.name, metrics, outputs.artifacts + list(plots))
+        return FoldResult(fold.name, metrics, files)
+    return FoldResult(fold.name, metrics, outputs.artifacts + files)
 
 
 def validation_metrics(cfg: DictConfig, family: Family, store, fold: Fold, seed: int, run_id: str, ckpt_dir: Path,
@@ -145,8 +158,9 @@ def validation_metrics(cfg: DictConfig, family: Family, store, fold: Fold, seed:
         outputs = run_stages(vcfg, family.stages(vcfg, dm), dm, seed, run_id, ckpt_dir, resume=True)
     finally:
         stages_log.setLevel(level)
-    metrics, _ = family.evaluate_fold(vcfg, dm, outputs, out_dir)
-    return {VAL_PREFIX + k: v for k, v in metrics.items()}
+    evaluation = family.evaluate_fold(vcfg, dm, outputs, out_dir)
+    write_evaluation_tables(evaluation, out_dir)
+    return {VAL_PREFIX + k: v for k, v in evaluation.metrics.items()}
 
 
 def skip_fold(tracker: Tracker, run_id: str, fold: Fold, reason: str, out_dir: Path) -> FoldResult:

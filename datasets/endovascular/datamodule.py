@@ -26,7 +26,6 @@ import cv2
 import lightning as L
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader, Dataset, RandomSampler, WeightedRandomSampler
 
 from core.errors import ConfigError, DataValidationError
@@ -373,21 +372,3 @@ class ForceData(_TaskData):
             return np.zeros((0, self.parent.force_spec.window), np.float32), np.zeros(0, np.int64)
         b = d.__getitems__(np.arange(len(d)))
         return b["window"].numpy(), b["y"].numpy()
-
-
-def _plain(node):
-    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
-
-
-def build_datamodule(cfg: DictConfig, store: RecordingStore, train: list[str], val: list[str], test: list[str]) -> EndovascularDataModule:
-    """The fold datamodule from ``cfg.datamodule`` (conf/datamodule/endovascular.yaml), ``cfg.model`` (input size,
-    force window, number of actions) and ``cfg.seed``."""
-    d, m = cfg.datamodule, cfg.model
-    aug = AugmentSpec(**_plain(d.augment)) if d.get("augment") is not None else AugmentSpec()
-    force = ForceWindowSpec(int(m.force.window), int(d.force_train_step), int(d.force_eval_step))
-    cases = _plain(d.get("train_cases"))
-    return EndovascularDataModule(store, train, val, test, tuple(int(v) for v in m.action.input_hw), aug, force, cases,
-                                  int(d.batch_size), int(d.eval_batch_size), int(d.samples_per_epoch), int(d.force_batch_size),
-                                  int(d.force_windows_per_epoch), int(m.action.n_actions), int(cfg.seed),
-                                  force_balanced_sampling=bool(d.get("force_balanced_sampling", False)),
-                                  action_successful_only=bool(d.get("action_successful_only", True)))

@@ -19,9 +19,11 @@ benchmarks as module names (``exporter``, ``benchmarks``). Nothing central lists
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from core.errors import ConfigError, MissingFileError, MissingModuleError
@@ -29,6 +31,18 @@ from datasets.plugins import dataset_package, family_function, import_if_present
 from datasets.store.reader import RecordingStore, open_store
 from pipelines.protocols import Fold
 from pipelines.stages import Stage, StageOutputs
+
+
+@dataclass
+class FoldEvaluation:
+    """A family's evaluation of one fold's test (or validation) predictions: its metrics, its tables
+    (file stem -> one row per prediction, or per recording; the fold loop writes each as
+    ``<out_dir>/<stem>.csv``, ``pipelines.fold_loop.write_evaluation_tables``) and the plots it drew
+    under ``out_dir``. A family computes; it does not write the predictions files."""
+
+    metrics: dict[str, float]
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    plots: list[Path] = field(default_factory=list)
 
 
 class Family:
@@ -76,11 +90,11 @@ class Family:
         return [Stage("model", lambda fitted: self.build_module(cfg, dm))]
 
     # -- evaluation -------------------------------------------------------------------------------
-    def evaluate(self, cfg: DictConfig, dm: Any, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
-        """Metrics and artifacts (predictions, plots) of the last stage's test predictions."""
+    def evaluate(self, cfg: DictConfig, dm: Any, preds: list, out_dir: Path) -> FoldEvaluation:
+        """Metrics, prediction tables and plots (drawn under ``out_dir``) of the last stage's test predictions."""
         raise NotImplementedError(f"family '{self.name}' defines neither evaluate nor evaluate_fold")
 
-    def evaluate_fold(self, cfg: DictConfig, dm: Any, outputs: StageOutputs, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+    def evaluate_fold(self, cfg: DictConfig, dm: Any, outputs: StageOutputs, out_dir: Path) -> FoldEvaluation:
         """Metrics of a fold from all its stages; by default ``evaluate`` on the last stage."""
         last = outputs.last
         return self.evaluate(cfg, outputs.datamodules.get(last, dm), outputs.predictions[last], out_dir)

@@ -1,5 +1,6 @@
 """Every experiment config composes with the real root configs; bad choices fail clearly."""
 
+import inspect
 from pathlib import Path
 
 import pytest
@@ -20,6 +21,26 @@ def test_experiment_composes_and_resolves(exp, tmp_path):
     assert data["paths"]["checkpoint_dir"].endswith(f"checkpoints/{exp}")
     assert data["trainer"]["_target_"] == "lightning.Trainer"
     check_protocol_tree(data["protocol"])   # every key is one its protocol takes (no typo passes silently)
+    assert check_targets(data, "cfg") >= 3  # the trainer, the logger, the datamodule or model at least
+
+
+def check_targets(node, where: str) -> int:
+    """Every ``_target_`` node under ``node`` names an importable callable that takes each of the
+    node's settings by name (what ``instantiate`` passes); the number of such nodes."""
+    from hydra.utils import get_object
+
+    count = 0
+    if isinstance(node, dict):
+        if "_target_" in node:
+            params = inspect.signature(get_object(node["_target_"])).parameters
+            if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+                unknown = sorted(k for k in node if not k.startswith("_") and k not in params)
+                assert not unknown, f"{where}: {node['_target_']} takes no {unknown}"
+            count += 1
+        count += sum(check_targets(v, f"{where}.{k}") for k, v in node.items())
+    elif isinstance(node, list):
+        count += sum(check_targets(v, f"{where}[{i}]") for i, v in enumerate(node))
+    return count
 
 
 def check_protocol_tree(protocol: dict) -> None:

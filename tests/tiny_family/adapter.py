@@ -14,7 +14,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from datasets.store.reader import RecordingStore
-from pipelines.families.base import Family
+from pipelines.families.base import Family, FoldEvaluation
 from pipelines.protocols import Fold
 from pipelines.stages import Stage, StageOutputs
 from pipelines.tables import mean_sd, write_table
@@ -52,12 +52,10 @@ class TinyFamily(Family):
             Stage("ridge", lambda fitted: instantiate(cfg.model.ridge), datamodule=lambda fitted: EncodedData(dm, fitted["encoder"])),
         ]
 
-    def evaluate_fold(self, cfg: DictConfig, dm: Any, outputs: StageOutputs, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+    def evaluate_fold(self, cfg: DictConfig, dm: Any, outputs: StageOutputs, out_dir: Path) -> FoldEvaluation:
         metrics = {f"rmse_{name}": rmse(_cat(p, "pred"), _cat(p, "y")) for name, p in outputs.predictions.items()}
-        out_dir.mkdir(parents=True, exist_ok=True)
-        path = out_dir / "predictions.csv"
-        pd.DataFrame({"y": _cat(outputs.predictions["ridge"], "y"), "pred": _cat(outputs.predictions["ridge"], "pred")}).to_csv(path, index=False)
-        return metrics, [path]
+        ridge = outputs.predictions["ridge"]
+        return FoldEvaluation(metrics, {"predictions": pd.DataFrame({"y": _cat(ridge, "y"), "pred": _cat(ridge, "pred")})})
 
     @property
     def reports(self) -> dict[str, Callable[[DictConfig], Any]]:

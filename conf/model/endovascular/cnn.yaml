@@ -23,6 +23,19 @@ action:
   # CE class weights of the five actions (not in the paper; the combined actions are ~1 % of the images): none = plain CE,
   # balanced = n / (5 n_c) of the fold's training images, sqrt = its square root (milder); chosen on validation balanced accuracy
   class_weight: none
+  module:                 # the stage's LightningModule; the adapter adds class_weight (the fold's weights of the kind above)
+    _target_: models.endovascular.module.ActionModule
+    _convert_: all
+    input_hw: ${model.action.input_hw}
+    channels: ${model.action.channels}
+    hidden: ${model.action.hidden}
+    n_actions: ${model.action.n_actions}
+    dropout: ${model.action.dropout}
+    lr: ${model.action.lr}
+    lr_decay: ${model.action.lr_decay}
+    min_lr: ${model.action.min_lr}
+    lr_interval: ${model.action.lr_interval}
+    weight_decay: ${model.action.weight_decay}
 force:
   window: 50              # M (90 Hz)
   channels: [8, 16]
@@ -34,3 +47,15 @@ force:
   min_lr: 1.0e-4
   lr_interval: epoch      # the paper decays per step; per step the rate hit its 1e-4 floor after 42 of 384 steps (89 % of training at the floor)
   weight_decay: 0.0
+  module:                 # the stage's LightningModule; the adapter adds class_weight (balanced: the fold's) and the force statistics
+    _target_: models.endovascular.module.ForceModeModule
+    _convert_: all
+    window: ${model.force.window}
+    channels: ${model.force.channels}
+    kernel: ${model.force.kernel}
+    fc: ${model.force.fc}
+    lr: ${model.force.lr}
+    lr_decay: ${model.force.lr_decay}
+    min_lr: ${model.force.min_lr}
+    lr_interval: ${model.force.lr_interval}
+    weight_decay: ${model.force.weight_decay}

@@ -20,7 +20,8 @@ dropout: 0.5               # on the projected video features; chosen on the vali
 # grey: side of the down-sampled grey frames (the pixel baseline). An ablation's variants switch the same flags.
 inputs: {video: true, imu: true, modulus: true, kinematics: false, grey: 0}
 estimator:                 # a trivial baseline instead of the network (models/palpation/baselines.py), run by
-  kind: null               # the same fold loop and metrics: null (the network) | mean | ridge_imu | ridge_kinematics | ridge_grey
+  _target_: models.palpation.baselines.PalpationBaseline   # the same fold loop and metrics; built when kind is set
+  kind: null               # null (the network) | mean | ridge_imu | ridge_kinematics | ridge_grey
   alphas: [1.0e-2, 1.0e-1, 1.0, 10.0, 100.0, 1.0e3, 1.0e4]   # ridge penalties; chosen on the validation recordings
   window: 1                # neighbouring steps (6 Hz) on either side joined to each step's features
 video_norm: recording      # train: features standardised by the training recordings' statistics (the paper)

@@ -15,15 +15,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import torch
+from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from core.errors import UnknownNameError
-from core.files import atomic_write_text
-from datasets.endovascular.datamodule import EndovascularDataModule, ForceData, build_datamodule, case_group
+from datasets.endovascular.datamodule import EndovascularDataModule, ForceData, case_group
 from datasets.store.reader import RecordingStore
 from models.endovascular.baselines import ThresholdForceMode
 from models.endovascular.module import ActionModule, ForceModeModule
-from pipelines.families.base import Family
+from pipelines.families.base import Family, FoldEvaluation
 from pipelines.metrics.classification import per_class_metrics
 from pipelines.plots import plot_confusion
 from pipelines.protocols import Fold
@@ -80,25 +80,18 @@ class EndovascularFamily(Family):
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> EndovascularDataModule:
         if cfg.dataset.get("torch_threads"):
             torch.set_num_threads(int(cfg.dataset.torch_threads))
-        return build_datamodule(cfg, store, list(fold.train), list(fold.val), list(fold.test))
+        return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test))
 
     def stages(self, cfg: DictConfig, dm: EndovascularDataModule) -> list[Stage]:
         m = cfg.model
 
         def action(fitted: dict) -> ActionModule:
-            a = m.action
-            kind = str(a.get("class_weight", "none"))
-            weight = dm.action_class_weight(kind) if kind != "none" else None
-            return ActionModule(tuple(int(v) for v in a.input_hw), tuple(int(c) for c in a.channels), int(a.hidden), int(a.n_actions),
-                                float(a.get("dropout", 0.0)), float(a.lr), float(a.lr_decay), float(a.min_lr), float(a.get("weight_decay", 0.0)),
-                                weight, lr_interval=str(a.get("lr_interval", "step")))
+            kind = str(m.action.class_weight)
+            return instantiate(m.action.module, class_weight=dm.action_class_weight(kind) if kind != "none" else None)
 
         def force(fitted: dict) -> ForceModeModule:
-            f = m.force
-            weight = dm.force_class_weight() if str(f.get("class_weight", "none")) == "balanced" else None
-            module = ForceModeModule(int(f.window), tuple(int(c) for c in f.channels), int(f.kernel), tuple(int(v) for v in f.fc),
-                                     float(f.lr), float(f.lr_decay), float(f.min_lr), float(f.get("weight_decay", 0.0)), weight,
-                                     lr_interval=str(f.get("lr_interval", "step")))
+            weight = dm.force_class_weight() if str(m.force.class_weight) == "balanced" else None
+            module = instantiate(m.force.module, class_weight=weight)
             module.set_force_stats(*dm.force_stats())
             return module
 
@@ -125,14 +118,15 @@ class EndovascularFamily(Family):
                 table[col] = man.loc[table["recording_id"], col].astype(str).to_numpy()
         return table
 
-    def evaluate_fold(self, cfg: DictConfig, dm: EndovascularDataModule, outputs: StageOutputs, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+    def evaluate_fold(self, cfg: DictConfig, dm: EndovascularDataModule, outputs: StageOutputs, out_dir: Path) -> FoldEvaluation:
         """Metrics of the test recordings (the held-out phantoms): ``action.*`` (``acc_level<a>`` the
         recall of action a, accuracy, balanced accuracy, per case group ``action.accuracy.<group>``),
         ``majority.accuracy`` (the most frequent training action), ``force.*`` and ``threshold.*``
         (``acc_level0`` normal, ``acc_level1`` abnormal, balanced accuracy); predictions and confusion plots."""
         out_dir.mkdir(parents=True, exist_ok=True)
         metrics: dict[str, float] = {}
-        paths: list[Path] = []
+        tables: dict[str, pd.DataFrame] = {}
+        figures: list[Path] = []
         plots = int(cfg.evaluation.n_plots) > 0
         n_actions = int(cfg.model.action.n_actions)
         if "action" in outputs.predictions:
@@ -146,12 +140,11 @@ class EndovascularFamily(Family):
             metrics["majority.action"] = float(majority)
             metrics["action.n_train_images"] = float(len(dm.images["train"].labels))   # originals of the training recordings
             metrics["action.n_train_pool"] = float(len(dm.images["train"]))            # after the augmentation (x copies)
-            paths.append(out_dir / "action_predictions.csv")
-            atomic_write_text(paths[-1], t.to_csv(index=False))
+            tables["action_predictions"] = t
             if plots and len(t):
                 cm = np.array([[metrics[f"action.cm_{i}_{j}"] for j in range(n_actions)] for i in range(n_actions)])
                 names = [a.name for a in _actions()][:n_actions] if _actions() else [str(i) for i in range(n_actions)]
-                paths.append(plot_confusion(cm, names, out_dir / "action_confusion.png", title=f"{cfg.name}: {out_dir.name} actions"))
+                figures.append(plot_confusion(cm, names, out_dir / "action_confusion.png", title=f"{cfg.name}: {out_dir.name} actions"))
         for stage, prefix in (("force", "force."), ("force_threshold", "threshold.")):
             if stage not in outputs.predictions:
                 continue
@@ -159,12 +152,11 @@ class EndovascularFamily(Family):
             metrics.update(per_class_metrics(t["y"].to_numpy(), t["pred"].to_numpy(), 2, prefix=prefix))
             if stage == "force_threshold":
                 metrics["threshold.threshold_n"] = float(outputs.models[stage].rule.threshold_n)
-            paths.append(out_dir / f"{stage}_predictions.csv")
-            atomic_write_text(paths[-1], t.to_csv(index=False))
+            tables[f"{stage}_predictions"] = t
             if plots and len(t):
                 cm = np.array([[metrics[f"{prefix}cm_{i}_{j}"] for j in range(2)] for i in range(2)])
-                paths.append(plot_confusion(cm, list(FORCE_MODES), out_dir / f"{stage}_confusion.png", title=f"{cfg.name}: {out_dir.name} {stage}"))
-        return metrics, paths
+                figures.append(plot_confusion(cm, list(FORCE_MODES), out_dir / f"{stage}_confusion.png", title=f"{cfg.name}: {out_dir.name} {stage}"))
+        return FoldEvaluation(metrics, tables, figures)
 
     def stage_metrics(self, stage: str, metrics: dict[str, float]) -> dict[str, float]:
         """The fold metrics of one stage (by prefix) for the stage's nested run."""

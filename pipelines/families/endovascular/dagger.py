@@ -36,11 +36,12 @@ from typing import Any
 import lightning as L
 import numpy as np
 import pandas as pd
+from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from core.errors import ConfigError, MissingFileError, UnknownNameError
 from core.files import atomic_write_text
-from datasets.endovascular.datamodule import AggregatedActionData, Demonstration, build_datamodule, case_group, resize_frames
+from datasets.endovascular.datamodule import AggregatedActionData, Demonstration, case_group, resize_frames
 from datasets.seeding import indexed_seed, named_seed
 from datasets.store.reader import RecordingStore
 from models.checkpoint_io import load_lightning
@@ -235,7 +236,7 @@ class EndovascularDagger:
 
     def datamodule(self):
         if self._dm is None:
-            self._dm = build_datamodule(self.tcfg, self.store, self.split["train"], self.split["val"], self.split["test"])
+            self._dm = instantiate(self.tcfg.datamodule)(self.store, self.split["train"], self.split["val"], self.split["test"])
             self._dm.setup()
         return self._dm
 

@@ -14,13 +14,12 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 from sklearn.metrics import r2_score
 
-from core.files import atomic_write_text
 from datasets.palpation.datamodule import PalpationDataModule, missing_input
 from datasets.store.reader import RecordingStore
 from models.backbones import weights_source
 from models.palpation.baselines import PalpationBaseline
 from models.palpation.module import PalpationModule
-from pipelines.families.base import Family
+from pipelines.families.base import Family, FoldEvaluation
 from pipelines.families.palpation.plots import plot_force_crops
 from pipelines.families.palpation.tables import TableSettings, local_runs, palpation_tables_from_runs, write_experiment_tables
 from pipelines.protocols import Fold
@@ -98,7 +97,7 @@ class PalpationFamily(Family):
         m = cfg.model
         est = m.get("estimator")
         if est is not None and est.get("kind"):
-            return PalpationBaseline(str(est.kind), tuple(est.get("alphas", PalpationBaseline.alphas)), int(est.get("window", 1)))
+            return instantiate(est)
         finetune = None
         if dm.finetune:
             finetune = {"backbone": str(m.backbone), "input_size": int(m.input_size), "lr": float(m.finetune.lr),
@@ -115,7 +114,7 @@ class PalpationFamily(Family):
             module.load_backbone(dm.cache.backbone())
         return module
 
-    def evaluate(self, cfg: DictConfig, dm: PalpationDataModule, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+    def evaluate(self, cfg: DictConfig, dm: PalpationDataModule, preds: list, out_dir: Path) -> FoldEvaluation:
         axes = list(cfg.model.outputs)
         man = dm.store.manifest.set_index("recording_id")
         all_ids = dm.all_ids
@@ -135,14 +134,12 @@ class PalpationFamily(Family):
         table = pd.concat(rows, ignore_index=True)
         metrics = {**cell_metrics(table, axes), **pooled_sums(table, axes)}
         out_dir.mkdir(parents=True, exist_ok=True)
-        paths = [out_dir / "predictions.csv", out_dir / "recording_metrics.csv"]
-        atomic_write_text(paths[0], table.to_csv(index=False))
-        atomic_write_text(paths[1], recording_metrics(table, axes).to_csv(index=False))
+        plots = []
         shown = [g["recording_id"].iloc[0] for _, g in table.groupby("task")][: int(cfg.evaluation.n_plots)]
         if shown:
-            paths.append(plot_force_crops(table, shown, axes, float(cfg.dataset.plots.crop_s), out_dir / "force_crops.png",
+            plots.append(plot_force_crops(table, shown, axes, float(cfg.dataset.plots.crop_s), out_dir / "force_crops.png",
                                           title=f"{cfg.name}: {out_dir}"))
-        return metrics, paths
+        return FoldEvaluation(metrics, {"predictions": table, "recording_metrics": recording_metrics(table, axes)}, plots)
 
     def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:
         from omegaconf import OmegaConf

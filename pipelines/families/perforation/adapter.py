@@ -16,7 +16,6 @@ from omegaconf import DictConfig, OmegaConf
 from sklearn.metrics import balanced_accuracy_score
 
 from core.errors import ConfigError, UnknownNameError
-from core.files import atomic_write_text
 from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
 from datasets.perforation.frontend import FEATURES, FrontEndParams, feature_columns
 from datasets.perforation.labels import EVENT_FREE
@@ -25,7 +24,7 @@ from datasets.perforation.rates import task_durations, task_sample_rate
 from datasets.store.reader import RecordingStore
 from models.perforation.force_ratio import ForceRatioRule
 from models.perforation.risk_svm import RiskSVM
-from pipelines.families.base import Family
+from pipelines.families.base import Family, FoldEvaluation
 from pipelines.families.perforation.exploration import exploration_study
 from pipelines.families.perforation.false_alarms import false_alarm_metrics
 from pipelines.families.perforation.plots import plot_risk_timeline
@@ -232,7 +231,7 @@ class PerforationFamily(Family):
         raise UnknownNameError(f"model '{m.name}' of the perforation family has none of 'estimator' (scikit-learn), 'rule' (force ratio) "
                        "or 'module' (Lightning)")
 
-    def evaluate(self, cfg: DictConfig, dm: PerforationDataModule, preds: list, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+    def evaluate(self, cfg: DictConfig, dm: PerforationDataModule, preds: list, out_dir: Path) -> FoldEvaluation:
         """Per-level metrics on the test recordings with a perforation, false alarms (``false_alarm.*``,
         level 2 on a recording that never perforates) on the event-free ones, each offline and with
         the forward filter ("online."), predictions.csv, confusion matrix and timelines."""
@@ -262,22 +261,20 @@ class PerforationFamily(Family):
         metrics["n_train_perforated"] = float(len(dm.perforated_ids("train")))
         metrics["n_val_perforated"] = float(len(dm.perforated_ids("val")))
         out_dir.mkdir(parents=True, exist_ok=True)
-        pred_path = out_dir / "predictions.csv"
-        atomic_write_text(pred_path, table.to_csv(index=False))
-        artifacts = [pred_path]
+        plots = []
         if len(labelled):
             cm = np.array([[metrics[f"cm_{i}_{j}"] for j in range(3)] for i in range(3)])
-            artifacts.append(plot_confusion(cm, LEVEL_NAMES, out_dir / "confusion.png", title=f"{cfg.name}: {out_dir.name}"))
+            plots.append(plot_confusion(cm, LEVEL_NAMES, out_dir / "confusion.png", title=f"{cfg.name}: {out_dir.name}"))
         for rid in dm.perforated_ids("test")[: int(cfg.evaluation.n_plots)]:
             rows = table[table["recording_id"] == rid].sort_values("t")
             rec = dm.recordings[rid]
             t = rows["t"].to_numpy()
             force = dm.store.read(rid, "force")[: len(rec.levels)]
-            artifacts.append(plot_risk_timeline(
+            plots.append(plot_risk_timeline(
                 t / fs, force[t], rec.features[t, 0], rec.f_p, (dm.spec.alpha_1, dm.spec.alpha_2), rows["y"].to_numpy(),
                 rows["pred"].to_numpy(), rec.features[t, 4], out_dir / f"timeline_{rid}.png", title=f"{cfg.name}: {rid} (before perforation)",
             ))
-        return metrics, artifacts
+        return FoldEvaluation(metrics, {"predictions": table}, plots)
 
     def experiment_tables(self, cfg: DictConfig, folds: list[tuple[str, dict[str, float]]], out_dir: Path) -> list[Path]:
         paths = write_table1(folds, out_dir, cfg.name, features=str(OmegaConf.select(cfg, "dataset.features.train", default="smoother")))

@@ -10,11 +10,10 @@ import numpy as np
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from core.files import atomic_write_text
 from datasets.scleral.datamodule import ScleralWarningDataModule, WarningTaskSpec
 from datasets.store.reader import RecordingStore
 from models.scleral.warning_module import WarningModule
-from pipelines.families.base import Family
+from pipelines.families.base import Family, FoldEvaluation
 from pipelines.families.scleral.evaluation import EventScoring, collect_predictions, evaluate_predictions
 from pipelines.families.scleral.plots import plot_warning_timeline
 from pipelines.families.scleral.reports import evaluate_checkpoint, replay_study, tables_from_runs
@@ -69,7 +68,7 @@ class ScleralFamily(Family):
         return module
 
     def evaluate(self, cfg: DictConfig, dm: ScleralWarningDataModule, preds: list, out_dir: Path,
-                 cut: float = 0.5) -> tuple[dict[str, float], list[Path]]:
+                 cut: float = 0.5) -> FoldEvaluation:
         """Warning metrics of the test predictions at the probability ``cut`` (the module's tuned one in a fold)."""
         spec = dm.spec
         rec_ids = dm.ids["test"]
@@ -79,35 +78,33 @@ class ScleralFamily(Family):
         scoring = EventScoring.from_config(cfg.dataset.events, spec.sample_rate_hz)
         metrics, streams = evaluate_predictions(table, mags, spec, scoring, dm.store.manifest, cut=cut)
         out_dir.mkdir(parents=True, exist_ok=True)
-        pred_path = out_dir / "predictions.csv"
-        atomic_write_text(pred_path, table.to_csv(index=False))
-        artifacts = [pred_path]
+        plots = []
         for rid in rec_ids[: int(cfg.evaluation.n_plots)]:
             s = streams[rid]
             t = np.arange(s["lo"], s["hi"]) / spec.sample_rate_hz
             events = unsafe_events(s["magnitude"], spec.threshold_mN, scoring.merge_gap)
-            artifacts.append(
+            plots.append(
                 plot_warning_timeline(
                     t, s["magnitude"], s["warning"], spec.threshold_mN, events, out_dir / f"timeline_{rid}.png",
                     title=f"{cfg.name}: {rid}", prob=s["prob"],
                 )
             )
-        return metrics, artifacts
+        return FoldEvaluation(metrics, {"predictions": table}, plots)
 
-    def evaluate_fold(self, cfg: DictConfig, dm: ScleralWarningDataModule, outputs: StageOutputs, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+    def evaluate_fold(self, cfg: DictConfig, dm: ScleralWarningDataModule, outputs: StageOutputs, out_dir: Path) -> FoldEvaluation:
         """``evaluate`` at the module's decision cut (a network's: tuned on the validation windows after
         fitting; a baseline's: 0.5 of its tuned level), plus the values a baseline's tuning chose
         (``tuned.<arg>``, e.g. the level in mN)."""
         last = outputs.last
         module = outputs.models[last]
-        metrics, artifacts = self.evaluate(cfg, outputs.datamodules.get(last, dm), outputs.predictions[last], out_dir,
-                                           cut=float(getattr(module, "decision_cut", 0.5)))
+        evaluation = self.evaluate(cfg, outputs.datamodules.get(last, dm), outputs.predictions[last], out_dir,
+                                   cut=float(getattr(module, "decision_cut", 0.5)))
         if cfg.model.get("tune"):
             chosen = dict(outputs.models[outputs.last].hparams.net_kwargs)
             for key in ["level_mN", *(cfg.model.tune.get("grid") or {})]:
                 if key in chosen:
-                    metrics[f"tuned.{key}"] = float(chosen[key])
-        return metrics, artifacts
+                    evaluation.metrics[f"tuned.{key}"] = float(chosen[key])
+        return evaluation
 
     @property
     def reports(self) -> dict[str, Callable[[DictConfig], Any]]:

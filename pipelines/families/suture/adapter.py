@@ -14,16 +14,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import torch
+from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from core.errors import ConfigError, UnknownNameError
-from core.files import atomic_write_text
 from datasets.store.reader import RecordingStore
-from datasets.suture.augment import AugmentSpec
-from datasets.suture.datamodule import FeatureWindows, Rig, SutureDataModule
-from models.suture.baselines import SutureBaseline
-from models.suture.module import FrameForceModule, WindowForceModule
-from pipelines.families.base import Family
+from datasets.suture.datamodule import FeatureWindows, SutureDataModule
+from models.suture.module import WindowForceModule
+from pipelines.families.base import Family, FoldEvaluation
 from pipelines.families.suture.blind import suture_blind_report
 from pipelines.families.suture.metrics import METHODS, method_metrics
 from pipelines.families.suture.plots import plot_error_vs_view, plot_traces
@@ -55,13 +53,10 @@ class SutureFamily(Family):
     def datamodule(self, cfg: DictConfig, store: RecordingStore, fold: Fold) -> SutureDataModule:
         if cfg.dataset.get("torch_threads"):
             torch.set_num_threads(int(cfg.dataset.torch_threads))
-        m = cfg.model
-        hw = m.get("input_hw") or store.shape(fold.train[0] if fold.train else fold.test[0], "frames")[1:3]
-        aug = AugmentSpec(**_container(m.augment)) if m.get("augment") is not None else AugmentSpec()
-        rig = Rig(tuple(float(v) for v in cfg.dataset.rig.origin_mm), float(cfg.dataset.rig.travel_mm))
-        return SutureDataModule(store, list(fold.train), list(fold.val), list(fold.test), rig, tuple(int(v) for v in hw),
-                                int(cfg.dataset.loader.batch_size), int(m.encoder.frames_per_epoch), aug,
-                                frame_cache_mb=float(cfg.dataset.loader.get("frame_cache_mb", 1024)))
+        stored_hw = None if cfg.model.get("input_hw") else store.shape(fold.train[0] if fold.train else fold.test[0], "frames")[1:3]
+        build = instantiate(cfg.datamodule)
+        ids = (list(fold.train), list(fold.val), list(fold.test))
+        return build(store, *ids) if stored_hw is None else build(store, *ids, input_hw=tuple(int(v) for v in stored_hw))
 
     def stages(self, cfg: DictConfig, dm: SutureDataModule) -> list[Stage]:
         m = cfg.model
@@ -78,34 +73,13 @@ class SutureFamily(Family):
                                               int(spec.windows_per_epoch), shared_features, int(spec.get("chunk", 16)))
             return windows[key]
 
-        def encoder(fitted: dict) -> FrameForceModule:
-            e = m.encoder
-            kw = {"width": float(e.width), "stem_scale": float(e.stem_scale), "blocks": tuple(int(b) for b in e.blocks), "padding": str(e.padding),
-                  "dropout": float(e.get("dropout", 0.0))}
-            return FrameForceModule("inception_resnet", kw, float(e.lr), float(e.get("weight_decay", 0.0)))
+        def head(spec: DictConfig, enc: str = "encoder") -> Callable[[dict], WindowForceModule]:
+            """The stage's temporal head (``spec.module``) on the features of the fitted ``enc``."""
+            return lambda fitted: instantiate(spec.module, feature_dim=int(fitted[enc].feature_dim))
 
-        def pretrained_encoder(fitted: dict) -> FrameForceModule:
-            e = m.encoder_imagenet
-            kw = {"backbone": str(e.backbone), "weights": str(e.weights), "input_hw": tuple(int(v) for v in e.input_hw),
-                  "freeze_bn": bool(e.freeze_bn), "dropout": float(e.get("dropout", 0.2))}
-            return FrameForceModule("pretrained", kw, float(e.lr), float(e.get("weight_decay", 0.0)), backbone_lr=float(e.backbone_lr))
-
-        def head(spec: DictConfig, use_position: bool, enc: str = "encoder") -> Callable[[dict], WindowForceModule]:
-            def build(fitted: dict) -> WindowForceModule:
-                return WindowForceModule(int(fitted[enc].feature_dim), use_position, tuple(int(v) for v in spec.fc),
-                                         tuple(int(v) for v in spec.lstm), float(spec.get("dropout", 0.0)), float(spec.lr),
-                                         float(spec.get("weight_decay", 0.0)))
-            return build
-
-        def small_cnn(fitted: dict) -> FrameForceModule:
-            s = m.comparison3
-            return FrameForceModule("small_cnn", {"channels": tuple(int(c) for c in s.channels), "hidden": int(s.hidden)}, float(s.lr),
-                                    float(s.get("weight_decay", 0.0)))
-
-        def position_lstm(fitted: dict) -> WindowForceModule:
-            s = m.lstm_position
-            return WindowForceModule(0, True, tuple(int(v) for v in s.fc), tuple(int(v) for v in s.lstm), float(s.get("dropout", 0.0)),
-                                     float(s.lr), float(s.get("weight_decay", 0.0)))
+        def build(spec: DictConfig) -> Callable[[dict], Any]:
+            """A stage that needs nothing of the fold's fitted stages: ``spec.module`` as it is."""
+            return lambda fitted: instantiate(spec.module)
 
         def position_windows() -> FeatureWindows:
             s = m.lstm_position   # no encoder: windows of the position inputs alone, its own (empty) feature cache
@@ -113,18 +87,17 @@ class SutureFamily(Family):
                                   None, int(s.get("chunk", 16)), position_only=True)
 
         builders = {
-            "encoder": Stage("encoder", encoder),
-            "proposed": Stage("proposed", head(m.proposed, True),
+            "encoder": Stage("encoder", build(m.encoder)),
+            "proposed": Stage("proposed", head(m.proposed),
                               datamodule=lambda f: feature_data(f, int(m.proposed.window), True, m.proposed)),
-            "comparison1": Stage("comparison1", head(m.comparison1, True),
+            "comparison1": Stage("comparison1", head(m.comparison1),
                                  datamodule=lambda f: feature_data(f, 1, True, m.comparison1)),
-            "comparison3": Stage("comparison3", small_cnn),
-            "mean": Stage("mean", lambda f: SutureBaseline("mean")),
-            "ridge_position": Stage("ridge_position", lambda f: SutureBaseline("ridge_position", tuple(float(a) for a in m.ridge.alphas),
-                                                                               tuple(int(v) for v in m.ridge.lags))),
-            "lstm_position": Stage("lstm_position", position_lstm, datamodule=lambda f: position_windows()),
-            "encoder_imagenet": Stage("encoder_imagenet", pretrained_encoder),
-            "proposed_imagenet": Stage("proposed_imagenet", head(m.proposed, True, "encoder_imagenet"),
+            "comparison3": Stage("comparison3", build(m.comparison3)),
+            "mean": Stage("mean", build(m.mean)),
+            "ridge_position": Stage("ridge_position", build(m.ridge)),
+            "lstm_position": Stage("lstm_position", build(m.lstm_position), datamodule=lambda f: position_windows()),
+            "encoder_imagenet": Stage("encoder_imagenet", build(m.encoder_imagenet)),
+            "proposed_imagenet": Stage("proposed_imagenet", head(m.proposed, "encoder_imagenet"),
                                        datamodule=lambda f: feature_data(f, int(m.proposed.window), True, m.proposed, "encoder_imagenet")),
         }
         names = list(m.stages)
@@ -156,14 +129,13 @@ class SutureFamily(Family):
             table[f"pred_{meth}"] = _cat(p, "pred")
         return table, methods
 
-    def evaluate_fold(self, cfg: DictConfig, dm: SutureDataModule, outputs: StageOutputs, out_dir: Path) -> tuple[dict[str, float], list[Path]]:
+    def evaluate_fold(self, cfg: DictConfig, dm: SutureDataModule, outputs: StageOutputs, out_dir: Path) -> FoldEvaluation:
         table, methods = self.prediction_table(dm, outputs)
         man = dm.store.manifest.set_index("recording_id")
         train_views = sorted({int(v) for v in man.loc[dm.ids["train"], "view_deg"]}) if dm.ids["train"] else []
         metrics = method_metrics(table, methods, train_views)
         out_dir.mkdir(parents=True, exist_ok=True)
-        paths = [out_dir / "predictions.csv"]
-        atomic_write_text(paths[0], table.to_csv(index=False))
+        plots = []
         n_plots = int(cfg.evaluation.n_plots)
         if n_plots > 0:
             shown = []
@@ -177,10 +149,10 @@ class SutureFamily(Family):
                 if len(cands):
                     shown.append(cands[0])
             shown = shown or list(table["recording_id"].unique()[:n_plots])  # one sequence per trace view (Fig. 6), else the first ones
-            paths.append(plot_traces(table, shown, methods, out_dir / "traces.png", title=f"{cfg.name}: ground truth vs estimate"))
-            paths.append(plot_error_vs_view(error_vs_view_points([metrics], methods), out_dir / "error_vs_view.png",
+            plots.append(plot_traces(table, shown, methods, out_dir / "traces.png", title=f"{cfg.name}: ground truth vs estimate"))
+            plots.append(plot_error_vs_view(error_vs_view_points([metrics], methods), out_dir / "error_vs_view.png",
                                             title=f"{cfg.name}: RMSE against the distance from the training views"))
-        return metrics, paths
+        return FoldEvaluation(metrics, {"predictions": table}, plots)
 
     def stage_metrics(self, stage: str, metrics: dict[str, float]) -> dict[str, float]:
         """The fold metrics of the methods whose predictions ``stage`` makes (``METHODS``): their

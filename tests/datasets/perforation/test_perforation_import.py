@@ -28,6 +28,7 @@ from datasets.perforation.importer import (
 from datasets.perforation.labels import EVENT_FREE
 from datasets.store.reader import open_store
 from pipelines.families.perforation.false_alarms import alarm_onsets, false_alarm_metrics, false_alarm_note, pooled_false_alarms
+from pipelines.fold_loop import write_evaluation_tables
 
 FS = 1000.0
 
@@ -373,7 +374,8 @@ def test_rule_raises_false_alarms_on_event_free_traces(mixed_store, tmp_path):
     est.fit_fold(dm)
     assert est.rule.f_p_ref == pytest.approx(np.mean([dm.recordings[r].f_p for r in train[:3]]))
     preds = est.predict_fold(dm)
-    metrics, artifacts = PerforationFamily().evaluate(OmegaConf.create({"name": "t", "evaluation": {"n_plots": 1}}), dm, preds, tmp_path)
+    evaluation = PerforationFamily().evaluate(OmegaConf.create({"name": "t", "evaluation": {"n_plots": 1}}), dm, preds, tmp_path)
+    metrics, artifacts = evaluation.metrics, write_evaluation_tables(evaluation, tmp_path) + evaluation.plots
     X, y, _, _ = dm.arrays("test")
     ref = recall_score(y, est.rule.predict_force(X[:, 0]), labels=[0, 1, 2], average=None, zero_division=0)
     assert metrics["acc_level0"] == pytest.approx(ref[0]) and metrics["acc_level2"] == pytest.approx(ref[2])

@@ -19,6 +19,7 @@ from datasets.endovascular.datamodule import EndovascularDataModule, ForceWindow
 from datasets.endovascular.schema import ENDOVASCULAR_SCHEMA
 from datasets.store.reader import open_store
 from datasets.store.writer import StoreWriter
+from pipelines.fold_loop import write_evaluation_tables
 
 HW = 16
 
@@ -247,7 +248,9 @@ def test_evaluate_fold_metrics_match_sklearn_on_saved_predictions(store, tmp_pat
     outputs.predictions["force_threshold"] = est.predict_fold(dm.force)
     outputs.models["force_threshold"] = est
     cfg = OmegaConf.create({"name": "tiny", "evaluation": {"n_plots": 1}, "model": {"action": {"n_actions": 5}}})
-    metrics, paths = family.evaluate_fold(cfg, dm, outputs, tmp_path)
+    evaluation = family.evaluate_fold(cfg, dm, outputs, tmp_path)
+    metrics, paths = evaluation.metrics, write_evaluation_tables(evaluation, tmp_path) + evaluation.plots
+    assert [p.name for p in paths[:2]] == ["action_predictions.csv", "force_threshold_predictions.csv"]
     a = pd.read_csv(tmp_path / "action_predictions.csv")
     assert metrics["action.accuracy"] == pytest.approx(accuracy_score(a.y, a.pred))
     assert metrics["action.balanced_accuracy"] == pytest.approx(balanced_accuracy_score(a.y, a.pred))
