@@ -60,8 +60,8 @@ def sync(device: torch.device) -> None:
 
 
 def train_step_rate(model: nn.Module, shape: tuple[int, ...], batch: int, device: torch.device, bf16: bool, channels_last: bool,
-                    steps: int) -> float:
-    """Frames per second of ``steps`` training steps (forward, L2 loss, backward, Adam) after 2 warm-up steps."""
+                    steps: int, warmup: int = 2) -> float:
+    """Frames per second of ``steps`` training steps (forward, L2 loss, backward, Adam) after ``warmup`` steps."""
     model = model.to(device).train()
     x = torch.randn(batch, *shape, device=device)
     if channels_last:
@@ -77,7 +77,7 @@ def train_step_rate(model: nn.Module, shape: tuple[int, ...], batch: int, device
         nn.functional.mse_loss(out.float(), target).backward()
         opt.step()
 
-    for _ in range(2):
+    for _ in range(warmup):
         step()
     sync(device)
     t0 = time.perf_counter()
@@ -88,14 +88,14 @@ def train_step_rate(model: nn.Module, shape: tuple[int, ...], batch: int, device
 
 
 def vision_rows(device: torch.device, quick: bool, compile_: bool) -> list[str]:
-    batch, steps = (2, 2) if quick else (32, 10)
+    batch, steps, warmup = (2, 1, 1) if quick else (32, 10, 2)   # quick: only that each variant runs (the tests)
     lines = []
     for name, build, shape in vision_models(quick):
-        base = train_step_rate(build(), shape, batch, device, False, False, steps)
+        base = train_step_rate(build(), shape, batch, device, False, False, steps, warmup)
         variants = {"bf16": (True, False), "bf16+channels_last": (True, True)}
-        rates = {k: train_step_rate(build(), shape, batch, device, bf, cl, steps) for k, (bf, cl) in variants.items()}
+        rates = {k: train_step_rate(build(), shape, batch, device, bf, cl, steps, warmup) for k, (bf, cl) in variants.items()}
         if compile_:
-            rates["bf16+channels_last+compile"] = train_step_rate(torch.compile(build()), shape, batch, device, True, True, steps)
+            rates["bf16+channels_last+compile"] = train_step_rate(torch.compile(build()), shape, batch, device, True, True, steps, warmup)
         cells = ", ".join(f"{k} {v:.0f}/s ({v / base:.2f}x)" for k, v in rates.items())
         lines.append(f"{name:26s} batch {batch}: fp32 {base:.0f} frames/s; {cells}")
     return lines

@@ -13,8 +13,7 @@ import pandas as pd
 import pytest
 from mlflow.tracking import MlflowClient
 
-import pipelines.fold_loop as fold_loop
-from tests.conftest import ROOT, compose_cfg, tmp_overrides
+from tests.conftest import ROOT
 
 pytestmark = pytest.mark.slow
 
@@ -29,9 +28,9 @@ def run_cli(script: str, args: list[str], tmp: Path) -> subprocess.CompletedProc
 
 def test_train_and_evaluate_cli(tmp_path):
     common = ["size=smoke", "trainer.max_epochs=2", "trainer.enable_progress_bar=false"]
-    run_cli("train.py", ["experiment=scleral_lstm_h500", *common], tmp_path)
-    run_cli("train.py", ["experiment=scleral_lstm_h250", *common], tmp_path)
-    run_cli("train.py", ["experiment=scleral_threshold_tuned_h500", *common], tmp_path)
+    # one process, three jobs (a multirun over the experiment alone keeps each job's single-run paths and names)
+    run_cli("train.py", ["-m", "experiment=scleral_lstm_h500,scleral_lstm_h250,scleral_threshold_tuned_h500", *common,
+                         f"hydra.sweep.dir={tmp_path}/multirun"], tmp_path)
     client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
     exp = client.get_experiment_by_name("surgforce-scleral")
     parents = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")
@@ -89,114 +88,3 @@ def test_train_and_evaluate_cli(tmp_path):
     run_cli("evaluate.py", ["mode=checkpoint", f"checkpoint.path={ck}/scleral_lstm_h500/holdout/best.ckpt",
                             f"checkpoint.store={tmp_path}/data/scleral_smoke.h5"], tmp_path)
     assert "beta" in json.loads((tmp_path / "reports/scleral_checkpoint/checkpoint_metrics.json").read_text())
-
-
-def test_resume_skips_completed_folds(tmp_path, monkeypatch):
-    cfg = compose_cfg("train", ["model=scleral/threshold", "protocol=kfold_trial", "protocol.n_splits=3", "size=smoke", "name=resume_test",
-                                "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)])
-    real = fold_loop.run_fold
-    calls: list[str] = []
-
-    def crashing(cfg_, family, store, fold, *a, **k):
-        calls.append(fold.name)
-        if fold.name == "fold1" and calls.count("fold1") == 1:
-            raise RuntimeError("simulated crash")
-        return real(cfg_, family, store, fold, *a, **k)
-
-    monkeypatch.setattr(fold_loop, "run_fold", crashing)
-    with pytest.raises(RuntimeError, match="simulated crash"):
-        fold_loop.run_experiment(cfg)
-    first = fold_loop.run_experiment(cfg)
-    assert calls == ["fold0", "fold1", "fold1", "fold2"]
-    client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
-    exp = client.get_experiment_by_name("surgforce-scleral")
-    parents = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")
-    assert len(parents) == 1 and parents[0].info.status == "FINISHED"
-    children = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parents[0].info.run_id}'")
-    assert sorted(c.info.status for c in children) == ["FAILED", "FINISHED", "FINISHED", "FINISHED"]
-    assert first["n_test_recordings.mean"] > 0
-
-
-def test_a_sigkilled_fold_run_is_marked_killed_and_the_resumed_metrics_have_the_uninterrupted_keys(tmp_path, monkeypatch):
-    """A SIGKILL ends the process before it marks its runs: simulated by a crash in fold 1 whose run is
-    left RUNNING (``Tracker.fail`` does nothing). The resumed experiment marks that run KILLED beside
-    the one that completes the fold, and its metrics file has exactly the keys (and fold 0's values)
-    of an uninterrupted run: not the training curves Lightning logged into fold 0's run."""
-    import json
-
-    from pipelines.tracking import Tracker
-
-    def cfg_for(root):
-        return compose_cfg("train", ["experiment=scleral_lstm_h500", "protocol=kfold_trial", "protocol.n_splits=2", "size=smoke",
-                                     "trainer.max_epochs=1", "trainer.enable_progress_bar=false", *tmp_overrides(root)])
-
-    whole = fold_loop.run_experiment(cfg_for(tmp_path / "whole"))
-    real, calls = fold_loop.run_fold, []
-
-    def killed(cfg_, family, store, fold, *a, **k):
-        calls.append(fold.name)
-        if fold.name == "fold1" and calls.count("fold1") == 1:
-            raise KeyboardInterrupt("SIGKILL")
-        return real(cfg_, family, store, fold, *a, **k)
-
-    monkeypatch.setattr(fold_loop, "run_fold", killed)
-    with monkeypatch.context() as m:
-        m.setattr(Tracker, "fail", lambda self, run_id, stopped=None: None)   # a killed process marks nothing
-        with pytest.raises(KeyboardInterrupt):
-            fold_loop.run_experiment(cfg_for(tmp_path / "killed"))
-    resumed = fold_loop.run_experiment(cfg_for(tmp_path / "killed"))
-    assert calls == ["fold0", "fold1", "fold1"]
-    assert sorted(resumed) == sorted(whole)
-    files = {n: json.loads((tmp_path / n / "reports/metrics/scleral_lstm_h500.json").read_text()) for n in ("whole", "killed")}
-    assert sorted(files["killed"]) == sorted(files["whole"])
-    client = MlflowClient(f"sqlite:///{tmp_path}/killed/mlflow.db")
-    exp = client.get_experiment_by_name("surgforce-scleral")
-    (parent,) = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")
-    folds = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parent.info.run_id}' and tags.`surgforce.kind` = 'fold'")
-    by_fold = {}
-    for f in folds:
-        by_fold.setdefault(f.data.tags["surgforce.fold"], []).append(f.info.status)
-    assert sorted(by_fold["fold0"]) == ["FINISHED"] and sorted(by_fold["fold1"]) == ["FINISHED", "KILLED"]
-    assert not any(f.info.status == "RUNNING" for f in folds) and parent.info.status == "FINISHED"
-
-
-def test_same_seed_same_metrics(tmp_path):
-    def run(sub):
-        cfg = compose_cfg("train", ["experiment=scleral_lstm_h500", "size=smoke", "trainer.max_epochs=2", "resume=false",
-                                    "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path / sub)])
-        return fold_loop.run_experiment(cfg)
-
-    a, b = run("a"), run("b")
-    for key in ("beta.mean", "auroc.mean", "f1.mean", "false_alarms_per_min.mean"):
-        assert a[key] == b[key], key
-
-
-def test_interrupted_fold_resumes_from_last_checkpoint(tmp_path, monkeypatch):
-    import lightning as L
-
-    from models.scleral.warning_module import WarningModule
-
-    cfg = compose_cfg("train", ["experiment=scleral_lstm_h500", "size=smoke", "trainer.max_epochs=3", "callbacks.early_stopping_patience=0",
-                                "trainer.enable_progress_bar=false", *tmp_overrides(tmp_path)])
-    seen: list[tuple[str | None, int]] = []
-    real_fit = L.Trainer.fit
-
-    def recording_fit(self, model, *a, ckpt_path=None, **k):
-        seen.append((ckpt_path, -1))
-        return real_fit(self, model, *a, ckpt_path=ckpt_path, **k)
-
-    def crash_after_first_epoch(self):
-        seen.append((None, self.current_epoch))
-        if self.current_epoch == 1 and sum(1 for c, e in seen if e == 1) == 1:
-            raise RuntimeError("power cut")
-
-    monkeypatch.setattr(L.Trainer, "fit", recording_fit)
-    monkeypatch.setattr(WarningModule, "on_train_epoch_end", crash_after_first_epoch, raising=False)
-    with pytest.raises(RuntimeError, match="power cut"):
-        fold_loop.run_experiment(cfg)
-    assert (tmp_path / "checkpoints/scleral_lstm_h500/holdout/last.ckpt").exists()
-    fold_loop.run_experiment(cfg)
-    fits = [c for c, e in seen if e == -1]
-    assert fits[0] is None and fits[1].endswith("last.ckpt")
-    epochs_after_resume = [e for c, e in seen[seen.index((fits[1], -1)):] if e >= 0]
-    assert epochs_after_resume[0] >= 1  # continued, did not start again at epoch 0

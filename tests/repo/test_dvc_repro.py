@@ -1,6 +1,8 @@
 """One family's DVC chain (scleral: simulate -> train -> replay; its tables and the other families'
 stages have the same shape and are left out for time) at the smoke size in a temporary git repository
-made from this checkout: `dvc repro replay` builds it and a second run does nothing; `dvc push` to a local-directory remote, then a fresh clone's
+made from this checkout, its training stage trimmed to the two networks the replay reads (the other
+experiments of the stage are the same command on other names): `dvc repro replay` builds it and a
+second run does nothing; `dvc push` to a local-directory remote, then a fresh clone's
 `dvc pull` + `dvc repro` reruns nothing; `dvc exp run -S` changes a parameter and `dvc exp show` lists
 the experiment's metrics."""
 
@@ -25,6 +27,25 @@ GIT_ID = {"GIT_AUTHOR_NAME": "ci", "GIT_AUTHOR_EMAIL": "ci@localhost", "GIT_COMM
 CHAIN = ["replay"]   # the target: the scleral closed-loop replay and every stage upstream of it
 STAGES = ("simulate", "train_scleral", "replay")
 CHAIN_METRICS = ["reports/metrics/headline/scleral_replay.json", "reports/metrics/headline/scleral_lstm_h500.json"]
+KEPT = ("scleral_lstm_h500", "scleral_lstm_h250")   # the experiments of train_scleral the replay reads
+
+
+def trim_training_stage(dvc_yaml: Path, stage: str = "train_scleral", kept: tuple[str, ...] = KEPT) -> None:
+    """Keep only ``kept`` in ``stage`` of ``dvc_yaml``: its command's experiment list, its experiment
+    config deps, its outs and metrics (each entry naming another experiment of the stage goes)."""
+    doc = yaml.safe_load(dvc_yaml.read_text())
+    st = doc["stages"][stage]
+    names = st["cmd"].split("printf \"%s\\n\" ", 1)[1].split(" |", 1)[0].split()
+    assert set(kept) <= {n for group in names for n in group.split(",")}, names
+    others = {n for group in names for n in group.split(",")} - set(kept)
+    st["cmd"] = st["cmd"].replace(" ".join(names), " ".join(kept))
+
+    def mine(entry: str) -> bool:
+        return not any(f"/{o}." in entry or entry.endswith(f"/{o}") for o in others)
+
+    for key in ("deps", "outs", "metrics"):
+        st[key] = [e for e in st[key] if mine(e)]
+    dvc_yaml.write_text(yaml.safe_dump(doc, sort_keys=False))
 
 
 def repo_files() -> list[str]:
@@ -49,6 +70,9 @@ def test_dvc_repro_push_pull_and_experiments(tmp_path):
     params.update(size="smoke", replay_reps=1, replay_users="U1", train_overrides="trainer.max_epochs=1")
     (repo / "params.yaml").write_text(yaml.safe_dump(params))
     (repo / "dvc.lock").unlink(missing_ok=True)
+    trim_training_stage(repo / "dvc.yaml")
+    stage = yaml.safe_load((repo / "dvc.yaml").read_text())["stages"]["train_scleral"]
+    assert "scleral_lstm_h500 scleral_lstm_h250 |" in stage["cmd"] and len(stage["outs"]) == 6, stage
     venv_bin = Path(os.environ.get("VIRTUAL_ENV", ROOT / ".venv")) / "bin"
     env = dict(os.environ, PATH=f"{venv_bin}:{os.environ['PATH']}", PYTHONPATH=str(repo), **GIT_ID)
     dvc = str(venv_bin / "dvc")

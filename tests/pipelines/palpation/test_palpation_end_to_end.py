@@ -15,7 +15,7 @@ pytestmark = pytest.mark.slow
 
 
 def test_palpation_table4_through_mlflow(tmp_path):
-    run_cli("train.py", ["experiment=palpation_table4", "size=smoke", "trainer.max_epochs=2", "trainer.enable_progress_bar=false"], tmp_path)
+    run_cli("train.py", ["experiment=palpation_table4", "size=smoke", "trainer.max_epochs=1", "trainer.enable_progress_bar=false"], tmp_path)
     client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
     exp = client.get_experiment_by_name("surgforce-palpation")
     parent = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")[0]

@@ -17,10 +17,10 @@ pytestmark = pytest.mark.slow
 
 
 def test_perforation_train_and_evaluate_cli(tmp_path):
-    run_cli("train.py", ["experiment=perforation_table1", "size=smoke"], tmp_path)
-    run_cli("train.py", ["experiment=perforation_online", "size=smoke"], tmp_path)
-    run_cli("train.py", ["experiment=perforation_gru", "size=smoke", "trainer.max_epochs=1", "trainer.enable_progress_bar=false"], tmp_path)
-    run_cli("train.py", ["experiment=perforation_force_ratio", "size=smoke"], tmp_path)
+    # one process, four jobs (a multirun over the experiment alone keeps each job's single-run paths and names;
+    # the epoch budget is the GRU's, the SVMs and the rule have none)
+    run_cli("train.py", ["-m", "experiment=perforation_table1,perforation_online,perforation_gru,perforation_force_ratio", "size=smoke",
+                         "trainer.max_epochs=1", "trainer.enable_progress_bar=false", f"hydra.sweep.dir={tmp_path}/multirun"], tmp_path)
     client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
     exp = client.get_experiment_by_name("surgforce-perforation")
     parents = {r.data.tags["surgforce.experiment"]: r for r in client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")}

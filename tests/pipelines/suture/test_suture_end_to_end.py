@@ -19,7 +19,8 @@ from tests.pipelines.test_end_to_end import run_cli
 pytestmark = pytest.mark.slow
 
 FAST = ["size=smoke", "trainer.max_epochs=1", "trainer.enable_progress_bar=false", "model.encoder.frames_per_epoch=60",
-        "model.proposed.windows_per_epoch=128", "model.comparison1.windows_per_epoch=128"]
+        "model.proposed.windows_per_epoch=128", "model.comparison1.windows_per_epoch=128", "model.lstm_position.windows_per_epoch=128",
+        "model.encoder_imagenet.input_hw=[64,64]"]   # Lite0 (stride 32) on 2 x 2 cells: that the stages run, not how well
 
 
 def test_suture_table1_through_mlflow(tmp_path):

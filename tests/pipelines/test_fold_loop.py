@@ -1,0 +1,130 @@
+"""The fold loop's generic behaviour on the tiny family (two stages per fold, seconds to train):
+resuming skips completed folds, a killed fold's run is marked KILLED and the resumed metrics equal an
+uninterrupted run's, the same seed gives the same metrics, an interrupted stage continues from its
+``last.ckpt``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from mlflow.tracking import MlflowClient
+
+import pipelines.fold_loop as fold_loop
+from tests.conftest import ROOT, compose_cfg, tmp_overrides
+
+pytestmark = pytest.mark.slow   # each trains the tiny family's folds
+
+TINY = [f"hydra.searchpath=[file://{ROOT / 'tests' / 'tiny_family' / 'conf'}]", "experiment=tiny_two_stage", "size=smoke",
+        "trainer.enable_progress_bar=false"]
+EXPERIMENT = "surgforce-tiny"
+
+
+def tiny_cfg(root: Path, *overrides: str):
+    return compose_cfg("train", [*TINY, *overrides, *tmp_overrides(root)])
+
+
+def test_resume_skips_completed_folds(tmp_path, monkeypatch):
+    cfg = tiny_cfg(tmp_path)
+    real = fold_loop.run_fold
+    calls: list[str] = []
+
+    def crashing(cfg_, family, store, fold, *a, **k):
+        calls.append(fold.name)
+        if fold.name == "fold1" and calls.count("fold1") == 1:
+            raise RuntimeError("simulated crash")
+        return real(cfg_, family, store, fold, *a, **k)
+
+    monkeypatch.setattr(fold_loop, "run_fold", crashing)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        fold_loop.run_experiment(cfg)
+    first = fold_loop.run_experiment(cfg)
+    assert calls == ["fold0", "fold1", "fold1", "fold2"]
+    client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    exp = client.get_experiment_by_name(EXPERIMENT)
+    parents = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")
+    assert len(parents) == 1 and parents[0].info.status == "FINISHED"
+    children = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parents[0].info.run_id}' and tags.`surgforce.kind` = 'fold'")
+    assert sorted(c.info.status for c in children) == ["FAILED", "FINISHED", "FINISHED", "FINISHED"]
+    assert first["n_test_recordings.mean"] > 0
+
+
+def test_a_sigkilled_fold_run_is_marked_killed_and_the_resumed_metrics_have_the_uninterrupted_keys(tmp_path, monkeypatch):
+    """A SIGKILL ends the process before it marks its runs: simulated by a crash in fold 1 whose run is
+    left RUNNING (``Tracker.fail`` does nothing). The resumed experiment marks that run KILLED beside
+    the one that completes the fold, and its metrics file has exactly the keys (and fold 0's values)
+    of an uninterrupted run: not the training curves Lightning logged into fold 0's run."""
+    from pipelines.tracking import Tracker
+
+    def cfg_for(root):
+        return tiny_cfg(root, "protocol.n_splits=2")
+
+    whole = fold_loop.run_experiment(cfg_for(tmp_path / "whole"))
+    real, calls = fold_loop.run_fold, []
+
+    def killed(cfg_, family, store, fold, *a, **k):
+        calls.append(fold.name)
+        if fold.name == "fold1" and calls.count("fold1") == 1:
+            raise KeyboardInterrupt("SIGKILL")
+        return real(cfg_, family, store, fold, *a, **k)
+
+    monkeypatch.setattr(fold_loop, "run_fold", killed)
+    with monkeypatch.context() as m:
+        m.setattr(Tracker, "fail", lambda self, run_id, stopped=None: None)   # a killed process marks nothing
+        with pytest.raises(KeyboardInterrupt):
+            fold_loop.run_experiment(cfg_for(tmp_path / "killed"))
+    resumed = fold_loop.run_experiment(cfg_for(tmp_path / "killed"))
+    assert calls == ["fold0", "fold1", "fold1"]
+    assert sorted(resumed) == sorted(whole)
+    files = {n: json.loads((tmp_path / n / "reports/metrics/tiny_two_stage.json").read_text()) for n in ("whole", "killed")}
+    assert sorted(files["killed"]) == sorted(files["whole"])
+    assert files["killed"]["rmse_ridge.mean"] == pytest.approx(files["whole"]["rmse_ridge.mean"], abs=1e-12)   # fold 1 refitted from its seed
+    client = MlflowClient(f"sqlite:///{tmp_path}/killed/mlflow.db")
+    exp = client.get_experiment_by_name(EXPERIMENT)
+    (parent,) = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'parent'")
+    folds = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parent.info.run_id}' and tags.`surgforce.kind` = 'fold'")
+    by_fold: dict[str, list[str]] = {}
+    for f in folds:
+        by_fold.setdefault(f.data.tags["surgforce.fold"], []).append(f.info.status)
+    assert sorted(by_fold["fold0"]) == ["FINISHED"] and sorted(by_fold["fold1"]) == ["FINISHED", "KILLED"]
+    assert not any(f.info.status == "RUNNING" for f in folds) and parent.info.status == "FINISHED"
+
+
+def test_same_seed_same_metrics(tmp_path):
+    def run(sub):
+        return fold_loop.run_experiment(tiny_cfg(tmp_path / sub, "resume=false"))
+
+    a, b = run("a"), run("b")
+    for key in ("rmse_encoder.mean", "rmse_ridge.mean", "rmse_ridge.sd"):
+        assert a[key] == b[key], key
+    c = fold_loop.run_experiment(tiny_cfg(tmp_path / "c", "resume=false", "seed=1"))
+    assert c["rmse_encoder.mean"] != a["rmse_encoder.mean"]   # the seed is what decides
+
+
+def test_interrupted_fold_resumes_from_last_checkpoint(tmp_path, monkeypatch):
+    import lightning as L
+
+    from tests.tiny_family.models import TinyNet
+
+    cfg = tiny_cfg(tmp_path)
+    seen: list[tuple[str | None, int]] = []
+    real_fit = L.Trainer.fit
+
+    def recording_fit(self, model, *a, ckpt_path=None, **k):
+        seen.append((ckpt_path, -1))
+        return real_fit(self, model, *a, ckpt_path=ckpt_path, **k)
+
+    def crash_after_first_epoch(self):
+        seen.append((None, self.current_epoch))
+        if self.current_epoch == 1 and sum(1 for c, e in seen if e == 1) == 1:
+            raise RuntimeError("power cut")
+
+    monkeypatch.setattr(L.Trainer, "fit", recording_fit)
+    monkeypatch.setattr(TinyNet, "on_train_epoch_end", crash_after_first_epoch, raising=False)
+    with pytest.raises(RuntimeError, match="power cut"):
+        fold_loop.run_experiment(cfg)
+    assert (tmp_path / "checkpoints/tiny_two_stage/fold0/encoder/last.ckpt").exists()
+    fold_loop.run_experiment(cfg)
+    fits = [c for c, e in seen if e == -1]
+    assert fits[0] is None and fits[1].endswith("last.ckpt")
