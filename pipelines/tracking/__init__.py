@@ -30,6 +30,7 @@ from pipelines.tracking.queries import (
     completed_children,
     completed_experiment_runs,
     completed_experiments,
+    fold_metrics,
     fold_results,
     joined_experiments,
     joined_fold_results,
@@ -41,7 +42,7 @@ from pipelines.tracking.queries import (
 __all__ = [
     "COMMIT_TAG", "COMPLETE_TAG", "FOLD_TAG", "HASH_TAG", "KIND_TAG", "PARENT_TAG", "PROVENANCE_DIR", "SIZE_TAG", "STAGE_TAG",
     "STOPPED_TAG", "STORAGE_TAG", "STUDY_TAG", "ExperimentRuns", "Tracker", "chosen_experiment", "completed_children",
-    "completed_experiment_runs", "completed_experiments", "config_hash", "flatten", "fold_results", "git_commit",
+    "completed_experiment_runs", "completed_experiments", "config_hash", "flatten", "fold_metrics", "fold_results", "git_commit",
     "joined_experiments", "joined_fold_results", "latest_parent_runs", "named_experiment", "other_sizes", "provenance_note",
     "provenance_path", "redact_credentials", "results_table", "tracker_from_config", "write_provenance",
 ]

@@ -147,17 +147,29 @@ def completed_experiment_runs(cfg: DictConfig) -> tuple[Tracker, list[Experiment
 
 
 
-def results_table(cfg: DictConfig) -> Any:
+def results_table(cfg: DictConfig, experiments: list[ExperimentRuns] | None = None) -> Any:
     """The results of ``cfg.tables.experiments`` (all completed experiments when null) as one tidy
     table, one row per experiment x fold x metric: columns ``experiment``, ``fold``, ``metric``,
     ``value``, ``run_id`` (the fold's run), ``parent_run_id``, ``size`` and ``artifact_uri`` (the fold
-    run's artifacts: predictions, plots). What a table builder starts from; folds in protocol order."""
+    run's artifacts: predictions, plots). What a table builder starts from; folds in protocol order.
+    ``experiments``: those ``completed_experiment_runs(cfg)`` already found (a builder that also reads
+    their parent runs' parameters), else they are looked up."""
     import pandas as pd
 
-    _, experiments = completed_experiment_runs(cfg)
+    if experiments is None:
+        _, experiments = completed_experiment_runs(cfg)
     rows = [{"experiment": e.name, "fold": c.data.tags.get("surgforce.fold", c.info.run_name), "metric": k, "value": float(v),
              "run_id": c.info.run_id, "parent_run_id": e.parent.info.run_id, "size": e.parent.data.tags.get(SIZE_TAG),
              "artifact_uri": c.info.artifact_uri}
             for e in experiments for c in e.folds for k, v in sorted(c.data.metrics.items())]
     columns = ["experiment", "fold", "metric", "value", "run_id", "parent_run_id", "size", "artifact_uri"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def fold_metrics(table: Any, experiment: str) -> list[tuple[str, dict[str, float]]]:
+    """(fold, {metric: value}) of ``experiment`` in a tidy ``results_table``, folds in protocol order."""
+    rows = table[table["experiment"] == experiment]
+    out: dict[str, dict[str, float]] = {}
+    for fold, metric, value in zip(rows["fold"], rows["metric"], rows["value"], strict=True):
+        out.setdefault(str(fold), {})[str(metric)] = float(value)
+    return list(out.items())

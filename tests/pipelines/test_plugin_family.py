@@ -204,7 +204,7 @@ def test_the_tidy_results_table_is_what_mlflow_holds(trained):
     from mlflow.tracking import MlflowClient
     from omegaconf import OmegaConf
 
-    from pipelines.tracking import results_table
+    from pipelines.tracking import fold_metrics, results_table
 
     cfg = OmegaConf.create({"tracking": {"uri": f"sqlite:///{tmp_path}/mlflow.db", "experiment": "surgforce-tiny"},
                             "tables": {"experiments": ["tiny_two_stage"]}, "size": "smoke"})
@@ -222,3 +222,9 @@ def test_the_tidy_results_table_is_what_mlflow_holds(trained):
         mine = tidy[tidy["run_id"] == run.info.run_id]
         assert dict(zip(mine["metric"], mine["value"], strict=True)) == pytest.approx(run.data.metrics)
         assert set(mine["artifact_uri"]) == {run.info.artifact_uri} and set(mine["size"]) == {"smoke"}
+    # what a family's table builder reads of it: (fold, metrics) per fold, the fold runs' own metrics
+    per_fold = fold_metrics(tidy, "tiny_two_stage")
+    assert [f for f, _ in per_fold] == [r.data.tags["surgforce.fold"] for r in folds]
+    for (_, metrics), run in zip(per_fold, folds, strict=True):
+        assert metrics == pytest.approx(run.data.metrics)
+    assert fold_metrics(tidy, "no_such_experiment") == []

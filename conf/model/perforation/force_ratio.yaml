@@ -8,3 +8,6 @@ rule:
   alpha_1: ${dataset.label.alpha_1}
   alpha_2: ${dataset.label.alpha_2}
   oracle: null    # null: the deployable rule | f_p: each test film's own f_p | stiffness: the f_p its true stiffness predicts (ceilings, not deployable)
+module:             # what the fold fits (a FoldEstimator): the rule above, f_p_ref from the fold's training demonstrations
+  _target_: pipelines.families.perforation.adapter.ForceRatioFoldEstimator
+  rule: ${model.rule}

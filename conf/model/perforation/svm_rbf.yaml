@@ -21,3 +21,9 @@ estimator:
   class_weight: ${model.class_weight}
   cache_size_mb: ${model.cache_size_mb}
   max_iter: ${model.max_iter}
+module:             # what the fold fits (a FoldEstimator): the SVM above, with the validation grid and the feature subset
+  _target_: pipelines.families.perforation.adapter.SVMFoldEstimator
+  _convert_: all
+  svm: ${model.estimator}
+  grid: ${model.grid}
+  features: ${model.features}

@@ -24,7 +24,7 @@ import pandas as pd
 from datasets.endovascular.datamodule import case_group
 from pipelines.statistics import intervals_separate, rate_with_interval, wilson_interval
 from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs, write_provenance
+from pipelines.tracking import completed_experiment_runs, fold_metrics, results_table, write_provenance
 
 log = logging.getLogger(__name__)
 
@@ -214,12 +214,12 @@ def write_study_tables(frame: pd.DataFrame, out_dir: Path, footnote: str = "") -
 def endovascular_tables_from_runs(cfg) -> list[Path]:
     """The offline table again from the completed mlflow runs, and the study tables again from the
     navigation study's episodes (``tables.navigation_episodes``), under ``paths.report_dir``."""
-    tracker, experiments = completed_experiment_runs(cfg)
+    _, experiments = completed_experiment_runs(cfg)
+    tidy = results_table(cfg, experiments)
     out = Path(cfg.paths.report_dir)
     paths: list[Path] = [write_provenance(experiments, out)]
     for exp in experiments:
-        results = [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics)) for c in exp.folds]
-        paths += write_offline_table(results, out / exp.name, exp.name)
+        paths += write_offline_table(fold_metrics(tidy, exp.name), out / exp.name, exp.name)
     episodes = cfg.tables.get("navigation_episodes")
     if episodes and Path(str(episodes)).exists():
         frame = pd.read_csv(str(episodes))

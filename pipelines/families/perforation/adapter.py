@@ -8,10 +8,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import lightning as L
 import numpy as np
 import pandas as pd
 import torch
-from hydra.utils import instantiate
+from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf
 from sklearn.metrics import balanced_accuracy_score
 
@@ -90,8 +91,10 @@ class SVMFoldEstimator:
 
     checkpoint_name = "best.skops"   # skops, default trusted types only (models/perforation/risk_svm.py)
 
-    def __init__(self, svm: RiskSVM, grid: dict[str, list] | None = None) -> None:
+    def __init__(self, svm: RiskSVM, grid: dict[str, list] | None = None, features: list[str] | None = None) -> None:
+        """``features``: the front-end feature names the SVM reads (None: the paper's six)."""
         self.svm = svm
+        self.svm.columns = feature_columns(None if features is None else [str(f) for f in features])
         self.grid = {k: list(v) for k, v in (grid or {}).items()}
         unknown = set(self.grid) - {"C", "gamma"}
         if unknown:
@@ -125,7 +128,11 @@ class SVMFoldEstimator:
 
     @classmethod
     def load(cls, path: str | Path) -> "SVMFoldEstimator":
-        return cls(RiskSVM.load(path))
+        svm = RiskSVM.load(path)
+        columns = svm.columns
+        est = cls(svm)
+        est.svm.columns = columns   # the saved SVM's own feature columns
+        return est
 
 
 class ForceRatioFoldEstimator:
@@ -212,24 +219,20 @@ class PerforationFamily(Family):
         return instantiate(cfg.datamodule)(store, list(fold.train), list(fold.val), list(fold.test), task_spec(cfg, fs), front_end_params(cfg, fs))
 
     def build_module(self, cfg: DictConfig, dm: PerforationDataModule):
-        """The SVM (``model.estimator``, optionally with ``model.grid``) or the force-ratio rule
-        (``model.rule``) as a FoldEstimator, or a Lightning classifier (``model.module``)."""
+        """``model.module``: a FoldEstimator (the SVM of ``model.estimator`` with ``model.grid``, or the
+        force-ratio rule of ``model.rule``), built as it is, or a LightningModule, given what the
+        fold's data decides (its feature columns, task and front end)."""
         m = cfg.model
-        if m.get("estimator") is not None:
-            grid = OmegaConf.to_container(m.grid, resolve=True) if m.get("grid") else None
-            svm = instantiate(m.estimator)
-            svm.columns = model_columns(m)
-            return SVMFoldEstimator(svm, grid)
-        if m.get("rule") is not None:
-            return ForceRatioFoldEstimator(instantiate(m.rule))
         if m.get("module") is not None:
+            if not issubclass(get_class(m.module._target_), L.LightningModule):
+                return instantiate(m.module)   # it fits on the fold's datamodule
             cols = model_columns(m)
             module = instantiate(m.module, n_features=len(cols), columns=cols, n_classes=3, task=dm.spec.as_dict(), front_end=dm.front_end.as_dict())
             if dm.mean is not None:
                 module.set_normalizer(dm.mean[cols], dm.std[cols])
             return module
-        raise UnknownNameError(f"model '{m.name}' of the perforation family has none of 'estimator' (scikit-learn), 'rule' (force ratio) "
-                       "or 'module' (Lightning)")
+        raise UnknownNameError(f"model '{m.name}' of the perforation family has no 'module' (a FoldEstimator or a LightningModule "
+                               "_target_, conf/model/perforation/)")
 
     def evaluate(self, cfg: DictConfig, dm: PerforationDataModule, preds: list, out_dir: Path) -> FoldEvaluation:
         """Per-level metrics on the test recordings with a perforation, false alarms (``false_alarm.*``,

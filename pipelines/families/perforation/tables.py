@@ -16,7 +16,7 @@ from pipelines.metrics.classification import confusion_from_metrics
 from pipelines.plots import plot_confusion
 from pipelines.statistics import best_row, paired_margin
 from pipelines.tables import aggregate, convergence_note, fold_convergence, mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs, named_experiment, provenance_note, write_provenance
+from pipelines.tracking import completed_experiment_runs, fold_metrics, named_experiment, provenance_note, results_table, write_provenance
 
 LEVELS = (0, 1, 2)
 LEVEL_NAMES = ["level 0", "level 1", "level 2"]
@@ -199,13 +199,14 @@ def perforation_tables_from_runs(cfg) -> pd.DataFrame:
     written to its report folder)."""
     cfg, only = named_experiment(cfg)
     _, experiments = completed_experiment_runs(cfg)
+    tidy = results_table(cfg, experiments)
     out = Path(cfg.paths.report_dir)
     write_provenance(experiments, out)
     collected = []
     paper_share = cfg.dataset.get("paper_level1_share")
     for exp in experiments:
-        name, run = exp.name, exp.parent
-        folds = [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics)) for c in exp.folds]
+        name, run = exp.name, exp.parent   # the parent run: the parameters the rows are labelled by
+        folds = fold_metrics(tidy, name)
         if not folds:
             continue
         share = level1_share([m for _, m in folds])

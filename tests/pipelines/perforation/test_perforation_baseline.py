@@ -11,7 +11,7 @@ from scipy import stats
 from sklearn.metrics import balanced_accuracy_score
 
 from datasets.perforation.datamodule import PerforationDataModule, RiskTaskSpec
-from datasets.perforation.frontend import FrontEndParams
+from datasets.perforation.frontend import FrontEndParams, feature_columns
 from datasets.perforation.generate import simulate_store
 from datasets.perforation.physics import FilmParams, FilmPopulation
 from datasets.perforation.simulator import SubjectPopulation
@@ -78,7 +78,8 @@ def test_svm_grid_is_chosen_on_validation(fold):
     est.fit_fold(dm)
     X, y, _, _ = dm.arrays("train")
     Xv, yv, _, _ = dm.arrays("val")
-    scores = [balanced_accuracy_score(yv, RiskSVM(C=C).fit(X, y).predict(Xv)) for C in grid["C"]]
+    assert est.svm.columns == feature_columns(None)   # no feature subset given: the paper's six
+    scores = [balanced_accuracy_score(yv, RiskSVM(C=C, columns=est.svm.columns).fit(X, y).predict(Xv)) for C in grid["C"]]
     assert [s["val_balanced_accuracy"] for s in est.svm.meta["grid"]] == pytest.approx(scores)
     assert est.svm.C == grid["C"][int(np.argmax(scores))]
     no_val = PerforationDataModule(dm.store, dm.ids["train"], [], dm.ids["test"], dm.spec, FrontEndParams())
