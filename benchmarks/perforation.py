@@ -105,14 +105,15 @@ def bench_detector(store_path: Path, steps: int) -> dict[str, float]:
         lat[i] = time.perf_counter() - t0
     X, _, _, _ = dm.arrays("test", online=True)
     Xs = X[: min(400, len(X))]
+    cols = svm.columns   # the front-end columns the SVM reads (the paper's six), as the fold's estimator sets them
     t0 = time.perf_counter()
-    ref = [int(svm.svc.predict(svm.scaler.transform(x[None]))[0]) for x in Xs]
+    ref = [int(svm.svc.predict(svm.scaler.transform(x[None, cols]))[0]) for x in Xs]
     t_sk = (time.perf_counter() - t0) / len(Xs)
     t0 = time.perf_counter()
     fast = [svm.predict_one(x) for x in Xs]
     t_c = (time.perf_counter() - t0) / len(Xs)
     agreement = float(np.mean(np.array(ref) == np.array(fast)))
-    full_agree = float(np.mean(svm.compiled.predict(X) == svm.predict(X)))
+    full_agree = float(np.mean(svm.compiled.predict(X[:, cols]) == svm.predict(X)))
     return {"mean_ms": 1e3 * lat.mean(), "p99_ms": 1e3 * np.percentile(lat, 99), "ratio_to_budget": lat.mean() / 1e-3,
             "sklearn_ms": 1e3 * t_sk, "compiled_ms": 1e3 * t_c, "svc_ratio": t_sk / t_c, "n_sv": svm.n_support,
             "agreement": min(agreement, full_agree)}
