@@ -25,18 +25,24 @@ def tiny_cfg(root: Path, *overrides: str):
     return compose_cfg("train", [*TINY, *overrides, *tmp_overrides(root)])
 
 
-def test_resume_skips_completed_folds(tmp_path, monkeypatch):
-    cfg = tiny_cfg(tmp_path)
-    real = fold_loop.run_fold
-    calls: list[str] = []
+def fail_first_attempt(monkeypatch, fold_name: str, error: BaseException) -> list[str]:
+    """Make the fold loop's first attempt at ``fold_name`` raise ``error`` (later ones run); the fold
+    names it is asked to run, in order."""
+    real, calls = fold_loop.run_fold, []
 
-    def crashing(cfg_, family, store, fold, *a, **k):
+    def run_fold(cfg_, family, store, fold, *a, **k):
         calls.append(fold.name)
-        if fold.name == "fold1" and calls.count("fold1") == 1:
-            raise RuntimeError("simulated crash")
+        if fold.name == fold_name and calls.count(fold_name) == 1:
+            raise error
         return real(cfg_, family, store, fold, *a, **k)
 
-    monkeypatch.setattr(fold_loop, "run_fold", crashing)
+    monkeypatch.setattr(fold_loop, "run_fold", run_fold)
+    return calls
+
+
+def test_resume_skips_completed_folds(tmp_path, monkeypatch):
+    cfg = tiny_cfg(tmp_path)
+    calls = fail_first_attempt(monkeypatch, "fold1", RuntimeError("simulated crash"))
     with pytest.raises(RuntimeError, match="simulated crash"):
         fold_loop.run_experiment(cfg)
     first = fold_loop.run_experiment(cfg)
@@ -61,15 +67,7 @@ def test_a_sigkilled_fold_run_is_marked_killed_and_the_resumed_metrics_have_the_
         return tiny_cfg(root, "protocol.n_splits=2")
 
     whole = fold_loop.run_experiment(cfg_for(tmp_path / "whole"))
-    real, calls = fold_loop.run_fold, []
-
-    def killed(cfg_, family, store, fold, *a, **k):
-        calls.append(fold.name)
-        if fold.name == "fold1" and calls.count("fold1") == 1:
-            raise KeyboardInterrupt("SIGKILL")
-        return real(cfg_, family, store, fold, *a, **k)
-
-    monkeypatch.setattr(fold_loop, "run_fold", killed)
+    calls = fail_first_attempt(monkeypatch, "fold1", KeyboardInterrupt("SIGKILL"))
     with monkeypatch.context() as m:
         m.setattr(Tracker, "fail", lambda self, run_id, stopped=None: None)   # a killed process marks nothing
         with pytest.raises(KeyboardInterrupt):
