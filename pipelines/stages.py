@@ -30,6 +30,7 @@ from core.files import atomic_write_text
 from datasets.seeding import named_seed
 from models.checkpoint_io import load_lightning
 from pipelines.convergence import ConvergenceRecord
+from pipelines.launch_ranks import global_rank
 from pipelines.run_context import RunContext
 from pipelines.tracking import Tracker
 from pipelines.trainer import build_predict_trainer, build_trainer
@@ -260,9 +261,10 @@ def _tune_decision(module: L.LightningModule, dm: Any, checkpoint: Path) -> dict
         for name, buf in module.named_buffers():
             if name in ck["state_dict"]:
                 ck["state_dict"][name] = buf.detach().clone()
-        tmp = checkpoint.with_name(f".{checkpoint.name}.tmp")
-        torch.save(ck, tmp)
-        os.replace(tmp, checkpoint)
+        if global_rank() == 0:   # under DDP every rank tunes the same cut on the same recordings; one writes it
+            tmp = checkpoint.with_name(f".{checkpoint.name}.tmp")   # a fixed name: torch.save names the archive after it
+            torch.save(ck, tmp)
+            os.replace(tmp, checkpoint)
         log.info("decision tuned on the validation recordings: %s", chosen)
     return chosen
 

@@ -19,7 +19,7 @@ from models.decision_cut import best_balanced_cut, best_class_offsets, best_f1_c
 from models.palpation.module import PalpationModule
 from models.scleral.warning_module import WarningModule
 from pipelines.convergence import ConvergenceCallback, ConvergenceRecord, still_improving
-from pipelines.stages import Stage, run_stages
+from pipelines.stages import Stage, _tune_decision, run_stages
 
 # -- target standardisation ----------------------------------------------------------------------
 
@@ -152,6 +152,26 @@ def test_the_lstm_cut_is_tuned_on_validation_by_the_baselines_code():
     assert chosen["val_f1_at_cut"] == pytest.approx(brute)
     assert float(m.decision_cut) == pytest.approx(chosen["cut"])
 
+
+
+@pytest.mark.parametrize("rank, written", [(None, True), ("1", False)])
+def test_only_the_writing_rank_puts_the_tuned_cut_into_the_checkpoint(tmp_path, monkeypatch, rank, written):
+    """Under DDP every rank tunes the same cut; rank 0 rewrites ``best.ckpt`` and the others leave it
+    (two writers of one temporary file raced: one rename found the file gone)."""
+    if rank is None:
+        monkeypatch.delenv("RANK", raising=False)
+    else:
+        monkeypatch.setenv("RANK", rank)
+    torch.manual_seed(0)
+    m = WarningModule("lstm", {"hidden_size": 8, "fc_sizes": [8]}, n_features=3)
+    best = tmp_path / "best.ckpt"
+    torch.save({"state_dict": m.state_dict()}, best)
+    before = best.read_bytes()
+    chosen = _tune_decision(m, _WindowData(), best)
+    assert chosen["cut"] != 0.5 and float(m.decision_cut) == pytest.approx(chosen["cut"])
+    saved = float(torch.load(best, map_location="cpu", weights_only=True)["state_dict"]["decision_cut"])
+    assert (saved == pytest.approx(chosen["cut"])) is written and (best.read_bytes() == before) is not written
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["best.ckpt"]   # no temporary left behind
 
 # -- convergence ---------------------------------------------------------------------------------
 
