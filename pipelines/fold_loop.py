@@ -34,13 +34,12 @@ from pipelines.protocols import Fold, build_folds
 from pipelines.run_context import RunContext
 from pipelines.stages import run_stages
 from pipelines.tables import aggregate, write_table
-from pipelines.tracking import COMMIT_TAG, SIZE_TAG, Tracker, config_hash, git_commit, tracker_from_config
+from pipelines.tracking import COMMIT_TAG, SIZE_TAG, SKIPPED_TAG, Tracker, config_hash, git_commit, tracker_from_config
 from pipelines.trial import pruned_reason, trial_run_tags
 
 log = logging.getLogger(__name__)
 
 VAL_PREFIX = "val/"  # metrics of the fold's validation recordings: what a sweeper may optimise
-SKIPPED_TAG = "surgforce.skipped"  # on the run of a fold the family could not run, with the reason
 SKIPPED_FILE = "skipped.txt"       # the same reason in the fold's report folder (removed when the fold runs)
 
 # Keys that do not change results and so stay out of the config hash.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -17,10 +18,38 @@ from pipelines.job_key import register_resolver  # noqa: E402
 
 register_resolver()   # the ${job_key:...} resolver that conf/paths uses, as train.py and evaluate.py register it
 
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # one intra-op thread per pytest-xdist worker (make test runs one per core): two workers of two threads
+    # each on two cores wait on each other's threads (a CPU benchmark of the GPU check: 8 s alone, 68 s so)
+    import torch
+
+    torch.set_num_threads(1)
+
 
 def compose_cfg(config_name: str, overrides: list[str]):
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         return compose(config_name=config_name, overrides=overrides)
+
+
+def evaluate_in_process(overrides: list[str]) -> None:
+    """``python evaluate.py <overrides>`` inside this process: the body of its Hydra entry point on the
+    composed config, without an interpreter's start-up (seconds of imports). A user error ends it with
+    ``SystemExit(1)`` after logging its message, as on the command line. For the later steps of a
+    chain whose first steps start the real command lines."""
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import open_dict
+
+    import evaluate
+
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose(config_name="evaluate", overrides=overrides, return_hydra_config=True)
+    HydraConfig.instance().set_config(cfg)   # what the command line overrode, as a Hydra job knows it (pipelines/size_settings.py)
+    with open_dict(cfg):
+        del cfg["hydra"]
+    try:
+        evaluate.main.__wrapped__(cfg)
+    finally:
+        HydraConfig.instance().cfg = None
 
 
 def tmp_overrides(tmp: Path) -> list[str]:

@@ -12,6 +12,7 @@ from pipelines.tracking.client import (
     KIND_TAG,
     PARENT_TAG,
     SIZE_TAG,
+    SKIPPED_TAG,
     STAGE_TAG,
     STOPPED_TAG,
     STORAGE_TAG,
@@ -30,19 +31,20 @@ from pipelines.tracking.queries import (
     completed_children,
     completed_experiment_runs,
     completed_experiments,
+    experiment_metrics,
     fold_metrics,
-    fold_results,
+    fold_runs,
     joined_experiments,
-    joined_fold_results,
+    joined_fold_metrics,
     latest_parent_runs,
     other_sizes,
     results_table,
 )
 
 __all__ = [
-    "COMMIT_TAG", "COMPLETE_TAG", "FOLD_TAG", "HASH_TAG", "KIND_TAG", "PARENT_TAG", "PROVENANCE_DIR", "SIZE_TAG", "STAGE_TAG",
+    "COMMIT_TAG", "COMPLETE_TAG", "FOLD_TAG", "HASH_TAG", "KIND_TAG", "PARENT_TAG", "PROVENANCE_DIR", "SIZE_TAG", "SKIPPED_TAG", "STAGE_TAG",
     "STOPPED_TAG", "STORAGE_TAG", "STUDY_TAG", "ExperimentRuns", "Tracker", "chosen_experiment", "completed_children",
-    "completed_experiment_runs", "completed_experiments", "config_hash", "flatten", "fold_metrics", "fold_results", "git_commit",
-    "joined_experiments", "joined_fold_results", "latest_parent_runs", "named_experiment", "other_sizes", "provenance_note",
+    "completed_experiment_runs", "completed_experiments", "config_hash", "experiment_metrics", "flatten", "fold_metrics", "fold_runs",
+    "git_commit", "joined_experiments", "joined_fold_metrics", "latest_parent_runs", "named_experiment", "other_sizes", "provenance_note",
     "provenance_path", "redact_credentials", "results_table", "tracker_from_config", "write_provenance",
 ]

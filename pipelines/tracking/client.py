@@ -36,6 +36,7 @@ FOLD_TAG = "surgforce.fold"
 COMPLETE_TAG = "surgforce.complete"
 KIND_TAG = "surgforce.kind"
 STAGE_TAG = "surgforce.stage"
+SKIPPED_TAG = "surgforce.skipped"      # a fold run the family could not run (a fold the data cannot form): why
 STUDY_TAG = "surgforce.study"            # a study run (kind 'study') and its trials' parent runs: the study's name
 STORAGE_TAG = "surgforce.study_storage"  # a study run: its optuna storage URL
 STOPPED_TAG = "surgforce.pruned"         # a run stopped on purpose (a pruned trial): why; its status is KILLED

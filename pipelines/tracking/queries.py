@@ -1,5 +1,6 @@
-"""Queries of completed runs: what the tables of every family read (the latest completed parent run
-of each experiment, its completed fold runs, experiments joined fold by fold, a tidy results table)."""
+"""Queries of completed runs: the latest completed parent run of each experiment and its completed
+fold runs, and the tidy results table every family's tables start from (with its readers: per fold,
+per experiment, experiments joined fold by fold)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from typing import Any
 from omegaconf import DictConfig
 
 from core.errors import ConfigError, MissingRunError
-from pipelines.tracking.client import COMPLETE_TAG, KIND_TAG, SIZE_TAG, Tracker, tracker_from_config
+from pipelines.tracking.client import COMPLETE_TAG, FOLD_TAG, KIND_TAG, SIZE_TAG, SKIPPED_TAG, Tracker, tracker_from_config
 
 log = logging.getLogger(__name__)
 
@@ -82,35 +83,6 @@ class ExperimentRuns:
     folds: list
 
 
-def fold_results(exp: ExperimentRuns) -> list[tuple[str, dict[str, float]]]:
-    """(fold name, metrics) of every completed fold run of ``exp``."""
-    return [(c.data.tags.get("surgforce.fold", c.info.run_name), dict(c.data.metrics)) for c in exp.folds]
-
-
-def joined_fold_results(host: ExperimentRuns, guests: list[ExperimentRuns]) -> list[tuple[str, dict[str, float]]]:
-    """The host's (fold, metrics) with the metrics of each guest's run of the same fold added: one
-    experiment split into parts that train side by side (the same protocol and folds, other stages;
-    ``dataset.report_joined``). The fold's own facts (frame counts) must agree and its convergence
-    counts add up; a fold a guest lacks, or a method metric two parts both report, is an error."""
-    out = fold_results(host)
-    for guest in guests:
-        theirs = dict(fold_results(guest))
-        missing = [f for f, _ in out if f not in theirs]
-        if missing:
-            raise ConfigError(f"experiment {guest.name} (joined to {host.name}) has no completed fold {missing[:3]}: run it to the end")
-        for fold, metrics in out:
-            other = theirs[fold]
-            common = set(metrics) & set(other) - {"epoch"}
-            counts = {k for k in common if k.startswith("convergence.n_")}     # per-stage counts of the fold: summed
-            clash = sorted(k for k in common - counts if not (metrics[k] == other[k] or (metrics[k] != metrics[k] and other[k] != other[k])))
-            if clash:
-                raise ConfigError(f"experiments {host.name} and {guest.name} both report {clash[:3]} in fold {fold} with other "
-                                 "values: joined parts must run different stages on the same data")
-            metrics.update({k: metrics[k] + other[k] for k in counts})
-            metrics.update({k: v for k, v in other.items() if k not in metrics})
-    return out
-
-
 def joined_experiments(cfg: DictConfig, experiments: list[ExperimentRuns]) -> list[tuple[ExperimentRuns, list[ExperimentRuns]]]:
     """``experiments`` as (host, its joined parts) per ``cfg.dataset.report_joined`` ({host: [part, ...]}):
     a part is not reported on its own; a part without a completed run leaves its rows out of the
@@ -146,30 +118,82 @@ def completed_experiment_runs(cfg: DictConfig) -> tuple[Tracker, list[Experiment
     return tracker, out
 
 
+RESULT_COLUMNS = ["experiment", "fold", "metric", "value", "run_id", "parent_run_id", "size", "artifact_uri", "skipped"]
+
 
 def results_table(cfg: DictConfig, experiments: list[ExperimentRuns] | None = None) -> Any:
     """The results of ``cfg.tables.experiments`` (all completed experiments when null) as one tidy
     table, one row per experiment x fold x metric: columns ``experiment``, ``fold``, ``metric``,
-    ``value``, ``run_id`` (the fold's run), ``parent_run_id``, ``size`` and ``artifact_uri`` (the fold
-    run's artifacts: predictions, plots). What a table builder starts from; folds in protocol order.
-    ``experiments``: those ``completed_experiment_runs(cfg)`` already found (a builder that also reads
-    their parent runs' parameters), else they are looked up."""
+    ``value``, ``run_id`` (the fold's run), ``parent_run_id``, ``size``, ``artifact_uri`` (the run's
+    artifacts: predictions, per-recording tables, plots) and ``skipped`` (why the fold loop skipped the
+    fold, else None; such a fold has one row, metric None). The experiment's own metrics (its parent
+    run's: the aggregates over folds) follow its folds with fold None and run_id the parent's. What
+    every table builder starts from (``fold_metrics``, ``experiment_metrics``, ``fold_runs``); folds in
+    protocol order. ``experiments``: those ``completed_experiment_runs(cfg)`` already found (a builder
+    that also reads their parent runs' parameters), else they are looked up."""
     import pandas as pd
 
     if experiments is None:
         _, experiments = completed_experiment_runs(cfg)
-    rows = [{"experiment": e.name, "fold": c.data.tags.get("surgforce.fold", c.info.run_name), "metric": k, "value": float(v),
-             "run_id": c.info.run_id, "parent_run_id": e.parent.info.run_id, "size": e.parent.data.tags.get(SIZE_TAG),
-             "artifact_uri": c.info.artifact_uri}
-            for e in experiments for c in e.folds for k, v in sorted(c.data.metrics.items())]
-    columns = ["experiment", "fold", "metric", "value", "run_id", "parent_run_id", "size", "artifact_uri"]
-    return pd.DataFrame(rows, columns=columns)
+    rows = []
+    for e in experiments:
+        size = e.parent.data.tags.get(SIZE_TAG)
+        for run, fold in [*((c, c.data.tags.get(FOLD_TAG, c.info.run_name)) for c in e.folds), (e.parent, None)]:
+            common = {"experiment": e.name, "fold": fold, "run_id": run.info.run_id, "parent_run_id": e.parent.info.run_id, "size": size,
+                      "artifact_uri": run.info.artifact_uri, "skipped": run.data.tags.get(SKIPPED_TAG) if fold is not None else None}
+            metrics = sorted(run.data.metrics.items())
+            if not metrics and fold is not None:   # a fold without metrics (skipped) is still one of the experiment's folds
+                rows.append({**common, "metric": None, "value": float("nan")})
+            rows += [{**common, "metric": k, "value": float(v)} for k, v in metrics]
+    return pd.DataFrame(rows, columns=RESULT_COLUMNS)
 
 
 def fold_metrics(table: Any, experiment: str) -> list[tuple[str, dict[str, float]]]:
-    """(fold, {metric: value}) of ``experiment`` in a tidy ``results_table``, folds in protocol order."""
-    rows = table[table["experiment"] == experiment]
+    """(fold, {metric: value}) of ``experiment`` in a tidy ``results_table``, folds in protocol order
+    (a skipped fold: no metrics)."""
+    rows = table[(table["experiment"] == experiment) & table["fold"].notna()]
     out: dict[str, dict[str, float]] = {}
     for fold, metric, value in zip(rows["fold"], rows["metric"], rows["value"], strict=True):
-        out.setdefault(str(fold), {})[str(metric)] = float(value)
+        metrics = out.setdefault(str(fold), {})
+        if isinstance(metric, str):   # None (NaN once pandas has it) on a skipped fold's row
+            metrics[metric] = float(value)
     return list(out.items())
+
+
+def experiment_metrics(table: Any, experiment: str) -> dict[str, float]:
+    """{metric: value} of ``experiment``'s own run in a tidy ``results_table`` (the aggregates over its
+    folds the fold loop logged, ``<metric>.mean`` / ``.sd``, and its convergence counts)."""
+    rows = table[(table["experiment"] == experiment) & table["fold"].isna()]
+    return {str(k): float(v) for k, v in zip(rows["metric"], rows["value"], strict=True)}
+
+
+def fold_runs(table: Any, experiment: str) -> Any:
+    """One row per fold of ``experiment`` in a tidy ``results_table``, in protocol order: ``fold``,
+    ``run_id``, ``artifact_uri``, ``skipped``."""
+    rows = table[(table["experiment"] == experiment) & table["fold"].notna()]
+    return rows.drop_duplicates("fold")[["fold", "run_id", "artifact_uri", "skipped"]].reset_index(drop=True)
+
+
+def joined_fold_metrics(table: Any, host: str, guests: list[str]) -> list[tuple[str, dict[str, float]]]:
+    """The host's (fold, metrics) with the metrics of each guest's run of the same fold added, from a
+    tidy ``results_table``: one experiment split into parts that train side by side (the same protocol
+    and folds, other stages; ``dataset.report_joined``). The fold's own facts (frame counts) must agree
+    and its convergence counts add up; a fold a guest lacks, or a method metric two parts both report,
+    is an error."""
+    out = fold_metrics(table, host)
+    for guest in guests:
+        theirs = dict(fold_metrics(table, guest))
+        missing = [f for f, _ in out if f not in theirs]
+        if missing:
+            raise ConfigError(f"experiment {guest} (joined to {host}) has no completed fold {missing[:3]}: run it to the end")
+        for fold, metrics in out:
+            other = theirs[fold]
+            common = set(metrics) & set(other) - {"epoch"}
+            counts = {k for k in common if k.startswith("convergence.n_")}     # per-stage counts of the fold: summed
+            clash = sorted(k for k in common - counts if not (metrics[k] == other[k] or (metrics[k] != metrics[k] and other[k] != other[k])))
+            if clash:
+                raise ConfigError(f"experiments {host} and {guest} both report {clash[:3]} in fold {fold} with other "
+                                 "values: joined parts must run different stages on the same data")
+            metrics.update({k: metrics[k] + other[k] for k in counts})
+            metrics.update({k: v for k, v in other.items() if k not in metrics})
+    return out

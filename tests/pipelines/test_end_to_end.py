@@ -13,14 +13,19 @@ import pandas as pd
 import pytest
 from mlflow.tracking import MlflowClient
 
-from tests.conftest import ROOT
+from tests.conftest import ROOT, evaluate_in_process
 
 pytestmark = pytest.mark.slow
 
 
+def in_tmp(tmp: Path) -> list[str]:
+    """Overrides that keep a command's files, runs and Hydra folder under ``tmp``."""
+    return [f"paths.root={tmp}", f"tracking.uri=sqlite:///{tmp}/mlflow.db", f"hydra.run.dir={tmp}/outputs"]
+
+
 def run_cli(script: str, args: list[str], tmp: Path) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    cmd = [sys.executable, script, *args, f"paths.root={tmp}", f"tracking.uri=sqlite:///{tmp}/mlflow.db", f"hydra.run.dir={tmp}/outputs"]
+    cmd = [sys.executable, script, *args, *in_tmp(tmp)]
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return proc
@@ -74,7 +79,9 @@ def test_train_and_evaluate_cli(tmp_path):
     leftover.parent.mkdir(parents=True)
     leftover.write_text("recording_id,t,prob,score,label\nNOT-IN-STORE,10,0.9,0.9,1\n")
 
-    run_cli("evaluate.py", ["mode=tables", "size=smoke", "tables.experiments=[scleral_lstm_h500,scleral_lstm_h250,scleral_threshold_tuned_h500]"], tmp_path)
+    # the tables and a checkpoint's evaluation: evaluate.py's body in this process (its command line ran above)
+    evaluate_in_process(["mode=tables", "size=smoke", "tables.experiments=[scleral_lstm_h500,scleral_lstm_h250,scleral_threshold_tuned_h500]",
+                         *in_tmp(tmp_path)])
     tables = tmp_path / "reports/scleral_tables"
     table = (tables / "model_comparison.md").read_text()
     assert "scleral_lstm_h500" in table and "scleral_lstm_h250" in table and "beta_react" in table and "**" in table
@@ -85,6 +92,6 @@ def test_train_and_evaluate_cli(tmp_path):
     equal = pd.read_csv(tables / "equal_test_false_alarm_rate.csv")
     assert {"scleral_lstm_h500", "scleral_threshold_tuned_h500"} <= set(equal["experiment"]) and "deployed: beta_react" in equal.columns
 
-    run_cli("evaluate.py", ["mode=checkpoint", f"checkpoint.path={ck}/scleral_lstm_h500/holdout/best.ckpt",
-                            f"checkpoint.store={tmp_path}/data/scleral_smoke.h5"], tmp_path)
+    evaluate_in_process(["mode=checkpoint", f"checkpoint.path={ck}/scleral_lstm_h500/holdout/best.ckpt",
+                         f"checkpoint.store={tmp_path}/data/scleral_smoke.h5", *in_tmp(tmp_path)])
     assert "beta" in json.loads((tmp_path / "reports/scleral_checkpoint/checkpoint_metrics.json").read_text())

@@ -1,11 +1,14 @@
 """The fold loop's generic behaviour on the tiny family (two stages per fold, seconds to train):
 resuming skips completed folds, a killed fold's run is marked KILLED and the resumed metrics equal an
 uninterrupted run's, the same seed gives the same metrics, an interrupted stage continues from its
-``last.ckpt``."""
+``last.ckpt``, a crash in the second stage resumes with the first loaded, a fold the family cannot
+run is skipped and recorded. In process (``run_experiment``): train.py's own start is tested in
+tests/pipelines/test_plugin_family.py."""
 
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import pytest
@@ -126,3 +129,48 @@ def test_interrupted_fold_resumes_from_last_checkpoint(tmp_path, monkeypatch):
     fold_loop.run_experiment(cfg)
     fits = [c for c, e in seen if e == -1]
     assert fits[0] is None and fits[1].endswith("last.ckpt")
+
+
+def test_an_interrupted_second_stage_resumes_with_the_first_loaded(tmp_path, monkeypatch, caplog):
+    """A crash in a fold's second stage: the rerun loads the first stage's checkpoint (not refitted)
+    and its metrics file equals an uninterrupted run's."""
+    cfg = tiny_cfg(tmp_path / "crashed")
+    monkeypatch.setenv("TINY_CRASH_STAGE", "ridge")
+    with pytest.raises(RuntimeError, match="simulated crash in stage 'ridge'"):
+        fold_loop.run_experiment(cfg)
+    encoder = tmp_path / "crashed/checkpoints/tiny_two_stage/fold0/encoder/best.ckpt"
+    assert encoder.exists() and not (tmp_path / "crashed/checkpoints/tiny_two_stage/fold0/ridge/best.joblib").exists()
+    mtime = encoder.stat().st_mtime_ns
+    monkeypatch.delenv("TINY_CRASH_STAGE")
+    with caplog.at_level(logging.INFO):
+        fold_loop.run_experiment(cfg)
+    assert "(resumed)" in caplog.text and "stage already fitted" in caplog.text
+    assert encoder.stat().st_mtime_ns == mtime   # loaded, not refitted
+    fold_loop.run_experiment(tiny_cfg(tmp_path / "whole"))
+    files = [json.loads((tmp_path / n / "reports/metrics/tiny_two_stage.json").read_text()) for n in ("crashed", "whole")]
+    assert files[0] == files[1]
+
+
+def test_a_fold_the_family_cannot_run_is_skipped_and_recorded(tmp_path, monkeypatch, caplog):
+    """Family.skip_reason: the fold is recorded as skipped (run tag, skipped.txt), the others run; run
+    again once the fold can run, it runs and its stale skip record is gone (the tables read it)."""
+    import pandas as pd
+
+    cfg = tiny_cfg(tmp_path)
+    monkeypatch.setenv("TINY_SKIP_FOLD", "fold1")
+    with caplog.at_level(logging.INFO):
+        fold_loop.run_experiment(cfg)
+    assert "fold fold1 skipped" in caplog.text
+    assert "use tiny.input=false" in (tmp_path / "reports/tiny_two_stage/fold1/skipped.txt").read_text()
+    assert not (tmp_path / "checkpoints/tiny_two_stage/fold1").exists()
+    client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    exp = client.get_experiment_by_name(EXPERIMENT)
+    runs = {r.data.tags["surgforce.fold"]: r for r in client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'fold'")}
+    assert "needs an input" in runs["fold1"].data.tags["surgforce.skipped"] and runs["fold1"].info.status == "FINISHED"
+    assert "rmse_ridge" not in runs["fold1"].data.metrics and "rmse_ridge" in runs["fold0"].data.metrics
+    folds = pd.read_csv(tmp_path / "reports/tiny_two_stage/folds_table.csv")
+    assert folds.loc[folds["fold"] == "fold1", "rmse_ridge"].isna().all()
+    monkeypatch.delenv("TINY_SKIP_FOLD")
+    fold_loop.run_experiment(cfg)
+    assert not (tmp_path / "reports/tiny_two_stage/fold1/skipped.txt").exists()
+    assert (tmp_path / "checkpoints/tiny_two_stage/fold1/ridge/best.joblib").exists()

@@ -1,7 +1,7 @@
 """A family defined entirely under tests/ (tests/tiny_family: schema, simulator, datamodules,
 models, adapter and configs) runs through train.py and evaluate.py end to end, with no file outside
-tests/ naming it; its folds have two stages with their own checkpoints, and an experiment
-interrupted in the second stage resumes with the first stage loaded, not refitted."""
+tests/ naming it; its folds have two stages with their own checkpoints (the fold loop's resume and
+skip behaviour on it, in process: tests/pipelines/test_fold_loop.py)."""
 
 from __future__ import annotations
 
@@ -22,15 +22,15 @@ pytestmark = pytest.mark.slow
 TINY_CONF = ROOT / "tests" / "tiny_family" / "conf"
 
 
-def run(script: str, args: list[str], root: Path, env_extra: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(ROOT), **(env_extra or {}))
+def run(script: str, args: list[str], root: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
     cmd = [sys.executable, script, f"hydra.searchpath=[file://{TINY_CONF}]", "dataset=tiny", f"paths.root={root}",
            f"tracking.uri=sqlite:///{root}/mlflow.db", f"hydra.run.dir={root}/outputs", *args]
     return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
 
 
-def train(root: Path, env_extra: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-    return run("train.py", ["experiment=tiny_two_stage", "size=smoke", "trainer.enable_progress_bar=false"], root, env_extra)
+def train(root: Path) -> subprocess.CompletedProcess:
+    return run("train.py", ["experiment=tiny_two_stage", "size=smoke", "trainer.enable_progress_bar=false"], root)
 
 
 @pytest.fixture(scope="module")
@@ -82,25 +82,6 @@ def test_rmse_matches_sklearn_on_saved_predictions(trained):
         assert client.get_metric_history(run.info.run_id, "encoder-train_loss")
 
 
-def test_interrupted_second_stage_resumes_with_the_first_loaded(tmp_path, trained):
-    crashed = train(tmp_path, {"TINY_CRASH_STAGE": "ridge"})
-    assert crashed.returncode != 0 and "simulated crash in stage 'ridge'" in crashed.stderr
-    encoder = tmp_path / "checkpoints/tiny_two_stage/fold0/encoder/best.ckpt"
-    assert encoder.exists() and not (tmp_path / "checkpoints/tiny_two_stage/fold0/ridge/best.joblib").exists()
-    mtime = encoder.stat().st_mtime_ns
-    resumed = train(tmp_path)
-    assert resumed.returncode == 0, resumed.stderr[-4000:]
-    log = resumed.stdout + resumed.stderr
-    assert "(resumed)" in log and "stage already fitted" in log
-    assert encoder.stat().st_mtime_ns == mtime  # loaded, not refitted
-    # and the result equals an uninterrupted run's
-    fresh, proc = trained
-    assert proc.returncode == 0
-    a = json.loads((tmp_path / "reports/metrics/tiny_two_stage.json").read_text())
-    b = json.loads((fresh / "reports/metrics/tiny_two_stage.json").read_text())
-    assert a == b
-
-
 def test_sweep_objective_is_the_validation_value(trained):
     """What train.py returns to a sweeper is the validation RMSE (from the fold's validation
     recordings, recomputed here by scikit-learn from the saved validation predictions), not the
@@ -136,29 +117,6 @@ def test_sweep_objective_is_the_validation_value(trained):
         mp.setenv("HYDRA_FULL_ERROR", "1")
         with pytest.raises(ValueError, match="test metric.*optimize_metric=val/rmse_ridge.mean"):
             train.main.__wrapped__(bad)
-
-
-def test_a_fold_the_family_cannot_run_is_skipped_and_recorded(tmp_path):
-    """Family.skip_reason: the fold is recorded as skipped (run tag, skipped.txt), the others run."""
-    proc = train(tmp_path, {"TINY_SKIP_FOLD": "fold1"})
-    assert proc.returncode == 0, proc.stderr[-4000:]
-    assert "fold fold1 skipped" in proc.stdout + proc.stderr
-    assert "use tiny.input=false" in (tmp_path / "reports/tiny_two_stage/fold1/skipped.txt").read_text()
-    assert not (tmp_path / "checkpoints/tiny_two_stage/fold1").exists()
-    from mlflow.tracking import MlflowClient
-
-    client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
-    exp = client.get_experiment_by_name("surgforce-tiny")
-    runs = {r.data.tags["surgforce.fold"]: r for r in client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'fold'")}
-    assert "needs an input" in runs["fold1"].data.tags["surgforce.skipped"] and runs["fold1"].info.status == "FINISHED"
-    assert "rmse_ridge" not in runs["fold1"].data.metrics and "rmse_ridge" in runs["fold0"].data.metrics
-    folds = pd.read_csv(tmp_path / "reports/tiny_two_stage/folds_table.csv")
-    assert folds.loc[folds["fold"] == "fold1", "rmse_ridge"].isna().all()
-    # run again once the fold can run: it runs and its stale skip record is gone (the tables read it)
-    again = train(tmp_path)
-    assert again.returncode == 0, again.stderr[-4000:]
-    assert not (tmp_path / "reports/tiny_two_stage/fold1/skipped.txt").exists()
-    assert (tmp_path / "checkpoints/tiny_two_stage/fold1/ridge/best.joblib").exists()
 
 
 def test_the_family_outside_the_repository_trains_evaluates_exports_and_benchmarks(tmp_path):
@@ -204,20 +162,20 @@ def test_the_tidy_results_table_is_what_mlflow_holds(trained):
     from mlflow.tracking import MlflowClient
     from omegaconf import OmegaConf
 
-    from pipelines.tracking import fold_metrics, results_table
+    from pipelines.tracking import experiment_metrics, fold_metrics, fold_runs, results_table
 
     cfg = OmegaConf.create({"tracking": {"uri": f"sqlite:///{tmp_path}/mlflow.db", "experiment": "surgforce-tiny"},
                             "tables": {"experiments": ["tiny_two_stage"]}, "size": "smoke"})
     tidy = results_table(cfg)
-    assert list(tidy.columns) == ["experiment", "fold", "metric", "value", "run_id", "parent_run_id", "size", "artifact_uri"]
+    assert list(tidy.columns) == ["experiment", "fold", "metric", "value", "run_id", "parent_run_id", "size", "artifact_uri", "skipped"]
     client = MlflowClient(cfg.tracking.uri)
     exp = client.get_experiment_by_name("surgforce-tiny")
     (parent,) = set(tidy["parent_run_id"])   # the latest completed run of the experiment (a resumed run may add another)
     folds = client.search_runs([exp.experiment_id], f"tags.`surgforce.kind` = 'fold' and tags.`mlflow.parentRunId` = '{parent}'",
                                order_by=["attributes.start_time ASC"])
     folds = [r for r in folds if r.data.tags.get("surgforce.complete") == "1"]
-    assert tidy["fold"].drop_duplicates().tolist() == [r.data.tags["surgforce.fold"] for r in folds]
-    assert len(tidy) == sum(len(r.data.metrics) for r in folds)
+    assert tidy["fold"].dropna().drop_duplicates().tolist() == [r.data.tags["surgforce.fold"] for r in folds]
+    assert len(tidy) == sum(len(r.data.metrics) for r in folds) + len(client.get_run(parent).data.metrics)
     for run in folds:
         mine = tidy[tidy["run_id"] == run.info.run_id]
         assert dict(zip(mine["metric"], mine["value"], strict=True)) == pytest.approx(run.data.metrics)
@@ -228,3 +186,7 @@ def test_the_tidy_results_table_is_what_mlflow_holds(trained):
     for (_, metrics), run in zip(per_fold, folds, strict=True):
         assert metrics == pytest.approx(run.data.metrics)
     assert fold_metrics(tidy, "no_such_experiment") == []
+    # the experiment's own metrics: the parent run's (the aggregates over folds)
+    assert experiment_metrics(tidy, "tiny_two_stage") == pytest.approx(client.get_run(parent).data.metrics)
+    assert fold_runs(tidy, "tiny_two_stage")["run_id"].tolist() == [r.info.run_id for r in folds]
+    assert fold_runs(tidy, "tiny_two_stage")["skipped"].isna().all()

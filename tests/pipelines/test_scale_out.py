@@ -60,7 +60,9 @@ def test_sweep_jobs_of_one_experiment_keep_their_own_files_and_runs(tmp_path):
 
 
 def test_ddp_gloo_two_cpu_processes(tmp_path):
-    run(["experiment=scleral_lstm_h500", "trainer=ddp_cpu", "trainer.max_epochs=1", f"hydra.run.dir={tmp_path}/out"], tmp_path)
+    # 20 batches of an epoch (of some 3400): both processes train and validate; the run's metrics follow
+    run(["experiment=scleral_lstm_h500", "trainer=ddp_cpu", "trainer.max_epochs=1", "+trainer.limit_train_batches=20",
+         f"hydra.run.dir={tmp_path}/out"], tmp_path)
     (run_,) = parents(f"sqlite:///{tmp_path}/mlflow.db")
     assert "beta.mean" in run_.data.metrics
     assert (tmp_path / "checkpoints/scleral_lstm_h500/holdout/best.ckpt").exists()

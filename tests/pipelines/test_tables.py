@@ -75,12 +75,18 @@ def test_a_split_experiments_parts_join_fold_by_fold():
 
     from omegaconf import OmegaConf
 
-    from pipelines.tracking import ExperimentRuns, joined_experiments, joined_fold_results
+    from pipelines.tracking import ExperimentRuns, joined_experiments, joined_fold_metrics, results_table
+
+    def run(name, tags, metrics):
+        return SimpleNamespace(data=SimpleNamespace(tags=tags, metrics=dict(metrics)),
+                               info=SimpleNamespace(run_name=name, run_id=f"id-{name}", artifact_uri=f"file:///a/{name}"))
 
     def exp(name, folds):
-        runs = [SimpleNamespace(data=SimpleNamespace(tags={"surgforce.fold": f}, metrics=dict(m)), info=SimpleNamespace(run_name=f))
-                for f, m in folds.items()]
-        return ExperimentRuns(name, None, runs)
+        return ExperimentRuns(name, run(name, {}, {"rmse.mean": 1.0}), [run(f"{name}-{f}", {"surgforce.fold": f}, m) for f, m in folds.items()])
+
+    def joined_of(*experiments):
+        tidy = results_table(None, list(experiments))
+        return joined_fold_metrics(tidy, experiments[0].name, [e.name for e in experiments[1:]])
 
     host = exp("t1", {"holdout": {"rmse_proposed": 0.5, "epoch": 3, "n_frames": 10, "convergence.n_still_improving": 1}})
     part = exp("c3", {"holdout": {"rmse_comparison3": 0.7, "epoch": 9, "n_frames": 10, "convergence.n_still_improving": 1}})
@@ -88,11 +94,37 @@ def test_a_split_experiments_parts_join_fold_by_fold():
     pairs = joined_experiments(cfg, [host, part])
     assert [(h.name, [g.name for g in gs]) for h, gs in pairs] == [("t1", ["c3"])]
     joined = {"rmse_proposed": 0.5, "epoch": 3, "n_frames": 10, "convergence.n_still_improving": 2, "rmse_comparison3": 0.7}
-    assert joined_fold_results(host, [part]) == [("holdout", joined)]
+    assert joined_of(host, part) == [("holdout", joined)]
     assert [(h.name, gs) for h, gs in joined_experiments(cfg, [host])] == [("t1", [])]
     with pytest.raises(ValueError, match="both report"):
-        joined_fold_results(host, [exp("c3", {"holdout": {"rmse_proposed": 0.1}})])
+        joined_of(host, exp("c3", {"holdout": {"rmse_proposed": 0.1}}))
     with pytest.raises(ValueError, match="both report"):
-        joined_fold_results(host, [exp("c3", {"holdout": {"n_frames": 12}})])
+        joined_of(host, exp("c3", {"holdout": {"n_frames": 12}}))
     with pytest.raises(ValueError, match="no completed fold"):
-        joined_fold_results(host, [exp("c3", {"other": {"rmse_comparison3": 0.1}})])
+        joined_of(host, exp("c3", {"other": {"rmse_comparison3": 0.1}}))
+
+
+def test_the_tidy_table_keeps_a_skipped_fold_and_the_experiments_own_metrics():
+    """A fold the fold loop skipped (no metrics, its reason tagged) is one row of the tidy table, so
+    every fold of the protocol is listed; the parent run's metrics are the rows with fold None."""
+    from types import SimpleNamespace
+
+    from pipelines.tracking import experiment_metrics, fold_metrics, fold_runs, results_table
+    from pipelines.tracking.queries import ExperimentRuns
+
+    def run(name, tags, metrics):
+        return SimpleNamespace(data=SimpleNamespace(tags=tags, metrics=metrics),
+                               info=SimpleNamespace(run_name=name, run_id=f"id-{name}", artifact_uri=f"file:///a/{name}"))
+
+    parent = run("e", {"surgforce.size": "smoke"}, {"rmse.mean": 0.4, "rmse.sd": 0.1})
+    folds = [run("f0", {"surgforce.fold": "tissue_a"}, {"rmse": 0.3, "r2": 0.9}),
+             run("f1", {"surgforce.fold": "tissue_b", "surgforce.skipped": "one recording"}, {}),
+             run("f2", {"surgforce.fold": "tissue_c"}, {"rmse": 0.5})]
+    tidy = results_table(None, [ExperimentRuns("e", parent, folds)])
+    assert len(tidy) == 2 + 1 + 1 + 2
+    assert fold_metrics(tidy, "e") == [("tissue_a", {"r2": 0.9, "rmse": 0.3}), ("tissue_b", {}), ("tissue_c", {"rmse": 0.5})]
+    assert experiment_metrics(tidy, "e") == {"rmse.mean": 0.4, "rmse.sd": 0.1}
+    runs = fold_runs(tidy, "e")
+    assert runs["fold"].tolist() == ["tissue_a", "tissue_b", "tissue_c"] and runs["run_id"].tolist() == ["id-f0", "id-f1", "id-f2"]
+    assert runs["skipped"].tolist()[1] == "one recording" and runs["skipped"].drop(1).isna().all()
+    assert set(tidy["size"]) == {"smoke"} and set(tidy.loc[tidy["fold"].isna(), "run_id"]) == {"id-e"}

@@ -66,6 +66,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     """RMSE of both stages per experiment (mean ± SD over folds), from the tidy results table
     (``pipelines.tracking.results_table``: experiment x fold x metric of the completed runs)."""
     tidy = results_table(cfg)
+    tidy = tidy[tidy["fold"].notna()]   # the folds' rows (the experiments' own aggregates have fold None)
     rows = []
     for name, runs in tidy.groupby("experiment", sort=True):
         row = {"experiment": name, "folds": runs["fold"].nunique()}

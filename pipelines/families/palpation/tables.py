@@ -18,10 +18,9 @@ import pandas as pd
 from core.errors import UnknownNameError
 from datasets.palpation.scene import TASKS
 from datasets.palpation.tissue import TISSUES
-from pipelines.fold_loop import SKIPPED_TAG  # tag (reason) of a fold run the fold loop skipped; locally <fold>/skipped.txt
 from pipelines.statistics import best_row, mark, paired_margin, paired_vs_reference, rm_anova
 from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs, named_experiment, write_provenance
+from pipelines.tracking import completed_experiment_runs, fold_metrics, fold_runs, named_experiment, results_table, write_provenance
 
 log = logging.getLogger(__name__)
 
@@ -429,23 +428,24 @@ def palpation_tables_from_runs(cfg) -> list[Path]:
     cfg, only = named_experiment(cfg)
     out = Path(cfg.paths.report_dir)
     tracker, experiments = completed_experiment_runs(cfg)
+    tidy = results_table(cfg, experiments)
     paths: list[Path] = [write_provenance(experiments, out)]
     for exp in experiments:
         name = exp.name
         runs = []
-        for c in exp.folds:
-            fold_name = c.data.tags.get("surgforce.fold", c.info.run_name)
+        metrics = dict(fold_metrics(tidy, name))
+        for fold_name, run_id, skipped in fold_runs(tidy, name)[["fold", "run_id", "skipped"]].itertuples(index=False):
             variant, _, fold = fold_name.rpartition("/")
-            rec = None
-            if c.data.tags.get(SKIPPED_TAG):
-                runs.append(FoldRun(variant, fold, {}, None, c.data.tags[SKIPPED_TAG]))
+            if isinstance(skipped, str) and skipped:   # the fold loop's reason (locally <fold>/skipped.txt)
+                runs.append(FoldRun(variant, fold, {}, None, skipped))
                 continue
-            if any(a.path == "recording_metrics.csv" for a in tracker.client.list_artifacts(c.info.run_id)):
+            rec = None
+            if any(a.path == "recording_metrics.csv" for a in tracker.client.list_artifacts(run_id)):
                 with tempfile.TemporaryDirectory() as tmp:  # a failing download is an error, not a missing file
-                    rec = pd.read_csv(tracker.client.download_artifacts(c.info.run_id, "recording_metrics.csv", tmp))
+                    rec = pd.read_csv(tracker.client.download_artifacts(run_id, "recording_metrics.csv", tmp))
             else:
-                log.warning("run %s (%s) has no recording_metrics.csv: Table IV rows by recording leave it out", c.info.run_id, fold_name)
-            runs.append(FoldRun(variant, fold, dict(c.data.metrics), rec))
+                log.warning("run %s (%s) has no recording_metrics.csv: Table IV rows by recording leave it out", run_id, fold_name)
+            runs.append(FoldRun(variant, fold, metrics[fold_name], rec))
         written = write_experiment_tables(name, runs, out if only else out / name, TableSettings.from_config(run_config(tracker, exp.parent)))
         if not written:
             log.warning("experiment %s has no completed folds: no table", name)

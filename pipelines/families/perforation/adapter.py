@@ -223,16 +223,16 @@ class PerforationFamily(Family):
         force-ratio rule of ``model.rule``), built as it is, or a LightningModule, given what the
         fold's data decides (its feature columns, task and front end)."""
         m = cfg.model
-        if m.get("module") is not None:
-            if not issubclass(get_class(m.module._target_), L.LightningModule):
-                return instantiate(m.module)   # it fits on the fold's datamodule
-            cols = model_columns(m)
-            module = instantiate(m.module, n_features=len(cols), columns=cols, n_classes=3, task=dm.spec.as_dict(), front_end=dm.front_end.as_dict())
-            if dm.mean is not None:
-                module.set_normalizer(dm.mean[cols], dm.std[cols])
-            return module
-        raise UnknownNameError(f"model '{m.name}' of the perforation family has no 'module' (a FoldEstimator or a LightningModule "
-                               "_target_, conf/model/perforation/)")
+        if m.get("module") is None:
+            raise UnknownNameError(f"model '{m.name}' of the perforation family has no 'module' (a FoldEstimator or a LightningModule "
+                                   "_target_, conf/model/perforation/)")
+        if not issubclass(get_class(m.module._target_), L.LightningModule):
+            return instantiate(m.module)   # it fits on the fold's datamodule
+        cols = model_columns(m)
+        module = instantiate(m.module, n_features=len(cols), columns=cols, n_classes=3, task=dm.spec.as_dict(), front_end=dm.front_end.as_dict())
+        if dm.mean is not None:
+            module.set_normalizer(dm.mean[cols], dm.std[cols])
+        return module
 
     def evaluate(self, cfg: DictConfig, dm: PerforationDataModule, preds: list, out_dir: Path) -> FoldEvaluation:
         """Per-level metrics on the test recordings with a perforation, false alarms (``false_alarm.*``,

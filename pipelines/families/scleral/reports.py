@@ -23,7 +23,18 @@ from pipelines.families.scleral.plots import plot_operating_curves
 from pipelines.families.scleral.replay import CONDITIONS, replay_study
 from pipelines.statistics import best_row, paired_margin, wilson_interval
 from pipelines.tables import convergence_note, mean_sd, write_table
-from pipelines.tracking import FOLD_TAG, ExperimentRuns, completed_experiment_runs, latest_parent_runs, named_experiment, provenance_note, write_provenance
+from pipelines.tracking import (
+    ExperimentRuns,
+    completed_experiment_runs,
+    experiment_metrics,
+    fold_metrics,
+    fold_runs,
+    latest_parent_runs,
+    named_experiment,
+    provenance_note,
+    results_table,
+    write_provenance,
+)
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +54,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
     ``name=<experiment>`` names (any name; its tables in its report folder, no replay tables)."""
     cfg, only = named_experiment(cfg)   # name=<experiment>: that one experiment, whatever its name
     tracker, experiments = completed_experiment_runs(cfg)
+    tidy = results_table(cfg, experiments)
     baselines = set(cfg.dataset.get("report_baselines") or [])
     oracles = frozenset(str(e) for e in (cfg.dataset.get("oracle_experiments") or []))
     op_cfg = cfg.dataset.operating_point
@@ -62,13 +74,14 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
         store_ids = set(store.manifest["recording_id"].astype(str))
     rows, ops = [], {}
     for exp in experiments:
-        run = exp.parent
-        m = run.data.metrics
+        run = exp.parent   # its tags and parameters label the row; the numbers come from the tidy table
+        m = experiment_metrics(tidy, exp.name)
+        fold_names = [str(f) for f in fold_runs(tidy, exp.name)["fold"]]
         params = run.data.params
         model = run.data.tags.get("surgforce.model", "?")
         row = {"experiment": exp.name, "model": model, "baseline": model in baselines,
                "horizon_ms": params.get("dataset.label.horizon_ms", "?"), "protocol": run.data.tags.get("surgforce.protocol", "?"),
-               "folds": len(exp.folds), "_f1": m.get("f1.mean", float("nan"))}
+               "folds": len(fold_names), "_f1": m.get("f1.mean", float("nan"))}
         for key, digits in COMPARISON_METRICS:
             row[key] = mean_sd(m.get(f"{key}.mean", float("nan")), m.get(f"{key}.sd"), digits)
         tuned = {k[len("tuned."):-len(".mean")]: v for k, v in m.items() if k.startswith("tuned.") and k.endswith(".mean")}
@@ -76,7 +89,6 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
             tuned["cut"] = m["decision.cut.mean"]
         row["tuned"] = ", ".join(f"{k}={v:.4g}" for k, v in sorted(tuned.items())) or "-"
         rows.append(row)
-        fold_names = [str(f.data.tags.get(FOLD_TAG)) for f in exp.folds]
         if store is None:
             continue
         folds = load_fold_predictions(Path(cfg.paths.root) / "reports" / exp.name, fold_names, store_ids) if fold_names else []
@@ -98,16 +110,15 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
                          "(level, noise, fit span) chosen on each fold's validation recordings. ** best F1 of its horizon / protocol group. "
                          "Networks' probability cut (tuned: cut) chosen on the same validation recordings by the same F1 search. "
                          "Margin: F1 of the model minus the strongest baseline of its group, paired over test users. " + " ".join(notes)
-                         + " " + convergence_note({e.name: dict(e.parent.data.metrics) for e in experiments}) + " " + provenance_note(experiments, out))
+                         + " " + convergence_note({e.name: experiment_metrics(tidy, e.name) for e in experiments}) + " " + provenance_note(experiments, out))
     if ops:
         write_operating_tables(df, ops, target, out, cfg, oracles)
     replays = latest_parent_runs(tracker, None, kind="replay", size=str(cfg.size)) if only is None else {}
     replay_runs: list[ExperimentRuns] = []
     if replays:
         run = sorted(replays.values(), key=lambda r: r.info.start_time)[-1]
-        children = tracker.child_runs(run.info.run_id)
-        by_cond = {c.data.tags.get("surgforce.fold"): c.data.metrics for c in children}
-        replay_runs = [ExperimentRuns(str(run.data.tags.get("surgforce.experiment", "replay")), run, list(children))]
+        replay_runs = [ExperimentRuns(str(run.data.tags.get("surgforce.experiment", "replay")), run, list(tracker.child_runs(run.info.run_id)))]
+        by_cond = dict(fold_metrics(results_table(cfg, replay_runs), replay_runs[0].name))   # condition -> its metrics
         users = sorted({k.split(".", 1)[1] for m in by_cond.values() for k in m if k.startswith("alpha.")})
         t1 = pd.DataFrame([{"user": u, **{c: round(100 * by_cond[c][f"alpha.{u}"], 2) for c in CONDITIONS if c in by_cond}} for u in users])
         source = f"from the replay run ({provenance_note(replay_runs, out)})"

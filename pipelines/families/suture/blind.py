@@ -12,18 +12,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from core.errors import MissingRunError
 from pipelines.families.suture.metrics import LABELS
 from pipelines.families.suture.tables import pooled
 from pipelines.tables import write_table
-from pipelines.tracking import Tracker, completed_children, latest_parent_runs, tracker_from_config
+from pipelines.tracking import ExperimentRuns, completed_children, fold_metrics, latest_parent_runs, results_table, tracker_from_config
 
 log = logging.getLogger(__name__)
 
 DEFAULT_PAIR = {"original": "suture_table1", "blind": "suture_table1_blind"}
-
-
-def _folds(tracker: Tracker, parent) -> list[dict[str, float]]:
-    return [dict(c.data.metrics) for c in completed_children(tracker, parent.info.run_id)]
 
 
 def blind_table(original: list[dict[str, float]], blind: list[dict[str, float]]) -> pd.DataFrame:
@@ -51,9 +48,11 @@ def suture_blind_report(cfg) -> list[Path]:
     parents = latest_parent_runs(tracker, [pair["original"], pair["blind"]])
     missing = [n for n in (pair["original"], pair["blind"]) if n not in parents]
     if missing:
-        raise RuntimeError(f"no completed run of {missing} in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; "
+        raise MissingRunError(f"no completed run of {missing} in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; "
                            f"run python train.py experiment=<name> for each first")
-    original, blind = _folds(tracker, parents[pair["original"]]), _folds(tracker, parents[pair["blind"]])
+    names = list(dict.fromkeys((pair["original"], pair["blind"])))
+    tidy = results_table(cfg, [ExperimentRuns(n, parents[n], completed_children(tracker, parents[n].info.run_id)) for n in names])
+    original, blind = ([m for _, m in fold_metrics(tidy, pair[k])] for k in ("original", "blind"))
     df = blind_table(original, blind)
     same_val = bool(len(df)) and np.allclose(df["val RMSE original (N)"], df["val RMSE blind run (N)"], equal_nan=True)
     note = (f"{pair['blind']}: the test sequences drawn afresh (dataset.simulate.test_seed), everything else as {pair['original']}; "

@@ -25,11 +25,12 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
+from core.errors import ConfigError
 from pipelines.families.suture.metrics import BASELINES, LABELS, pooled_rmse
 from pipelines.families.suture.plots import plot_error_vs_view
 from pipelines.statistics import best_row, paired_margin
 from pipelines.tables import convergence_note, fold_convergence, mean_sd, write_table
-from pipelines.tracking import completed_experiment_runs, joined_experiments, joined_fold_results, named_experiment, write_provenance
+from pipelines.tracking import completed_experiment_runs, joined_experiments, joined_fold_metrics, named_experiment, results_table, write_provenance
 
 log = logging.getLogger(__name__)
 
@@ -211,15 +212,16 @@ def suture_tables_from_runs(cfg) -> list[Path]:
     listed = cfg.tables.get("experiments")
     if listed is not None and parts:   # the parts of a split experiment are read with it
         cfg = OmegaConf.merge(cfg, {"tables": {"experiments": list(dict.fromkeys([*listed, *parts]))}})
-    tracker, experiments = completed_experiment_runs(cfg)
+    _, experiments = completed_experiment_runs(cfg)
+    tidy = results_table(cfg, experiments)
     out = Path(cfg.paths.report_dir)
     paths: list[Path] = [write_provenance(experiments, out)]
     for exp, guests in joined_experiments(cfg, experiments):
-        results = joined_fold_results(exp, guests)
+        results = joined_fold_metrics(tidy, exp.name, [g.name for g in guests])
         written = write_experiment_tables(exp.name, results, out if named else out / exp.name, list(cfg.dataset.get("table_views", [90, 65, 55, 30])))
         if not written:
             if named:
-                raise RuntimeError(f"experiment '{named}' (run {exp.parent.info.run_id}) has no suture method metrics: not a suture experiment?")
+                raise ConfigError(f"experiment '{named}' (run {exp.parent.info.run_id}) has no suture method metrics: not a suture experiment?")
             log.warning("experiment %s has no suture method metrics: no table", exp.name)
         paths += written
     log.info("suture tables written to %s", out)

@@ -265,16 +265,18 @@ def test_evaluate_fold_metrics_match_sklearn_on_saved_predictions(store, tmp_pat
 
 
 @pytest.mark.slow
-def test_smoke_chain_trains_runs_the_navigation_study_and_writes_the_tables(tmp_path):
+def test_smoke_chain_trains_runs_the_navigation_study_and_writes_the_tables(tmp_path, caplog):
     """simulate -> train.py (four training data, two stages + the threshold) -> evaluate.py
     mode=navigation -> mode=tables at size=smoke, all under tmp_path; the study's summary is
-    recomputed from its saved episodes."""
+    recomputed from its saved episodes. The command lines first; the later evaluations (tables, a
+    refused navigation, the case-data study's) run evaluate.py's body in this process."""
     import json
+    import logging
     import os
     import subprocess
     import sys
 
-    from tests.conftest import ROOT
+    from tests.conftest import ROOT, evaluate_in_process
 
     common = [f"paths.root={tmp_path}", f"tracking.uri=sqlite:///{tmp_path}/mlflow.db", f"tracking.artifact_location={tmp_path}/mlartifacts",
               f"hydra.run.dir={tmp_path}/outputs", "size=smoke"]
@@ -283,6 +285,9 @@ def test_smoke_chain_trains_runs_the_navigation_study_and_writes_the_tables(tmp_
     def run(*args: str, base: list[str] = common) -> None:
         proc = subprocess.run([sys.executable, *args, *base], cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
         assert proc.returncode == 0, proc.stderr[-4000:]
+
+    def evaluate(*args: str, base: list[str] = common) -> None:
+        evaluate_in_process([*args, *base])
 
     run("train.py", "experiment=endovascular_table1", "trainer.max_epochs=1", "trainer.enable_progress_bar=false")
     for folder in [tmp_path / "checkpoints/endovascular_table1/multi/holdout"]:
@@ -309,20 +314,20 @@ def test_smoke_chain_trains_runs_the_navigation_study_and_writes_the_tables(tmp_
         assert summary[f"n_episodes.{key}"] == len(rows)
     assert (out / "table1.md").exists() and (out / "case3.md").exists() and (out / "recoveries.md").exists()
     assert (out / "fig9_trajectories.png").exists() and (out / "fig10_force.png").exists() and (out / "case3_operating_times.png").exists()
-    run("evaluate.py", "dataset=endovascular", "mode=tables")
+    evaluate("dataset=endovascular", "mode=tables")
     assert (tmp_path / "reports/endovascular_tables/endovascular_table1/offline_accuracy.md").exists()
     assert (tmp_path / "reports/endovascular_tables/navigation/table1.md").exists()
     # networks that trained on the test phantoms are refused: the holdout fold holds out phantom index 0, not 1
-    proc = subprocess.run([sys.executable, "evaluate.py", "dataset=endovascular", "mode=navigation", "progress=false", "navigation.test_index=1",
-                           *common], cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
-    assert proc.returncode != 0 and "trained on the test phantoms" in proc.stderr + proc.stdout
+    with caplog.at_level(logging.ERROR), pytest.raises(SystemExit) as refused:
+        evaluate("dataset=endovascular", "mode=navigation", "progress=false", "navigation.test_index=1")
+    assert refused.value.code == 1 and "trained on the test phantoms" in caplog.text
     # the case-data study (studies/dvc.yaml): each case group's own networks beside multi-data, in the same closed loop
     study = [f"paths.root={tmp_path}/study", f"paths.data_dir={tmp_path}/data", *common[1:]]
     run("train.py", "experiment=endovascular_case_data", "trainer.max_epochs=1", "trainer.enable_progress_bar=false", base=study)
     for variant in ("case_I", "case_II", "multi"):
         assert (tmp_path / "study/checkpoints/endovascular_case_data" / variant / "holdout/action/best.ckpt").exists()
-    run("evaluate.py", "dataset=endovascular", "mode=navigation", "progress=false", "name=case_data_navigation",
-        "navigation.experiment=endovascular_case_data", "navigation.conditions=[cnn_case,cnn_multi,cnn_multi_threshold]", base=study)
+    evaluate("dataset=endovascular", "mode=navigation", "progress=false", "name=case_data_navigation",
+             "navigation.experiment=endovascular_case_data", "navigation.conditions=[cnn_case,cnn_multi,cnn_multi_threshold]", base=study)
     case_episodes = pd.read_csv(tmp_path / "study/reports/case_data_navigation/episodes.csv")
     assert set(case_episodes.condition) == {"cnn_case", "cnn_multi", "cnn_multi_threshold"}
     assert "Case I data" in (tmp_path / "study/reports/case_data_navigation/table1.md").read_text()

@@ -10,8 +10,8 @@ from mlflow.tracking import MlflowClient
 
 import pipelines.fold_loop as fold_loop
 from models.perforation.risk_svm import RiskSVM
-from tests.conftest import compose_cfg, tmp_overrides
-from tests.pipelines.test_end_to_end import run_cli
+from tests.conftest import compose_cfg, evaluate_in_process, tmp_overrides
+from tests.pipelines.test_end_to_end import in_tmp, run_cli
 
 pytestmark = pytest.mark.slow
 
@@ -42,8 +42,9 @@ def test_perforation_train_and_evaluate_cli(tmp_path):
     assert sorted(r for f in folds for r in f["test"]) == sorted({r for f in folds for r in f["train"] + f["test"]})
 
     # the GRU is a study (studies/dvc.yaml), not in dataset.report_experiments: name the experiments as that stage does
-    run_cli("evaluate.py", ["dataset=perforation", "mode=tables", "size=smoke",
-                            "tables.experiments=[perforation_table1,perforation_online,perforation_gru,perforation_force_ratio]"], tmp_path)
+    # (evaluate.py's body in this process; its command line runs the exploration study below)
+    evaluate_in_process(["dataset=perforation", "mode=tables", "size=smoke",
+                         "tables.experiments=[perforation_table1,perforation_online,perforation_gru,perforation_force_ratio]", *in_tmp(tmp_path)])
     rep = tmp_path / "reports/perforation_tables"
     table1 = (rep / "perforation_table1/table1_cross_validation.md").read_text()
     assert "Ave." in table1 and "Risk level 2" in table1

@@ -6,15 +6,13 @@ evaluate.py regenerates the tables from mlflow; a rerun resumes from the stages'
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
+import logging
 
 import pytest
 from mlflow.tracking import MlflowClient
 
-from tests.conftest import ROOT
-from tests.pipelines.test_end_to_end import run_cli
+from tests.conftest import evaluate_in_process
+from tests.pipelines.test_end_to_end import in_tmp, run_cli
 
 pytestmark = pytest.mark.slow
 
@@ -23,7 +21,7 @@ FAST = ["size=smoke", "trainer.max_epochs=1", "trainer.enable_progress_bar=false
         "model.encoder_imagenet.input_hw=[64,64]"]   # Lite0 (stride 32) on 2 x 2 cells: that the stages run, not how well
 
 
-def test_suture_table1_through_mlflow(tmp_path):
+def test_suture_table1_through_mlflow(tmp_path, caplog):
     # suture_table2_imagenet: suture_table1 (make repro) plus the two ImageNet Lite0 stages (studies pipeline)
     run_cli("train.py", ["experiment=suture_table2_imagenet", "name=suture_table1", *FAST], tmp_path)
     client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
@@ -74,9 +72,9 @@ def test_suture_table1_through_mlflow(tmp_path):
 
     # the tables of any completed suture experiment, by name, into its own report folder
     (report / "table2_methods_views.md").unlink()
-    run_cli("evaluate.py", ["dataset=suture", "mode=tables", "size=smoke", "name=suture_table1"], tmp_path)
+    # (evaluate.py's body in this process: its command line ran above)
+    evaluate_in_process(["dataset=suture", "mode=tables", "size=smoke", "name=suture_table1", *in_tmp(tmp_path)])
     assert (report / "table2_methods_views.md").read_text() == t2
-    proc = subprocess.run([sys.executable, "evaluate.py", "dataset=suture", "mode=tables", "name=suture_nothing", f"paths.root={tmp_path}",
-                           f"tracking.uri=sqlite:///{tmp_path}/mlflow.db", f"hydra.run.dir={tmp_path}/outputs"],
-                          cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True, text=True, timeout=300)
-    assert proc.returncode != 0 and "suture_nothing" in proc.stderr + proc.stdout
+    with caplog.at_level(logging.ERROR), pytest.raises(SystemExit) as refused:
+        evaluate_in_process(["dataset=suture", "mode=tables", "name=suture_nothing", *in_tmp(tmp_path)])
+    assert refused.value.code == 1 and "suture_nothing" in caplog.text
