@@ -49,7 +49,7 @@ def suture_blind_report(cfg) -> list[Path]:
     missing = [n for n in (pair["original"], pair["blind"]) if n not in parents]
     if missing:
         raise MissingRunError(f"no completed run of {missing} in mlflow experiment '{cfg.tracking.experiment}' at {cfg.tracking.uri}; "
-                           f"run python train.py experiment=<name> for each first")
+                              f"run python train.py experiment=<name> for each first")
     names = list(dict.fromkeys((pair["original"], pair["blind"])))
     tidy = results_table(cfg, [ExperimentRuns(n, parents[n], completed_children(tracker, parents[n].info.run_id)) for n in names])
     original, blind = ([m for _, m in fold_metrics(tidy, pair[k])] for k in ("original", "blind"))
