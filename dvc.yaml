@@ -25,9 +25,7 @@ stages:
       - data/scleral_${size}.h5
       - data/scleral_${size}.manifest.csv
 
-  # The networks, two experiments at a time on the 2 cores (each runs torch on one thread, so the
-  # numbers are those of a run alone): the 500 ms LSTM beside the 250 ms LSTM and the RNN in turn. The 5-fold
-  # cross-validation over trials (LSTM and tuned threshold) is in the studies pipeline (studies/dvc.yaml).
+  # The 5-fold cross-validation over trials (LSTM and tuned threshold) is in the studies pipeline (studies/dvc.yaml).
   # The networks and the trivial baselines, two experiments at a time on the 2 cores (torch on one thread each;
   # xargs -P 2: the stage fails when one of them does), the longest first so that neither core idles at the end
   # (the 500 ms LSTM on one core while the others follow on the other). The six estimator baselines (seconds of work
