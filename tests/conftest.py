@@ -52,6 +52,20 @@ def evaluate_in_process(overrides: list[str]) -> None:
         HydraConfig.instance().cfg = None
 
 
+def assert_distributed_batches_keep_their_size(loader, batch_size: int) -> None:
+    """``loader`` as Lightning rebuilds it for rank 0 of a two-process DDP run (its own sampler
+    injection, ``_update_dataloader``): half the items, still in batches of ``batch_size``."""
+    import math
+
+    from lightning.pytorch.utilities.data import _update_dataloader
+    from torch.utils.data import DistributedSampler
+
+    n = len(loader.dataset)
+    shard = _update_dataloader(loader, DistributedSampler(loader.dataset, num_replicas=2, rank=0, shuffle=False))
+    assert len(shard) == math.ceil(math.ceil(n / 2) / batch_size), (len(shard), n, batch_size)
+    assert len(next(iter(shard))["y"]) == min(batch_size, math.ceil(n / 2))
+
+
 def tmp_overrides(tmp: Path) -> list[str]:
     return [f"paths.root={tmp}", f"tracking.uri=sqlite:///{tmp}/mlflow.db"]
 

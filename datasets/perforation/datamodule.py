@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, replace
 
 import lightning as L
 import numpy as np
-from torch.utils.data import BatchSampler, DataLoader, RandomSampler, SequentialSampler
+from torch.utils.data import DataLoader, RandomSampler, SequentialSampler
 
 from core.errors import ConfigError, DataValidationError
 from datasets.normalization import fit_standardizer
@@ -210,7 +210,8 @@ class PerforationDataModule(L.LightningDataModule):
 
     def _dl(self, ds: WindowSet, train: bool) -> DataLoader:
         sampler = RandomSampler(ds) if train else SequentialSampler(ds)
-        return DataLoader(ds, batch_sampler=BatchSampler(sampler, self.batch_size if train else self.eval_batch_size, drop_last=False),
+        # batch_size + sampler (not a batch_sampler): under DDP Lightning swaps in a distributed sampler and keeps the batch size
+        return DataLoader(ds, batch_size=self.batch_size if train else self.eval_batch_size, sampler=sampler,
                           collate_fn=identity_collate, num_workers=self.num_workers, persistent_workers=self.num_workers > 0)
 
     def train_dataloader(self) -> DataLoader:

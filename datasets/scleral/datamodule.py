@@ -13,7 +13,7 @@ from typing import Any
 
 import lightning as L
 import numpy as np
-from torch.utils.data import BatchSampler, DataLoader, RandomSampler, SequentialSampler
+from torch.utils.data import DataLoader, RandomSampler, SequentialSampler
 
 from core.errors import ConfigError, DataValidationError
 from datasets.normalization import fit_standardizer
@@ -193,8 +193,10 @@ class ScleralWarningDataModule(L.LightningDataModule):
         ds = self.sets[split]
         sampler = RandomSampler(ds) if (train and self.shuffle) else SequentialSampler(ds)
         bs = self.batch_size if train else self.eval_batch_size
+        # batch_size + sampler, not a batch_sampler: under DDP Lightning swaps the sampler for a distributed
+        # one and keeps batch_size (a plain BatchSampler it drops, and every step got one window)
         return DataLoader(
-            ds, batch_sampler=BatchSampler(sampler, bs, drop_last=False),
+            ds, batch_size=bs, sampler=sampler,
             collate_fn=identity_collate, num_workers=self.num_workers, persistent_workers=self.num_workers > 0,
         )
 

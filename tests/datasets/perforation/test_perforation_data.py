@@ -15,6 +15,7 @@ from datasets.perforation.importer import DropDetection, PerforationImportConfig
 from datasets.perforation.labels import pre_perforation, risk_levels
 from datasets.perforation.physics import FilmParams, MembraneFilm
 from datasets.store.reader import open_store
+from tests.conftest import assert_distributed_batches_keep_their_size
 
 
 def test_risk_levels_by_hand():
@@ -192,3 +193,13 @@ def test_datamodule_rejects_a_bad_perforation_index(small_store, tmp_path):
     with pytest.raises(DataValidationError) as err:
         dm.setup()
     assert err.value.field == "perforation_index" and err.value.recording == store.recording_ids[0]
+
+
+def test_the_window_loader_keeps_its_batch_size_under_ddp(small_store):
+    """Lightning's distributed sampler keeps the loader's batches (a ``batch_sampler`` it cannot rebuild: one window a step)."""
+    store = open_store(small_store)
+    ids = store.recording_ids
+    dm = PerforationDataModule(store, ids[:3], [], ids[3:], RiskTaskSpec(train_step=4), FrontEndParams(), batch_size=64)
+    dm.setup()
+    assert len(dm.sets["train"]) > 2 * 64
+    assert_distributed_batches_keep_their_size(dm.train_dataloader(), 64)

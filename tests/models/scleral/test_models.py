@@ -11,6 +11,7 @@ from models.registry import NETS
 from models.scleral.baselines import InstantThresholdNet, KalmanForecastNet
 from models.scleral.streaming import StreamingWarningPredictor
 from models.scleral.warning_module import WarningModule
+from tests.conftest import assert_distributed_batches_keep_their_size
 
 
 def test_registry_lists_valid_names_on_error():
@@ -102,3 +103,17 @@ def test_backbone_spec_feature_width_and_minimum_input():
         assert model(torch.zeros(2, 3, 32, 32)).shape == (2, spec.feature_dim)
     with pytest.raises(ValueError, match="at least 224"):
         build_backbone("vit_b_16", "none", input_size=32)
+
+
+@pytest.mark.parametrize("shuffle", [False, True])
+def test_the_window_loader_keeps_its_batch_size_under_ddp(smoke_store, shuffle):
+    """Lightning's distributed sampler keeps the loader's batches of 500 (it drops a plain
+    ``batch_sampler``: 3400 one-window steps an epoch instead of 14); one process sees the same batches."""
+    store = open_store(smoke_store)
+    spec = WarningTaskSpec(200.0, WindowSpec(20, 5), horizon=100, threshold_mN=160.0, fraction=0.1, train_step=5, eval_step=5)
+    dm = ScleralWarningDataModule(store, store.recording_ids[:3], [], store.recording_ids[3:4], spec, batch_size=500, shuffle=shuffle)
+    dm.setup()
+    assert len(dm.sets["train"]) > 2 * 500
+    assert_distributed_batches_keep_their_size(dm.train_dataloader(), 500)
+    sizes = [len(b["y"]) for b in dm.train_dataloader()]
+    assert sizes[:-1] == [500] * (len(sizes) - 1) and sum(sizes) == len(dm.sets["train"])
