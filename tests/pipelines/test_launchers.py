@@ -135,8 +135,8 @@ def test_torchrun_two_processes_on_loopback_track_one_experiment(tmp_path):
     port = free_port()
     cmd = [str(Path(sys.executable).with_name("torchrun")), "--nnodes=1", "--nproc_per_node=2", "--master_addr=127.0.0.1", f"--master_port={port}",
            "train.py", "trainer=ddp_torchrun", "experiment=scleral_lstm_h500", "size=smoke", "trainer.max_epochs=1",
-           "+trainer.limit_train_batches=20", "trainer.enable_progress_bar=false", f"paths.root={tmp_path}",
-           f"tracking.uri=sqlite:///{tmp_path}/mlflow.db", f"hydra.run.dir={tmp_path}/out"]   # 20 batches of the epoch: enough for two ranks
+           "trainer.enable_progress_bar=false", f"paths.root={tmp_path}", f"tracking.uri=sqlite:///{tmp_path}/mlflow.db",
+           f"hydra.run.dir={tmp_path}/out"]
     # SURGFORCE_VERBOSE=1: Lightning's banner (quieted for users) says how many processes DDP started
     proc = subprocess.run(cmd, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1", SURGFORCE_VERBOSE="1"),
                           capture_output=True, text=True, timeout=600)

@@ -60,9 +60,14 @@ def test_sweep_jobs_of_one_experiment_keep_their_own_files_and_runs(tmp_path):
 
 
 def test_ddp_gloo_two_cpu_processes(tmp_path):
-    # 20 batches of an epoch (of some 3400): both processes train and validate; the run's metrics follow
-    run(["experiment=scleral_lstm_h500", "trainer=ddp_cpu", "trainer.max_epochs=1", "+trainer.limit_train_batches=20",
-         f"hydra.run.dir={tmp_path}/out"], tmp_path)
-    (run_,) = parents(f"sqlite:///{tmp_path}/mlflow.db")
+    """Two processes train the fold together, each on half the windows in batches of 500: the epoch
+    has half the steps of one process's (a loader whose batches DDP dropped took one window a step)."""
+    run(["experiment=scleral_lstm_h500", "trainer=ddp_cpu", "trainer.max_epochs=1", f"hydra.run.dir={tmp_path}/out"], tmp_path)
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    (run_,) = parents(uri)
     assert "beta.mean" in run_.data.metrics
     assert (tmp_path / "checkpoints/scleral_lstm_h500/holdout/best.ckpt").exists()
+    client = MlflowClient(uri)
+    (fold,) = client.search_runs([run_.info.experiment_id], f"tags.`mlflow.parentRunId` = '{run_.info.run_id}'")
+    steps = max(m.step for m in client.get_metric_history(fold.info.run_id, "train_loss")) + 1
+    assert steps < 100, steps   # 7 (one process: 14 steps of 500 windows at the smoke size; one window a step: 3369)
