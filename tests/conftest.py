@@ -26,9 +26,9 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
     torch.set_num_threads(1)
 
 
-def compose_cfg(config_name: str, overrides: list[str]):
+def compose_cfg(config_name: str, overrides: list[str], return_hydra_config: bool = False):
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose(config_name=config_name, overrides=overrides)
+        return compose(config_name=config_name, overrides=overrides, return_hydra_config=return_hydra_config)
 
 
 def evaluate_in_process(overrides: list[str]) -> None:
@@ -41,8 +41,7 @@ def evaluate_in_process(overrides: list[str]) -> None:
 
     import evaluate
 
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        cfg = compose(config_name="evaluate", overrides=overrides, return_hydra_config=True)
+    cfg = compose_cfg("evaluate", overrides, return_hydra_config=True)
     HydraConfig.instance().set_config(cfg)   # what the command line overrode, as a Hydra job knows it (pipelines/size_settings.py)
     with open_dict(cfg):
         del cfg["hydra"]
