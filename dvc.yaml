@@ -1,10 +1,48 @@
-# Scleral: simulate -> train (each experiment) -> replay (closed loop, Tables I-III) -> tables (from mlflow)
-# Perforation: simulate_perforation -> train_perforation -> exploration (Table II) -> perforation_tables (Table I)
-# Palpation: simulate_palpation -> train_palpation (Table II, features cached in data/feature_cache) -> palpation_tables
-# Suture: simulate_suture -> train_suture (Tables 1 and 2, traces) -> suture_tables
-# Endovascular: simulate_endovascular -> train_endovascular (offline accuracy) -> endovascular_dagger (BC + DAgger rounds) -> endovascular_navigation (closed loop: Table 1, case III) -> endovascular_tables
+# Every family: train@<family> (its jobs in params.yaml's train_jobs, the one experiment list) after its simulation
+# Scleral: simulate -> train@scleral -> replay (closed loop, Tables I-III) -> tables (from mlflow)
+# Perforation: simulate_perforation -> train@perforation -> exploration (Table II) -> perforation_tables (Table I)
+# Palpation: simulate_palpation -> train@palpation (Table II, features cached in data/feature_cache) -> palpation_tables
+# Suture: simulate_suture -> train@suture (Tables 1 and 2, traces) -> suture_tables
+# Endovascular: simulate_endovascular -> train@endovascular (offline accuracy) -> endovascular_dagger (BC + DAgger rounds) -> endovascular_navigation (closed loop: Table 1, case III) -> endovascular_tables
 # Docs: docs_results writes the site's results pages (docs/results/, committed to git: cache false) from the report folders above
 stages:
+  # Every family's networks and trivial baselines: one stage a family (train@<family>) over its jobs in params.yaml's
+  # train_jobs, the one experiment list (pipelines/train_jobs.py: two at a time on the 2 cores, the stage fails when
+  # one of them does). A family's runs write below checkpoints/<family>/, reports/<family>/ and reports/metrics/
+  # (conf/train.yaml's paths.run_dir), so the outs do not name the experiments. The 5-fold cross-validation over
+  # scleral trials, the GRU, the palpation ablation and unseen-tissue studies: studies/dvc.yaml.
+  train:
+    foreach: ${train_jobs}
+    do:
+      cmd: >-
+        python -m pipelines.train_jobs ${key} --jobs 2 --
+        size=${size} trainer.enable_progress_bar=false ${train_overrides}
+      deps:
+        - core
+        - data/${key}_${size}.h5
+        - train.py
+        - datasets
+        - models
+        - pipelines
+        - conf/train.yaml
+        - conf/dataset
+        - conf/datamodule
+        - conf/model
+        - conf/protocol
+        - conf/trainer
+        - conf/callbacks
+        - conf/experiment
+      params:
+        - size
+        - train_overrides
+        - train_jobs.${key}
+      outs:
+        - checkpoints/${key}
+        - reports/${key}
+        - reports/metrics/${key}
+      metrics:
+        - reports/metrics/headline/${key}
+
   simulate:
     cmd: python -m datasets.simulate dataset=scleral size=${size}
     deps:
@@ -25,93 +63,12 @@ stages:
       - data/scleral_${size}.h5
       - data/scleral_${size}.manifest.csv
 
-  # The 5-fold cross-validation over trials (LSTM and tuned threshold) is in the studies pipeline (studies/dvc.yaml).
-  # The networks and the trivial baselines, two experiments at a time on the 2 cores (torch on one thread each;
-  # xargs -P 2: the stage fails when one of them does), the longest first so that neither core idles at the end
-  # (the 500 ms LSTM on one core while the others follow on the other). The six estimator baselines (seconds of work
-  # each) run one after another in one process, a Hydra multirun (-m experiment=a,b,...: a job's files and run are those
-  # of its single run, pipelines/job_key.py), so they pay Python's ~12 s start-up once.
-  train_scleral:
-    cmd: >-
-      sh -c 'printf "%s\n" scleral_lstm_h500 scleral_lstm_h250 scleral_oracle_h500 scleral_rnn_h500 scleral_kalman_h500,scleral_threshold_h500,scleral_threshold_tuned_h500,scleral_extrapolation_h500,scleral_threshold_tuned_h250,scleral_extrapolation_h250 |
-      xargs -P 2 -I{} python train.py -m experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
-    deps:
-      - core
-      - data/scleral_${size}.h5
-      - train.py
-      - datasets
-      - models
-      - pipelines
-      - conf/train.yaml
-      - conf/dataset
-      - conf/datamodule
-      - conf/model
-      - conf/protocol
-      - conf/trainer
-      - conf/callbacks
-      - conf/experiment/base
-      - conf/experiment/scleral_lstm_h500.yaml
-      - conf/experiment/scleral_lstm_h250.yaml
-      - conf/experiment/scleral_oracle_h500.yaml
-      - conf/experiment/scleral_rnn_h500.yaml
-      - conf/experiment/scleral_kalman_h500.yaml
-      - conf/experiment/scleral_threshold_h500.yaml
-      - conf/experiment/scleral_threshold_tuned_h500.yaml
-      - conf/experiment/scleral_extrapolation_h500.yaml
-      - conf/experiment/scleral_threshold_tuned_h250.yaml
-      - conf/experiment/scleral_extrapolation_h250.yaml
-    params:
-      - size
-    outs:
-      - checkpoints/scleral_lstm_h500
-      - reports/scleral_lstm_h500
-      - checkpoints/scleral_lstm_h250
-      - reports/scleral_lstm_h250
-      - checkpoints/scleral_oracle_h500
-      - reports/scleral_oracle_h500
-      - checkpoints/scleral_rnn_h500
-      - reports/scleral_rnn_h500
-      - checkpoints/scleral_kalman_h500
-      - reports/scleral_kalman_h500
-      - checkpoints/scleral_threshold_h500
-      - reports/scleral_threshold_h500
-      - checkpoints/scleral_threshold_tuned_h500
-      - reports/scleral_threshold_tuned_h500
-      - checkpoints/scleral_extrapolation_h500
-      - reports/scleral_extrapolation_h500
-      - checkpoints/scleral_threshold_tuned_h250
-      - reports/scleral_threshold_tuned_h250
-      - checkpoints/scleral_extrapolation_h250
-      - reports/scleral_extrapolation_h250
-      - reports/metrics/scleral_lstm_h500.json
-      - reports/metrics/scleral_lstm_h250.json
-      - reports/metrics/scleral_oracle_h500.json
-      - reports/metrics/scleral_rnn_h500.json
-      - reports/metrics/scleral_kalman_h500.json
-      - reports/metrics/scleral_threshold_h500.json
-      - reports/metrics/scleral_threshold_tuned_h500.json
-      - reports/metrics/scleral_extrapolation_h500.json
-      - reports/metrics/scleral_threshold_tuned_h250.json
-      - reports/metrics/scleral_extrapolation_h250.json
-    metrics:
-      - reports/metrics/headline/scleral_lstm_h500.json
-      - reports/metrics/headline/scleral_lstm_h250.json
-      - reports/metrics/headline/scleral_oracle_h500.json
-      - reports/metrics/headline/scleral_rnn_h500.json
-      - reports/metrics/headline/scleral_kalman_h500.json
-      - reports/metrics/headline/scleral_threshold_h500.json
-      - reports/metrics/headline/scleral_threshold_tuned_h500.json
-      - reports/metrics/headline/scleral_extrapolation_h500.json
-      - reports/metrics/headline/scleral_threshold_tuned_h250.json
-      - reports/metrics/headline/scleral_extrapolation_h250.json
-
   replay:
     cmd: python evaluate.py mode=replay size=${size} replay.reps=${replay_reps} replay.users=[${replay_users}]
     deps:
       - core
-      - checkpoints/scleral_lstm_h250
-      - checkpoints/scleral_lstm_h500
-      - reports/scleral_lstm_h500
+      - checkpoints/scleral
+      - reports/scleral
       - data/scleral_${size}.h5
       - evaluate.py
       - datasets
@@ -133,27 +90,9 @@ stages:
     cmd: python evaluate.py mode=tables size=${size}
     deps:
       - core
-      - reports/metrics/scleral_oracle_h500.json
-      - reports/metrics/scleral_lstm_h500.json
-      - reports/metrics/scleral_lstm_h250.json
-      - reports/metrics/scleral_rnn_h500.json
-      - reports/metrics/scleral_kalman_h500.json
-      - reports/metrics/scleral_threshold_h500.json
-      - reports/metrics/scleral_threshold_tuned_h500.json
-      - reports/metrics/scleral_threshold_tuned_h250.json
-      - reports/metrics/scleral_extrapolation_h500.json
-      - reports/metrics/scleral_extrapolation_h250.json
+      - reports/metrics/scleral
       - reports/metrics/scleral_replay.json
-      - reports/scleral_lstm_h500
-      - reports/scleral_lstm_h250
-      - reports/scleral_rnn_h500
-      - reports/scleral_kalman_h500
-      - reports/scleral_threshold_h500
-      - reports/scleral_threshold_tuned_h500
-      - reports/scleral_threshold_tuned_h250
-      - reports/scleral_extrapolation_h500
-      - reports/scleral_extrapolation_h250
-      - reports/scleral_oracle_h500
+      - reports/scleral
       - data/scleral_${size}.h5
       - evaluate.py
       - pipelines/families/scleral
@@ -187,69 +126,11 @@ stages:
       - data/perforation_${size}.h5
       - data/perforation_${size}.manifest.csv
 
-  # Table I, the online detector, the contact-depth SVM, the force-ratio rule and its oracle ceilings, two experiments at a
-  # time on the 2 cores (xargs -P 2: the stage fails when one of them does), the longest first so that neither core idles
-  # at the end. The GRU comparison and the force-only ablation are a study (studies/dvc.yaml: perforation_models).
-  train_perforation:
-    cmd: >-
-      sh -c 'printf "%s\n" perforation_table1 perforation_online perforation_svm_contact_depth perforation_force_ratio perforation_oracle_fp perforation_oracle_stiffness |
-      xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
-    deps:
-      - core
-      - data/perforation_${size}.h5
-      - train.py
-      - datasets
-      - models
-      - pipelines
-      - conf/train.yaml
-      - conf/dataset
-      - conf/datamodule
-      - conf/model
-      - conf/protocol
-      - conf/trainer
-      - conf/callbacks
-      - conf/experiment/base
-      - conf/experiment/perforation_table1.yaml
-      - conf/experiment/perforation_svm_contact_depth.yaml
-      - conf/experiment/perforation_online.yaml
-      - conf/experiment/perforation_force_ratio.yaml
-      - conf/experiment/perforation_oracle_fp.yaml
-      - conf/experiment/perforation_oracle_stiffness.yaml
-    params:
-      - size
-    outs:
-      - checkpoints/perforation_table1
-      - reports/perforation_table1
-      - checkpoints/perforation_svm_contact_depth
-      - reports/perforation_svm_contact_depth
-      - checkpoints/perforation_online
-      - reports/perforation_online
-      - checkpoints/perforation_force_ratio
-      - reports/perforation_force_ratio
-      - checkpoints/perforation_oracle_fp
-      - reports/perforation_oracle_fp
-      - checkpoints/perforation_oracle_stiffness
-      - reports/perforation_oracle_stiffness
-      - reports/metrics/perforation_table1.json
-      - reports/metrics/perforation_svm_contact_depth.json
-      - reports/metrics/perforation_online.json
-      - reports/metrics/perforation_force_ratio.json
-      - reports/metrics/perforation_oracle_fp.json
-      - reports/metrics/perforation_oracle_stiffness.json
-    metrics:
-      - reports/metrics/headline/perforation_table1.json
-      - reports/metrics/headline/perforation_svm_contact_depth.json
-      - reports/metrics/headline/perforation_online.json
-      - reports/metrics/headline/perforation_force_ratio.json
-      - reports/metrics/headline/perforation_oracle_fp.json
-      - reports/metrics/headline/perforation_oracle_stiffness.json
-
   exploration:
     cmd: python evaluate.py dataset=perforation mode=exploration size=${size}
     deps:
       - core
-      - checkpoints/perforation_online
-      - checkpoints/perforation_force_ratio
+      - checkpoints/perforation
       - evaluate.py
       - datasets
       - models
@@ -267,12 +148,7 @@ stages:
     cmd: python evaluate.py dataset=perforation mode=tables size=${size}
     deps:
       - core
-      - reports/metrics/perforation_table1.json
-      - reports/metrics/perforation_svm_contact_depth.json
-      - reports/metrics/perforation_online.json
-      - reports/metrics/perforation_force_ratio.json
-      - reports/metrics/perforation_oracle_fp.json
-      - reports/metrics/perforation_oracle_stiffness.json
+      - reports/metrics/perforation
       - reports/metrics/perforation_exploration.json
       - evaluate.py
       - pipelines/families/perforation
@@ -306,39 +182,11 @@ stages:
       - data/palpation_${size}.h5
       - data/palpation_${size}.manifest.csv
 
-  # Table II (Tables III and IV, the ablation and the unseen-tissue study, are studies: studies/dvc.yaml)
-  train_palpation:
-    cmd: python train.py experiment=palpation_table2 size=${size} trainer.enable_progress_bar=false ${train_overrides}
-    deps:
-      - core
-      - data/palpation_${size}.h5
-      - train.py
-      - datasets
-      - models
-      - pipelines
-      - conf/train.yaml
-      - conf/dataset
-      - conf/datamodule
-      - conf/model
-      - conf/protocol
-      - conf/trainer
-      - conf/callbacks
-      - conf/experiment/base
-      - conf/experiment/palpation_table2.yaml
-    params:
-      - size
-    outs:
-      - checkpoints/palpation_table2
-      - reports/palpation_table2
-      - reports/metrics/palpation_table2.json
-    metrics:
-      - reports/metrics/headline/palpation_table2.json
-
   palpation_tables:
     cmd: python evaluate.py dataset=palpation mode=tables size=${size}
     deps:
       - core
-      - reports/metrics/palpation_table2.json
+      - reports/metrics/palpation
       - evaluate.py
       - pipelines/families/palpation
       - datasets/palpation/scene.py
@@ -372,47 +220,11 @@ stages:
       - data/suture_${size}.h5
       - data/suture_${size}.manifest.csv
 
-  # Tables 1-2's networks in two processes side by side (torch on one thread each): the encoder, the proposed network,
-  # comparison network 1 and the baselines (suture_table1) beside comparison network 3 (suture_comparison3, the same folds)
-  train_suture:
-    cmd: >-
-      sh -c 'printf "%s\n" suture_table1 suture_comparison3 |
-      xargs -P 2 -I{} python train.py experiment={} size=${size} trainer.enable_progress_bar=false ${train_overrides}'
-    deps:
-      - core
-      - data/suture_${size}.h5
-      - train.py
-      - datasets
-      - models
-      - pipelines
-      - conf/train.yaml
-      - conf/dataset
-      - conf/model
-      - conf/protocol
-      - conf/trainer
-      - conf/callbacks
-      - conf/experiment/base
-      - conf/experiment/suture_table1.yaml
-      - conf/experiment/suture_comparison3.yaml
-    params:
-      - size
-    outs:
-      - checkpoints/suture_table1
-      - reports/suture_table1
-      - checkpoints/suture_comparison3
-      - reports/suture_comparison3
-      - reports/metrics/suture_table1.json
-      - reports/metrics/suture_comparison3.json
-    metrics:
-      - reports/metrics/headline/suture_table1.json
-      - reports/metrics/headline/suture_comparison3.json
-
   suture_tables:
     cmd: python evaluate.py dataset=suture mode=tables size=${size}
     deps:
       - core
-      - reports/metrics/suture_table1.json
-      - reports/metrics/suture_comparison3.json
+      - reports/metrics/suture
       - evaluate.py
       - pipelines/families/suture
       - pipelines/statistics.py
@@ -450,42 +262,13 @@ stages:
       - data/endovascular_${size}.h5
       - data/endovascular_${size}.manifest.csv
 
-  train_endovascular:
-    foreach:
-      - endovascular_table1
-    do:
-      cmd: python train.py experiment=${item} size=${size} trainer.enable_progress_bar=false ${train_overrides}
-      deps:
-        - core
-        - data/endovascular_${size}.h5
-        - train.py
-        - datasets
-        - models
-        - pipelines
-        - conf/train.yaml
-        - conf/dataset
-        - conf/datamodule
-        - conf/model
-        - conf/protocol
-        - conf/trainer
-        - conf/callbacks
-        - conf/experiment/base
-        - conf/experiment/${item}.yaml
-      params:
-        - size
-      outs:
-        - checkpoints/${item}
-        - reports/${item}
-      metrics:
-        - reports/metrics/${item}.json
-
   endovascular_dagger:
     cmd: python evaluate.py dataset=endovascular mode=dagger size=${size} progress=false
     deps:
       - core
       - data/endovascular_${size}.h5
-      - checkpoints/endovascular_table1
-      - reports/endovascular_table1
+      - checkpoints/endovascular
+      - reports/endovascular
       - evaluate.py
       - train.py
       - datasets
@@ -515,7 +298,7 @@ stages:
     cmd: python evaluate.py dataset=endovascular mode=navigation size=${size} progress=false
     deps:
       - core
-      - checkpoints/endovascular_table1
+      - checkpoints/endovascular
       - checkpoints/endovascular_dagger
       - evaluate.py
       - datasets
@@ -536,7 +319,7 @@ stages:
     cmd: python evaluate.py dataset=endovascular mode=tables size=${size}
     deps:
       - core
-      - reports/metrics/endovascular_table1.json
+      - reports/metrics/endovascular
       - reports/metrics/endovascular_navigation.json
       - reports/metrics/endovascular_dagger.json
       - evaluate.py
@@ -561,7 +344,7 @@ stages:
       - docs/results.yaml
       - reports/endovascular_dagger
       - reports/endovascular_navigation
-      - reports/endovascular_table1
+      - reports/endovascular
       - reports/palpation_tables
       - reports/perforation_exploration
       - reports/perforation_tables

@@ -32,6 +32,8 @@ export:
 tables:
   # parent runs (experiment names) in table order; null = every completed experiment
   experiments: ${dataset.report_experiments}
+  # the training runs' report folders (<experiment>/<fold>/predictions.csv, ...): conf/train.yaml's paths.run_dir
+  runs_dir: ${paths.root}/reports/${dataset.family}
 
 hydra:
   job:

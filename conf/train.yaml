@@ -25,6 +25,8 @@ name: ${dataset.run_name}
 optimize_metric: ${dataset.optimize_metric}
 # Resume an unfinished parent run with the same config (skips completed folds).
 resume: true
+paths:
+  run_dir: ${dataset.family}/${paths.run_key}   # checkpoints/<family>/<run key>, reports/<family>/<run key>, ...
 
 evaluation:
   n_plots: 3

@@ -216,7 +216,7 @@ pages:
 
       Paper: Table 1 SR 80-96 % for the CNN, case III 90.5 %, AOT 55.4 s, 53 of 61 recoveries.
     reports:
-      - file: reports/endovascular_table1/offline_accuracy.md
+      - file: reports/endovascular/endovascular_table1/offline_accuracy.md
         title: Offline accuracy on the held-out phantoms
       - file: reports/endovascular_navigation/summary.md
         title: Closed loop, cases I + II and case III

@@ -169,15 +169,16 @@ def file_digest(path: str | Path) -> str:
 
 
 def require_checkpoint(path: str | Path, what: str = "checkpoint") -> Path:
-    """``path`` if it exists; else an error that names the experiment writing it, read from the
-    ``<root>/checkpoints/<experiment>/<fold>/<file>`` layout of ``paths.checkpoint_dir``."""
+    """``path`` if it exists; else an error that names the experiment writing it, read from a training
+    run's ``<root>/checkpoints/<family>/<experiment>/<fold>/<file>`` layout (conf/train.yaml's ``paths.run_dir``)."""
     path = Path(path)
     if path.exists():
         return path
     parts = path.parts
-    # <root>/checkpoints/<experiment>/<fold>/[<stage>/]<file>: the experiment follows the last 'checkpoints'
+    # <root>/checkpoints/<family>/<experiment>/<fold>/[<stage>/]<file>: the experiment is the second folder after
+    # the last 'checkpoints'
     at = len(parts) - 1 - parts[::-1].index("checkpoints") if "checkpoints" in parts else -1
-    hint = f"; train it first: python train.py experiment={parts[at + 1]}" if 0 <= at < len(parts) - 3 else ""
+    hint = f"; train it first: python train.py experiment={parts[at + 2]}" if 0 <= at < len(parts) - 4 else ""
     raise MissingFileError(f"{what} {path} not found{hint}")
 
 
@@ -345,7 +346,7 @@ def run_study(study: ClosedLoopStudy, cfg: DictConfig) -> StudyResult:
     tables = study.tables(frame, out)
     study.plots(frame, tables, episodes.traces, out)
     summary = study.summary(frame, tables)
-    write_metrics(cfg.paths.metrics_file, summary, study.headline_metrics)
+    write_metrics(cfg.paths.metrics_file, summary, study.headline_metrics, headline_file=cfg.paths.headline_file)
     run_id = log_study(study, cfg, container, episodes, frame, summary, exclude=journal.path)
     journal.remove()
     return StudyResult(frame, tables, summary, run_id, episodes)

@@ -51,6 +51,7 @@ def train_commands(spec: dict[str, Any], size: str, runs: Path, extra: list[str]
         cmds.append([sys.executable, "train.py", f"experiment={spec['experiment']}", f"size={size}", f"name={name}",
                      f"+protocol.train_fraction={f}", "trainer.enable_progress_bar=false", f"paths.checkpoint_dir={runs / name / 'checkpoints'}",
                      f"paths.report_dir={runs / name / 'reports'}", f"paths.metrics_file={runs / name / 'reports' / 'metrics.json'}",
+                     f"paths.headline_file={runs / name / 'reports' / 'headline.json'}",
                      *spec.get("overrides", []), *extra])
     return cmds
 

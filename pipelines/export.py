@@ -199,7 +199,7 @@ def run_export(cfg: DictConfig) -> list[dict[str, Any]]:
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise CheckpointKindError(f"checkpoint.path '{checkpoint}' is not a checkpoint the {family} exporter reads "
                                   f"({_checkpoint_kind(checkpoint)}; {type(exc).__name__}: {first}); give dataset=<its family> "
-                                  f"or the best checkpoint of a {family} experiment (checkpoints/<experiment>/<fold>/...)") from exc
+                                  f"or the best checkpoint of a {family} experiment (checkpoints/{family}/<experiment>/<fold>/...)") from exc
     out_dir = export_dir(cfg, checkpoint)
     opset = int(cfg.get("export", {}).get("opset", 17))
     manifests = [export_spec(s, out_dir, checkpoint, opset, family) for s in specs]

@@ -288,7 +288,8 @@ def run_experiment(cfg: DictConfig, context: RunContext | None = None) -> dict[s
     paths += family.experiment_tables(cfg, [(r.name, r.metrics) for r in results], report_dir)
     tracker.log_metrics(parent, agg)
     tracker.log_artifacts(parent, paths + [report_dir / "folds.json"], "tables")
-    write_metrics(cfg.paths.metrics_file, agg, headline_keys(cfg, family.main_metrics), digits=6)
+    write_metrics(cfg.paths.metrics_file, agg, headline_keys(cfg, family.main_metrics), digits=6,
+                  headline_file=cfg.paths.headline_file)
     tracker.complete(parent)
     return agg
 

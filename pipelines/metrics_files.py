@@ -1,7 +1,7 @@
 """A run's metrics files: every value (per fold, per user, per cell) in ``paths.metrics_file``, a plain
-output, and a headline file of at most ``HEADLINE_MAX`` keys (the table's columns) beside it in
-``headline/``, the one DVC declares as the stage's metric, so ``dvc metrics show`` / ``diff`` fit a
-terminal."""
+output, and a headline file of at most ``HEADLINE_MAX`` keys (the table's columns) in
+``paths.headline_file`` (below ``reports/metrics/headline/``), the one DVC declares as the stage's metric,
+so ``dvc metrics show`` / ``diff`` fit a terminal."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ HEADLINE_MAX = 20
 
 
 def headline_path(metrics_file: str | Path) -> Path:
-    """``reports/metrics/x.json`` -> ``reports/metrics/headline/x.json``."""
+    """The headline file beside a metrics file given without one: ``<dir>/x.json`` -> ``<dir>/headline/x.json``."""
     p = Path(metrics_file)
     return p.parent / "headline" / p.name
 
@@ -42,11 +42,13 @@ def select_headline(metrics: Mapping[str, float], patterns: Iterable[str]) -> di
 
 
 def write_metrics(metrics_file: str | Path, metrics: Mapping[str, float], headline: Iterable[str] = (),
-                  digits: int | None = None) -> tuple[Path, Path]:
-    """Write all ``metrics`` to ``metrics_file`` and the ``headline`` selection to ``headline_path``
-    (JSON, sorted keys; ``digits``: rounding of both). Returns (full path, headline path)."""
+                  digits: int | None = None, headline_file: str | Path | None = None) -> tuple[Path, Path]:
+    """Write all ``metrics`` to ``metrics_file`` and the ``headline`` selection to ``headline_file``
+    (default: ``headline_path(metrics_file)``; JSON, sorted keys; ``digits``: rounding of both).
+    Returns (full path, headline path)."""
     values = {k: (round(float(v), digits) if digits is not None else v) for k, v in metrics.items()}
-    full, head = Path(metrics_file), headline_path(metrics_file)
+    full = Path(metrics_file)
+    head = Path(headline_file) if headline_file is not None else headline_path(metrics_file)
     atomic_write_text(full, json.dumps(values, indent=1, sort_keys=True))
     atomic_write_text(head, json.dumps(select_headline(values, headline), indent=1, sort_keys=True))
     return full, head

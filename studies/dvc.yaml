@@ -26,7 +26,7 @@ stages:
     cmd: >-
       python train.py experiment=suture_table2_imagenet size=${size} trainer.enable_progress_bar=false
       paths.checkpoint_dir=studies/runs/suture_imagenet/checkpoints paths.report_dir=studies/runs/suture_imagenet/reports
-      paths.metrics_file=studies/runs/suture_imagenet/reports/metrics.json
+      paths.metrics_file=studies/runs/suture_imagenet/reports/metrics.json paths.headline_file=studies/runs/suture_imagenet/reports/headline.json
       && python evaluate.py dataset=suture mode=tables size=${size} name=suture_table2_imagenet
       paths.report_dir=studies/reports/suture_imagenet
     deps:
@@ -49,10 +49,11 @@ stages:
       sh -c 'pids=""; for e in scleral_kfold_lstm_h500 scleral_kfold_threshold_tuned_h500; do
       python train.py experiment=$e size=${size} trainer.enable_progress_bar=false
       paths.checkpoint_dir=studies/runs/scleral_kfold/checkpoints/$e paths.report_dir=studies/runs/scleral_kfold/reports/$e
-      paths.metrics_file=studies/runs/scleral_kfold/reports/$e/metrics.json & pids="$pids $!"; done;
+      paths.metrics_file=studies/runs/scleral_kfold/reports/$e/metrics.json paths.headline_file=studies/runs/scleral_kfold/reports/$e/headline.json & pids="$pids $!"; done;
       for p in $pids; do wait $p || exit 1; done'
       && python evaluate.py dataset=scleral mode=tables size=${size}
-      "tables.experiments=[scleral_kfold_lstm_h500,scleral_kfold_threshold_tuned_h500]" paths.report_dir=studies/reports/scleral_kfold
+      "tables.experiments=[scleral_kfold_lstm_h500,scleral_kfold_threshold_tuned_h500]" tables.runs_dir=studies/runs/scleral_kfold/reports
+      paths.report_dir=studies/reports/scleral_kfold
     deps:
       - core
       - data/scleral_${size}.h5
@@ -72,7 +73,7 @@ stages:
     cmd: >-
       python train.py experiment=palpation_table2_backbones size=${size} trainer.enable_progress_bar=false
       paths.checkpoint_dir=studies/runs/palpation_backbones/checkpoints paths.report_dir=studies/runs/palpation_backbones/reports
-      paths.metrics_file=studies/runs/palpation_backbones/reports/metrics.json
+      paths.metrics_file=studies/runs/palpation_backbones/reports/metrics.json paths.headline_file=studies/runs/palpation_backbones/reports/headline.json
       && python evaluate.py dataset=palpation mode=tables size=${size} name=palpation_table2_backbones
       paths.report_dir=studies/reports/palpation_backbones
     deps:
@@ -96,7 +97,7 @@ stages:
       sh -c 'for e in palpation_table3 palpation_table4; do
       python train.py experiment=$e size=${size} trainer.enable_progress_bar=false
       paths.checkpoint_dir=studies/runs/palpation_studies/checkpoints/$e paths.report_dir=studies/runs/palpation_studies/reports/$e
-      paths.metrics_file=studies/runs/palpation_studies/reports/$e/metrics.json & pids="$pids $!"; done;
+      paths.metrics_file=studies/runs/palpation_studies/reports/$e/metrics.json paths.headline_file=studies/runs/palpation_studies/reports/$e/headline.json & pids="$pids $!"; done;
       for p in $pids; do wait $p || exit 1; done'
       && python evaluate.py dataset=palpation mode=tables size=${size} "tables.experiments=[palpation_table3,palpation_table4]"
       paths.report_dir=studies/reports/palpation_studies
@@ -121,7 +122,7 @@ stages:
       sh -c 'for e in perforation_gru perforation_svm_force_only; do
       python train.py experiment=$e size=${size} trainer.enable_progress_bar=false
       paths.checkpoint_dir=studies/runs/perforation_models/checkpoints/$e paths.report_dir=studies/runs/perforation_models/reports/$e
-      paths.metrics_file=studies/runs/perforation_models/reports/$e/metrics.json & pids="$pids $!"; done;
+      paths.metrics_file=studies/runs/perforation_models/reports/$e/metrics.json paths.headline_file=studies/runs/perforation_models/reports/$e/headline.json & pids="$pids $!"; done;
       for p in $pids; do wait $p || exit 1; done'
       && python evaluate.py dataset=perforation mode=tables size=${size}
       "tables.experiments=[perforation_table1,perforation_gru,perforation_svm_force_only,perforation_force_ratio]"
@@ -173,7 +174,7 @@ stages:
     cmd: >-
       python train.py experiment=endovascular_logo size=${size} trainer.enable_progress_bar=false
       paths.checkpoint_dir=studies/runs/endovascular_logo/checkpoints paths.report_dir=studies/runs/endovascular_logo/reports
-      paths.metrics_file=studies/runs/endovascular_logo/reports/metrics.json
+      paths.metrics_file=studies/runs/endovascular_logo/reports/metrics.json paths.headline_file=studies/runs/endovascular_logo/reports/headline.json
       && python evaluate.py dataset=endovascular mode=tables size=${size} "tables.experiments=[endovascular_logo]"
       tables.navigation_episodes=null paths.report_dir=studies/reports/endovascular_logo
     deps:

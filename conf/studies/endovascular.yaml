@@ -6,7 +6,8 @@
 #   mode=tables      the offline accuracy table from mlflow and the study tables again from the study's episodes
 navigation:
   experiment: endovascular_table1                       # the training experiment whose checkpoints drive the CNN conditions
-  checkpoint_root: ${paths.root}/checkpoints/${navigation.experiment}
+  checkpoint_root: ${paths.root}/checkpoints/${dataset.family}/${navigation.experiment}
+  report_dir: ${paths.root}/reports/${dataset.family}/${navigation.experiment}   # its folds.json: the held-out check
   dagger_checkpoint: ${dagger.checkpoint_root}/${dagger.training_data}/action/best.ckpt   # cnn_multi_dagger's action network (mode=dagger)
   test_index: 0                                         # the phantom instance (of every kind) the folds below hold out: the test phantoms
   training_data:                                        # <variant>/<fold> of the training experiment's checkpoints (all hold out instance 0)
@@ -56,6 +57,7 @@ dagger:
   experiment: ${navigation.experiment}                  # the training experiment whose behaviour-cloned networks DAgger starts from
   training_data: ${navigation.training_data.multi}      # their <variant>/<fold>: rollouts on its training phantoms, success on its validation ones
   bc_checkpoint_root: ${navigation.checkpoint_root}
+  bc_report_dir: ${navigation.report_dir}               # its folds.json: the fold's train / val / test recordings
   checkpoint_root: ${paths.root}/checkpoints/endovascular_dagger   # <training_data>/action/best.ckpt: the selected round; rounds/: the work folder
   # DAgger rounds after behaviour cloning (round 0). 1 at the default size (make repro's budget): the 2026-12-23 evening run
   # with 2 rounds (twice, the same numbers) selected round 1 (validation success 4, 7 and 6 of 21 episodes in rounds 0-2), so

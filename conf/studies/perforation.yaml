@@ -1,10 +1,10 @@
 # @package _global_
 # evaluate.py settings of the perforation family: the simulated haptic exploration study (Table II).
 exploration:
-  checkpoint: ${paths.root}/checkpoints/perforation_online/fold0/best.skops   # trained by experiment perforation_online
+  checkpoint: ${paths.root}/checkpoints/perforation/perforation_online/fold0/best.skops   # trained by experiment perforation_online
   # the trivial baseline in the loop: the force-ratio rule of the same fold (experiment perforation_force_ratio)
   # driving the same safety controller; null leaves the baseline row out of Table II
-  baseline_checkpoint: ${paths.root}/checkpoints/perforation_force_ratio/fold0/best.json
+  baseline_checkpoint: ${paths.root}/checkpoints/perforation/perforation_force_ratio/fold0/best.json
   subjects: [S1, S2, S3, S4, S5]   # names only: each subject is drawn from subject_population with its own seed
   presses: 16        # presses per subject at most (alternating films A and B)
   image_delay_ms: 200

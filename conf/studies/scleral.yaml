@@ -5,15 +5,15 @@ replay:
   reps: 5            # the paper repeats each condition 5 times per user
   seed: 100
   checkpoints:
-    C2: ${paths.root}/checkpoints/scleral_lstm_h250/holdout/best.ckpt
-    C3: ${paths.root}/checkpoints/scleral_lstm_h500/holdout/best.ckpt
+    C2: ${paths.root}/checkpoints/scleral/scleral_lstm_h250/holdout/best.ckpt
+    C3: ${paths.root}/checkpoints/scleral/scleral_lstm_h500/holdout/best.ckpt
   # C1m: an instantaneous |F| alarm at the level (from match_levels_mN) whose alarm rate, open loop, is closest
   # to the named predictor's on the VALIDATION recordings of the predictor checkpoint's own fold (the fold's
-  # "val" ids in <paths.root>/reports/<experiment>/folds.json, experiment and fold named by the checkpoint path
-  # <paths.root>/checkpoints/<experiment>/<fold>/best.ckpt): trials the predictor was not trained on (its
+  # "val" ids in <paths.root>/reports/scleral/<experiment>/folds.json, experiment and fold named by the checkpoint path
+  # <paths.root>/checkpoints/scleral/<experiment>/<fold>/best.ckpt): trials the predictor was not trained on (its
   # training trials would flatter its alarm rate) and no test user's
   matched: {C1m: C3}
-  match_folds_dir: ${paths.root}/reports   # where <experiment>/folds.json lie
+  match_folds_dir: ${paths.root}/reports/${dataset.family}   # where <experiment>/folds.json lie
   match_levels_mN: {start: 100.0, stop: 160.0, step: 0.5}   # the grid of candidate levels
   # What an alarm costs the simulated user (datasets/scleral/simulator.py AlarmResponse):
   response:
@@ -41,6 +41,6 @@ replay:
                           # alarm: a threshold chattering on sensor noise is heard as one alarm, one decision, one judgement
 
 checkpoint:
-  path: ${paths.root}/checkpoints/scleral_lstm_h500/holdout/best.ckpt
+  path: ${paths.root}/checkpoints/scleral/scleral_lstm_h500/holdout/best.ckpt
   store: null        # default: the dataset's store
   users: [U1, U2, U3, U4, U5]

@@ -89,7 +89,7 @@ def test_parallel_sweeps_log_every_run_metric_and_artifact(tracking_server, conc
         key = parent.data.tags["surgforce.run_key"]
         assert parent.info.status == "FINISHED", key
         # the parent's aggregate equals the job's own metrics file (written beside, not read from mlflow)
-        local = json.loads((tmp / "reports" / "metrics" / f"{key}.json").read_text())
+        local = json.loads((tmp / "reports" / "metrics" / "scleral" / f"{key}.json").read_text())
         assert parent.data.metrics["beta.mean"] == pytest.approx(local["beta.mean"], abs=1e-6), key
         assert {"config.json", "folds.json", "tables/folds_table.md"} <= _artifact_files(client, parent.info.run_id), key
         folds = _folds(client, parent)
@@ -99,7 +99,7 @@ def test_parallel_sweeps_log_every_run_metric_and_artifact(tracking_server, conc
             assert "predictions.csv" in _artifact_files(client, fold.info.run_id), key
             fold_name = fold.data.tags["surgforce.fold"]
             served = Path(client.download_artifacts(fold.info.run_id, "predictions.csv", str(tmp / "dl" / fold.info.run_id)))
-            assert served.read_bytes() == (tmp / "reports" / key / fold_name / "predictions.csv").read_bytes(), key
+            assert served.read_bytes() == (tmp / "reports" / "scleral" / key / fold_name / "predictions.csv").read_bytes(), key
             # the served store keeps the file under --artifacts-destination (clients never write there)
             stored = list(tracking_server.layout.artifacts.rglob(f"{fold.info.run_id}/artifacts/predictions.csv"))
             assert len(stored) == 1, (key, fold.info.run_id)

@@ -84,7 +84,8 @@ def db(tmp_path_factory) -> str:
 
 def make_cfg(root: Path, db: str, **extra):
     return OmegaConf.create({"name": "fake_study", "dataset": {"family": "fake"}, "progress": False, **extra,
-                             "paths": {"report_dir": str(root / "reports"), "metrics_file": str(root / "metrics.json")},
+                             "paths": {"report_dir": str(root / "reports"), "metrics_file": str(root / "metrics.json"),
+                                       "headline_file": str(root / "headline" / "metrics.json")},
                              "tracking": {"uri": db, "experiment": "test-closed-loop"}})
 
 
@@ -187,7 +188,7 @@ def test_resume_false_and_another_config_start_afresh(tmp_path, db):
 
 def test_missing_checkpoint_names_its_experiment(tmp_path):
     with pytest.raises(FileNotFoundError, match="train it first: python train.py experiment=some_experiment"):
-        require_checkpoint(tmp_path / "checkpoints/some_experiment/fold0/best.joblib", "detector checkpoint")
+        require_checkpoint(tmp_path / "checkpoints/some_family/some_experiment/fold0/best.joblib", "detector checkpoint")
     assert require_checkpoint(Path(__file__)) == Path(__file__)
 
 

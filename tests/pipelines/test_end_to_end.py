@@ -58,13 +58,13 @@ def test_train_and_evaluate_cli(tmp_path):
     arts = {a.path for a in client.list_artifacts(fold.info.run_id)}
     assert "predictions.csv" in arts and "best.ckpt" in arts and any(a.startswith("timeline_") for a in arts)
     assert {a.path for a in client.list_artifacts(parent.info.run_id)} >= {"config.json", "folds.json", "tables"}
-    folds = json.loads((tmp_path / "reports/scleral_lstm_h500/folds.json").read_text())
+    folds = json.loads((tmp_path / "reports/scleral/scleral_lstm_h500/folds.json").read_text())
     assert folds[0]["test"] and not set(folds[0]["test"]) & set(folds[0]["train"])
 
     ck = tmp_path / "checkpoints"
     run_cli("evaluate.py", ["mode=replay", "replay.reps=1", "replay.users=[U1]", "size=smoke",
-                            f"replay.checkpoints.C2={ck}/scleral_lstm_h250/holdout/best.ckpt",
-                            f"replay.checkpoints.C3={ck}/scleral_lstm_h500/holdout/best.ckpt"], tmp_path)
+                            f"replay.checkpoints.C2={ck}/scleral/scleral_lstm_h250/holdout/best.ckpt",
+                            f"replay.checkpoints.C3={ck}/scleral/scleral_lstm_h500/holdout/best.ckpt"], tmp_path)
     rep = tmp_path / "reports/scleral_replay"
     for name in ("table1_alpha", "table2_beta", "table3_warning_time", "operating_time", "alarm_costs"):
         assert (rep / f"{name}.md").exists() and (rep / f"{name}.csv").exists()
@@ -75,7 +75,7 @@ def test_train_and_evaluate_cli(tmp_path):
     costs = (rep / "alarm_costs.md").read_text()
     assert "judged_false_%" in costs and f"validation recordings of scleral_lstm_h500/{folds[0]['name']}" in costs  # C1m matched on val
     # a leftover fold of another run under the experiment's reports: the tables must not read it
-    leftover = tmp_path / "reports/scleral_lstm_h500/fold_9/predictions.csv"
+    leftover = tmp_path / "reports/scleral/scleral_lstm_h500/fold_9/predictions.csv"
     leftover.parent.mkdir(parents=True)
     leftover.write_text("recording_id,t,prob,score,label\nNOT-IN-STORE,10,0.9,0.9,1\n")
 
@@ -92,6 +92,6 @@ def test_train_and_evaluate_cli(tmp_path):
     equal = pd.read_csv(tables / "equal_test_false_alarm_rate.csv")
     assert {"scleral_lstm_h500", "scleral_threshold_tuned_h500"} <= set(equal["experiment"]) and "deployed: beta_react" in equal.columns
 
-    evaluate_in_process(["mode=checkpoint", f"checkpoint.path={ck}/scleral_lstm_h500/holdout/best.ckpt",
+    evaluate_in_process(["mode=checkpoint", f"checkpoint.path={ck}/scleral/scleral_lstm_h500/holdout/best.ckpt",
                          f"checkpoint.store={tmp_path}/data/scleral_smoke.h5", *in_tmp(tmp_path)])
     assert "beta" in json.loads((tmp_path / "reports/scleral_checkpoint/checkpoint_metrics.json").read_text())

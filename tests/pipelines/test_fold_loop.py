@@ -78,7 +78,7 @@ def test_a_sigkilled_fold_run_is_marked_killed_and_the_resumed_metrics_have_the_
     resumed = fold_loop.run_experiment(cfg_for(tmp_path / "killed"))
     assert calls == ["fold0", "fold1", "fold1"]
     assert sorted(resumed) == sorted(whole)
-    files = {n: json.loads((tmp_path / n / "reports/metrics/tiny_two_stage.json").read_text()) for n in ("whole", "killed")}
+    files = {n: json.loads((tmp_path / n / "reports/metrics/tiny/tiny_two_stage.json").read_text()) for n in ("whole", "killed")}
     assert sorted(files["killed"]) == sorted(files["whole"])
     assert files["killed"]["rmse_ridge.mean"] == pytest.approx(files["whole"]["rmse_ridge.mean"], abs=1e-12)   # fold 1 refitted from its seed
     client = MlflowClient(f"sqlite:///{tmp_path}/killed/mlflow.db")
@@ -125,7 +125,7 @@ def test_interrupted_fold_resumes_from_last_checkpoint(tmp_path, monkeypatch):
     monkeypatch.setattr(TinyNet, "on_train_epoch_end", crash_after_first_epoch, raising=False)
     with pytest.raises(RuntimeError, match="power cut"):
         fold_loop.run_experiment(cfg)
-    assert (tmp_path / "checkpoints/tiny_two_stage/fold0/encoder/last.ckpt").exists()
+    assert (tmp_path / "checkpoints/tiny/tiny_two_stage/fold0/encoder/last.ckpt").exists()
     fold_loop.run_experiment(cfg)
     fits = [c for c, e in seen if e == -1]
     assert fits[0] is None and fits[1].endswith("last.ckpt")
@@ -138,8 +138,8 @@ def test_an_interrupted_second_stage_resumes_with_the_first_loaded(tmp_path, mon
     monkeypatch.setenv("TINY_CRASH_STAGE", "ridge")
     with pytest.raises(RuntimeError, match="simulated crash in stage 'ridge'"):
         fold_loop.run_experiment(cfg)
-    encoder = tmp_path / "crashed/checkpoints/tiny_two_stage/fold0/encoder/best.ckpt"
-    assert encoder.exists() and not (tmp_path / "crashed/checkpoints/tiny_two_stage/fold0/ridge/best.joblib").exists()
+    encoder = tmp_path / "crashed/checkpoints/tiny/tiny_two_stage/fold0/encoder/best.ckpt"
+    assert encoder.exists() and not (tmp_path / "crashed/checkpoints/tiny/tiny_two_stage/fold0/ridge/best.joblib").exists()
     mtime = encoder.stat().st_mtime_ns
     monkeypatch.delenv("TINY_CRASH_STAGE")
     with caplog.at_level(logging.INFO):
@@ -147,7 +147,7 @@ def test_an_interrupted_second_stage_resumes_with_the_first_loaded(tmp_path, mon
     assert "(resumed)" in caplog.text and "stage already fitted" in caplog.text
     assert encoder.stat().st_mtime_ns == mtime   # loaded, not refitted
     fold_loop.run_experiment(tiny_cfg(tmp_path / "whole"))
-    files = [json.loads((tmp_path / n / "reports/metrics/tiny_two_stage.json").read_text()) for n in ("crashed", "whole")]
+    files = [json.loads((tmp_path / n / "reports/metrics/tiny/tiny_two_stage.json").read_text()) for n in ("crashed", "whole")]
     assert files[0] == files[1]
 
 
@@ -161,16 +161,16 @@ def test_a_fold_the_family_cannot_run_is_skipped_and_recorded(tmp_path, monkeypa
     with caplog.at_level(logging.INFO):
         fold_loop.run_experiment(cfg)
     assert "fold fold1 skipped" in caplog.text
-    assert "use tiny.input=false" in (tmp_path / "reports/tiny_two_stage/fold1/skipped.txt").read_text()
-    assert not (tmp_path / "checkpoints/tiny_two_stage/fold1").exists()
+    assert "use tiny.input=false" in (tmp_path / "reports/tiny/tiny_two_stage/fold1/skipped.txt").read_text()
+    assert not (tmp_path / "checkpoints/tiny/tiny_two_stage/fold1").exists()
     client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
     exp = client.get_experiment_by_name(EXPERIMENT)
     runs = {r.data.tags["surgforce.fold"]: r for r in client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'fold'")}
     assert "needs an input" in runs["fold1"].data.tags["surgforce.skipped"] and runs["fold1"].info.status == "FINISHED"
     assert "rmse_ridge" not in runs["fold1"].data.metrics and "rmse_ridge" in runs["fold0"].data.metrics
-    folds = pd.read_csv(tmp_path / "reports/tiny_two_stage/folds_table.csv")
+    folds = pd.read_csv(tmp_path / "reports/tiny/tiny_two_stage/folds_table.csv")
     assert folds.loc[folds["fold"] == "fold1", "rmse_ridge"].isna().all()
     monkeypatch.delenv("TINY_SKIP_FOLD")
     fold_loop.run_experiment(cfg)
-    assert not (tmp_path / "reports/tiny_two_stage/fold1/skipped.txt").exists()
-    assert (tmp_path / "checkpoints/tiny_two_stage/fold1/ridge/best.joblib").exists()
+    assert not (tmp_path / "reports/tiny/tiny_two_stage/fold1/skipped.txt").exists()
+    assert (tmp_path / "checkpoints/tiny/tiny_two_stage/fold1/ridge/best.joblib").exists()

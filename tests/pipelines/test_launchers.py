@@ -44,9 +44,9 @@ def check_two_jobs(tmp: Path) -> None:
         assert p.info.status == "FINISHED" and key.startswith(p.data.tags["surgforce.experiment"] + "/"), key
         folds = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{p.info.run_id}'")
         assert folds and all(f.info.status == "FINISHED" for f in folds), key
-        local = json.loads((tmp / "reports" / "metrics" / f"{key}.json").read_text())
+        local = json.loads((tmp / "reports" / "metrics" / "scleral" / f"{key}.json").read_text())
         assert p.data.metrics["beta.mean"] == pytest.approx(local["beta.mean"], abs=1e-6), key
-        assert (tmp / "reports" / key / "folds_table.md").exists(), key
+        assert (tmp / "reports" / "scleral" / key / "folds_table.md").exists(), key
 
 
 @pytest.mark.slow
@@ -147,7 +147,7 @@ def test_torchrun_two_processes_on_loopback_track_one_experiment(tmp_path):
     runs = client.search_runs([exp.experiment_id])
     kinds = sorted(r.data.tags.get("surgforce.kind", "") for r in runs)
     assert kinds == ["fold", "parent"], kinds
-    assert (tmp_path / "checkpoints" / "scleral_lstm_h500" / "holdout" / "best.ckpt").exists()
+    assert (tmp_path / "checkpoints" / "scleral" / "scleral_lstm_h500" / "holdout" / "best.ckpt").exists()
 
 
 def test_launch_plan_is_read_only_by_its_own_launch(tmp_path, monkeypatch):

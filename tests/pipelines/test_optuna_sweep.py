@@ -214,7 +214,7 @@ def test_study_of_four_trials_resumes_after_a_kill(tmp_path):
         assert run.data.params["model.lr"] == str(study.trials[number].params["model.lr"])
         folds = client.search_runs([run.info.experiment_id], f"tags.`mlflow.parentRunId` = '{run.info.run_id}'")
         assert [f.data.tags["surgforce.fold"] for f in folds] == ["holdout"]
-        assert (tmp_path / "checkpoints" / run.data.tags["surgforce.run_key"] / "holdout" / "best.ckpt").exists()
+        assert (tmp_path / "checkpoints" / "scleral" / run.data.tags["surgforce.run_key"] / "holdout" / "best.ckpt").exists()
     assert len({r.data.tags["surgforce.run_key"] for r in trials.values()}) == 4   # each trial's files are its own
 
 

@@ -50,14 +50,14 @@ def test_no_file_outside_tests_names_the_tiny_family():
 def test_tiny_family_trains_in_two_stages_and_evaluates(trained):
     tmp_path, proc = trained
     assert proc.returncode == 0, proc.stderr[-4000:]
-    metrics = json.loads((tmp_path / "reports/metrics/tiny_two_stage.json").read_text())
+    metrics = json.loads((tmp_path / "reports/metrics/tiny/tiny_two_stage.json").read_text())
     assert {"rmse_encoder.mean", "rmse_ridge.mean"} <= set(metrics)
     for fold in ("fold0", "fold1", "fold2"):
-        folder = tmp_path / "checkpoints/tiny_two_stage" / fold
+        folder = tmp_path / "checkpoints/tiny/tiny_two_stage" / fold
         assert (folder / "encoder" / "best.ckpt").exists() and (folder / "encoder" / "stage.json").exists()
         assert (folder / "ridge" / "best.joblib").exists()
         # the fold's metric is the RMSE of its saved predictions (an independent computation)
-        pred = pd.read_csv(tmp_path / "reports/tiny_two_stage" / fold / "predictions.csv")
+        pred = pd.read_csv(tmp_path / "reports/tiny/tiny_two_stage" / fold / "predictions.csv")
         assert pred["y"].notna().all()
     # evaluate.py finds the family by name, with no studies file of its own
     proc = run("evaluate.py", ["mode=tables", "size=smoke"], tmp_path)
@@ -76,7 +76,7 @@ def test_rmse_matches_sklearn_on_saved_predictions(trained):
     runs = client.search_runs([exp.experiment_id], "tags.`surgforce.kind` = 'fold'")
     assert len(runs) == 3
     for run in runs:
-        pred = pd.read_csv(tmp_path / "reports/tiny_two_stage" / run.data.tags["surgforce.fold"] / "predictions.csv")
+        pred = pd.read_csv(tmp_path / "reports/tiny/tiny_two_stage" / run.data.tags["surgforce.fold"] / "predictions.csv")
         assert run.data.metrics["rmse_ridge"] == pytest.approx(mean_squared_error(pred["y"], pred["pred"]) ** 0.5, rel=1e-5)
         # each stage's training curve is in the fold's run under the stage's prefix
         assert client.get_metric_history(run.info.run_id, "encoder-train_loss")
@@ -98,13 +98,13 @@ def test_sweep_objective_is_the_validation_value(trained):
         cfg = compose("train", overrides=overrides)
         bad = compose("train", overrides=overrides + ["optimize_metric=rmse_ridge.mean"])
     value = train.main.__wrapped__(cfg)  # resumes the finished run: every fold is read back from mlflow
-    metrics = json.loads((tmp_path / "reports/metrics/tiny_two_stage.json").read_text())
-    folds = json.loads((tmp_path / "reports/tiny_two_stage/folds.json").read_text())
+    metrics = json.loads((tmp_path / "reports/metrics/tiny/tiny_two_stage.json").read_text())
+    folds = json.loads((tmp_path / "reports/tiny/tiny_two_stage/folds.json").read_text())
     val_rmse, test_rmse = [], []
     for fold in folds:
         assert fold["val"] and not set(fold["val"]) & set(fold["test"])
         for split, out in (("validation/", val_rmse), ("", test_rmse)):
-            pred = pd.read_csv(tmp_path / "reports/tiny_two_stage" / fold["name"] / split / "predictions.csv")
+            pred = pd.read_csv(tmp_path / "reports/tiny/tiny_two_stage" / fold["name"] / split / "predictions.csv")
             out.append(mean_squared_error(pred["y"], pred["pred"]) ** 0.5)
     assert value == pytest.approx(sum(val_rmse) / len(val_rmse), rel=1e-5)
     assert value == pytest.approx(metrics["val/rmse_ridge.mean"], abs=1e-6)
@@ -142,7 +142,7 @@ def test_the_family_outside_the_repository_trains_evaluates_exports_and_benchmar
     go(["train.py", *common, "experiment=tiny_two_stage", "trainer.enable_progress_bar=false"])
     go(["evaluate.py", *common, "mode=tables"])
     assert pd.read_csv(root / "reports/tiny_tables/tiny_comparison.csv")["folds"].tolist() == [3]
-    ckpt = root / "checkpoints/tiny_two_stage/fold0/encoder/best.ckpt"
+    ckpt = root / "checkpoints/tiny/tiny_two_stage/fold0/encoder/best.ckpt"
     go(["evaluate.py", *common, "mode=export", f"checkpoint.path={ckpt}"])
     manifest = json.loads((ckpt.parent / "export" / "encoder.json").read_text())
     assert manifest["family"] == "tiny" and max(manifest["parity_on_example"]["onnxruntime"].values()) < 1e-5

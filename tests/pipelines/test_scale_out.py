@@ -4,6 +4,7 @@ launchers: tests/pipelines/test_launchers.py; the PostgreSQL tracking server: te
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -34,7 +35,7 @@ def parents(uri):
 def test_sweep_jobs_of_one_experiment_keep_their_own_files_and_runs(tmp_path):
     """Two parallel joblib jobs of one experiment (the issue's sweep): each job has its own
     checkpoints, reports, metrics file and named mlflow parent run (paths.run_key =
-    <name>/<overrides>); a single run keeps the DVC chain's paths (checkpoints/<name>/)."""
+    <name>/<overrides>); a single run keeps the DVC chain's paths (checkpoints/<family>/<name>/)."""
     run(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "experiment=scleral_lstm_h500", "model.lr=1e-3,3e-4",
          "trainer.max_epochs=1", f"hydra.sweep.dir={tmp_path}/multirun"], tmp_path)
     runs = {r.data.tags["surgforce.run_key"]: r for r in parents(f"sqlite:///{tmp_path}/mlflow.db")}
@@ -46,28 +47,31 @@ def test_sweep_jobs_of_one_experiment_keep_their_own_files_and_runs(tmp_path):
     assert {runs[k].data.params["model.lr"] for k in keys} == {"0.001", "0.0003"}
     metrics = []
     for k in keys:
-        assert (tmp_path / "checkpoints" / k / "holdout" / "best.ckpt").exists(), k
-        assert (tmp_path / "reports" / k / "folds_table.md").exists(), k
-        metrics.append((tmp_path / "reports" / "metrics" / f"{k}.json").read_text())
+        assert (tmp_path / "checkpoints" / "scleral" / k / "holdout" / "best.ckpt").exists(), k
+        assert (tmp_path / "reports" / "scleral" / k / "folds_table.md").exists(), k
+        metrics.append((tmp_path / "reports" / "metrics" / "scleral" / f"{k}.json").read_text())
         client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
         folds = client.search_runs([runs[k].info.experiment_id], f"tags.`mlflow.parentRunId` = '{runs[k].info.run_id}'")
         assert [f.info.status for f in folds] == ["FINISHED"], k
     assert metrics[0] != metrics[1]          # two trainings, two results: neither job overwrote the other
-    assert not (tmp_path / "checkpoints" / "scleral_lstm_h500" / "holdout").exists()
+    assert not (tmp_path / "checkpoints" / "scleral" / "scleral_lstm_h500" / "holdout").exists()
     run(["experiment=scleral_lstm_h500", "trainer.max_epochs=1", f"hydra.run.dir={tmp_path}/single"], tmp_path)
-    assert (tmp_path / "checkpoints" / "scleral_lstm_h500" / "holdout" / "best.ckpt").exists()
-    assert (tmp_path / "reports" / "metrics" / "scleral_lstm_h500.json").exists()
+    assert (tmp_path / "checkpoints" / "scleral" / "scleral_lstm_h500" / "holdout" / "best.ckpt").exists()
+    assert (tmp_path / "reports" / "metrics" / "scleral" / "scleral_lstm_h500.json").exists()
 
 
 def test_ddp_gloo_two_cpu_processes(tmp_path):
     """Two processes train the fold together, each on half the windows in batches of 500: the epoch
-    has half the steps of one process's (a loader whose batches DDP dropped took one window a step)."""
+    has half the steps of one process's (a loader whose batches DDP dropped took one window a step).
+    The spawned processes' convergence record reaches the fold (its folder and its mlflow run)."""
     run(["experiment=scleral_lstm_h500", "trainer=ddp_cpu", "trainer.max_epochs=1", f"hydra.run.dir={tmp_path}/out"], tmp_path)
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     (run_,) = parents(uri)
     assert "beta.mean" in run_.data.metrics
-    assert (tmp_path / "checkpoints/scleral_lstm_h500/holdout/best.ckpt").exists()
+    assert (tmp_path / "checkpoints/scleral/scleral_lstm_h500/holdout/best.ckpt").exists()
     client = MlflowClient(uri)
     (fold,) = client.search_runs([run_.info.experiment_id], f"tags.`mlflow.parentRunId` = '{run_.info.run_id}'")
     steps = max(m.step for m in client.get_metric_history(fold.info.run_id, "train_loss")) + 1
     assert steps < 100, steps   # 7 (one process: 14 steps of 500 windows at the smoke size; one window a step: 3369)
+    record = json.loads((tmp_path / "checkpoints/scleral/scleral_lstm_h500/holdout/convergence.json").read_text())
+    assert record["last_step"] == steps and fold.data.metrics["convergence.last_step"] == steps, record

@@ -18,7 +18,8 @@ def test_experiment_composes_and_resolves(exp, tmp_path):
     data = OmegaConf.to_container(cfg, resolve=True)
     assert data["name"] == exp
     assert data["dataset"]["store"].endswith(f"{data['dataset']['name']}_smoke.h5")
-    assert data["paths"]["checkpoint_dir"].endswith(f"checkpoints/{exp}")
+    assert data["paths"]["checkpoint_dir"].endswith(f"checkpoints/{data['dataset']['family']}/{exp}")
+    assert data["paths"]["headline_file"].endswith(f"reports/metrics/headline/{data['dataset']['family']}/{exp}.json")
     assert data["trainer"]["_target_"] == "lightning.Trainer"
     check_protocol_tree(data["protocol"])   # every key is one its protocol takes (no typo passes silently)
     assert check_targets(data, "cfg") >= 3  # the trainer, the logger, the datamodule or model at least

@@ -1,7 +1,7 @@
-"""One family's DVC chain (scleral: simulate -> train -> replay; its tables and the other families'
+"""One family's DVC chain (scleral: simulate -> train@scleral -> replay; its tables and the other families'
 stages have the same shape and are left out for time) at the smoke size in a temporary git repository
-made from this checkout, its training stage trimmed to the two networks the replay reads (the other
-experiments of the stage are the same command on other names): `dvc repro replay` builds it and a
+made from this checkout, ``params.yaml``'s ``train_jobs.scleral`` cut to the two networks the replay reads
+(the other experiments of the list are the same command on other names): `dvc repro replay` builds it and a
 second run does nothing; `dvc push` to a local-directory remote, then a fresh clone's
 `dvc pull` + `dvc repro` reruns nothing; `dvc exp run -S` changes a parameter and `dvc exp show` lists
 the experiment's metrics."""
@@ -25,27 +25,17 @@ GIT_ID = {"GIT_AUTHOR_NAME": "ci", "GIT_AUTHOR_EMAIL": "ci@localhost", "GIT_COMM
 
 
 CHAIN = ["replay"]   # the target: the scleral closed-loop replay and every stage upstream of it
-STAGES = ("simulate", "train_scleral", "replay")
-CHAIN_METRICS = ["reports/metrics/headline/scleral_replay.json", "reports/metrics/headline/scleral_lstm_h500.json"]
-KEPT = ("scleral_lstm_h500", "scleral_lstm_h250")   # the experiments of train_scleral the replay reads
+STAGES = ("simulate", "train@scleral", "replay")
+CHAIN_METRICS = ["reports/metrics/headline/scleral_replay.json", "reports/metrics/headline/scleral/scleral_lstm_h500.json"]
+KEPT = ["scleral_lstm_h500", "scleral_lstm_h250"]   # the scleral experiments the replay reads
 
 
-def trim_training_stage(dvc_yaml: Path, stage: str = "train_scleral", kept: tuple[str, ...] = KEPT) -> None:
-    """Keep only ``kept`` in ``stage`` of ``dvc_yaml``: its command's experiment list, its experiment
-    config deps, its outs and metrics (each entry naming another experiment of the stage goes)."""
-    doc = yaml.safe_load(dvc_yaml.read_text())
-    st = doc["stages"][stage]
-    names = st["cmd"].split("printf \"%s\\n\" ", 1)[1].split(" |", 1)[0].split()
-    assert set(kept) <= {n for group in names for n in group.split(",")}, names
-    others = {n for group in names for n in group.split(",")} - set(kept)
-    st["cmd"] = st["cmd"].replace(" ".join(names), " ".join(kept))
-
-    def mine(entry: str) -> bool:
-        return not any(f"/{o}." in entry or entry.endswith(f"/{o}") for o in others)
-
-    for key in ("deps", "outs", "metrics"):
-        st[key] = [e for e in st[key] if mine(e)]
-    dvc_yaml.write_text(yaml.safe_dump(doc, sort_keys=False))
+def keep_scleral_jobs(params: dict, kept: list[str] = KEPT) -> dict:
+    """``params`` with ``train_jobs.scleral`` cut to ``kept`` (the one experiment list: dvc.yaml's train
+    stage trains what it names)."""
+    jobs = [e for j in params["train_jobs"]["scleral"] for e in j.split(",")]
+    assert set(kept) <= set(jobs), jobs
+    return {**params, "train_jobs": {**params["train_jobs"], "scleral": list(kept)}}
 
 
 def repo_files() -> list[str]:
@@ -68,11 +58,8 @@ def test_dvc_repro_push_pull_and_experiments(tmp_path):
         shutil.copy2(ROOT / f, repo / f)
     params = yaml.safe_load((repo / "params.yaml").read_text())
     params.update(size="smoke", replay_reps=1, replay_users="U1", train_overrides="trainer.max_epochs=1")
-    (repo / "params.yaml").write_text(yaml.safe_dump(params))
+    (repo / "params.yaml").write_text(yaml.safe_dump(keep_scleral_jobs(params), sort_keys=False))
     (repo / "dvc.lock").unlink(missing_ok=True)
-    trim_training_stage(repo / "dvc.yaml")
-    stage = yaml.safe_load((repo / "dvc.yaml").read_text())["stages"]["train_scleral"]
-    assert "scleral_lstm_h500 scleral_lstm_h250 |" in stage["cmd"] and len(stage["outs"]) == 6, stage
     venv_bin = Path(os.environ.get("VIRTUAL_ENV", ROOT / ".venv")) / "bin"
     env = dict(os.environ, PATH=f"{venv_bin}:{os.environ['PATH']}", PYTHONPATH=str(repo), **GIT_ID)
     dvc = str(venv_bin / "dvc")
@@ -83,8 +70,9 @@ def test_dvc_repro_push_pull_and_experiments(tmp_path):
     first = sh([dvc, "repro", *CHAIN], repo, env, timeout=1200)
     assert "Running stage" in first.stdout
     assert (repo / "reports/scleral_replay/table1_alpha.md").exists()
-    assert (repo / "checkpoints/scleral_lstm_h500/holdout/best.ckpt").exists()
-    assert "beta.mean" in json.loads((repo / "reports/metrics/scleral_lstm_h500.json").read_text())
+    assert sorted(p.name for p in (repo / "checkpoints/scleral").iterdir()) == sorted(KEPT)   # what train_jobs names
+    assert (repo / "checkpoints/scleral/scleral_lstm_h500/holdout/best.ckpt").exists()
+    assert "beta.mean" in json.loads((repo / "reports/metrics/scleral/scleral_lstm_h500.json").read_text())
     ran_first = {line.split("'")[1] for line in first.stdout.splitlines() if line.startswith("Running stage")}
     assert ran_first == set(STAGES), ran_first
     second = sh([dvc, "repro", *CHAIN], repo, env)
@@ -102,8 +90,8 @@ def test_dvc_repro_push_pull_and_experiments(tmp_path):
     sh(["git", "clone", "-q", str(repo), str(clone)], tmp_path, env)
     env_clone = dict(env, PYTHONPATH=str(clone))
     sh([dvc, "pull", *CHAIN, "--with-deps"], clone, env_clone)
-    assert (clone / "checkpoints/scleral_lstm_h500/holdout/best.ckpt").exists()
-    assert (clone / "reports/metrics/scleral_lstm_h500.json").read_text() == (repo / "reports/metrics/scleral_lstm_h500.json").read_text()
+    assert (clone / "checkpoints/scleral/scleral_lstm_h500/holdout/best.ckpt").exists()
+    assert (clone / "reports/metrics/scleral/scleral_lstm_h500.json").read_text() == (repo / "reports/metrics/scleral/scleral_lstm_h500.json").read_text()
     pulled = sh([dvc, "repro", *CHAIN], clone, env_clone)
     assert "Running stage" not in pulled.stdout, pulled.stdout
     assert "up to date" in sh([dvc, "status", *CHAIN, "--with-deps"], clone, env_clone).stdout
@@ -122,12 +110,14 @@ def test_dvc_repro_push_pull_and_experiments(tmp_path):
     # DVC's metrics are the headline files (at most 20 finite values each, those of the full files), so
     # `dvc metrics diff` fits a terminal; the per-cell values stay in the full files (plain outputs)
     stages = yaml.safe_load((repo / "dvc.yaml").read_text())["stages"]
-    declared = [m for st in stages.values() for m in st.get("metrics", [])]
+    declared = [m for st in stages.values() for m in (st.get("do") or st).get("metrics", [])]
     assert declared and all(m.startswith("reports/metrics/headline/") for m in declared), declared
-    for m in (m for name in STAGES for m in stages[name].get("metrics", [])):
-        head = json.loads((repo / m).read_text())
-        full = json.loads((repo / m.replace("headline/", "")).read_text())
-        assert 0 < len(head) <= 20 and all(full[k] == v for k, v in head.items()), m
+    heads = sorted((repo / "reports/metrics/headline/scleral").glob("*.json")) + [repo / "reports/metrics/headline/scleral_replay.json"]
+    assert [h.stem for h in heads[:-1]] == sorted(KEPT)
+    for h in heads:
+        head = json.loads(h.read_text())
+        full = json.loads(Path(str(h).replace("/headline/", "/")).read_text())
+        assert 0 < len(head) <= 20 and all(full[k] == v for k, v in head.items()), h
         assert len(full) >= len(head)
     diff = sh([dvc, "metrics", "diff", "--targets", *CHAIN_METRICS], repo, env).stdout.splitlines()   # the experiment's workspace against HEAD
     assert any("headline/scleral_replay.json" in ln for ln in diff), diff

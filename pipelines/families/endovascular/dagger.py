@@ -85,9 +85,10 @@ def training_config(cfg: DictConfig, experiment: str, variant: str, extra: list[
     return tcfg
 
 
-def fold_split(cfg: DictConfig, experiment: str, fold: str) -> dict[str, list[str]]:
-    """train / val / test recording ids of ``fold`` ('<variant>/<fold>') from the training experiment's folds.json."""
-    f = Path(str(cfg.paths.root)) / "reports" / experiment / "folds.json"
+def fold_split(report_dir: str | Path, experiment: str, fold: str) -> dict[str, list[str]]:
+    """train / val / test recording ids of ``fold`` ('<variant>/<fold>') from the training experiment's folds.json
+    (in its ``report_dir``)."""
+    f = Path(report_dir) / "folds.json"
     if not f.exists():
         raise MissingFileError(f"{f} not found (the fold assignment of the training experiment); train it first: python train.py experiment={experiment}")
     folds = {x["name"]: x for x in json.loads(f.read_text())}
@@ -139,7 +140,7 @@ class EndovascularDagger:
         self.settings = sim_api.SimSettings.from_config(cfg)
         self.store = RecordingStore(str(cfg.dataset.store))
         man = self.store.manifest
-        self.split = fold_split(cfg, self.experiment, self.fold)
+        self.split = fold_split(str(dc.bc_report_dir), self.experiment, self.fold)
         seed = int(OmegaConf.select(cfg.dataset, "simulate.seed", default=0))
         self.cases = [str(c) for c in dc.cases]
         test = sim_api.held_out_phantoms(cfg, self.cases, int(nc.test_index))
@@ -349,7 +350,7 @@ def dagger_stage(cfg: DictConfig) -> dict[str, float]:
         summary = {"selected_round": float(chosen.round), "rounds": float(len(results) - 1),
                    "bc_val_success_rate": results[0].val_success, "selected_val_success_rate": chosen.val_success,
                    "n_aggregated": float(results[-1].n_aggregated)}
-        write_metrics(str(cfg.paths.metrics_file), summary)
+        write_metrics(str(cfg.paths.metrics_file), summary, headline_file=str(cfg.paths.headline_file))
         tracker.log_metrics(parent, summary)
         tracker.log_artifacts(parent, paths)
         tracker.complete(parent)

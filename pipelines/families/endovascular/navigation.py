@@ -301,7 +301,7 @@ def check_held_out(cfg: DictConfig, nc: DictConfig, conditions: list[str], phant
     """Refuse networks that saw a test phantom: no recording of the held-out phantoms (``phantom_ids``)
     may be in the training or validation split of a training fold the conditions use (read from the
     training experiment's ``folds.json``)."""
-    folds_file = Path(str(cfg.paths.root)) / "reports" / str(nc.experiment) / "folds.json"
+    folds_file = Path(str(nc.report_dir)) / "folds.json"
     variants = set()
     if "cnn_case" in conditions:
         variants |= {str(v) for v in nc.training_data.case.values()}

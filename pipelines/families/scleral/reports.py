@@ -91,7 +91,7 @@ def tables_from_runs(cfg: DictConfig) -> pd.DataFrame:
         rows.append(row)
         if store is None:
             continue
-        folds = load_fold_predictions(Path(cfg.paths.root) / "reports" / exp.name, fold_names, store_ids) if fold_names else []
+        folds = load_fold_predictions(Path(str(cfg.tables.runs_dir)) / exp.name, fold_names, store_ids) if fold_names else []
         if folds:
             ops[exp.name] = operating_point(folds, spec, scoring, mags, store.manifest, target, int(op_cfg.n_cuts))
         else:

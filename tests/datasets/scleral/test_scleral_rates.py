@@ -91,12 +91,12 @@ def test_a_2khz_log_trains_with_500ms_windows(store_2khz, tmp_path):
                                 "evaluation.n_plots=0", "name=lab_2khz", *tmp_overrides(tmp_path)])
     summary = fold_loop.run_experiment(cfg)
     assert summary["n_test_recordings.mean"] == 1.0 and "f1.mean" in summary
-    ckpt = torch.load(tmp_path / "checkpoints/lab_2khz/holdout/best.ckpt", map_location="cpu", weights_only=False)
+    ckpt = torch.load(tmp_path / "checkpoints/scleral/lab_2khz/holdout/best.ckpt", map_location="cpu", weights_only=False)
     task = ckpt["hyper_parameters"]["task"]
     assert task["sample_rate_hz"] == 2000.0 and task["horizon"] == 1000
     assert task["history"]["history"] * task["history"]["stride"] == 1000
     with pytest.raises(ValueError, match="trained on a 2000 Hz stream, the replay's simulated tool samples at 200 Hz"):
-        load_predictor(tmp_path / "checkpoints/lab_2khz/holdout/best.ckpt", stream_rate_hz=200.0)  # the replay refuses it
+        load_predictor(tmp_path / "checkpoints/scleral/lab_2khz/holdout/best.ckpt", stream_rate_hz=200.0)  # the replay refuses it
 
 
 @pytest.mark.slow
@@ -113,7 +113,7 @@ def test_a_config_that_contradicts_the_store_is_refused(store_2khz, tmp_path):
                                 "dataset.sample_rate_hz=200", "name=contradict", *tmp_overrides(tmp_path)])
     with pytest.raises(DataValidationError, match="contradicts the store"):
         fold_loop.run_experiment(cfg)
-    assert not (tmp_path / "checkpoints/contradict").exists()
+    assert not (tmp_path / "checkpoints/scleral/contradict").exists()
 
 
 @pytest.mark.slow  # a train.py subprocess (~30 s on 2 busy cores); the same refusal is tested in-process above

@@ -290,13 +290,13 @@ def test_smoke_chain_trains_runs_the_navigation_study_and_writes_the_tables(tmp_
         evaluate_in_process([*args, *base])
 
     run("train.py", "experiment=endovascular_table1", "trainer.max_epochs=1", "trainer.enable_progress_bar=false")
-    for folder in [tmp_path / "checkpoints/endovascular_table1/multi/holdout"]:
+    for folder in [tmp_path / "checkpoints/endovascular/endovascular_table1/multi/holdout"]:
         assert (folder / "action/best.ckpt").exists() and (folder / "force/best.ckpt").exists() and (folder / "force_threshold/best.json").exists()
     run("evaluate.py", "dataset=endovascular", "mode=dagger", "progress=false", "dagger.train_overrides=['trainer.max_epochs=1']")
     assert (tmp_path / "checkpoints/endovascular_dagger/multi/holdout/action/best.ckpt").exists()
     assert (tmp_path / "reports/endovascular_dagger/dagger_curve.md").exists() and (tmp_path / "reports/endovascular_dagger/dagger_curve.png").exists()
     # the rollouts ran on training phantoms only: none of the fold's validation or test phantoms
-    folds = {f["name"]: f for f in json.loads((tmp_path / "reports/endovascular_table1/folds.json").read_text())}
+    folds = {f["name"]: f for f in json.loads((tmp_path / "reports/endovascular/endovascular_table1/folds.json").read_text())}
     manifest = pd.read_csv(tmp_path / "data/endovascular_smoke.manifest.csv")
     held = set(manifest[manifest.recording_id.isin(folds["multi/holdout"]["test"] + folds["multi/holdout"]["val"])].phantom)
     with np.load(tmp_path / "checkpoints/endovascular_dagger/multi/holdout/rounds/round_1/states.npz") as z:
@@ -325,7 +325,7 @@ def test_smoke_chain_trains_runs_the_navigation_study_and_writes_the_tables(tmp_
     study = [f"paths.root={tmp_path}/study", f"paths.data_dir={tmp_path}/data", *common[1:]]
     run("train.py", "experiment=endovascular_case_data", "trainer.max_epochs=1", "trainer.enable_progress_bar=false", base=study)
     for variant in ("case_I", "case_II", "multi"):
-        assert (tmp_path / "study/checkpoints/endovascular_case_data" / variant / "holdout/action/best.ckpt").exists()
+        assert (tmp_path / "study/checkpoints/endovascular/endovascular_case_data" / variant / "holdout/action/best.ckpt").exists()
     evaluate("dataset=endovascular", "mode=navigation", "progress=false", "name=case_data_navigation",
              "navigation.experiment=endovascular_case_data", "navigation.conditions=[cnn_case,cnn_multi,cnn_multi_threshold]", base=study)
     case_episodes = pd.read_csv(tmp_path / "study/reports/case_data_navigation/episodes.csv")

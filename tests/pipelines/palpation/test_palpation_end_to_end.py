@@ -29,10 +29,10 @@ def test_palpation_table4_through_mlflow(tmp_path):
     unseen = next(c for c in children if c.data.tags["surgforce.fold"] == "fz_unseen_tissue/out_T150")
     assert unseen.data.tags["surgforce.variant"] == "fz_unseen_tissue"
     assert {"predictions.csv", "recording_metrics.csv", "force_crops.png"} <= {a.path for a in client.list_artifacts(unseen.info.run_id)}
-    fold = json.loads((tmp_path / "reports/palpation_table4/folds.json").read_text())
+    fold = json.loads((tmp_path / "reports/palpation/palpation_table4/folds.json").read_text())
     out = next(f for f in fold if f["name"] == "fz_unseen_tissue/out_T150")
     assert all("-T150-" in r for r in out["test"]) and not any("-T150-" in r for r in out["train"] + out["val"])
-    assert (tmp_path / "reports/palpation_table4/table4_unseen_tissue_three_axis.md").exists()
+    assert (tmp_path / "reports/palpation/palpation_table4/table4_unseen_tissue_three_axis.md").exists()
 
     run_cli("evaluate.py", ["dataset=palpation", "mode=tables", "size=smoke", "tables.experiments=[palpation_table4]"], tmp_path)
     table = (tmp_path / "reports/palpation_tables/palpation_table4/table4_unseen_tissue_three_axis.md").read_text()

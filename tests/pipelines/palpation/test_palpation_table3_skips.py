@@ -26,7 +26,7 @@ def test_table3_on_a_store_without_imu_runs_the_other_variants(tmp_path):
         assert np.isfinite(agg[f"{v}/rmse_fz.mean"]), v
     for v in NEED_IMU:
         assert not any(k.startswith(f"{v}/") for k in agg), v
-    report = tmp_path / "reports" / "palpation_table3"
+    report = tmp_path / "reports" / "palpation" / "palpation_table3"
     for v in NEED_IMU:
         for f in ("fold0", "fold1"):
             assert "model.inputs.imu=false" in (report / v / f / "skipped.txt").read_text()

@@ -38,7 +38,7 @@ def test_perforation_train_and_evaluate_cli(tmp_path):
     assert "tables/table1_cross_validation.md" in tables and "tables/confusion_all_folds.png" in tables
     gru_child = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parents['perforation_gru'].info.run_id}'")[0]
     assert "train_loss" in gru_child.data.metrics and "best.ckpt" in {a.path for a in client.list_artifacts(gru_child.info.run_id)}
-    folds = json.loads((tmp_path / "reports/perforation_table1/folds.json").read_text())
+    folds = json.loads((tmp_path / "reports/perforation/perforation_table1/folds.json").read_text())
     assert sorted(r for f in folds for r in f["test"]) == sorted({r for f in folds for r in f["train"] + f["test"]})
 
     # the GRU is a study (studies/dvc.yaml), not in dataset.report_experiments: name the experiments as that stage does
@@ -55,7 +55,7 @@ def test_perforation_train_and_evaluate_cli(tmp_path):
     rule_child = client.search_runs([exp.experiment_id], f"tags.`mlflow.parentRunId` = '{parents['perforation_force_ratio'].info.run_id}'")[0]
     assert "best.json" in {a.path for a in client.list_artifacts(rule_child.info.run_id)}
 
-    ckpt = tmp_path / "checkpoints/perforation_online/fold0/best.skops"
+    ckpt = tmp_path / "checkpoints/perforation/perforation_online/fold0/best.skops"
     run_cli("evaluate.py", ["dataset=perforation", "mode=exploration", "exploration.subjects=[S1,S2]", "exploration.presses=4",
                             f"exploration.checkpoint={ckpt}"], tmp_path)
     out = tmp_path / "reports/perforation_exploration"
@@ -84,7 +84,7 @@ def test_perforation_resume_loads_fitted_folds(tmp_path, monkeypatch):
     monkeypatch.setattr(PerforationFamily, "evaluate", crashing_eval)
     with pytest.raises(RuntimeError, match="simulated crash"):
         fold_loop.run_experiment(cfg)
-    assert (tmp_path / "checkpoints/perforation_table1/fold2/best.skops").exists()
+    assert (tmp_path / "checkpoints/perforation/perforation_table1/fold2/best.skops").exists()
     fits: list[int] = []
     real_fit = RiskSVM.fit
 

@@ -62,18 +62,18 @@ def test_c1m_matched_on_the_checkpoints_fold_validation_ids(tmp_path):
     folds = [{"name": "holdout", "train": ["U0-T000", "U0-T001"], "val": ["U0-T006", "U0-T007"], "test": ["U1-T000"]},
              {"name": "fold_1", "train": ["U0-T006"], "val": ["U0-T000"], "test": ["U2-T000"]}]
     _folds_json(tmp_path / "reports", "scleral_lstm_h500", folds)
-    ckpt = tmp_path / "checkpoints/scleral_lstm_h500/holdout/best.ckpt"
+    ckpt = tmp_path / "checkpoints/scleral/scleral_lstm_h500/holdout/best.ckpt"
     store = ["U0-T000", "U0-T001", "U0-T006", "U0-T007", "U1-T000", "U2-T000"]
     ids, where = checkpoint_validation_ids(ckpt, tmp_path / "reports", store)
     assert ids == ["U0-T006", "U0-T007"] and not set(ids) & set(folds[0]["train"]) and not set(ids) & set(folds[0]["test"])
     assert where == "2 validation recordings of scleral_lstm_h500/holdout"
-    assert checkpoint_validation_ids(tmp_path / "checkpoints/scleral_lstm_h500/fold_1/best.ckpt", tmp_path / "reports")[0] == ["U0-T000"]
+    assert checkpoint_validation_ids(tmp_path / "checkpoints/scleral/scleral_lstm_h500/fold_1/best.ckpt", tmp_path / "reports")[0] == ["U0-T000"]
     with pytest.raises(ValueError, match="not in the store"):
         checkpoint_validation_ids(ckpt, tmp_path / "reports", ["U0-T006"])
     with pytest.raises(KeyError, match="fold_7"):
-        checkpoint_validation_ids(tmp_path / "checkpoints/scleral_lstm_h500/fold_7/best.ckpt", tmp_path / "reports")
+        checkpoint_validation_ids(tmp_path / "checkpoints/scleral/scleral_lstm_h500/fold_7/best.ckpt", tmp_path / "reports")
     with pytest.raises(FileNotFoundError, match="scleral_lstm_h250"):
-        checkpoint_validation_ids(tmp_path / "checkpoints/scleral_lstm_h250/holdout/best.ckpt", tmp_path / "reports")
+        checkpoint_validation_ids(tmp_path / "checkpoints/scleral/scleral_lstm_h250/holdout/best.ckpt", tmp_path / "reports")
     _folds_json(tmp_path / "reports", "scleral_noval", [{"name": "holdout", "train": ["a"], "val": [], "test": ["b"]}])
     with pytest.raises(ValueError, match="no validation recordings"):
         checkpoint_validation_ids(tmp_path / "checkpoints/scleral_noval/holdout/best.ckpt", tmp_path / "reports")

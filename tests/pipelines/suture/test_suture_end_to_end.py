@@ -52,15 +52,15 @@ def test_suture_table1_through_mlflow(tmp_path, caplog):
     assert stages["proposed"].data.metrics["rmse_proposed.v90"] == m["rmse_proposed.v90"]
     assert "checkpoint/best.ckpt" in {a.path for a in client.list_artifacts(enc.info.run_id, "checkpoint")}
     assert "checkpoint/baseline.npz" in {a.path for a in client.list_artifacts(stages["ridge_position"].info.run_id, "checkpoint")}
-    folds = json.loads((tmp_path / "reports/suture_table1/folds.json").read_text())
+    folds = json.loads((tmp_path / "reports/suture/suture_table1/folds.json").read_text())
     assert not any("-v75-" in r or "-v60-" in r or "-v45-" in r for r in folds[0]["test"])
-    report = tmp_path / "reports/suture_table1"
+    report = tmp_path / "reports/suture/suture_table1"
     for name in ("table1_skins_conditions.md", "table2_methods_views.md", "error_vs_view.png"):
         assert (report / name).exists(), name
     t2 = (report / "table2_methods_views.md").read_text()
     assert "Ridge on tool position (baseline)" in t2 and "LSTM on tool position alone (baseline)" in t2
     assert "chosen on the validation RMSE" in t2 and "All views (pooled)" in t2
-    metrics = json.loads((tmp_path / "reports/metrics/suture_table1.json").read_text())
+    metrics = json.loads((tmp_path / "reports/metrics/suture/suture_table1.json").read_text())
     assert "val/rmse_proposed.mean" in metrics and "rmse_proposed.mean" in metrics
 
     run_cli("evaluate.py", ["dataset=suture", "mode=tables", "size=smoke"], tmp_path)
@@ -70,11 +70,11 @@ def test_suture_table1_through_mlflow(tmp_path, caplog):
     t1 = (tmp_path / "reports/suture_tables/suture_table1/table1_skins_conditions.md").read_text()
     assert "All test dataset" in t1 and "Skin2" in t1
 
-    # the tables of any completed suture experiment, by name, into its own report folder
-    (report / "table2_methods_views.md").unlink()
+    # the tables of any completed suture experiment, by name, into the evaluate job's own report folder
+    # (reports/<name>/: the training run's folder is its stage's DVC output)
     # (evaluate.py's body in this process: its command line ran above)
     evaluate_in_process(["dataset=suture", "mode=tables", "size=smoke", "name=suture_table1", *in_tmp(tmp_path)])
-    assert (report / "table2_methods_views.md").read_text() == t2
+    assert (tmp_path / "reports/suture_table1/table2_methods_views.md").read_text() == t2
     with caplog.at_level(logging.ERROR), pytest.raises(SystemExit) as refused:
         evaluate_in_process(["dataset=suture", "mode=tables", "name=suture_nothing", *in_tmp(tmp_path)])
     assert refused.value.code == 1 and "suture_nothing" in caplog.text
