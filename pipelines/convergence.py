@@ -69,10 +69,12 @@ def still_improving(history: list[float], mode: str, window: int, stopped_early:
 
 
 class ConvergenceCallback(Callback):
-    """Follows ``monitor`` after every validation (sanity checks excluded); ``record`` after the fit."""
+    """Follows ``monitor`` after every validation (sanity checks excluded); ``record`` after the fit, which
+    the global-zero process also saves in ``folder`` when given (``ConvergenceRecord.load``): a fit in spawned
+    processes (Lightning's ``ddp_spawn``) leaves the launching process's callback without one."""
 
-    def __init__(self, monitor: str, mode: str = "min", window: int | None = None) -> None:
-        self.monitor, self.mode, self.window = monitor, mode, window
+    def __init__(self, monitor: str, mode: str = "min", window: int | None = None, folder: Path | None = None) -> None:
+        self.monitor, self.mode, self.window, self.folder = monitor, mode, window, folder
         self.history: list[tuple[int, int, float]] = []   # (global step, epoch, value)
         self.record: ConvergenceRecord | None = None
 
@@ -114,3 +116,5 @@ class ConvergenceCallback(Callback):
             last_epoch=self.history[-1][1], last_value=values[-1], n_validations=len(values), stopped_early=stopped_early,
             still_improving=still_improving(values, self.mode, window, stopped_early),
         )
+        if self.folder is not None and trainer.is_global_zero:
+            self.record.save(self.folder)

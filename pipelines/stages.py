@@ -30,7 +30,6 @@ from core.files import atomic_write_text
 from datasets.seeding import named_seed
 from models.checkpoint_io import load_lightning
 from pipelines.convergence import ConvergenceRecord
-from pipelines.launch_ranks import global_rank
 from pipelines.run_context import RunContext
 from pipelines.tracking import Tracker
 from pipelines.trainer import build_predict_trainer, build_trainer
@@ -227,10 +226,11 @@ def fit_lightning_stage(cfg: DictConfig, module: L.LightningModule, dm: Any, run
                         ckpt_path=str(last) if (resume and last.exists()) else None, weights_only=True)
             best = Path(ckpt.best_model_path) if ckpt.best_model_path else last
             module = load_lightning(type(module), best)
-            decision = _tune_decision(module, dm, best) if has_val else {}   # an unusable split tunes nothing
-            record = convergence.record
+            writer = context is None or context.rank == 0   # under DDP every rank tunes the same cut; one writes it
+            decision = _tune_decision(module, dm, best, write=writer) if has_val else {}   # an unusable split tunes nothing
+            # a spawned fit's record comes from the folder (saved by its global-zero process)
+            record = convergence.record if convergence.record is not None else ConvergenceRecord.load(folder)
             if record is not None:
-                record.save(folder)
                 if record.still_improving:
                     log.warning("%s ended at its budget (step %d, epoch %d) while %s was still improving (best at step %d): "
                                 "raise trainer.max_steps / max_epochs", folder, record.last_step, record.last_epoch, record.monitor, record.best_step)
@@ -247,9 +247,10 @@ def fit_lightning_stage(cfg: DictConfig, module: L.LightningModule, dm: Any, run
     return module, preds, artifacts, fit
 
 
-def _tune_decision(module: L.LightningModule, dm: Any, checkpoint: Path) -> dict[str, float]:
-    """The module's decision tuned on ``dm``'s validation split (``tune_decision``), written into the
-    buffers of ``checkpoint`` (atomically), so every later load predicts with it; {} without validation data."""
+def _tune_decision(module: L.LightningModule, dm: Any, checkpoint: Path, write: bool = True) -> dict[str, float]:
+    """The module's decision tuned on ``dm``'s validation split (``tune_decision``), written (``write``: the
+    job's writing rank) into the buffers of ``checkpoint`` (atomically), so every later load predicts with it;
+    {} without validation data."""
     tune = getattr(module, "tune_decision", None)
     if tune is None or not _has_val(dm):
         return {}
@@ -261,7 +262,7 @@ def _tune_decision(module: L.LightningModule, dm: Any, checkpoint: Path) -> dict
         for name, buf in module.named_buffers():
             if name in ck["state_dict"]:
                 ck["state_dict"][name] = buf.detach().clone()
-        if global_rank() == 0:   # under DDP every rank tunes the same cut on the same recordings; one writes it
+        if write:
             tmp = checkpoint.with_name(f".{checkpoint.name}.tmp")   # a fixed name: torch.save names the archive after it
             torch.save(ck, tmp)
             os.replace(tmp, checkpoint)

@@ -70,7 +70,7 @@ def build_trainer(trainer_cfg: DictConfig, callbacks_cfg: DictConfig, logger, ck
     monitor = callbacks_cfg.monitor if has_val else "train_loss"
     ckpt = RelocatableCheckpoint(dirpath=str(ckpt_dir), filename="best", monitor=monitor, mode=callbacks_cfg.mode, save_last=True, save_top_k=1)
     patience = int(callbacks_cfg.early_stopping_patience or 0)
-    convergence = ConvergenceCallback(monitor, str(callbacks_cfg.mode), window=patience or None)
+    convergence = ConvergenceCallback(monitor, str(callbacks_cfg.mode), window=patience or None, folder=ckpt_dir)
     callbacks: list[Callback] = [ckpt, convergence]
     if patience > 0:
         callbacks.append(EarlyStopping(monitor=monitor, mode=callbacks_cfg.mode, patience=patience))

@@ -148,10 +148,16 @@ def results_table(cfg: DictConfig, experiments: list[ExperimentRuns] | None = No
     return pd.DataFrame(rows, columns=RESULT_COLUMNS)
 
 
+def _rows(table: Any, experiment: str, folds: bool) -> Any:
+    """The rows of ``experiment`` in a tidy ``results_table``: its folds' (``folds``) or its own run's (fold None)."""
+    of_folds = table["fold"].notna()
+    return table[(table["experiment"] == experiment) & (of_folds if folds else ~of_folds)]
+
+
 def fold_metrics(table: Any, experiment: str) -> list[tuple[str, dict[str, float]]]:
     """(fold, {metric: value}) of ``experiment`` in a tidy ``results_table``, folds in protocol order
     (a skipped fold: no metrics)."""
-    rows = table[(table["experiment"] == experiment) & table["fold"].notna()]
+    rows = _rows(table, experiment, folds=True)
     out: dict[str, dict[str, float]] = {}
     for fold, metric, value in zip(rows["fold"], rows["metric"], rows["value"], strict=True):
         metrics = out.setdefault(str(fold), {})
@@ -163,14 +169,14 @@ def fold_metrics(table: Any, experiment: str) -> list[tuple[str, dict[str, float
 def experiment_metrics(table: Any, experiment: str) -> dict[str, float]:
     """{metric: value} of ``experiment``'s own run in a tidy ``results_table`` (the aggregates over its
     folds the fold loop logged, ``<metric>.mean`` / ``.sd``, and its convergence counts)."""
-    rows = table[(table["experiment"] == experiment) & table["fold"].isna()]
+    rows = _rows(table, experiment, folds=False)
     return {str(k): float(v) for k, v in zip(rows["metric"], rows["value"], strict=True)}
 
 
 def fold_runs(table: Any, experiment: str) -> Any:
     """One row per fold of ``experiment`` in a tidy ``results_table``, in protocol order: ``fold``,
     ``run_id``, ``artifact_uri``, ``skipped``."""
-    rows = table[(table["experiment"] == experiment) & table["fold"].notna()]
+    rows = _rows(table, experiment, folds=True)
     return rows.drop_duplicates("fold")[["fold", "run_id", "artifact_uri", "skipped"]].reset_index(drop=True)
 
 

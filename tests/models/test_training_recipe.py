@@ -19,6 +19,7 @@ from models.decision_cut import best_balanced_cut, best_class_offsets, best_f1_c
 from models.palpation.module import PalpationModule
 from models.scleral.warning_module import WarningModule
 from pipelines.convergence import ConvergenceCallback, ConvergenceRecord, still_improving
+from pipelines.run_context import RunContext
 from pipelines.stages import Stage, _tune_decision, run_stages
 
 # -- target standardisation ----------------------------------------------------------------------
@@ -156,8 +157,8 @@ def test_the_lstm_cut_is_tuned_on_validation_by_the_baselines_code():
 
 @pytest.mark.parametrize("rank, written", [(None, True), ("1", False)])
 def test_only_the_writing_rank_puts_the_tuned_cut_into_the_checkpoint(tmp_path, monkeypatch, rank, written):
-    """Under DDP every rank tunes the same cut; rank 0 rewrites ``best.ckpt`` and the others leave it
-    (two writers of one temporary file raced: one rename found the file gone)."""
+    """Under DDP every rank tunes the same cut; rank 0 of the job's run context rewrites ``best.ckpt`` and
+    the others leave it (two writers of one temporary file raced: one rename found the file gone)."""
     if rank is None:
         monkeypatch.delenv("RANK", raising=False)
     else:
@@ -167,7 +168,7 @@ def test_only_the_writing_rank_puts_the_tuned_cut_into_the_checkpoint(tmp_path, 
     best = tmp_path / "best.ckpt"
     torch.save({"state_dict": m.state_dict()}, best)
     before = best.read_bytes()
-    chosen = _tune_decision(m, _WindowData(), best)
+    chosen = _tune_decision(m, _WindowData(), best, write=RunContext.detect().rank == 0)   # as fit_lightning_stage decides
     assert chosen["cut"] != 0.5 and float(m.decision_cut) == pytest.approx(chosen["cut"])
     saved = float(torch.load(best, map_location="cpu", weights_only=True)["state_dict"]["decision_cut"])
     assert (saved == pytest.approx(chosen["cut"])) is written and (best.read_bytes() == before) is not written
@@ -205,12 +206,13 @@ def _fit_planted(tmp_path: Path, max_steps: int, patience: int) -> ConvergenceRe
     from lightning.pytorch.callbacks import EarlyStopping
 
     data = torch.utils.data.DataLoader(torch.zeros(2, 1), batch_size=1)
-    conv = ConvergenceCallback("val_loss", "min", window=patience)
+    conv = ConvergenceCallback("val_loss", "min", window=patience, folder=tmp_path)
     trainer = L.Trainer(accelerator="cpu", max_steps=max_steps, max_epochs=-1, logger=False, enable_progress_bar=False,
                         enable_model_summary=False, enable_checkpointing=False, num_sanity_val_steps=0, default_root_dir=str(tmp_path),
                         callbacks=[conv, EarlyStopping("val_loss", mode="min", patience=patience)])
     trainer.fit(_Falling(turn=40), data, data)
     assert conv.record is not None
+    assert ConvergenceRecord.load(tmp_path) == conv.record   # saved by the global-zero process (a spawned fit's way back)
     return conv.record
 
 

@@ -128,11 +128,8 @@ class SVMFoldEstimator:
 
     @classmethod
     def load(cls, path: str | Path) -> "SVMFoldEstimator":
-        svm = RiskSVM.load(path)
-        columns = svm.columns
-        est = cls(svm)
-        est.svm.columns = columns   # the saved SVM's own feature columns
-        return est
+        svm = RiskSVM.load(path)   # its own feature columns (indices) travel with it
+        return cls(svm, features=[FEATURES[c] for c in svm.columns])
 
 
 class ForceRatioFoldEstimator:
