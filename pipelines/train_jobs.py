@@ -57,10 +57,12 @@ def run_jobs(commands: Sequence[Sequence[str]], jobs: int = 2, poll_s: float = 0
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("family")
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides for every job (after --)")
     parser.add_argument("--jobs", type=int, default=2, help="jobs at a time")
     parser.add_argument("--params", default="params.yaml")
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cut = argv.index("--") if "--" in argv else len(argv)   # after --: the Hydra overrides of every job
+    args = parser.parse_args(argv[:cut])
+    args.overrides = argv[cut + 1:]
     try:
         jobs = family_jobs(args.params, args.family)
     except ConfigError as exc:

@@ -50,8 +50,15 @@ def test_at_most_jobs_at_a_time_and_every_job_runs_past_a_failure(tmp_path):
 def test_main_names_the_failed_jobs(tmp_path, monkeypatch, capsys):
     p = tmp_path / "params.yaml"
     p.write_text("train_jobs:\n  fam: [ok, bad]\n")
-    monkeypatch.setattr(train_jobs, "job_command", lambda job, overrides: [sys.executable, "-c", f"raise SystemExit({int(job == 'bad')})"])
-    assert train_jobs.main(["fam", "--params", str(p), "--jobs", "2"]) == 1
+    seen = []
+
+    def command(job, overrides):
+        seen.append((job, list(overrides)))
+        return [sys.executable, "-c", f"raise SystemExit({int(job == 'bad')})"]
+
+    monkeypatch.setattr(train_jobs, "job_command", command)
+    assert train_jobs.main(["fam", "--params", str(p), "--jobs", "2", "--", "size=smoke", "trainer.max_epochs=1"]) == 1
+    assert seen == [("ok", ["size=smoke", "trainer.max_epochs=1"]), ("bad", ["size=smoke", "trainer.max_epochs=1"])]
     assert "1 of 2 fam jobs failed: bad" in capsys.readouterr().err
     assert train_jobs.main(["nofam", "--params", str(p)]) == 2
     p.write_text("train_jobs:\n  fam: [ok, ok2]\n")
