@@ -20,13 +20,15 @@ venv: $(STAMP)
 repro: venv
 	$(VENV)/bin/dvc repro
 
-# Both on the 2 cores (pytest-xdist, -n 2; worksteal: an idle worker takes queued tests from the busy one).
+# Both on the 2 cores (pytest-xdist, -n 2): a test file at a time to whichever worker is free (--dist loadfile: a
+# module's fixtures are built once), the files with slow tests first (tests/conftest.py orders them; --no-loadscope-reorder
+# keeps that order), so the quick files fill the end of the run.
 test: venv
-	$(VENV)/bin/python -m pytest -q -n 2 --dist worksteal --durations=15   # the 15 slowest tests listed at the end (where the suite's time goes)
+	$(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=15   # the 15 slowest tests listed at the end (where the suite's time goes)
 
 # Without the tests marked slow (every test that trains or starts a subprocess).
 test-fast: venv
-	$(VENV)/bin/python -m pytest -q -n 2 --dist worksteal -m "not slow"
+	$(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder -m "not slow"
 
 bench: venv
 	$(VENV)/bin/python -m benchmarks.run

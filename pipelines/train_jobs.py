@@ -3,7 +3,7 @@ experiment list of ``dvc.yaml``'s train stage), ``--jobs`` at a time, each a Hyd
 (``train.py -m experiment=<job> <overrides>``; a job ``a,b`` runs both experiments in one process).
 Every job runs to its end; the exit status is 1 when any failed (they are named), as ``xargs -P`` does.
 
-    python -m pipelines.train_jobs scleral --jobs 2 -- size=default trainer.enable_progress_bar=false
+    python -m pipelines.train_jobs <family> --jobs 2 -- size=default trainer.enable_progress_bar=false
 """
 
 from __future__ import annotations

@@ -26,6 +26,13 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
     torch.set_num_threads(1)
 
 
+def pytest_collection_modifyitems(config, items):
+    """The tests marked slow first, the quick ones after (a stable sort: the same order in every xdist
+    worker): ``make test`` hands out their files in this order (``--dist loadfile --no-loadscope-reorder``),
+    so quick files fill the end of the run instead of one long test leaving the other worker idle."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 def compose_cfg(config_name: str, overrides: list[str], return_hydra_config: bool = False):
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         return compose(config_name=config_name, overrides=overrides, return_hydra_config=return_hydra_config)
