@@ -11,8 +11,8 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
-import time
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import yaml
@@ -36,22 +36,10 @@ def job_command(job: str, overrides: Sequence[str], python: str = sys.executable
     return [python, "train.py", "-m", f"experiment={job}", *overrides]
 
 
-def run_jobs(commands: Sequence[Sequence[str]], jobs: int = 2, poll_s: float = 0.2) -> list[int]:
+def run_jobs(commands: Sequence[Sequence[str]], jobs: int = 2) -> list[int]:
     """Run ``commands`` in order, at most ``jobs`` at a time (a finished one frees its slot); their exit codes."""
-    pending = list(enumerate(commands))
-    running: dict[int, subprocess.Popen] = {}
-    codes: dict[int, int] = {}
-    while pending or running:
-        while pending and len(running) < max(1, jobs):
-            i, cmd = pending.pop(0)
-            running[i] = subprocess.Popen(list(cmd))
-        for i, proc in list(running.items()):
-            if proc.poll() is not None:
-                codes[i] = proc.returncode
-                del running[i]
-        if running:
-            time.sleep(poll_s)
-    return [codes[i] for i in range(len(commands))]
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        return list(pool.map(lambda cmd: subprocess.run(list(cmd)).returncode, commands))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -7,7 +7,7 @@
 navigation:
   experiment: endovascular_table1                       # the training experiment whose checkpoints drive the CNN conditions
   checkpoint_root: ${paths.root}/checkpoints/${dataset.family}/${navigation.experiment}
-  report_dir: ${paths.root}/reports/${dataset.family}/${navigation.experiment}   # its folds.json: the held-out check
+  report_dir: ${tables.runs_dir}/${navigation.experiment}   # its folds.json: the held-out check
   dagger_checkpoint: ${dagger.checkpoint_root}/${dagger.training_data}/action/best.ckpt   # cnn_multi_dagger's action network (mode=dagger)
   test_index: 0                                         # the phantom instance (of every kind) the folds below hold out: the test phantoms
   training_data:                                        # <variant>/<fold> of the training experiment's checkpoints (all hold out instance 0)

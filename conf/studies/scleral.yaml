@@ -13,7 +13,7 @@ replay:
   # <paths.root>/checkpoints/scleral/<experiment>/<fold>/best.ckpt): trials the predictor was not trained on (its
   # training trials would flatter its alarm rate) and no test user's
   matched: {C1m: C3}
-  match_folds_dir: ${paths.root}/reports/${dataset.family}   # where <experiment>/folds.json lie
+  match_folds_dir: ${tables.runs_dir}   # where <experiment>/folds.json lie (the training runs' report folders)
   match_levels_mN: {start: 100.0, stop: 160.0, step: 0.5}   # the grid of candidate levels
   # What an alarm costs the simulated user (datasets/scleral/simulator.py AlarmResponse):
   response:

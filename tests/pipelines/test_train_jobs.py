@@ -39,7 +39,7 @@ def _spans(tmp, names):
 def test_at_most_jobs_at_a_time_and_every_job_runs_past_a_failure(tmp_path):
     names = ["j0", "j1", "j2", "j3"]
     codes = run_jobs([_sleeper(tmp_path, "j0"), _sleeper(tmp_path, "j1", 3), _sleeper(tmp_path, "j2"), _sleeper(tmp_path, "j3")],
-                     jobs=2, poll_s=0.02)
+                     jobs=2)
     assert codes == [0, 3, 0, 0]
     spans = _spans(tmp_path, names)
     for t in sorted(s for s, _ in spans):   # at any start, at most two jobs running
